@@ -1,0 +1,60 @@
+"""Command-line interface: click commands that parse options and call the library.
+
+Each command lives in its own module of this package; this module builds the
+group and turns every :class:`arcollide.errors.ArcollideError` into exit code 2
+with one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+from arcollide import __version__
+from arcollide.errors import ArcollideError
+
+# (command name, module under arcollide.cli, attribute). Listed in the order
+# of the data flow so `arcollide --help` reads like the pipeline.
+COMMANDS: list[tuple[str, str, str]] = [
+    ("info", "info", "info"),
+]
+
+
+class _Group(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [name for name, _, _ in COMMANDS]
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        for cmd_name, module, attr in COMMANDS:
+            if cmd_name == name:
+                mod = importlib.import_module(f"arcollide.cli.{module}")
+                return getattr(mod, attr)
+        return None
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="arcollide")
+def cli() -> None:
+    """Sensorless collision detection for robot arms, from ordinary joint logs."""
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: run the click group, map user errors to exit 2."""
+    try:
+        cli.main(args=argv, prog_name="arcollide", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        click.echo("Aborted.", err=True)
+        sys.exit(130)
+    except ArcollideError as exc:
+        click.echo(f"arcollide: error: {exc}", err=True)
+        sys.exit(2)
+    except BrokenPipeError:
+        sys.exit(0)
+    sys.exit(0)
