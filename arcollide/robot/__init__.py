@@ -1,0 +1,41 @@
+"""Robot models (URDF, DH TOML) and batched rigid-body dynamics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from arcollide.errors import RobotError
+from arcollide.robot.model import Inertial, Joint, RobotModel
+
+
+def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotModel:
+    """Load a robot model from a URDF (``.urdf``) or a DH-table TOML (``.toml``).
+
+    Parameters
+    ----------
+    path : str or Path
+        Model file.
+    base, tip : str, optional
+        URDF link names bounding the serial chain where it is ambiguous.
+
+    Raises
+    ------
+    RobotError
+        With one line naming the file and what is wrong.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RobotError(f"No such robot model file: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".toml":
+        from arcollide.robot.dh import load_dh_toml
+
+        return load_dh_toml(path)
+    if suffix in (".urdf", ".xml"):
+        from arcollide.robot.urdf import load_urdf
+
+        return load_urdf(path, base=base, tip=tip)
+    raise RobotError(f"{path}: unknown robot model format '{suffix}' (expected .urdf or .toml)")
+
+
+__all__ = ["Inertial", "Joint", "RobotModel", "load_robot"]

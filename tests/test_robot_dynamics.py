@@ -1,0 +1,104 @@
+"""Batched dynamics against pinocchio (crba, rnea, aba, Coriolis matrix, gravity, Jacobians)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arcollide.robot import dynamics as dyn
+
+from .conftest import CONFIGS
+from .pinocchio_reference import (
+    pinocchio_from_model,
+    pinocchio_from_urdf,
+    reference_point_jacobian,
+    reference_terms,
+)
+
+RTOL = 1e-9
+
+
+def _states(model, n_samples=25, seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-np.pi, np.pi, (n_samples, model.n))
+    dq = rng.uniform(-2.0, 2.0, (n_samples, model.n))
+    ddq = rng.uniform(-5.0, 5.0, (n_samples, model.n))
+    return q, dq, ddq
+
+
+def _close(actual, expected):
+    scale = max(1.0, float(np.max(np.abs(expected))))
+    np.testing.assert_allclose(actual, expected, rtol=RTOL, atol=RTOL * scale)
+
+
+@pytest.fixture(params=["ar10-dh", "ar10-pin-from-frames", "ur5e-urdf"])
+def case(request, ar10, ur5e):
+    """(our model, an independent pinocchio model of the same robot)."""
+    if request.param == "ur5e-urdf":
+        return ur5e, pinocchio_from_urdf(CONFIGS / "ur5e.urdf", ur5e)
+    if request.param == "ar10-pin-from-frames":
+        payload = ar10.with_payload(
+            type(ar10.joints[0].link)(2.0, [0.01, -0.02, 0.08], np.diag([0.01, 0.012, 0.008]))
+        )
+        return payload, pinocchio_from_model(payload)
+    return ar10, pinocchio_from_model(ar10)
+
+
+def test_terms_match_pinocchio(case):
+    model, pm = case
+    q, dq, ddq = _states(model)
+    ref = reference_terms(pm, q, dq, ddq)
+    _close(dyn.mass_matrix(model, q), ref["M"])
+    _close(dyn.gravity_torque(model, q), ref["g"])
+    _close(dyn.coriolis_term(model, q, dq), np.einsum("nij,nj->ni", ref["C"], dq))
+    _close(dyn.coriolis_transpose_term(model, q, dq), np.einsum("nji,nj->ni", ref["C"], dq))
+    _close(dyn.momentum(model, q, dq), np.einsum("nij,nj->ni", ref["M"], dq))
+    _close(dyn.inverse_dynamics(model, q, dq, ddq), ref["tau"])
+    _close(dyn.forward_dynamics(model, q, dq, ref["tau"]), ref["ddq_fd"])
+    _close(dyn.link_poses(model, q), ref["poses"])
+    terms = dyn.observer_terms(model, q, dq)
+    _close(terms.p, np.einsum("nij,nj->ni", ref["M"], dq))
+    _close(terms.g, ref["g"])
+    _close(terms.coriolis_t, np.einsum("nji,nj->ni", ref["C"], dq))
+
+
+def test_point_jacobian_matches_pinocchio(case):
+    model, pm = case
+    q, _, _ = _states(model, n_samples=5, seed=3)
+    point = np.array([0.03, -0.05, 0.12])
+    for link in (1, 3, model.n - 1):
+        jac = dyn.point_jacobian(model, q, link, point)
+        ref = np.array([reference_point_jacobian(pm, qi, link, point) for qi in q])
+        _close(jac, ref)
+        assert np.all(jac[:, :, link + 1:] == 0.0)
+
+
+def test_mass_matrix_derivative_is_c_plus_ct(ar10, ur5e):
+    """dM/dt q' = (C + C^T) q', with dM/dt from central differences along q'."""
+    for model in (ar10, ur5e):
+        q, dq, _ = _states(model, n_samples=10, seed=7)
+        h = 1e-6
+        dmass = (dyn.mass_matrix(model, q + h * dq) - dyn.mass_matrix(model, q - h * dq)) / (2 * h)
+        lhs = np.einsum("nij,nj->ni", dmass, dq)
+        rhs = dyn.coriolis_term(model, q, dq) + dyn.coriolis_transpose_term(model, q, dq)
+        np.testing.assert_allclose(lhs, rhs, rtol=1e-6, atol=1e-6 * np.abs(rhs).max())
+
+
+def test_single_sample_and_large_batches_agree(ar10):
+    """Blocks of samples and the scalar single-sample path give the same numbers."""
+    q, dq, _ = _states(ar10, n_samples=dyn.BLOCK + 7, seed=11)
+    batch = dyn.observer_terms(ar10, q, dq)
+    one = dyn.observer_terms(ar10, q[-1], dq[-1])
+    assert one.p.shape == (ar10.n,)
+    np.testing.assert_allclose(one.p, batch.p[-1], rtol=1e-12)
+    np.testing.assert_allclose(one.coriolis_t, batch.coriolis_t[-1], rtol=1e-12, atol=1e-12)
+
+
+def test_flange_pose_and_point_position(ar10):
+    q, _, _ = _states(ar10, n_samples=4, seed=5)
+    poses = dyn.link_poses(ar10, q)
+    flange = dyn.flange_pose(ar10, q)
+    np.testing.assert_allclose(flange, poses[:, -1] @ ar10.tool)
+    point = np.array([0.0, 0.0, 0.1])
+    x = dyn.point_position(ar10, q, ar10.n - 1, point)
+    np.testing.assert_allclose(x, (poses[:, -1, :3, :3] @ point) + poses[:, -1, :3, 3])
