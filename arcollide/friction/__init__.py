@@ -6,12 +6,44 @@ evaluate(model_name, params, v)      friction torque [N m] of a named model
 MODELS                               name -> FrictionModel (parameters, formula)
 JointFriction, FrictionSet           identified friction in memory
 load_friction(path), write_friction(path, fs)   the friction TOML of DESIGN.md
+fit_friction(logs, ...)              identification from sweep logs -> FrictionAnalysis
+fit_model, fit_candidates            fits of models to (speed, friction) points
+find_plateaus, pair_levels           sweep segmentation and symmetric difference
+
+Figures: :mod:`arcollide.friction.plots` (imports matplotlib, so not imported here).
 """
 
 from arcollide.friction.io import FrictionSet, JointFriction, load_friction, write_friction
 from arcollide.friction.models import MODELS, FrictionModel, evaluate, get_model, static_level
+from arcollide.friction.analysis import (
+    FitSettings,
+    FrictionAnalysis,
+    GravityCheck,
+    JointAnalysis,
+    fit_friction,
+    gravity_check,
+    robot_gravity,
+)
+from arcollide.friction.fit import ModelFit, fit_candidates, fit_model
+from arcollide.friction.segment import Plateau, SegmentOptions, find_plateaus
+from arcollide.friction.symmetric import SpeedLevel, pair_levels
 
 __all__ = [
+    "FitSettings",
+    "FrictionAnalysis",
+    "GravityCheck",
+    "JointAnalysis",
+    "ModelFit",
+    "Plateau",
+    "SegmentOptions",
+    "SpeedLevel",
+    "find_plateaus",
+    "fit_candidates",
+    "fit_friction",
+    "fit_model",
+    "gravity_check",
+    "pair_levels",
+    "robot_gravity",
     "MODELS",
     "FrictionModel",
     "FrictionSet",

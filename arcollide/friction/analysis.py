@@ -191,8 +191,22 @@ class FrictionAnalysis:
     friction_set: FrictionSet
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready ``{"joints": {name: {...}}}``."""
-        return {"joints": {n: a.summary() for n, a in self.joints.items()}}
+        """JSON-ready ``{"joints": {name: {...}}}`` (NaN and inf become None)."""
+        return _json_clean({"joints": {n: a.summary() for n, a in self.joints.items()}})
+
+
+def _json_clean(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _json_clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_clean(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value
 
 
 @dataclass(frozen=True)

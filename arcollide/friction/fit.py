@@ -15,6 +15,12 @@ fixed (:mod:`arcollide.friction.models`). The fit is a variable projection:
   model says so), then a local refinement (bounded scalar search in 1-D,
   Nelder-Mead in 2-D) from the best grid point.
 
+The static level (breakaway friction) lies below the lowest swept speed and is
+extrapolated. To keep that extrapolation tied to the data, the Stribeck
+excess must still hold at least ``MIN_SHAPE_AT_VMIN`` (30 %) of its static
+value at the lowest measured speed; otherwise a very small Stribeck velocity
+with a huge static level fits a few noisy points as well as a flat curve.
+
 Model choice: the Bayesian information criterion
 ``BIC = n ln(RSS/n) + k ln n`` over the speed levels (n points, k parameters
 of the model, nonlinear ones included) by default, or the Akaike criterion
@@ -44,6 +50,7 @@ from arcollide.friction.models import MODELS, FrictionModel, get_model
 # Huber threshold in units of the robust residual scale (95 % efficiency).
 HUBER_K = 1.345
 CRITERIA = ("bic", "aic")
+MIN_SHAPE_AT_VMIN = 0.3
 
 
 @dataclass
@@ -242,8 +249,15 @@ def fit_model(
     fs = f / scale
     solver = _InnerSolver(model, v.size, robust)
 
+    v_low = float(np.min(np.abs(v)))
+
     def inner(values: np.ndarray) -> tuple[np.ndarray, float]:
         nl = dict(zip(model.nonlinear, values))
+        if model.stribeck_shape is not None:
+            shape = float(model.stribeck_shape(nl, np.array([v_low]))[0])
+            if shape < MIN_SHAPE_AT_VMIN:
+                # Distance past the limit keeps the local search moving back.
+                return np.full(len(model.linear), np.nan), 1e6 * (1.0 + MIN_SHAPE_AT_VMIN - shape)
         return solver.solve(model.basis(nl, v), fs)
 
     if not model.nonlinear:

@@ -81,6 +81,10 @@ class FrictionModel:
     # Linear inequality constraints A @ theta >= 0 on the linear parameters,
     # rows over `linear`: friction that dissipates energy at every speed.
     constraint_rows: tuple[tuple[float, ...], ...] = ()
+    # Decay of the Stribeck excess, shape(nonlinear, v) in [0, 1] (1 at v=0),
+    # for models that have one: limits how far the static level is
+    # extrapolated below the lowest measured speed (see fit.py).
+    stribeck_shape: Callable[[Mapping[str, float], np.ndarray], np.ndarray] | None = None
 
     def basis(self, nonlinear_params: Mapping[str, float], v: np.ndarray) -> np.ndarray:
         """Design matrix of the linear parameters at fixed nonlinear ones.
@@ -157,6 +161,7 @@ MODELS: dict[str, FrictionModel] = {
         _static=lambda p: float(p["a"]) + float(p["b"]),
         # a >= 0, a + b >= 0 (breakaway), d >= 0.
         constraint_rows=((1.0, 0.0, 0.0), (1.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+        stribeck_shape=lambda p, v: np.exp(-float(p["c"]) * np.abs(v)),
     ),
     "coulomb_viscous": FrictionModel(
         name="coulomb_viscous",
@@ -179,6 +184,7 @@ MODELS: dict[str, FrictionModel] = {
         _basis=_stribeck_basis,
         _static=lambda p: float(p["Fs"]),
         constraint_rows=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+        stribeck_shape=_stribeck_shape,
     ),
     "sigmoid": FrictionModel(
         name="sigmoid",

@@ -232,8 +232,9 @@ def find_plateaus(
     options : SegmentOptions, optional
         Detection settings.
     segments : sequence of (start, end), optional
-        Manual plateau spans in s on the log clock; they replace detection
-        (settling time and speed masking are still applied).
+        Manual plateau spans in s on the log clock; they replace detection.
+        No settling time is dropped from them unless ``options.settle`` is
+        set; samples whose speed deviates from the span's median are masked.
 
     Returns
     -------
@@ -297,7 +298,12 @@ def find_plateaus(
         if level == 0.0:
             continue
         duration = t[i1 - 1] - t[i0]
-        settle = opt.settle if opt.settle is not None else max(0.1, 0.1 * duration)
+        if opt.settle is not None:
+            settle = opt.settle
+        elif segments is not None:
+            settle = 0.0  # the user chose the span
+        else:
+            settle = max(0.1, 0.1 * duration)
         keep = (t >= t[i0] + settle) & (t <= t[i1 - 1] - 0.5 * settle)
         keep[:i0] = False
         keep[i1:] = False

@@ -89,6 +89,7 @@ def sweep_log(
     with_target: bool = True,
     seed: int = 0,
     joint_names: Sequence[str] | None = None,
+    gravity=None,
 ) -> JointLog:
     """A sweep log of one joint with known friction.
 
@@ -122,6 +123,10 @@ def sweep_log(
         Noise seed.
     joint_names : sequence of str, optional
         Default ``joint_1..joint_n``.
+    gravity : callable, optional
+        ``gravity(q) -> g`` with ``q``, ``g`` of shape (N, n) [rad, N m]
+        (for example a robot model's ``gravity_torque``); replaces
+        ``gravity_amplitude * cos(q)`` and also sets the held joints' torque.
 
     Returns
     -------
@@ -142,20 +147,25 @@ def sweep_log(
     q_j = q_range[0] + np.concatenate(([0.0], np.cumsum(0.5 * (dq_j[1:] + dq_j[:-1]) * dt)))
     q_ref_j = q_range[0] + np.concatenate(([0.0], np.cumsum(dq_ref_j[:-1] * dt)))
     ddq_j = np.gradient(dq_j, t)
-    tau_j = (
-        gravity_amplitude * np.cos(q_j)
-        + evaluate(model, params, dq_j)
-        + inertia * ddq_j
-        + torque_noise * rng.standard_normal(t.size)
-    )
     n = n_joints
     names = tuple(joint_names) if joint_names is not None else tuple(f"joint_{k + 1}" for k in range(n))
     hold = np.full(n, 0.3) if held is None else np.asarray(held, dtype=float)
     q = np.tile(hold, (t.size, 1))
+    q[:, joint] = q_j
+    if gravity is None:
+        g_all = np.full((t.size, n), 5.0)
+        g_all[:, joint] = gravity_amplitude * np.cos(q_j)
+    else:
+        g_all = np.asarray(gravity(q), dtype=float)
+    tau_j = (
+        g_all[:, joint]
+        + evaluate(model, params, dq_j)
+        + inertia * ddq_j
+        + torque_noise * rng.standard_normal(t.size)
+    )
     dq = velocity_noise * rng.standard_normal((t.size, n))
     # Held joints carry their holding torque plus noise.
-    tau = 5.0 + torque_noise * rng.standard_normal((t.size, n))
-    q[:, joint] = q_j
+    tau = g_all + torque_noise * rng.standard_normal((t.size, n))
     dq[:, joint] = dq_j + velocity_noise * rng.standard_normal(t.size)
     tau[:, joint] = tau_j
     dq_ref = q_ref = None

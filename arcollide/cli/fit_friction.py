@@ -1,0 +1,128 @@
+"""``arcollide fit-friction``: joint friction from back-and-forth sweep logs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from arcollide.friction.models import MODELS
+
+
+def _split_joints(value: str | None) -> list[str] | None:
+    if value is None:
+        return None
+    names = [s.strip() for s in value.split(",") if s.strip()]
+    if not names:
+        raise click.BadParameter("give at least one joint name", param_hint="--joints")
+    return names
+
+
+@click.command("fit-friction")
+@click.argument("logs", nargs=-1, required=True)
+@click.option("--robot", "robot_path", required=True, type=click.Path(dir_okay=False),
+              help="Robot model (URDF or DH TOML): joint names and gravity g(q) for the half-sum check.")
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="Friction TOML to write.")
+@click.option("--joints", default=None,
+              help="Comma-separated joints to identify (default: every joint swept in the logs).")
+@click.option("--model", type=click.Choice(list(MODELS)), default=None,
+              help="Use this model for every joint (default: chosen per joint by --criterion).")
+@click.option("--criterion", type=click.Choice(["bic", "aic"]), default="bic", show_default=True,
+              help="Information criterion for the model choice.")
+@click.option("--robust", is_flag=True, help="Huber loss instead of least squares.")
+@click.option("--segments", "segments_path", type=click.Path(dir_okay=False), default=None,
+              help="CSV joint,start,end[,log] of manual plateau spans (s), replacing detection.")
+@click.option("--min-plateau", type=float, default=0.2, show_default=True,
+              help="Shortest usable plateau after dropping transients, s.")
+@click.option("--settle", type=float, default=None,
+              help="Transient dropped at each plateau start, s (default max(0.1 s, 10 %)).")
+@click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None,
+              help="Directory for per-joint figures (sweep, friction, gravity PNGs).")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@click.option("--jobs", type=int, default=1, show_default=True,
+              help="Worker processes (0: one per core).")
+def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, segments_path,
+                 min_plateau, settle, plots_dir, as_json, jobs):
+    """Identify joint friction from sweep LOGS (files, directories or globs).
+
+    Each swept joint moves back and forth at several constant speeds while the
+    others are held; friction per speed is the symmetric torque difference
+    (tau+ - tau-)/2 over the common position range, gravity the half-sum.
+    """
+    from arcollide._fileio import sha256_file
+    from arcollide._parallel import parallel_map
+    from arcollide.errors import FrictionError
+    from arcollide.friction.analysis import FitSettings, fit_friction as run, robot_gravity
+    from arcollide.friction.io import write_friction
+    from arcollide.friction.segment import SegmentOptions, read_segments_csv
+    from arcollide.logs import expand_log_paths, read_log
+    from arcollide.robot import load_robot
+
+    robot = load_robot(robot_path)
+    joint_list = _split_joints(joints)
+    if joint_list is not None:
+        unknown = [j for j in joint_list if j not in robot.joint_names]
+        if unknown:
+            raise FrictionError(
+                f"--joints: {unknown} are not joints of {robot_path} (it has {list(robot.joint_names)})"
+            )
+    paths = expand_log_paths(list(logs))
+    if len(paths) > 1 and jobs != 1:
+        loaded = parallel_map(_read_one, [(p, robot_path) for p in paths], jobs=jobs,
+                              progress="reading logs")
+    else:
+        loaded = [read_log(p, robot=robot) for p in paths]
+    segments = read_segments_csv(segments_path) if segments_path else None
+    settings = FitSettings(segment=SegmentOptions(settle=settle, min_duration=min_plateau))
+    result = run(
+        loaded, joints=joint_list, model=model, robust=robust, criterion=criterion,
+        segments=segments, gravity=robot_gravity(robot), settings=settings,
+        provenance={"robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)}},
+        jobs=jobs,
+    )
+    if joint_list is None:
+        outside = [j for j in result.joints if j not in robot.joint_names]
+        if outside:
+            raise FrictionError(
+                f"{paths[0]}: swept joints {outside} are not joints of {robot_path}"
+            )
+    write_friction(out_path, result.friction_set)
+    figures = []
+    if plots_dir is not None:
+        from arcollide.friction.plots import save_joint_figures
+
+        for analysis in result.joints.values():
+            figures += save_joint_figures(analysis, plots_dir)
+    if as_json:
+        doc = result.summary()
+        doc["friction_file"] = str(Path(out_path))
+        doc["plots"] = [str(p) for p in figures]
+        click.echo(json.dumps(doc, indent=2, allow_nan=False, default=_json_default))
+    else:
+        for name, a in result.joints.items():
+            fit = a.fit
+            click.echo(
+                f"{name}: {a.chosen} ({a.criterion})  RMS {fit.rms:.3g} N m  R^2 {fit.r2:.4f}  "
+                f"{len(a.levels)} speeds / {a.n_plateaus} plateaus  "
+                f"{a.speeds.min():.3g}..{a.speeds.max():.3g} rad/s"
+                + (f"  gravity check RMS {a.gravity.rms:.3g} N m" if a.gravity is not None else "")
+            )
+        click.echo(f"wrote {out_path}")
+
+
+def _json_default(value):
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+def _read_one(args):
+    from arcollide.logs import read_log
+    from arcollide.robot import load_robot
+
+    path, robot_path = args
+    return read_log(path, robot=load_robot(robot_path))
