@@ -1,0 +1,38 @@
+"""``arcollide info``: what is in a log, like ``ros2 bag info``."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+@click.command("info")
+@click.argument("logs", nargs=-1, required=True)
+@click.option("--robot", "robot_path", default=None, metavar="MODEL",
+              help="Robot model (URDF or DH TOML); maps the log's joints to it by name.")
+@click.option("--state-topic", default=None, help="JointState topic of the state [default: /joint_states].")
+@click.option("--target-topic", default=None,
+              help="Target topic (JointState or JointTrajectoryControllerState) [default: /joint_commands].")
+@click.option("--effort", type=click.Choice(["torque", "current"]), default="torque", show_default=True,
+              help="What the effort values are; 'current' converts with the model's torque constant and gear ratio.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+def info(logs, robot_path, state_topic, target_topic, effort, as_json):
+    """Topics, joints, duration, sample rate, gaps and target of each log."""
+    from arcollide.logs import expand_log_paths, format_info, inspect_log
+
+    robot = None
+    if robot_path is not None:
+        from arcollide.robot import load_robot
+
+        robot = load_robot(robot_path)
+    paths = expand_log_paths(logs)
+    results = [
+        inspect_log(p, robot=robot, robot_path=robot_path, state_topic=state_topic,
+                    target_topic=target_topic, effort=effort)
+        for p in paths
+    ]
+    if as_json:
+        click.echo(json.dumps({"logs": results}, indent=2))
+    else:
+        click.echo("\n\n".join(format_info(r) for r in results))

@@ -1,0 +1,482 @@
+"""Vectorized CDR decoding of ``sensor_msgs/msg/JointState`` and
+``control_msgs/msg/JointTrajectoryControllerState``.
+
+Why hand-written: the reference decoder (``mcap_ros2``) builds a Python
+object per message and a Python float per value, which for a one-hour 1 kHz
+bag is minutes of work. Here a message is walked once in Python to find its
+*layout*; every other message with the same layout is decoded by numpy
+slicing over all messages of a chunk at once. Tests compare the result with
+``mcap_ros2``'s decoded values, array by array.
+
+CDR (XCDR1, as rmw_fastrtps and ``mcap_ros2`` write it): a 4-byte
+encapsulation header (``00 01`` little endian, ``00 00`` big endian), then
+the fields in order, each primitive aligned to its size *relative to the byte
+after the header*; a string is a ``uint32`` length that counts the NUL
+terminator, then the bytes; a sequence is a ``uint32`` count then the
+elements, with the ``float64`` elements aligned to 8 only when the sequence
+is not empty.
+
+Two messages have the same layout when they agree on every byte that steers
+the walk: the encapsulation header, every length prefix and every string byte
+(the names). Padding and numbers do not steer it. So a message whose bytes at
+the template's "structural" offsets equal the template's is decoded at the
+template's field offsets; the check itself is one vectorized comparison.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arcollide.logs._mcapfile import RawMessages, message_spans
+
+# Templates kept per topic before falling back to walking each odd message.
+MAX_LAYOUTS = 16
+
+
+class CdrFormatError(ValueError):
+    """A message does not parse as the expected CDR layout."""
+
+
+@dataclass
+class Layout:
+    """Where things are in one message, offsets in bytes from the message start.
+
+    Attributes
+    ----------
+    little : bool
+        Byte order.
+    span : int
+        Bytes of the message the walk covers (only these are needed).
+    struct_cols : ndarray of int64
+        Offsets of the bytes that determine the layout.
+    struct_bytes : ndarray of uint8
+        Their values in the template message.
+    stamp : int
+        Offset of ``header.stamp`` (int32 sec, uint32 nanosec).
+    names : tuple of str
+        Joint names.
+    fields : dict
+        Field name -> (offset, count) of a ``float64`` sequence.
+    """
+
+    little: bool
+    span: int
+    struct_cols: np.ndarray
+    struct_bytes: np.ndarray
+    stamp: int
+    names: tuple[str, ...]
+    fields: dict[str, tuple[int, int]]
+
+
+class _Walker:
+    """Walks one CDR message, recording its structural bytes and field offsets."""
+
+    __slots__ = ("data", "pos", "little", "_u32", "_struct", "end")
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 4:
+            raise CdrFormatError(f"message has {len(data)} bytes, less than the CDR header")
+        if data[0] != 0 or data[1] not in (0, 1):
+            raise CdrFormatError(
+                f"unsupported CDR encapsulation {data[0]:02x} {data[1]:02x} "
+                "(expected plain CDR, 00 01 or 00 00)"
+            )
+        self.data = data
+        self.end = len(data)
+        self.little = data[1] == 1
+        self._u32 = struct.Struct("<I" if self.little else ">I").unpack_from
+        self.pos = 4
+        self._struct: list[tuple[int, int]] = [(0, 2)]
+
+    def _need(self, n: int, what: str) -> None:
+        if self.pos + n > self.end:
+            raise CdrFormatError(f"message ends inside {what} (byte {self.pos} of {self.end})")
+
+    def align(self, n: int) -> None:
+        r = (self.pos - 4) % n
+        if r:
+            self.pos += n - r
+
+    def length(self, what: str) -> int:
+        self.align(4)
+        self._need(4, what)
+        (v,) = self._u32(self.data, self.pos)
+        self._struct.append((self.pos, self.pos + 4))
+        self.pos += 4
+        return v
+
+    def string(self, what: str) -> str:
+        n = self.length(what)
+        self._need(n, what)
+        self._struct.append((self.pos, self.pos + n))
+        raw = self.data[self.pos:self.pos + n - 1] if n > 1 else b""
+        self.pos += n
+        try:
+            return bytes(raw).decode("utf-8")
+        except UnicodeDecodeError:
+            raise CdrFormatError(f"{what} is not UTF-8") from None
+
+    def strings(self, what: str) -> tuple[str, ...]:
+        k = self.length(what)
+        if k > self.end:
+            raise CdrFormatError(f"{what} claims {k} strings in a {self.end}-byte message")
+        return tuple(self.string(what) for _ in range(k))
+
+    def f64seq(self, what: str) -> tuple[int, int]:
+        k = self.length(what)
+        if k == 0:
+            return self.pos, 0
+        self.align(8)
+        self._need(8 * k, what)
+        off = self.pos
+        self.pos += 8 * k
+        return off, k
+
+    def time(self, what: str) -> int:
+        self.align(4)
+        self._need(8, what)
+        off = self.pos
+        self.pos += 8
+        return off
+
+    def layout(self, stamp: int, names: tuple[str, ...], fields: dict[str, tuple[int, int]]) -> Layout:
+        cols = np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in self._struct])
+        data = np.frombuffer(self.data, dtype=np.uint8)
+        return Layout(self.little, self.pos, cols, data[cols].copy(), stamp, names, fields)
+
+
+# -- message definitions ----------------------------------------------------
+
+_FIELD_RE = re.compile(r"^\s*([A-Za-z0-9_/]+(?:\[[0-9<=]*\])?)\s+([A-Za-z0-9_]+)")
+
+
+def main_fields(schema_text: str) -> list[tuple[str, str]]:
+    """(type, name) of the top-level fields of a ``ros2msg`` schema.
+
+    Constants (``type NAME=value``) are skipped; only the text before the first
+    ``MSG:`` separator is read.
+    """
+    main = schema_text.split("\n" + "=" * 80, 1)[0]
+    out = []
+    for line in main.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line or "=" in line:
+            continue
+        m = _FIELD_RE.match(line)
+        if m:
+            out.append((m.group(1), m.group(2)))
+    return out
+
+
+def _short(t: str) -> str:
+    return t.replace("/msg/", "/").split("/")[-1]
+
+
+@dataclass(frozen=True)
+class MessagePlan:
+    """How to walk one message type, derived from its schema text."""
+
+    kind: str  # "joint_state" or "jtc_state"
+    points: tuple[str, ...] = ()  # JointTrajectoryPoint fields to walk, in order
+
+
+def plan_for(schema_name: str, schema_text: str) -> MessagePlan:
+    """Check a schema against what the decoder walks; return the walk plan.
+
+    Raises
+    ------
+    CdrFormatError
+        If the definition differs from the one the decoder understands.
+    """
+    fields = main_fields(schema_text)
+    kinds = [(_short(t), n) for t, n in fields]
+    if schema_name.endswith("JointState"):
+        expected = [("Header", "header"), ("string[]", "name"), ("float64[]", "position"),
+                    ("float64[]", "velocity"), ("float64[]", "effort")]
+        if fields and kinds[:5] != expected:
+            raise CdrFormatError(f"unexpected JointState definition: fields {fields[:6]}")
+        return MessagePlan("joint_state")
+    # JointTrajectoryControllerState: header, joint_names, then points. Walk
+    # them up to the last one we read (reference or, in older versions, desired).
+    if len(kinds) < 3 or kinds[0] != ("Header", "header") or kinds[1] != ("string[]", "joint_names"):
+        raise CdrFormatError(f"unexpected JointTrajectoryControllerState definition: fields {fields[:4]}")
+    points = []
+    for t, n in kinds[2:]:
+        if t != "JointTrajectoryPoint":
+            break
+        points.append(n)
+    if "reference" not in points and "desired" not in points:
+        raise CdrFormatError("JointTrajectoryControllerState has neither 'reference' nor 'desired'")
+    last = max(points.index(p) for p in ("reference", "desired") if p in points)
+    return MessagePlan("jtc_state", tuple(points[: last + 1]))
+
+
+def walk(data: bytes, plan: MessagePlan) -> Layout:
+    """Walk one message and return its layout."""
+    w = _Walker(data)
+    stamp = w.time("header.stamp")
+    w.string("header.frame_id")
+    if plan.kind == "joint_state":
+        names = w.strings("name")
+        fields = {
+            "position": w.f64seq("position"),
+            "velocity": w.f64seq("velocity"),
+            "effort": w.f64seq("effort"),
+        }
+        return w.layout(stamp, names, fields)
+    names = w.strings("joint_names")
+    fields = {}
+    for point in plan.points:
+        fields[f"{point}.positions"] = w.f64seq(f"{point}.positions")
+        fields[f"{point}.velocities"] = w.f64seq(f"{point}.velocities")
+        if point != plan.points[-1]:
+            w.f64seq(f"{point}.accelerations")
+            w.f64seq(f"{point}.effort")
+            w.time(f"{point}.time_from_start")
+    keep = {k: v for k, v in fields.items() if k.split(".")[0] in ("reference", "desired")}
+    return w.layout(stamp, names, keep)
+
+
+# -- vectorized decoding ---------------------------------------------------------
+
+def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """(M, width) bytes starting at each offset: a strided view when evenly spaced."""
+    m = starts.size
+    if m == 0:
+        return np.empty((0, width), dtype=np.uint8)
+    if m == 1:
+        return buf[starts[0]:starts[0] + width][None, :]
+    steps = np.diff(starts)
+    if steps[0] > 0 and np.all(steps == steps[0]):
+        base = buf[starts[0]:]
+        return np.lib.stride_tricks.as_strided(
+            base, shape=(m, width), strides=(int(steps[0]), 1), writeable=False
+        )
+    return buf[starts[:, None] + np.arange(width)]
+
+
+@dataclass
+class _Group:
+    layout: Layout
+    log_time: list = field(default_factory=list)
+    chunk: list = field(default_factory=list)
+    record: list = field(default_factory=list)
+    stamp: list = field(default_factory=list)
+    values: dict = field(default_factory=dict)
+
+
+def _extract(group: _Group, rows: np.ndarray, sel_log, sel_chunk, sel_rec) -> None:
+    lay = group.layout
+    e = "<" if lay.little else ">"
+    st = np.ascontiguousarray(rows[:, lay.stamp:lay.stamp + 8])
+    sec = st[:, :4].copy().view(e + "i4").ravel().astype(np.int64)
+    nsec = st[:, 4:].copy().view(e + "u4").ravel().astype(np.int64)
+    group.stamp.append((sec, nsec))
+    group.log_time.append(sel_log)
+    group.chunk.append(sel_chunk)
+    group.record.append(sel_rec)
+    for name, (off, k) in lay.fields.items():
+        if k == 0:
+            arr = np.empty((rows.shape[0], 0))
+        else:
+            arr = np.ascontiguousarray(rows[:, off:off + 8 * k]).view(e + "f8")
+            if not lay.little:
+                arr = arr.astype(np.float64)
+        group.values.setdefault(name, []).append(arr)
+
+
+@dataclass
+class DecodedTopic:
+    """All messages of one topic, in the order ``mcap`` yields them (log time).
+
+    Attributes
+    ----------
+    names : tuple of str
+        Joint names of the first message; every array's columns follow them.
+    log_time : ndarray of int64, shape (M,)
+        MCAP log time in ns.
+    stamp_sec, stamp_nanosec : ndarray of int64, shape (M,)
+        ``header.stamp``.
+    values : dict of str -> ndarray (M, n)
+        Each float64 field, NaN where a message left it empty.
+    present : dict of str -> ndarray of bool (M,)
+        Whether each message filled the field.
+    layouts : int
+        How many distinct layouts the messages had (1 for a regular bag).
+    """
+
+    names: tuple[str, ...]
+    log_time: np.ndarray
+    stamp_sec: np.ndarray
+    stamp_nanosec: np.ndarray
+    values: dict[str, np.ndarray]
+    present: dict[str, np.ndarray]
+    layouts: int
+
+    @property
+    def n_messages(self) -> int:
+        return int(self.log_time.size)
+
+
+class JointNameMismatch(CdrFormatError):
+    """Messages of one topic name different joints."""
+
+
+class TopicDecoder:
+    """Incremental decoder of one channel: :meth:`feed` chunks, then :meth:`finish`.
+
+    Parameters
+    ----------
+    plan : MessagePlan
+        From :func:`plan_for`.
+    """
+
+    def __init__(self, plan: MessagePlan) -> None:
+        self.plan = plan
+        self._groups: list[_Group] = []
+        self._singles: list[_Group] = []
+
+    def feed(self, raw: RawMessages) -> None:
+        """Decode the messages of one chunk."""
+        _decode_chunk(raw, self.plan, self._groups, self._singles)
+
+    def finish(self) -> DecodedTopic:
+        """All messages decoded so far, in log-time order.
+
+        Raises
+        ------
+        CdrFormatError
+            If messages disagree on the joint set or give a field a length
+            other than the joint count.
+        """
+        return _assemble(self._groups + self._singles)
+
+
+def decode(raw_chunks, plan: MessagePlan) -> DecodedTopic:
+    """Decode every message of one channel.
+
+    Parameters
+    ----------
+    raw_chunks : iterable of RawMessages
+        The channel's message records, chunk by chunk.
+    plan : MessagePlan
+        From :func:`plan_for`.
+
+    Raises
+    ------
+    CdrFormatError
+        If a message is malformed (naming the field), or messages disagree on
+        the joint set or give a field a length other than the joint count.
+    """
+    dec = TopicDecoder(plan)
+    for raw in raw_chunks:
+        dec.feed(raw)
+    return dec.finish()
+
+
+def _assemble(groups: list[_Group]) -> DecodedTopic:
+    if not groups:
+        return DecodedTopic((), np.empty(0, np.int64), np.empty(0, np.int64),
+                            np.empty(0, np.int64), {}, {}, 0)
+    canonical = groups[0].layout.names
+    field_names = list(groups[0].layout.fields)
+    n = len(canonical)
+    parts_log, parts_chunk, parts_rec, parts_sec, parts_nsec = [], [], [], [], []
+    parts_val = {f: [] for f in field_names}
+    parts_present = {f: [] for f in field_names}
+    for g in groups:
+        names = g.layout.names
+        if sorted(names) != sorted(canonical) or len(set(names)) != len(names):
+            extra = sorted(set(names) - set(canonical))
+            missing = sorted(set(canonical) - set(names))
+            raise JointNameMismatch(
+                f"messages name different joints (first message {list(canonical)}; another "
+                f"lacks {missing} and adds {extra})" if (extra or missing) else
+                f"a message repeats a joint name: {list(names)}"
+            )
+        perm = [names.index(c) for c in canonical]
+        parts_log += g.log_time
+        parts_chunk += g.chunk
+        parts_rec += g.record
+        parts_sec += [s for s, _ in g.stamp]
+        parts_nsec += [ns for _, ns in g.stamp]
+        for f in field_names:
+            off, k = g.layout.fields[f]
+            m = sum(a.shape[0] for a in g.values[f])
+            if k == 0:
+                parts_val[f].append(np.full((m, n), np.nan))
+                parts_present[f].append(np.zeros(m, dtype=bool))
+                continue
+            if k != len(names):
+                raise CdrFormatError(f"{f} has {k} values for {len(names)} joints")
+            arr = np.concatenate(g.values[f]) if len(g.values[f]) > 1 else g.values[f][0]
+            parts_val[f].append(arr[:, perm] if perm != list(range(n)) else arr)
+            parts_present[f].append(np.ones(m, dtype=bool))
+    log_time = np.concatenate(parts_log).astype(np.int64)
+    order = np.lexsort((np.concatenate(parts_rec), np.concatenate(parts_chunk), log_time))
+    identity = bool(np.all(order == np.arange(order.size)))
+
+    def arrange(parts):
+        a = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        return a if identity else a[order]
+
+    return DecodedTopic(
+        names=canonical,
+        log_time=log_time if identity else log_time[order],
+        stamp_sec=arrange(parts_sec),
+        stamp_nanosec=arrange(parts_nsec),
+        values={f: np.ascontiguousarray(arrange(parts_val[f]), dtype=np.float64) for f in field_names},
+        present={f: arrange(parts_present[f]) for f in field_names},
+        layouts=len(groups),
+    )
+
+
+def _decode_chunk(raw: RawMessages, plan: MessagePlan, groups: list[_Group],
+                  singles: list[_Group]) -> None:
+    buf = raw.buffer
+    starts, lengths = message_spans(raw)
+    remaining = np.arange(starts.size)
+    chunk_ids = np.full(starts.size, raw.chunk_offset, dtype=np.int64)
+
+    def take(group: _Group, idx: np.ndarray) -> np.ndarray:
+        """Decode the messages of ``idx`` that match ``group``; return the rest."""
+        lay = group.layout
+        fits = lengths[idx] >= lay.span
+        cand = idx[fits]
+        if cand.size == 0:
+            return idx
+        rows = _rows(buf, starts[cand], lay.span)
+        ok = np.all(rows[:, lay.struct_cols] == lay.struct_bytes, axis=1)
+        if not ok.any():
+            return idx
+        sel = cand[ok]
+        rows_sel = rows if ok.all() else rows[ok]
+        _extract(group, rows_sel, raw.log_times[sel], chunk_ids[sel], raw.record_offsets[sel])
+        matched = np.zeros(starts.size, dtype=bool)
+        matched[sel] = True
+        return idx[~matched[idx]]
+
+    for g in groups:
+        if remaining.size == 0:
+            return
+        remaining = take(g, remaining)
+    while remaining.size:
+        i = remaining[0]
+        data = buf[starts[i]:starts[i] + lengths[i]].tobytes()
+        lay = walk(data, plan)
+        if len(groups) < MAX_LAYOUTS:
+            g = _Group(lay)
+            groups.append(g)
+            remaining = take(g, remaining)
+        else:
+            # Too many distinct layouts to keep as templates: decode this
+            # message on its own (never matched against later messages).
+            g = _Group(lay)
+            rows = np.frombuffer(data, dtype=np.uint8)[None, : lay.span]
+            _extract(g, rows, raw.log_times[[i]], chunk_ids[[i]], raw.record_offsets[[i]])
+            singles.append(g)
+            remaining = remaining[1:]

@@ -1,0 +1,417 @@
+"""Low-level MCAP access: validation, topics, and raw message records by chunk.
+
+The ``mcap`` library reads the summary section (schemas, channels, chunk
+indexes, statistics). Message records are then located without building one
+Python object per message: each chunk is read and decompressed once, and the
+message index records that follow it give, per channel, the log time and the
+byte offset of every message in the decompressed chunk as two ``uint64``
+arrays. Files without a summary or without message indexes are walked record
+by record (slower, still correct).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from arcollide.errors import LogError
+
+MAGIC = b"\x89MCAP0\r\n"
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+_OP_CHUNK, _OP_MESSAGE_INDEX, _OP_DATA_END, _OP_METADATA = 0x06, 0x07, 0x0F, 0x0C
+# opcode (1) + record length (8) + channel id (2) + sequence (4) + log time (8)
+# + publish time (8): the message payload starts this many bytes into the record.
+MESSAGE_DATA_OFFSET = 31
+_U64 = struct.Struct("<Q")
+_U32 = struct.Struct("<I")
+_U16 = struct.Struct("<H")
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """One MCAP channel: topic, message type and message count."""
+
+    id: int
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema_data: bytes
+    metadata: dict[str, str]
+    message_count: int
+
+
+@dataclass
+class RawMessages:
+    """Message records of one channel inside one decompressed chunk buffer.
+
+    Attributes
+    ----------
+    buffer : ndarray of uint8
+        Decompressed chunk records (or the file itself for unchunked files).
+    record_offsets : ndarray of int64
+        Offset of each message record in ``buffer``.
+    log_times : ndarray of uint64
+        MCAP log time of each message in ns.
+    chunk_offset : int
+        File offset of the chunk, used with ``record_offsets`` to restore the
+        order in which the ``mcap`` reader yields messages.
+    """
+
+    buffer: np.ndarray
+    record_offsets: np.ndarray
+    log_times: np.ndarray
+    chunk_offset: int
+
+
+@dataclass
+class _Scan:
+    channels: dict[int, ChannelInfo] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+
+
+def _prefixed_str(buf, pos: int) -> tuple[str, int]:
+    (n,) = _U32.unpack_from(buf, pos)
+    pos += 4
+    if pos + n > len(buf):
+        raise ValueError("string runs past the end of its record")
+    return bytes(buf[pos:pos + n]).decode("utf-8"), pos + n
+
+
+def _parse_schema(buf, pos: int) -> tuple[int, str, str, bytes]:
+    (sid,) = _U16.unpack_from(buf, pos)
+    name, pos = _prefixed_str(buf, pos + 2)
+    encoding, pos = _prefixed_str(buf, pos)
+    (n,) = _U32.unpack_from(buf, pos)
+    return sid, name, encoding, bytes(buf[pos + 4:pos + 4 + n])
+
+
+def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
+    cid, sid = struct.unpack_from("<HH", buf, pos)
+    topic, pos = _prefixed_str(buf, pos + 4)
+    encoding, pos = _prefixed_str(buf, pos)
+    (map_len,) = _U32.unpack_from(buf, pos)
+    pos += 4
+    end = pos + map_len
+    meta: dict[str, str] = {}
+    while pos < end:
+        key, pos = _prefixed_str(buf, pos)
+        value, pos = _prefixed_str(buf, pos)
+        meta[key] = value
+    return cid, sid, topic, encoding, meta
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unsupported chunk compression '{compression}'")
+
+
+def _parse_chunk(raw: bytes, pos: int = 0) -> tuple[bytes, int, int]:
+    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times."""
+    if raw[pos] != _OP_CHUNK:
+        raise ValueError(f"expected a chunk record, found opcode {raw[pos]:#x}")
+    start, end, usize, _crc = struct.unpack_from("<QQQI", raw, pos + 9)
+    compression, p = _prefixed_str(raw, pos + 9 + 28)
+    (n,) = _U64.unpack_from(raw, p)
+    p += 8
+    if p + n > len(raw):
+        raise ValueError("chunk is cut short")
+    records = _decompress(compression, bytes(raw[p:p + n]), usize)
+    if len(records) != usize:
+        raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
+    return records, start, end
+
+
+class McapFile:
+    """An MCAP file opened for reading joint logs.
+
+    Parameters
+    ----------
+    path : Path
+        The ``.mcap`` file.
+
+    Raises
+    ------
+    LogError
+        Missing file, not an MCAP file (bad magic), truncated (no footer), or
+        an unreadable summary section; always naming the file.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise LogError(f"No such file: {self.path}")
+        self.size = self.path.stat().st_size
+        with open(self.path, "rb") as fh:
+            head = fh.read(len(MAGIC))
+            if head != MAGIC:
+                raise LogError(f"{self.path}: not an MCAP file (bad magic bytes at the start)")
+            fh.seek(max(0, self.size - len(MAGIC)))
+            tail = fh.read(len(MAGIC))
+        if self.size < 2 * len(MAGIC) + 9 + 20 or tail != MAGIC:
+            raise LogError(
+                f"{self.path}: MCAP file is truncated (it ends without the footer, "
+                f"{self.size} bytes; the recording was cut off - `mcap recover` can salvage "
+                f"the complete chunks)"
+            )
+        self._summary = None
+        self._scan: _Scan | None = None
+        self.channels: dict[int, ChannelInfo] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        try:
+            self._load_summary()
+        except LogError:
+            raise
+        except Exception as exc:  # corrupt summary: fall back to reading the data section
+            if isinstance(exc, (MemoryError, KeyboardInterrupt)):
+                raise
+            self._summary = None
+        if self._summary is None or not self._summary.chunk_indexes:
+            self._linear_scan()
+
+    # -- summary ----------------------------------------------------------------
+    def _load_summary(self) -> None:
+        from mcap.reader import SeekingReader
+
+        with open(self.path, "rb") as fh:
+            reader = SeekingReader(fh)
+            summary = reader.get_summary()
+            if summary is None:
+                return
+            metadata = {}
+            for index in summary.metadata_indexes:
+                fh.seek(index.offset)
+                raw = fh.read(index.length)
+                if raw and raw[0] == _OP_METADATA:
+                    name, pos = _prefixed_str(raw, 9)
+                    (map_len,) = _U32.unpack_from(raw, pos)
+                    pos += 4
+                    end = pos + map_len
+                    meta = {}
+                    while pos < end:
+                        k, pos = _prefixed_str(raw, pos)
+                        v, pos = _prefixed_str(raw, pos)
+                        meta[k] = v
+                    metadata[name] = meta
+        counts = dict(summary.statistics.channel_message_counts) if summary.statistics else None
+        if counts is None and summary.chunk_indexes:
+            # No statistics record: message counts come from the message indexes.
+            counts = self._count_from_indexes(summary)
+        self._summary = summary
+        self.metadata = metadata
+        for cid, ch in summary.channels.items():
+            schema = summary.schemas.get(ch.schema_id)
+            self.channels[cid] = ChannelInfo(
+                id=cid, topic=ch.topic, message_encoding=ch.message_encoding,
+                schema_name=schema.name if schema else "",
+                schema_encoding=schema.encoding if schema else "",
+                schema_data=bytes(schema.data) if schema else b"",
+                metadata=dict(ch.metadata), message_count=int((counts or {}).get(cid, 0)),
+            )
+
+    def _count_from_indexes(self, summary) -> dict[int, int]:
+        counts: dict[int, int] = {}
+        with open(self.path, "rb") as fh:
+            for ci in summary.chunk_indexes:
+                for cid, off in ci.message_index_offsets.items():
+                    fh.seek(off + 9 + 2)
+                    (n,) = _U32.unpack(fh.read(4))
+                    counts[cid] = counts.get(cid, 0) + n // 16
+        return counts
+
+    # -- linear scan (no summary) ---------------------------------------------
+    def _linear_scan(self) -> None:
+        """Read channels, schemas and message positions by walking every record."""
+        data = self.path.read_bytes()
+        schemas: dict[int, tuple[str, str, bytes]] = {}
+        channels: dict[int, tuple[int, str, str, dict[str, str]]] = {}
+        counts: dict[int, int] = {}
+        per_buffer: list[tuple[bytes, int, dict[int, list[tuple[int, int]]]]] = []
+
+        def walk(buf: bytes, base: int, top: bool) -> None:
+            pos = len(MAGIC) if top else 0
+            end = len(buf) - (len(MAGIC) if top else 0)
+            found: dict[int, list[tuple[int, int]]] = {}
+            while pos + 9 <= end:
+                op = buf[pos]
+                (length,) = _U64.unpack_from(buf, pos + 1)
+                body = pos + 9
+                if body + length > end:
+                    raise LogError(f"{self.path}: MCAP record at byte {base + pos} runs past the end "
+                                   f"of the file (truncated or corrupt)")
+                if op == _OP_SCHEMA:
+                    sid, name, enc, sdata = _parse_schema(buf, body)
+                    schemas[sid] = (name, enc, sdata)
+                elif op == _OP_CHANNEL:
+                    cid, sid, topic, enc, meta = _parse_channel(buf, body)
+                    channels[cid] = (sid, topic, enc, meta)
+                elif op == _OP_MESSAGE:
+                    cid, _seq, log_time = struct.unpack_from("<HIQ", buf, body)
+                    found.setdefault(cid, []).append((log_time, pos))
+                    counts[cid] = counts.get(cid, 0) + 1
+                elif op == _OP_CHUNK and top:
+                    records, _s, _e = _parse_chunk(buf, pos)
+                    walk(records, base + pos, top=False)
+                elif op == _OP_METADATA and top:
+                    name, p = _prefixed_str(buf, body)
+                    (map_len,) = _U32.unpack_from(buf, p)
+                    p += 4
+                    stop = p + map_len
+                    meta = {}
+                    while p < stop:
+                        k, p = _prefixed_str(buf, p)
+                        v, p = _prefixed_str(buf, p)
+                        meta[k] = v
+                    self.metadata[name] = meta
+                elif op == _OP_FOOTER and top:
+                    break
+                pos = body + length
+            if found:
+                per_buffer.append((buf, base, found))
+
+        try:
+            walk(data, 0, top=True)
+        except LogError:
+            raise
+        except (ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
+            raise LogError(f"{self.path}: corrupt MCAP data ({exc})") from None
+        except Exception as exc:  # zstd/lz4 errors have no common base class
+            raise LogError(f"{self.path}: corrupt MCAP chunk ({exc})") from None
+        for cid, (sid, topic, enc, meta) in channels.items():
+            name, senc, sdata = schemas.get(sid, ("", "", b""))
+            self.channels[cid] = ChannelInfo(
+                id=cid, topic=topic, message_encoding=enc, schema_name=name,
+                schema_encoding=senc, schema_data=sdata, metadata=meta,
+                message_count=counts.get(cid, 0),
+            )
+        self._scan = _Scan()
+        self._linear_buffers = per_buffer
+
+    # -- public ---------------------------------------------------------------
+    def channels_on(self, topic: str) -> list[ChannelInfo]:
+        """Channels publishing ``topic`` (normally one)."""
+        return [c for c in self.channels.values() if c.topic == topic]
+
+    def topic_list(self) -> list[str]:
+        """Topics in the file, sorted."""
+        return sorted({c.topic for c in self.channels.values()})
+
+    def iter_raw(self, channel_ids: set[int]):
+        """Yield ``{channel_id: RawMessages}`` per chunk, for the given channels.
+
+        Raises
+        ------
+        LogError
+            If a chunk or its message index cannot be read.
+        """
+        if self._summary is None or not self._summary.chunk_indexes:
+            for buf, base, found in self._linear_buffers:
+                arr = np.frombuffer(buf, dtype=np.uint8)
+                out = {}
+                for cid, items in found.items():
+                    if cid in channel_ids:
+                        lt = np.array([i[0] for i in items], dtype=np.uint64)
+                        off = np.array([i[1] for i in items], dtype=np.int64)
+                        out[cid] = RawMessages(arr, off, lt, base)
+                if out:
+                    yield out
+            return
+        chunks = sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        with open(self.path, "rb") as fh:
+            for ci in chunks:
+                indexed = ci.message_index_offsets
+                if indexed and not (channel_ids & set(indexed)):
+                    continue
+                try:
+                    out = self._read_chunk(fh, ci, channel_ids)
+                except LogError:
+                    raise
+                except (ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
+                    raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
+                                   f"{ci.chunk_start_offset} ({exc})") from None
+                except Exception as exc:  # zstd/lz4 errors have no common base class
+                    if isinstance(exc, (MemoryError, KeyboardInterrupt)):
+                        raise
+                    raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
+                                   f"{ci.chunk_start_offset} ({exc})") from None
+                if out:
+                    yield out
+
+    def _read_chunk(self, fh, ci, channel_ids: set[int]) -> dict[int, RawMessages]:
+        fh.seek(ci.chunk_start_offset)
+        raw = fh.read(ci.chunk_length + ci.message_index_length)
+        if len(raw) < ci.chunk_length:
+            raise LogError(f"{self.path}: MCAP file is truncated inside the chunk at byte "
+                           f"{ci.chunk_start_offset}")
+        records, _s, _e = _parse_chunk(raw[:ci.chunk_length])
+        buf = np.frombuffer(records, dtype=np.uint8)
+        out: dict[int, RawMessages] = {}
+        if ci.message_index_offsets:
+            for cid, off in ci.message_index_offsets.items():
+                if cid not in channel_ids:
+                    continue
+                p = off - ci.chunk_start_offset
+                if not ci.chunk_length <= p < len(raw) - 15 or raw[p] != _OP_MESSAGE_INDEX:
+                    raise ValueError("message index offset does not point at a message index")
+                (n,) = _U32.unpack_from(raw, p + 9 + 2)
+                pairs = np.frombuffer(raw, dtype="<u8", count=n // 8, offset=p + 9 + 2 + 4)
+                pairs = pairs.reshape(-1, 2)
+                offsets = pairs[:, 1].astype(np.int64)
+                if offsets.size and (offsets.max() + MESSAGE_DATA_OFFSET > buf.size or offsets.min() < 0):
+                    raise ValueError("message index points outside its chunk")
+                out[cid] = RawMessages(buf, offsets, pairs[:, 0].astype(np.uint64),
+                                       ci.chunk_start_offset)
+            return out
+        # No message index: walk the chunk's records.
+        found: dict[int, list[tuple[int, int]]] = {}
+        pos, end = 0, len(records)
+        while pos + 9 <= end:
+            op = records[pos]
+            (length,) = _U64.unpack_from(records, pos + 1)
+            if op == _OP_MESSAGE:
+                cid, _seq, log_time = struct.unpack_from("<HIQ", records, pos + 9)
+                if cid in channel_ids:
+                    found.setdefault(cid, []).append((log_time, pos))
+            pos += 9 + length
+        for cid, items in found.items():
+            out[cid] = RawMessages(
+                buf, np.array([i[1] for i in items], dtype=np.int64),
+                np.array([i[0] for i in items], dtype=np.uint64), ci.chunk_start_offset,
+            )
+        return out
+
+
+def message_spans(raw: RawMessages) -> tuple[np.ndarray, np.ndarray]:
+    """Payload offset and length (bytes) of each message record in ``raw.buffer``.
+
+    Raises
+    ------
+    ValueError
+        If an offset does not point at a message record of consistent length.
+    """
+    buf, off = raw.buffer, raw.record_offsets
+    if off.size == 0:
+        return off, off
+    if np.any(buf[off] != _OP_MESSAGE):
+        raise ValueError("message index points at something that is not a message record")
+    idx = off[:, None] + np.arange(1, 9)
+    lengths = buf[idx].view("<u8").ravel().astype(np.int64)
+    data_len = lengths - (MESSAGE_DATA_OFFSET - 9)
+    if np.any(data_len < 0) or np.any(off + 9 + lengths > buf.size):
+        raise ValueError("message record runs past the end of its chunk")
+    return off + MESSAGE_DATA_OFFSET, data_len
+
+
+__all__ = ["ChannelInfo", "McapFile", "RawMessages", "message_spans", "MAGIC"]

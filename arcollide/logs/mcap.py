@@ -1,0 +1,551 @@
+"""ROS 2 bags in MCAP storage: fast reader and deterministic writer.
+
+Reading
+-------
+State comes from a ``sensor_msgs/msg/JointState`` topic (default
+``/joint_states``), target from a ``sensor_msgs/msg/JointState`` topic
+(default ``/joint_commands``: ``velocity`` is the target velocity,
+``position`` the target position) or a
+``control_msgs/msg/JointTrajectoryControllerState`` topic (its ``reference``,
+or ``desired`` where ``reference`` is empty or absent, as older
+joint_trajectory_controller versions publish it).
+
+* Sample time: ``header.stamp``; a message whose stamp is exactly zero (a
+  publisher that never set it) uses its MCAP log time instead.
+* Messages are taken in the order the ``mcap`` reader yields them (log time,
+  then position in the file). Stamps that go backwards in that order are an
+  error; a stamp equal to the previous one is a duplicate: the first is kept
+  and the count is in ``metadata["duplicate_stamps_dropped"]``.
+* Empty ``velocity`` in every message: velocity is differentiated from
+  position (see :func:`arcollide.logs.derivative.differentiate`), recorded as
+  ``metadata["velocity_source"] = "differentiated"``.
+* Target on its own clock: each target joint signal is linearly interpolated
+  at the state sample times; before the first and after the last target
+  sample the first/last target value is held
+  (``metadata["target_alignment"]``).
+
+Writing
+-------
+:func:`write_mcap` writes what ``ros2 bag record -s mcap`` writes: profile
+``ros2``, schema encoding ``ros2msg`` with rosbag2's concatenated definition,
+message encoding ``cdr``, zstd chunks with message indexes and a summary,
+channel metadata ``offered_qos_profiles``, and a ``rosbag2`` metadata record
+with the bag's ``serialized_metadata``. Log times are the stamps (no wall
+clock anywhere), so the same log always gives the same bytes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from arcollide._fileio import atomic_path
+from arcollide.errors import LogError
+from arcollide.logs import msgdefs
+from arcollide.logs._cdr import CdrFormatError, DecodedTopic, TopicDecoder, plan_for
+from arcollide.logs._mcapfile import ChannelInfo, McapFile
+from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
+from arcollide.logs.jointlog import JointLog
+
+DEFAULT_STATE_TOPIC = "/joint_states"
+DEFAULT_TARGET_TOPIC = "/joint_commands"
+JOINT_STATE_TYPES = ("sensor_msgs/msg/JointState", "sensor_msgs/JointState")
+JTC_STATE_TYPES = (
+    "control_msgs/msg/JointTrajectoryControllerState",
+    "control_msgs/JointTrajectoryControllerState",
+)
+
+# What rosbag2 (Humble) stores as a channel's offered QoS: reliable,
+# volatile, keep-last, infinite deadline/lifespan/lease.
+_QOS_YAML = (
+    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n"
+    "  deadline:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  avoid_ros_namespace_conventions: false"
+)
+
+
+# -- reading ---------------------------------------------------------------------
+
+def _type_ok(ch: ChannelInfo, types: Sequence[str]) -> bool:
+    return ch.schema_name in types and ch.message_encoding == "cdr"
+
+
+def _describe(ch: ChannelInfo) -> str:
+    kind = ch.schema_name or "<no schema>"
+    if ch.message_encoding != "cdr":
+        kind += f" ({ch.message_encoding} encoded)"
+    return kind
+
+
+def _topic_channels(f: McapFile, topic: str, types: Sequence[str], role: str) -> list[ChannelInfo]:
+    chans = f.channels_on(topic)
+    if not chans:
+        topics = f.topic_list()
+        there = ", ".join(topics) if topics else "none (the recording is empty)"
+        raise LogError(f"{f.path}: {role} topic {topic} is not in the file; topics there: {there}")
+    good = [c for c in chans if _type_ok(c, types)]
+    if not good:
+        found = ", ".join(sorted({_describe(c) for c in chans}))
+        want = " or ".join(t for t in types if "/msg/" in t)
+        raise LogError(f"{f.path}: {role} topic {topic} has type {found}, expected {want} (cdr)")
+    return good
+
+
+def _plan(f: McapFile, ch: ChannelInfo):
+    try:
+        text = ch.schema_data.decode("utf-8") if ch.schema_encoding == "ros2msg" else ""
+        return plan_for(ch.schema_name, text)
+    except (CdrFormatError, UnicodeDecodeError) as exc:
+        raise LogError(f"{f.path}: {ch.topic}: {exc}") from None
+
+
+def _stamps_ns(dec: DecodedTopic) -> np.ndarray:
+    ns = dec.stamp_sec * 1_000_000_000 + dec.stamp_nanosec
+    unset = (dec.stamp_sec == 0) & (dec.stamp_nanosec == 0)
+    return np.where(unset, dec.log_time, ns)
+
+
+def _monotonic(path: Path, topic: str, t_ns: np.ndarray) -> np.ndarray:
+    """Boolean mask dropping duplicate stamps; raise if time goes backwards."""
+    steps = np.diff(t_ns)
+    if steps.size and steps.min() < 0:
+        i = int(np.argmax(steps < 0))
+        raise LogError(
+            f"{path}: time goes backwards on {topic} at message {i + 1} "
+            f"({t_ns[i] / 1e9:.9f} s -> {t_ns[i + 1] / 1e9:.9f} s)"
+        )
+    return np.concatenate(([True], steps != 0))
+
+
+def _match_joints(path: Path, where: str, names: Sequence[str], wanted: Sequence[str]) -> list[int]:
+    missing = [n for n in wanted if n not in names]
+    if missing:
+        extra = [n for n in names if n not in wanted]
+        raise LogError(
+            f"{path}: joint names on {where} do not match the robot model: missing {missing}"
+            + (f", not in the model {extra}" if extra else "")
+        )
+    return [list(names).index(n) for n in wanted]
+
+
+def _require_all(path: Path, topic: str, dec: DecodedTopic, name: str) -> str:
+    """'all', 'none' or raise when only some messages fill field ``name``."""
+    present = dec.present[name]
+    if present.all():
+        return "all"
+    if not present.any():
+        return "none"
+    i = int(np.argmin(present))
+    raise LogError(f"{path}: {topic}: {name} is empty in message {i} but not in others")
+
+
+def resolve_target_topic(f: McapFile, target_topic: str | None) -> str | None:
+    """Target topic to read: the given one, the default, or the only controller state.
+
+    ``None`` asks for the default: ``/joint_commands`` if present, else the one
+    ``JointTrajectoryControllerState`` topic if there is exactly one, else no
+    target.
+    """
+    if target_topic is not None:
+        return target_topic
+    if f.channels_on(DEFAULT_TARGET_TOPIC):
+        return DEFAULT_TARGET_TOPIC
+    jtc = sorted({c.topic for c in f.channels.values() if _type_ok(c, JTC_STATE_TYPES)})
+    return jtc[0] if len(jtc) == 1 else None
+
+
+def read_mcap(
+    path: str | Path,
+    state_topic: str | None = None,
+    target_topic: str | None = None,
+    joints: Sequence[str] | None = None,
+    velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+) -> JointLog:
+    """Read joint state and target from a ROS 2 MCAP bag.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file.
+    state_topic : str, optional
+        ``sensor_msgs/msg/JointState`` topic; default ``/joint_states``.
+    target_topic : str, optional
+        Target topic (JointState or JointTrajectoryControllerState). Given
+        explicitly it must exist; ``None`` takes the default if there is one
+        (see :func:`resolve_target_topic`).
+    joints : sequence of str, optional
+        Joint names wanted, in order (the robot model's). Joints of the file
+        not listed are dropped and named in ``metadata["extra_joints"]``.
+    velocity_cutoff_hz : float
+        Low-pass cutoff in Hz used when velocity must be differentiated.
+
+    Returns
+    -------
+    JointLog
+        t [s] (the bag's own clock), q [rad], dq [rad/s], tau [N m] (the
+        ``effort`` field as recorded), dq_ref [rad/s] and q_ref [rad] when the
+        target has them.
+
+    Raises
+    ------
+    LogError
+        Missing/invalid/truncated file, absent topic (listing the topics
+        present), wrong message type, joints not matching ``joints``, empty
+        topic, time going backwards, or NaN/Inf values; one line naming the file.
+    """
+    path = Path(path)
+    state_topic = state_topic or DEFAULT_STATE_TOPIC
+    f = McapFile(path)
+    state_chans = _topic_channels(f, state_topic, JOINT_STATE_TYPES, "state")
+    target = resolve_target_topic(f, target_topic)
+    target_chans: list[ChannelInfo] = []
+    if target is not None:
+        if target == state_topic:
+            raise LogError(f"{path}: target topic {target} is the state topic")
+        target_chans = _topic_channels(f, target, JOINT_STATE_TYPES + JTC_STATE_TYPES, "target")
+        kinds = {c.schema_name.replace("/msg/", "/") for c in target_chans}
+        if len(kinds) > 1:
+            raise LogError(f"{path}: target topic {target} mixes message types {sorted(kinds)}")
+
+    state_dec = TopicDecoder(_plan(f, state_chans[0]))
+    target_dec = TopicDecoder(_plan(f, target_chans[0])) if target_chans else None
+    state_ids = {c.id for c in state_chans}
+    target_ids = {c.id for c in target_chans}
+    try:
+        for chunk in f.iter_raw(state_ids | target_ids):
+            for cid, raw in chunk.items():
+                if cid in state_ids:
+                    state_dec.feed(raw)
+                elif target_dec is not None:
+                    target_dec.feed(raw)
+        state = state_dec.finish()
+    except CdrFormatError as exc:
+        raise LogError(f"{path}: cannot decode {state_topic} or {target}: {exc}") from None
+    except (ValueError, IndexError) as exc:
+        raise LogError(f"{path}: corrupt message data ({exc})") from None
+    if state.n_messages == 0:
+        raise LogError(f"{path}: state topic {state_topic} has no messages (empty log)")
+
+    names = list(state.names)
+    if not names:
+        raise LogError(f"{path}: messages on {state_topic} name no joints")
+    cols = list(range(len(names))) if joints is None else _match_joints(path, state_topic, names, joints)
+    out_names = [names[c] for c in cols]
+    if _require_all(path, state_topic, state, "position") != "all":
+        raise LogError(f"{path}: {state_topic}: position is empty")
+    if _require_all(path, state_topic, state, "effort") != "all":
+        raise LogError(f"{path}: {state_topic}: effort is empty; arcollide needs the motor torque")
+    velocity_kind = _require_all(path, state_topic, state, "velocity")
+
+    t_ns = _stamps_ns(state)
+    keep = _monotonic(path, state_topic, t_ns)
+    dropped = int((~keep).sum())
+
+    def pick(a: np.ndarray) -> np.ndarray:
+        a = a if cols == list(range(len(names))) else a[:, cols]
+        return a if dropped == 0 else a[keep]
+
+    t_ns = t_ns[keep]
+    t = t_ns / 1e9
+    q = pick(state.values["position"])
+    tau = pick(state.values["effort"])
+    meta: dict = {
+        "format": "mcap",
+        "state_topic": state_topic,
+        "state_messages": state.n_messages,
+        "file_joint_names": names,
+        "duplicate_stamps_dropped": dropped,
+        "topics": [
+            {"topic": c.topic, "type": c.schema_name, "encoding": c.message_encoding,
+             "messages": c.message_count}
+            for c in sorted(f.channels.values(), key=lambda c: (c.topic, c.id))
+        ],
+        "decoder_layouts": state.layouts,
+    }
+    if joints is not None:
+        meta["extra_joints"] = [n for n in names if n not in out_names]
+    _check_finite(path, state_topic, t, {"position": q, "effort": tau}, out_names)
+    if velocity_kind == "all":
+        dq = pick(state.values["velocity"])
+        _check_finite(path, state_topic, t, {"velocity": dq}, out_names)
+        meta["velocity_source"] = "recorded"
+    else:
+        dq, how = differentiate(t, q, cutoff_hz=velocity_cutoff_hz)
+        meta["velocity_source"] = "differentiated"
+        meta["velocity_filter"] = how
+
+    dq_ref = q_ref = None
+    if target_dec is not None:
+        try:
+            tdec = target_dec.finish()
+        except CdrFormatError as exc:
+            raise LogError(f"{path}: cannot decode {target}: {exc}") from None
+        meta["target_topic"] = target
+        meta["target_type"] = target_chans[0].schema_name
+        meta["target_messages"] = tdec.n_messages
+        if tdec.n_messages == 0:
+            if target_topic is not None:
+                raise LogError(f"{path}: target topic {target} has no messages")
+            meta["target_topic"] = None
+        else:
+            dq_ref, q_ref = _target(path, target, tdec, out_names, t_ns, meta)
+    else:
+        meta["target_topic"] = None
+    try:
+        return JointLog(t=t, q=q, dq=dq, tau=tau, joint_names=tuple(out_names), dq_ref=dq_ref,
+                        q_ref=q_ref, source=path, metadata=meta)
+    except LogError as exc:
+        raise LogError(str(exc)) from None
+
+
+def _check_finite(path: Path, topic: str, t: np.ndarray, arrays: dict, names: Sequence[str]) -> None:
+    for key, arr in arrays.items():
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise LogError(
+                f"{path}: {topic}: {key} of joint {names[j]} is {arr[i, j]} at t={t[i]:.6f} s "
+                f"(sample {i}); {int(bad.sum())} non-finite values in all"
+            )
+
+
+def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_ns: np.ndarray,
+            meta: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Target velocity and position aligned to the state stamps ``t_ns``."""
+    if "position" in dec.values:  # JointState target
+        pos_key, vel_key = "position", "velocity"
+        pos, vel = dec.values["position"], dec.values["velocity"]
+        pos_present, vel_present = dec.present["position"], dec.present["velocity"]
+    else:  # JointTrajectoryControllerState: reference, else desired
+        ref = "reference" if "reference.positions" in dec.values else None
+        des = "desired" if "desired.positions" in dec.values else None
+        pos_key, vel_key = "reference.positions", "reference.velocities"
+
+        def choose(kind: str):
+            a_key = f"{ref}.{kind}" if ref else None
+            b_key = f"{des}.{kind}" if des else None
+            if a_key and b_key:
+                use_a = dec.present[a_key]
+                vals = np.where(use_a[:, None], dec.values[a_key], dec.values[b_key])
+                return vals, use_a | dec.present[b_key]
+            key = a_key or b_key
+            return dec.values[key], dec.present[key]
+
+        pos, pos_present = choose("positions")
+        vel, vel_present = choose("velocities")
+    cols = _match_joints(path, topic, dec.names, names)
+    tt_ns = _stamps_ns(dec)
+    keep = _monotonic(path, topic, tt_ns)
+    out = []
+    for vals, present, key in ((vel, vel_present, vel_key), (pos, pos_present, pos_key)):
+        if not present.any():
+            out.append(None)
+            continue
+        if not present.all():
+            i = int(np.argmin(present))
+            raise LogError(f"{path}: {topic}: {key} is empty in message {i} but not in others")
+        v = vals[:, cols][keep]
+        tt = tt_ns[keep]
+        bad = ~np.isfinite(v)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise LogError(f"{path}: {topic}: {key} of joint {names[j]} is {v[i, j]} "
+                           f"at t={tt[i] / 1e9:.6f} s")
+        if tt.size == t_ns.size and np.array_equal(tt, t_ns):
+            out.append(np.ascontiguousarray(v))
+            meta["target_alignment"] = "same stamps as state"
+        else:
+            # Interpolate on times relative to the first state sample so the
+            # float64 conversion keeps sub-microsecond resolution.
+            x = (t_ns - t_ns[0]) / 1e9
+            xp = (tt - t_ns[0]) / 1e9
+            out.append(np.column_stack([np.interp(x, xp, v[:, j]) for j in range(v.shape[1])]))
+            meta["target_alignment"] = "linear interpolation at state stamps, held outside"
+    meta["target_has_velocity"] = out[0] is not None
+    meta["target_has_position"] = out[1] is not None
+    return out[0], out[1]
+
+
+# -- writing ---------------------------------------------------------------------
+
+def _seconds_to_ns(log: JointLog, path: Path) -> np.ndarray:
+    ns = np.round(log.t * 1e9)
+    if ns[0] < 0:
+        raise LogError(f"{path}: cannot store negative times in MCAP (log starts at {log.t[0]} s)")
+    if ns[-1] >= 2**31 * 1e9:
+        raise LogError(f"{path}: time {log.t[-1]} s does not fit a ROS stamp (int32 seconds)")
+    ns = ns.astype(np.int64)
+    if np.any(np.diff(ns) <= 0):
+        raise LogError(f"{path}: samples closer than 1 ns cannot be stored in MCAP")
+    return ns
+
+
+def _rosbag2_metadata(path: Path, topics: list[tuple[str, str, int]], start_ns: int,
+                      end_ns: int) -> str:
+    """The YAML rosbag2 stores under ``serialized_metadata`` (bag format 5)."""
+    total = sum(n for _, _, n in topics)
+    lines = [
+        "rosbag2_bagfile_information:",
+        "  version: 5",
+        "  storage_identifier: mcap",
+        "  duration:",
+        f"    nanoseconds: {end_ns - start_ns}",
+        "  starting_time:",
+        f"    nanoseconds_since_epoch: {start_ns}",
+        f"  message_count: {total}",
+        "  topics_with_message_count:",
+    ]
+    qos = _QOS_YAML.replace("\n", "\\n")
+    for name, ros_type, count in topics:
+        lines += [
+            "    - topic_metadata:",
+            f"        name: {name}",
+            f"        type: {ros_type}",
+            "        serialization_format: cdr",
+            f"        offered_qos_profiles: \"{qos}\"",
+            f"      message_count: {count}",
+        ]
+    lines += [
+        '  compression_format: ""',
+        '  compression_mode: ""',
+        "  relative_file_paths:",
+        f"    - {path.name}",
+        "  files:",
+        f"    - path: {path.name}",
+        "      starting_time:",
+        f"        nanoseconds_since_epoch: {start_ns}",
+        "      duration:",
+        f"        nanoseconds: {end_ns - start_ns}",
+        f"      message_count: {total}",
+    ]
+    return "\n".join(lines)
+
+
+def write_mcap(
+    log: JointLog,
+    path: str | Path,
+    state_topic: str = DEFAULT_STATE_TOPIC,
+    target_topic: str = DEFAULT_TARGET_TOPIC,
+    target_type: str = "joint_state",
+    chunk_size: int = 768 * 1024,
+) -> Path:
+    """Write a log as a ROS 2 MCAP bag, deterministically.
+
+    Parameters
+    ----------
+    log : JointLog
+        Must start at t >= 0 s (MCAP log times are unsigned ns).
+    path : str or Path
+        Output ``.mcap``; written atomically.
+    state_topic, target_topic : str
+        Topic names. The target is written only if the log has ``dq_ref`` or
+        ``q_ref``.
+    target_type : {"joint_state", "controller_state"}
+        ``sensor_msgs/msg/JointState`` (position = q_ref, velocity = dq_ref) or
+        ``control_msgs/msg/JointTrajectoryControllerState`` (``reference`` and
+        the deprecated ``desired`` = target, ``feedback``/``actual`` = state,
+        ``error`` = their difference).
+    chunk_size : int
+        Uncompressed chunk size in bytes (rosbag2's default is 768 KiB).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from mcap.writer import CompressionType
+    from mcap_ros2.writer import Writer
+
+    path = Path(path)
+    if target_type not in ("joint_state", "controller_state"):
+        raise LogError(f"{path}: unknown target_type {target_type!r}")
+    ns = _seconds_to_ns(log, path)
+    names = list(log.joint_names)
+    has_target = log.dq_ref is not None or log.q_ref is not None
+    n = len(ns)
+    q, dq, tau = log.q.tolist(), log.dq.tolist(), log.tau.tolist()
+    q_ref = log.q_ref.tolist() if log.q_ref is not None else None
+    dq_ref = log.dq_ref.tolist() if log.dq_ref is not None else None
+    secs = (ns // 1_000_000_000).tolist()
+    nsecs = (ns % 1_000_000_000).tolist()
+    ns_list = ns.tolist()
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        writer = Writer(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        state_schema = writer.register_msgdef(msgdefs.JOINT_STATE, msgdefs.full_text(msgdefs.JOINT_STATE))
+        _register_channel(writer, state_topic, state_schema)
+        target_schema = None
+        target_ros_type = msgdefs.JOINT_STATE if target_type == "joint_state" else msgdefs.JTC_STATE
+        if has_target:
+            if target_type == "joint_state":
+                target_schema = state_schema
+            else:
+                target_schema = writer.register_msgdef(msgdefs.JTC_STATE, msgdefs.full_text(msgdefs.JTC_STATE))
+            _register_channel(writer, target_topic, target_schema)
+        for i in range(n):
+            header = {"stamp": {"sec": secs[i], "nanosec": nsecs[i]}, "frame_id": ""}
+            writer.write_message(
+                state_topic, state_schema,
+                {"header": header, "name": names, "position": q[i], "velocity": dq[i], "effort": tau[i]},
+                log_time=ns_list[i], publish_time=ns_list[i],
+            )
+            if not has_target:
+                continue
+            pos = q_ref[i] if q_ref is not None else []
+            vel = dq_ref[i] if dq_ref is not None else []
+            if target_type == "joint_state":
+                msg = {"header": header, "name": names, "position": pos, "velocity": vel, "effort": []}
+            else:
+                zero = {"sec": 0, "nanosec": 0}
+                point = {"positions": pos, "velocities": vel, "accelerations": [], "effort": [],
+                         "time_from_start": zero}
+                fb = {"positions": q[i], "velocities": dq[i], "accelerations": [], "effort": [],
+                      "time_from_start": zero}
+                err = {
+                    "positions": [a - b for a, b in zip(pos, q[i])] if pos else [],
+                    "velocities": [a - b for a, b in zip(vel, dq[i])] if vel else [],
+                    "accelerations": [], "effort": [], "time_from_start": zero,
+                }
+                empty = {"positions": [], "velocities": [], "accelerations": [], "effort": [],
+                         "time_from_start": zero}
+                md = {"transforms": [], "velocities": [], "accelerations": [], "time_from_start": zero}
+                msg = {
+                    "header": header, "joint_names": names, "reference": point, "feedback": fb,
+                    "error": err, "output": empty, "desired": point, "actual": fb,
+                    "multi_dof_joint_names": [], "multi_dof_reference": md, "multi_dof_feedback": md,
+                    "multi_dof_error": md, "multi_dof_output": md, "multi_dof_desired": md,
+                    "multi_dof_actual": md,
+                }
+            writer.write_message(target_topic, target_schema, msg, log_time=ns_list[i],
+                                 publish_time=ns_list[i])
+        topics = [(state_topic, msgdefs.JOINT_STATE, n)]
+        if has_target:
+            topics.append((target_topic, target_ros_type, n))
+        writer.add_metadata("rosbag2", {
+            "serialized_metadata": _rosbag2_metadata(path, topics, ns_list[0], ns_list[-1]),
+            "ROS_DISTRO": "humble",
+        })
+        writer.finish()
+    return path
+
+
+def _register_channel(writer, topic: str, schema) -> None:
+    """Register ``topic`` with rosbag2's channel metadata (offered QoS).
+
+    ``mcap_ros2.writer.Writer`` registers channels itself, without metadata,
+    on the first message of a topic; registering first through its
+    underlying ``mcap`` writer gives the channel the metadata rosbag2 writes.
+    Without those attributes (another library version) the library's own
+    registration is used and the channel simply has no metadata.
+    """
+    inner = getattr(writer, "_writer", None)
+    ids = getattr(writer, "_channel_ids", None)
+    if inner is None or not isinstance(ids, dict):
+        return
+    ids[topic] = inner.register_channel(
+        topic=topic, message_encoding="cdr", schema_id=schema.id,
+        metadata={"offered_qos_profiles": _QOS_YAML},
+    )

@@ -1,0 +1,253 @@
+"""CSV and Parquet logs (DESIGN.md section 2).
+
+One row per sample: ``t`` [s], then per joint ``J``: ``q_J`` [rad], ``dq_J``
+[rad/s], ``tau_J`` [N m], and optionally ``dq_ref_J`` [rad/s], ``q_ref_J``
+[rad]. The writers put the columns in that order, joint by joint; the readers
+accept any order. Joint names come from the ``tau_`` columns (``tau_`` is the
+one prefix no other column starts with), in the order those columns appear.
+
+Both formats round-trip exactly: CSV numbers are written as the shortest
+text that reads back to the same float64 (what ``repr`` prints) and parsed
+with a correctly rounding parser; Parquet stores the float64 bits. Parquet
+files also keep the joint order and the log's JSON-serializable metadata in
+the schema metadata under ``arcollide``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from arcollide._fileio import atomic_path
+from arcollide.errors import LogError
+from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
+from arcollide.logs.jointlog import JointLog
+
+_SIGNALS = ("q", "dq", "tau", "dq_ref", "q_ref")
+
+
+def column_names(log: JointLog) -> list[str]:
+    """Columns the writers produce for ``log``, in order."""
+    cols = ["t"]
+    for name in log.joint_names:
+        cols += [f"q_{name}", f"dq_{name}", f"tau_{name}"]
+        if log.dq_ref is not None:
+            cols.append(f"dq_ref_{name}")
+        if log.q_ref is not None:
+            cols.append(f"q_ref_{name}")
+    return cols
+
+
+def _table(log: JointLog):
+    import pyarrow as pa
+
+    arrays = {"t": log.t}
+    for j, name in enumerate(log.joint_names):
+        arrays[f"q_{name}"] = log.q[:, j]
+        arrays[f"dq_{name}"] = log.dq[:, j]
+        arrays[f"tau_{name}"] = log.tau[:, j]
+        if log.dq_ref is not None:
+            arrays[f"dq_ref_{name}"] = log.dq_ref[:, j]
+        if log.q_ref is not None:
+            arrays[f"q_ref_{name}"] = log.q_ref[:, j]
+    return pa.table({k: pa.array(np.ascontiguousarray(v), type=pa.float64()) for k, v in arrays.items()})
+
+
+def write_csv(log: JointLog, path: str | Path) -> Path:
+    """Write ``log`` as CSV (atomically). Returns the path."""
+    import pyarrow.csv as pacsv
+
+    path = Path(path)
+    table = _table(log)
+    header = io.StringIO()
+    csv.writer(header, lineterminator="\n").writerow(table.column_names)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(header.getvalue().encode("utf-8"))
+            pacsv.write_csv(table, fh, pacsv.WriteOptions(include_header=False))
+    return path
+
+
+def write_parquet(log: JointLog, path: str | Path) -> Path:
+    """Write ``log`` as Parquet (atomically). Returns the path."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    table = _table(log)
+    meta = {"joint_names": list(log.joint_names), "metadata": _jsonable(log.metadata)}
+    table = table.replace_schema_metadata({"arcollide": json.dumps(meta, sort_keys=True)})
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
+    return path
+
+
+def _jsonable(meta: dict) -> dict:
+    out = {}
+    for k, v in meta.items():
+        try:
+            json.dumps(v)
+        except (TypeError, ValueError):
+            continue
+        out[str(k)] = v
+    return out
+
+
+def _split_columns(path: Path, columns: list[str]) -> tuple[list[str], dict[str, bool], list[str]]:
+    if "t" not in columns:
+        raise LogError(f"{path}: no 't' column (columns: {', '.join(columns[:8])}"
+                       f"{', ...' if len(columns) > 8 else ''})")
+    if len(set(columns)) != len(columns):
+        dup = sorted({c for c in columns if columns.count(c) > 1})
+        raise LogError(f"{path}: repeated columns {dup}")
+    names = [c[len("tau_"):] for c in columns if c.startswith("tau_")]
+    if not names:
+        raise LogError(f"{path}: no tau_<joint> columns, so no joints (expected t, q_J, dq_J, tau_J)")
+    missing_q = [f"q_{n}" for n in names if f"q_{n}" not in columns]
+    if missing_q:
+        raise LogError(f"{path}: missing columns {missing_q}")
+    has = {}
+    for sig in ("dq", "dq_ref", "q_ref"):
+        present = [f"{sig}_{n}" in columns for n in names]
+        if any(present) and not all(present):
+            absent = [f"{sig}_{n}" for n, p in zip(names, present) if not p]
+            raise LogError(f"{path}: {sig} columns for some joints only; missing {absent}")
+        has[sig] = all(present)
+    used = {"t"} | {f"{s}_{n}" for s in _SIGNALS for n in names}
+    extra = [c for c in columns if c not in used]
+    return names, has, extra
+
+
+def _build(path: Path, fmt: str, columns: dict[str, np.ndarray], meta_in: dict | None,
+           velocity_cutoff_hz: float) -> JointLog:
+    names, has, extra = _split_columns(path, list(columns))
+    if "joint_names" in (meta_in or {}) and sorted(meta_in["joint_names"]) == sorted(names):
+        names = list(meta_in["joint_names"])
+    t = columns["t"]
+    if t.size == 0:
+        raise LogError(f"{path}: log is empty (no samples)")
+
+    def stack(sig: str) -> np.ndarray:
+        return np.column_stack([columns[f"{sig}_{n}"] for n in names])
+
+    bad_t = ~np.isfinite(t)
+    if bad_t.any():
+        i = int(np.argmax(bad_t))
+        raise LogError(f"{path}: t is {t[i]} in row {i + 1} (empty, NaN or Inf)")
+    steps = np.diff(t)
+    if steps.size and steps.min() < 0:
+        i = int(np.argmax(steps < 0))
+        raise LogError(f"{path}: time goes backwards at row {i + 2} ({t[i]:.6f} s -> {t[i + 1]:.6f} s)")
+    meta = dict((meta_in or {}).get("metadata", {}))
+    meta.update({"format": fmt, "file_joint_names": list(names)})
+    if extra:
+        meta["extra_columns"] = extra
+    q = stack("q")
+    keep = np.concatenate(([True], steps != 0))
+    dropped = int((~keep).sum())
+    if has["dq"]:
+        dq = stack("dq")
+        meta["velocity_source"] = meta.get("velocity_source", "recorded")
+    else:
+        dq = None
+    arrays = {"q": q, "dq": dq, "tau": stack("tau"),
+              "dq_ref": stack("dq_ref") if has["dq_ref"] else None,
+              "q_ref": stack("q_ref") if has["q_ref"] else None}
+    if dropped:
+        t = t[keep]
+        arrays = {k: (None if v is None else v[keep]) for k, v in arrays.items()}
+    if arrays["dq"] is None:
+        arrays["dq"], how = differentiate(t, arrays["q"], cutoff_hz=velocity_cutoff_hz)
+        meta["velocity_source"] = "differentiated"
+        meta["velocity_filter"] = how
+    meta["duplicate_stamps_dropped"] = dropped
+    meta["target_has_velocity"] = arrays["dq_ref"] is not None
+    meta["target_has_position"] = arrays["q_ref"] is not None
+    return JointLog(t=t, joint_names=tuple(names), source=path, metadata=meta, **arrays)
+
+
+def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> JointLog:
+    """Read a CSV log.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file with a header row (see the module docstring for columns).
+    velocity_cutoff_hz : float
+        Used only when there are no ``dq_`` columns and velocity is
+        differentiated from position.
+
+    Raises
+    ------
+    LogError
+        Missing file, missing columns, non-numeric cells, empty log, NaN/Inf,
+        time going backwards.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"No such file: {path}")
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            header = next(csv.reader(fh), None)
+    except UnicodeDecodeError:
+        raise LogError(f"{path}: not a text CSV file") from None
+    if not header:
+        raise LogError(f"{path}: empty file (no header row)")
+    header = [h.strip() for h in header]
+    _split_columns(path, header)
+    try:
+        table = pacsv.read_csv(
+            path,
+            read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+            convert_options=pacsv.ConvertOptions(column_types={h: pa.float64() for h in header}),
+        )
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        msg = str(exc).splitlines()[0]
+        raise LogError(f"{path}: not a numeric CSV log ({msg})") from None
+    columns = {name: table.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
+               for name in header}
+    return _build(path, "csv", columns, None, velocity_cutoff_hz)
+
+
+def read_parquet(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> JointLog:
+    """Read a Parquet log (same columns as CSV).
+
+    Raises
+    ------
+    LogError
+        Missing file, not Parquet, missing columns, non-float columns, empty
+        log, NaN/Inf, time going backwards.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"No such file: {path}")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowInvalid, OSError) as exc:
+        msg = str(exc).splitlines()[0]
+        raise LogError(f"{path}: not a readable Parquet file ({msg})") from None
+    meta_in = None
+    raw_meta = (table.schema.metadata or {}).get(b"arcollide")
+    if raw_meta:
+        try:
+            meta_in = json.loads(raw_meta)
+        except ValueError:
+            meta_in = None
+    columns = {}
+    for name in table.column_names:
+        col = table.column(name)
+        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
+            if name == "t" or name.split("_", 1)[0] in ("q", "dq", "tau"):
+                raise LogError(f"{path}: column {name} has type {col.type}, expected float64")
+            continue
+        columns[name] = col.to_numpy(zero_copy_only=False).astype(np.float64)
+    return _build(path, "parquet", columns, meta_in, velocity_cutoff_hz)
