@@ -1,0 +1,151 @@
+"""``arcollide simulate``: synthetic sweeps, labeled collision logs, the sample data."""
+
+from __future__ import annotations
+
+import functools
+
+import click
+
+from arcollide.errors import SimError
+
+
+def _floats(text: str | None, what: str):
+    if text is None or text == "":
+        return None
+    try:
+        return [float(x) for x in text.replace(" ", "").split(",") if x]
+    except ValueError:
+        raise SimError(f"--{what}: expected comma-separated numbers, got '{text}'") from None
+
+
+def _common(fn):
+    """Options every simulate command shares: robot, seeds, model error, sensors, output."""
+    options = [
+        click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
+                     help="Nominal robot model (DH TOML or URDF)."),
+        click.option("--robot-seed", type=int, default=0, show_default=True,
+                     help="Seed of the true robot (perturbation, payload, rotor inertia); "
+                          "keep it fixed so sweeps and collision logs describe one arm."),
+        click.option("--seed", type=int, default=0, show_default=True,
+                     help="Seed of trajectories, collisions and sensor noise."),
+        click.option("--format", "fmt", type=click.Choice(["mcap", "csv", "parquet"]), default="mcap",
+                     show_default=True, help="Log file format."),
+        click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: all cores)."),
+        click.option("--mass-error", type=float, default=0.2, show_default=True,
+                     help="Largest relative error of the true link masses."),
+        click.option("--inertia-error", type=float, default=0.2, show_default=True,
+                     help="Largest relative error of the true link inertias."),
+        click.option("--com-shift", type=float, default=0.02, show_default=True,
+                     help="Largest COM shift per axis in m."),
+        click.option("--payload-mass", type=float, default=None,
+                     help="Payload at the flange in kg (default: drawn from 1..2 kg; 0: none)."),
+        click.option("--encoder-bits", type=int, default=17, show_default=True,
+                     help="Motor-side encoder bits per motor turn."),
+        click.option("--torque-noise", type=float, default=0.001, show_default=True,
+                     help="Torque noise std as a fraction of each joint's torque limit."),
+        click.option("--velocity-tau", type=float, default=0.002, show_default=True,
+                     help="Drive velocity filter time constant in s."),
+        click.option("--jitter", type=float, default=20e-6, show_default=True, help="Time-stamp jitter std in s."),
+        click.option("--drop-prob", type=float, default=1e-4, show_default=True,
+                     help="Probability of a dropped sample."),
+        click.option("--log-rate", type=float, default=1000.0, show_default=True,
+                     help="Recorded sample rate in Hz (a divisor of 1000)."),
+        click.option("--substeps", type=int, default=4, show_default=True,
+                     help="Plant integration sub-steps per 1 ms control cycle."),
+        click.option("--bandwidth", type=float, default=8.0, show_default=True,
+                     help="Joint controller bandwidth in Hz."),
+    ]
+    for opt in reversed(options):
+        fn = opt(fn)
+    return fn
+
+
+def _setup(robot_path, robot_seed, mass_error, inertia_error, com_shift, payload_mass,
+           encoder_bits, torque_noise, velocity_tau, jitter, drop_prob, log_rate, substeps, bandwidth):
+    from arcollide.robot import load_robot
+    from arcollide.sim import ControllerConfig, Perturbation, SensorConfig, SimSettings, make_true_robot
+
+    nominal = load_robot(robot_path)
+    perturbation = Perturbation(mass_error=mass_error, inertia_error=inertia_error, com_shift=com_shift,
+                                payload_mass=payload_mass)
+    robot = make_true_robot(nominal, perturbation, robot_seed=robot_seed)
+    sensors = SensorConfig(encoder_bits=encoder_bits, velocity_tau=velocity_tau, torque_noise_frac=torque_noise,
+                           jitter=jitter, drop_prob=drop_prob)
+    settings = SimSettings(sensors=sensors, controller=ControllerConfig(bandwidth_hz=bandwidth, substeps=substeps),
+                           log_rate=log_rate)
+    settings.decimation()
+    return robot, settings
+
+
+def _report(paths) -> None:
+    for p in paths:
+        click.echo(str(p))
+
+
+@click.group("simulate")
+def simulate() -> None:
+    """Synthetic logs of a perturbed "true" robot: sweeps, collisions, sample data.
+
+    Each log comes with <stem>.truth.toml (true friction, model error,
+    payload, rotor inertia, per-collision peak external torque and phase)
+    and, for collision and collision-free logs, <stem>.labels.csv.
+    """
+
+
+@simulate.command("sweeps")
+@click.option("--joints", default=None, help="Comma-separated joint names (default: all).")
+@click.option("--speeds", default=None,
+              help="Comma-separated speeds in rad/s (default: 10 log-spaced levels 0.01..1.5).")
+@click.option("--plateau", type=float, default=2.5, show_default=True,
+              help="Target seconds per constant-speed pass; the range per speed is "
+                   "clip(speed * plateau, 0.04, 1.0) rad, the same in both directions.")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+@_common
+def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs, **kw) -> None:
+    """One back-and-forth constant-speed sweep log per joint, other joints held."""
+    from arcollide.sim import simulate_sweeps
+
+    robot, settings = _setup(robot_path, robot_seed, **kw)
+    joint_list = [j for j in joints.split(",") if j] if joints else None
+    paths = simulate_sweeps(robot, out, joints=joint_list, speeds=_floats(speeds, "speeds"), seed=seed,
+                            settings=settings, fmt=fmt, plateau=plateau, jobs=jobs)
+    _report(paths)
+
+
+@simulate.command("collisions")
+@click.option("--n-logs", type=int, default=4, show_default=True, help="Number of logs.")
+@click.option("--duration", type=float, default=60.0, show_default=True, help="Seconds per log.")
+@click.option("--collisions", "n_collisions", type=int, default=5, show_default=True,
+              help="Collisions per log.")
+@click.option("--free", is_flag=True, help="Collision-free logs (labels sidecar with only the header).")
+@click.option("--ee-speed", type=float, default=0.4, show_default=True, help="Typical end-effector speed in m/s.")
+@click.option("--min-force", type=float, default=5.0, show_default=True, help="Smallest peak contact force in N.")
+@click.option("--max-force", type=float, default=150.0, show_default=True, help="Largest peak contact force in N.")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+@_common
+def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_force, out,
+               robot_path, robot_seed, seed, fmt, jobs, **kw) -> None:
+    """Random point-to-point logs with labeled collisions (or --free)."""
+    from arcollide.sim import simulate_collisions
+
+    robot, settings = _setup(robot_path, robot_seed, **kw)
+    paths = simulate_collisions(robot, out, n_logs=n_logs, duration=duration, n_collisions=n_collisions,
+                                seed=seed, free=free, settings=settings, fmt=fmt, ee_speed=ee_speed,
+                                force_range=(min_force, max_force), jobs=jobs)
+    _report(paths)
+
+
+@simulate.command("sample-data")
+@click.option("--out", default="data", show_default=True, type=click.Path(file_okay=False),
+              help="Output directory.")
+@click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
+              help="Nominal robot model.")
+@click.option("--only", default=None, help="Regenerate one log of the set by stem (e.g. free_02).")
+@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: all cores).")
+def sample_data(out, robot_path, only, jobs) -> None:
+    """Regenerate the bundled sample set (data/), bit for bit, and its MANIFEST."""
+    from arcollide.robot import load_robot
+    from arcollide.sim import make_sample_data
+
+    paths = make_sample_data(load_robot(robot_path), out, jobs=jobs, only=only)
+    _report(paths)
