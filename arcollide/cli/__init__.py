@@ -19,6 +19,7 @@ from arcollide.errors import ArcollideError
 # of the data flow so `arcollide --help` reads like the pipeline.
 COMMANDS: list[tuple[str, str, str]] = [
     ("info", "info", "info"),
+    ("simulate", "simulate", "simulate"),
     ("fit-friction", "fit_friction", "fit_friction"),
 ]
 
