@@ -59,6 +59,10 @@ class GravityCheck:
     rms, max_abs, mean_offset : float
         RMS and largest difference measured - model, and its mean, N m. A
         consistent offset or a scaled profile hints at an unmodelled payload.
+    q_curve, model_curve : ndarray, shape (k,)
+        The model's ``g`` on a dense grid over the covered positions [rad,
+        N m], the other joints at the configuration of the largest speed
+        level (for drawing a smooth curve).
     """
 
     q: np.ndarray
@@ -68,6 +72,8 @@ class GravityCheck:
     rms: float
     max_abs: float
     mean_offset: float
+    q_curve: np.ndarray
+    model_curve: np.ndarray
 
 
 @dataclass
@@ -353,10 +359,15 @@ def gravity_check(analysis: JointAnalysis, gravity: GravityFn) -> GravityCheck:
     speed = np.concatenate([np.full(lv.q.size, lv.speed) for lv in analysis.levels])
     model = np.asarray(gravity(names, cfg))[:, j]
     diff = measured - model
+    widest = max(analysis.levels, key=lambda lv: lv.q.size)
+    q_curve = np.linspace(cfg[:, j].min(), cfg[:, j].max(), 200)
+    cfg_curve = np.tile(widest.config[0], (q_curve.size, 1))
+    cfg_curve[:, j] = q_curve
+    model_curve = np.asarray(gravity(names, cfg_curve))[:, j]
     return GravityCheck(
         q=cfg[:, j], speed=speed, measured=measured, model=model,
         rms=float(np.sqrt(np.mean(diff**2))), max_abs=float(np.max(np.abs(diff))),
-        mean_offset=float(np.mean(diff)),
+        mean_offset=float(np.mean(diff)), q_curve=q_curve, model_curve=model_curve,
     )
 
 

@@ -142,8 +142,7 @@ def plot_gravity_check(ax: Axes, analysis: JointAnalysis) -> None:
     ax.figure.colorbar(sc, ax=ax, label="speed level [rad/s]")
     g = analysis.gravity
     if g is not None:
-        order = np.argsort(g.q)
-        ax.plot(g.q[order], g.model[order], color="black", lw=1.5,
+        ax.plot(g.q_curve, g.model_curve, color="black", lw=1.5,
                 label=f"model g(q) (RMS diff {g.rms:.3g} N m, mean {g.mean_offset:+.3g} N m)")
     else:
         ax.text(0.02, 0.02, "no robot gravity model given", transform=ax.transAxes,

@@ -7,10 +7,12 @@ both directions and friction is odd, so for passes at ``+v`` and ``-v``
     gravity   g(q)     = (tau+ + tau-) / 2.
 
 Passes are first grouped into *speed levels* (speeds within a relative gap of
-each other, pooled over every log of the joint). Within a level, passes are
-paired only with passes of the same log and the same configuration of the other
-joints (their gravity differs otherwise). Each pair's torque is averaged over
-the bins of a common position grid on the range both directions cover; the
+each other, pooled over every log of the joint). Within a level, a positive
+pass is paired one-to-one with a negative pass of the same log and the same
+configuration of the other joints (their gravity differs otherwise), the one
+covering most nearly the same position range; passes left without a partner
+(a repositioning move at a similar speed) are not used. Each pair's torque is
+averaged over the bins of a position grid on the range both passes cover; the
 difference is taken per bin. A level's friction is the mean of its bin
 differences, its *spread* their standard deviation (position-dependent friction
 plus noise), which is what the paper's Fig. 4-5 error bars show.
@@ -95,6 +97,61 @@ def _context_key(p: Plateau, tol: float) -> tuple:
     return (p.log_index, tuple(np.round(others / tol).astype(int).tolist()))
 
 
+def _match(pos: list[Plateau], neg: list[Plateau], min_overlap: float, speed_tol: float = 0.05):
+    """One-to-one pairs of passes that cover the most common position range.
+
+    Greedy on the overlap's share of the two ranges' union (1 for passes over
+    the same range), so a lone pass at a similar speed (a repositioning
+    move, say) is left out instead of being averaged in. Partners differ in
+    speed by at most ``speed_tol`` (relative).
+    """
+    cands = []
+    for i, a in enumerate(pos):
+        for k, b in enumerate(neg):
+            if abs(a.speed - b.speed) > speed_tol * 0.5 * (a.speed + b.speed):
+                continue
+            lo = max(a.q.min(), b.q.min())
+            hi = min(a.q.max(), b.q.max())
+            if hi - lo < min_overlap:
+                continue
+            union = max(a.q.max(), b.q.max()) - min(a.q.min(), b.q.min())
+            cands.append(((hi - lo) / union, i, k, float(lo), float(hi)))
+    cands.sort(key=lambda c: -c[0])
+    taken_p, taken_n, out = set(), set(), []
+    for _, i, k, lo, hi in cands:
+        if i in taken_p or k in taken_n:
+            continue
+        taken_p.add(i)
+        taken_n.add(k)
+        out.append((pos[i], neg[k], lo, hi))
+    return out
+
+
+def _pair_bins(a: Plateau, b: Plateau, lo: float, hi: float, bin_width: float, max_bins: int):
+    """Bin centres, difference, half-sum and configurations of one pair."""
+    nb = int(np.clip(np.ceil((hi - lo) / bin_width), 1, max_bins))
+    edges = np.linspace(lo, hi, nb + 1)
+
+    def bin_mean(p: Plateau):
+        inside = (p.q >= lo) & (p.q <= hi)
+        k = np.clip(np.searchsorted(edges, p.q[inside], side="right") - 1, 0, nb - 1)
+        count = np.bincount(k, minlength=nb)
+        total = np.bincount(k, weights=p.tau[inside], minlength=nb)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return total / count, count
+
+    tp, cp_ = bin_mean(a)
+    tn, cn = bin_mean(b)
+    both = (cp_ > 0) & (cn > 0)
+    if not both.any():
+        return None
+    centres = 0.5 * (edges[:-1] + edges[1:])[both]
+    j = a.joint_names.index(a.joint)
+    cfg = np.tile(0.5 * (a.config + b.config), (centres.size, 1))
+    cfg[:, j] = centres
+    return centres, 0.5 * (tp - tn)[both], 0.5 * (tp + tn)[both], cfg
+
+
 def pair_levels(
     plateaus: Sequence[Plateau],
     speed_gap: float = 0.15,
@@ -130,69 +187,44 @@ def pair_levels(
     groups = cluster_speeds([p.speed for p in plateaus], speed_gap)
     for group in groups:
         members = [plateaus[i] for i in group]
-        speed = float(np.mean([p.speed for p in members]))
         contexts: dict[tuple, list[Plateau]] = {}
         for p in members:
             contexts.setdefault(_context_key(p, config_tol), []).append(p)
-        qs, diffs, sums, configs = [], [], [], []
-        used = 0
-        any_pair = False
+        qs, diffs, sums, configs, used = [], [], [], [], []
+        any_both = False
         for ctx_members in contexts.values():
             pos = [p for p in ctx_members if p.direction > 0]
             neg = [p for p in ctx_members if p.direction < 0]
             if not pos or not neg:
                 continue
-            any_pair = True
-            q_pos = np.concatenate([p.q for p in pos])
-            q_neg = np.concatenate([p.q for p in neg])
-            lo = max(q_pos.min(), q_neg.min())
-            hi = min(q_pos.max(), q_neg.max())
-            if hi - lo < min_overlap:
+            any_both = True
+            pairs = _match(pos, neg, min_overlap)
+            if not pairs:
+                a, b = pos[0], neg[0]
                 report.no_overlap.append(
-                    (speed, (float(q_pos.min()), float(q_pos.max())),
-                     (float(q_neg.min()), float(q_neg.max())))
+                    (float(np.mean([a.speed, b.speed])), (float(a.q.min()), float(a.q.max())),
+                     (float(b.q.min()), float(b.q.max())))
                 )
-                continue
-            nb = int(np.clip(np.ceil((hi - lo) / bin_width), 1, max_bins))
-            edges = np.linspace(lo, hi, nb + 1)
-
-            def bin_mean(p_list):
-                q = np.concatenate([p.q for p in p_list])
-                tau = np.concatenate([p.tau for p in p_list])
-                inside = (q >= lo) & (q <= hi)
-                k = np.clip(np.searchsorted(edges, q[inside], side="right") - 1, 0, nb - 1)
-                count = np.bincount(k, minlength=nb)
-                total = np.bincount(k, weights=tau[inside], minlength=nb)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    return total / count, count
-
-            tp, cp_ = bin_mean(pos)
-            tn, cn = bin_mean(neg)
-            both = (cp_ > 0) & (cn > 0)
-            if not both.any():
-                continue
-            centres = 0.5 * (edges[:-1] + edges[1:])[both]
-            qs.append(centres)
-            diffs.append(0.5 * (tp - tn)[both])
-            sums.append(0.5 * (tp + tn)[both])
-            j = pos[0].joint_names.index(pos[0].joint)
-            base = 0.5 * (np.mean([p.config for p in pos], axis=0) + np.mean([p.config for p in neg], axis=0))
-            cfg = np.tile(base, (centres.size, 1))
-            cfg[:, j] = centres
-            configs.append(cfg)
-            used += len(pos) + len(neg)
-        if not any_pair:
-            report.unpaired_levels.append(speed)
-            continue
+            for a, b, lo, hi in pairs:
+                got = _pair_bins(a, b, lo, hi, bin_width, max_bins)
+                if got is None:
+                    continue
+                qs.append(got[0])
+                diffs.append(got[1])
+                sums.append(got[2])
+                configs.append(got[3])
+                used += [a, b]
         if not diffs:
+            if not any_both:
+                report.unpaired_levels.append(float(np.mean([p.speed for p in members])))
             continue
         d = np.concatenate(diffs)
         report.levels.append(
             SpeedLevel(
-                speed=speed,
+                speed=float(np.mean([p.speed for p in used])),
                 friction=float(np.mean(d)),
                 spread=float(np.std(d, ddof=1)) if d.size > 1 else 0.0,
-                n_plateaus=used,
+                n_plateaus=len(used),
                 n_bins=int(d.size),
                 q=np.concatenate(qs),
                 difference=d,
