@@ -213,8 +213,16 @@ def load_dh_toml(path: Path) -> RobotModel:
     gravity = _vector(doc, "gravity", 3, where) if "gravity" in doc else np.array([0.0, 0.0, -9.81])
     model = RobotModel(
         name=str(doc.get("name", path.stem)), joints=tuple(joints), tool=tool_pose, gravity=gravity,
-        source=path, source_format="dh-toml", metadata={"document": doc, "convention": convention},
+        source=path, source_format="dh-toml",
+        metadata={
+            "document": doc,
+            "convention": convention,
+            # Pose of DH frame k in link k's frame: to write link parameters back in DH frames.
+            "dh_frames": [fixed[k] if convention == "standard" else np.eye(4) for k in range(len(joints))],
+        },
     )
     if "payload" in doc:
-        model = model.with_payload(read_inertial(doc["payload"], f"{where}: [payload]"))
+        payload = read_inertial(doc["payload"], f"{where}: [payload]")
+        model = model.with_payload(payload)
+        model.metadata["payload"] = payload
     return model

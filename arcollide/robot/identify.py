@@ -1,0 +1,382 @@
+"""Identify payload, reflected rotor inertia and link corrections from ordinary logs.
+
+Method (the integral, or momentum, form: no acceleration is ever needed):
+over a window ``[t1, t2]`` of collision-free motion,
+
+    p(t2) - p(t1) - integral (C^T q' - g) dt  =  integral (tau_m - tau_F) dt
+
+and the left side is linear in the inertial parameters theta
+(:mod:`arcollide.robot.regressor`). Windows are cut from the collision-free
+time of every log (outside label windows, with a margin), one row per window
+and joint. A joint's row is dropped where that joint stands still inside the
+window, because friction at standstill is not a function of velocity and
+would bias the fit.
+
+The parameters are solved with cvxpy as a regularized least-squares problem
+(Huber loss with ``robust=True``):
+
+* links: ``theta_link = theta_nominal + delta``, ``delta`` pulled toward zero
+  with a weight relative to each parameter's physical scale, so that
+  directions the data cannot see stay nominal;
+* payload at the flange: free (a weak pull toward no payload);
+* reflected rotor inertia: weakly pulled toward the nominal value;
+* physical consistency: every body's 4x4 pseudo-inertia matrix positive
+  semidefinite (Wensing, Kim and Slotine 2017), which also makes masses
+  non-negative; rotor inertia non-negative.
+
+Rows are weighted per joint by the nominal model's misfit on that joint, so
+wrist and shoulder joints count alike. Identifiability is reported from the
+weighted data matrix: per-parameter posterior standard deviation against
+the prior (regularization) standard deviation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arcollide.errors import IdentificationError
+from arcollide.logs.jointlog import JointLog
+from arcollide.robot.model import Inertial, RobotModel
+from arcollide.robot.regressor import (
+    PARAMS_PER_BODY,
+    inertial_from_parameters,
+    n_parameters,
+    nominal_parameters,
+    parameter_labels,
+    regressors,
+)
+
+
+@dataclass
+class WindowData:
+    """Momentum-form equations ``A theta = b`` of one or more logs.
+
+    Attributes
+    ----------
+    a : ndarray, shape (R, P)
+        One row per (window, joint), in kg m^2/s.
+    b : ndarray, shape (R,)
+        Integral of ``tau_m - tau_F`` over the window, in N m s.
+    joint : ndarray, shape (R,)
+        Joint index of each row.
+    duration_s : float
+        Collision-free time the windows cover.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    joint: np.ndarray
+    duration_s: float
+
+    @staticmethod
+    def concatenate(parts: Sequence[WindowData]) -> WindowData:
+        n_par = parts[0].a.shape[1] if parts else 0
+        return WindowData(
+            a=np.concatenate([p.a for p in parts]) if parts else np.zeros((0, n_par)),
+            b=np.concatenate([p.b for p in parts]) if parts else np.zeros(0),
+            joint=np.concatenate([p.joint for p in parts]) if parts else np.zeros(0, int),
+            duration_s=float(sum(p.duration_s for p in parts)),
+        )
+
+
+def free_segments(log: JointLog, windows: np.ndarray | None, margin_s: float) -> list[slice]:
+    """Index ranges of the log outside label windows (widened by ``margin_s`` seconds)."""
+    keep = np.ones(log.n_samples, dtype=bool)
+    if windows is not None:
+        for start, end in np.atleast_2d(windows):
+            keep &= ~((log.t >= start - margin_s) & (log.t <= end + margin_s))
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], keep.astype(np.int8), [0]))))
+    return [slice(s, e) for s, e in zip(edges[::2], edges[1::2])]
+
+
+def window_equations(
+    model: RobotModel,
+    log: JointLog,
+    friction_torque: np.ndarray,
+    label_windows: np.ndarray | None = None,
+    window_s: float = 0.25,
+    margin_s: float = 0.5,
+    standstill: float = 0.005,
+    regressor_step: int = 5,
+) -> WindowData:
+    """Momentum-form equations of one log.
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal model (its joint order is the log's column order).
+    log : JointLog
+        Log with columns in the model's joint order.
+    friction_torque : ndarray, shape (N, n)
+        Friction torque tau_F at every sample, N m.
+    label_windows : ndarray, shape (K, 2), optional
+        Collision windows (start, end) in seconds to leave out.
+    window_s : float
+        Window length in seconds.
+    margin_s : float
+        Time in seconds left out before and after every label window.
+    standstill : float
+        |q'| in rad/s below which a joint counts as standing still; its row
+        is dropped for windows where that happens.
+    regressor_step : int
+        The regressor is integrated on every ``regressor_step``-th sample
+        (trapezoid on the actual times, window ends always included): it is
+        a smooth function of the motion, so 1 kHz logs lose nothing at
+        200 Hz, while the measured torque is integrated at the full rate.
+    """
+    n = model.n
+    rows_a, rows_b, rows_j = [], [], []
+    covered = 0.0
+    u = log.tau - friction_torque
+    for seg in free_segments(log, label_windows, margin_s):
+        t = log.t[seg]
+        if t.size < 3 or t[-1] - t[0] < window_s:
+            continue
+        # Window boundaries at multiples of window_s from the segment start.
+        n_win = int((t[-1] - t[0]) // window_s)
+        bounds = np.searchsorted(t, t[0] + window_s * np.arange(n_win + 1))
+        bounds[-1] = min(bounds[-1], t.size - 1)
+        q, dq = log.q[seg], log.dq[seg]
+        dt = np.diff(t)
+        # Regressor on a coarse grid that contains every window boundary.
+        grid = np.union1d(np.arange(0, t.size, max(1, regressor_step)), bounds)
+        y_p, y_b = regressors(model, q[grid], dq[grid])
+        dt_grid = np.diff(t[grid])
+        cum_yb = np.concatenate(
+            (np.zeros((1,) + y_b.shape[1:]),
+             np.cumsum(0.5 * (y_b[1:] + y_b[:-1]) * dt_grid[:, None, None], axis=0))
+        )
+        at = np.searchsorted(grid, bounds)  # boundary positions on the grid
+        cum_u = np.concatenate((np.zeros((1, n)), np.cumsum(0.5 * (u[seg][1:] + u[seg][:-1]) * dt[:, None], axis=0)))
+        moving = np.abs(dq) >= standstill
+        cum_still = np.concatenate((np.zeros((1, n), int), np.cumsum(~moving, axis=0)))
+        s, e = bounds[:-1], bounds[1:]
+        gs, ge = at[:-1], at[1:]
+        valid = e > s
+        s, e, gs, ge = s[valid], e[valid], gs[valid], ge[valid]
+        a = y_p[ge] - y_p[gs] - (cum_yb[ge] - cum_yb[gs])  # (W, n, P)
+        b = cum_u[e] - cum_u[s]  # (W, n)
+        still = (cum_still[e + 1] - cum_still[s]) > 0
+        ok = ~still
+        rows_a.append(a[ok])
+        rows_b.append(b[ok])
+        rows_j.append(np.broadcast_to(np.arange(n), ok.shape)[ok])
+        covered += float(np.sum(t[e] - t[s]))
+    if not rows_a:
+        return WindowData(np.zeros((0, n_parameters(model))), np.zeros(0), np.zeros(0, int), 0.0)
+    return WindowData(np.concatenate(rows_a), np.concatenate(rows_b), np.concatenate(rows_j), covered)
+
+
+def _prior_scale(model: RobotModel) -> np.ndarray:
+    """Standard deviation of the prior on each parameter (regularization scale).
+
+    Links: 20 % of the mass, 20 % of mass times a link-length scale for the
+    first moments, 20 % of the largest rotational inertia (plus a floor) for
+    the inertia entries. Payload: 10 kg-class bounds (weak). Rotor: 100 %
+    of the nominal reflected inertia (weak), at least 0.05 kg m^2.
+    """
+    scale = []
+    for j in model.joints:
+        m = max(j.link.mass, 0.05)
+        length = max(np.linalg.norm(j.link.com), 0.05)
+        inertia = max(np.abs(j.link.inertia).max() + m * length**2, 1e-4)
+        scale += [0.2 * m] + [0.2 * m * length] * 3 + [0.2 * inertia] * 6
+    scale += [10.0] + [1.0] * 3 + [0.5] * 6
+    scale += list(np.maximum(model.reflected_inertia, 0.05))
+    return np.asarray(scale, dtype=float)
+
+
+@dataclass
+class IdentificationResult:
+    """Identified model and what the data could see.
+
+    Attributes
+    ----------
+    model : RobotModel
+        The nominal model with identified link parameters, payload merged
+        into the last link, and identified rotor inertia.
+    theta : ndarray, shape (P,)
+        Identified parameter vector (see :mod:`arcollide.robot.regressor`).
+    theta_nominal : ndarray, shape (P,)
+    std : ndarray, shape (P,)
+        Posterior standard deviation of each parameter (same units).
+    prior_std : ndarray, shape (P,)
+        Regularization scale of each parameter.
+    labels : list of str
+    payload : Inertial
+        Identified payload (flange frame).
+    rotor_inertia : ndarray, shape (n,)
+        Identified motor-side rotor inertia in kg m^2.
+    condition : float
+        Condition number of the column-scaled, weighted data matrix.
+    rows : int
+        Equations used (windows x joints).
+    duration_s : float
+        Collision-free time used, seconds.
+    """
+
+    model: RobotModel
+    theta: np.ndarray
+    theta_nominal: np.ndarray
+    std: np.ndarray
+    prior_std: np.ndarray
+    labels: list[str]
+    payload: Inertial
+    rotor_inertia: np.ndarray
+    condition: float
+    rows: int
+    duration_s: float
+    joint_weights: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def identified(self) -> np.ndarray:
+        """Boolean per parameter: the data shrank its uncertainty below half the prior's."""
+        return self.std < 0.5 * self.prior_std
+
+
+def _pseudo_inertia_expr(pi):
+    import cvxpy as cp
+
+    ixx, ixy, ixz, iyy, iyz, izz = pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
+    half_trace = 0.5 * (ixx + iyy + izz)
+    return cp.bmat(
+        [
+            [half_trace - ixx, -ixy, -ixz, pi[1]],
+            [-ixy, half_trace - iyy, -iyz, pi[2]],
+            [-ixz, -iyz, half_trace - izz, pi[3]],
+            [pi[1], pi[2], pi[3], pi[0]],
+        ]
+    )
+
+
+def identify(
+    model: RobotModel,
+    data: WindowData,
+    robust: bool = False,
+    regularization: float = 1.0,
+    min_duration_s: float = 5.0,
+) -> IdentificationResult:
+    """Solve the momentum-form equations for payload, rotor inertia and link corrections.
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal model (its own payload, if any, is already in its last link).
+    data : WindowData
+        Equations from :func:`window_equations`, usually of several logs.
+    robust : bool
+        Huber loss instead of squares (outlier windows from unlabelled
+        contacts or friction spikes count less).
+    regularization : float
+        Multiplies the pull toward the nominal model.
+    min_duration_s : float
+        Least collision-free moving time, seconds.
+
+    Raises
+    ------
+    IdentificationError
+        Too little data or motion, a nominal model that is not physically
+        consistent, or a solver failure; the message says which.
+    """
+    import cvxpy as cp
+
+    from arcollide.robot.regressor import pseudo_inertia
+
+    where = model.where
+    n = model.n
+    if data.duration_s < min_duration_s or data.a.shape[0] < n_parameters(model):
+        raise IdentificationError(
+            f"{where}: only {data.duration_s:.1f} s of collision-free moving time "
+            f"({data.a.shape[0]} equations); fit-model needs at least {min_duration_s:.0f} s of motion "
+            "with every joint moving"
+        )
+    theta_nom = nominal_parameters(model)
+    for k, joint in enumerate(model.joints):
+        pi = theta_nom[PARAMS_PER_BODY * k : PARAMS_PER_BODY * (k + 1)]
+        if np.linalg.eigvalsh(pseudo_inertia(pi)).min() < -1e-9:
+            raise IdentificationError(
+                f"{where}: link {joint.link_name or joint.name} of the nominal model is not physically "
+                "consistent (pseudo-inertia not positive semidefinite: the inertia violates the "
+                "triangle inequality or the mass is negative); fix it before fitting"
+            )
+    # Per-joint weights from the nominal misfit, so every joint counts.
+    resid_nom = data.a @ theta_nom - data.b
+    weights = np.ones(n)
+    for i in range(n):
+        sel = data.joint == i
+        if sel.any():
+            weights[i] = 1.0 / max(np.sqrt(np.mean(resid_nom[sel] ** 2)), 1e-6)
+    w = weights[data.joint]
+    prior = _prior_scale(model)
+    a_s = data.a * w[:, None] * prior[None, :]  # scaled: unknowns are (theta - ref) / prior
+    ref = theta_nom.copy()
+    payload_cols = slice(PARAMS_PER_BODY * n, PARAMS_PER_BODY * (n + 1))
+    ref[payload_cols] = 0.0
+    b_s = (data.b - data.a @ ref) * w
+    # Noise level in scaled units: the misfit the data has at its best.
+    x_ls, *_ = np.linalg.lstsq(
+        np.vstack([a_s, 1e-3 * np.eye(a_s.shape[1])]),
+        np.concatenate([b_s, np.zeros(a_s.shape[1])]),
+        rcond=None,
+    )
+    sigma = max(float(np.sqrt(np.mean((a_s @ x_ls - b_s) ** 2))), 1e-9)
+    lam = regularization * sigma**2
+
+    x = cp.Variable(a_s.shape[1])
+    theta = ref + cp.multiply(prior, x)
+    if robust:
+        loss = cp.sum(cp.huber((a_s @ x - b_s) / sigma, 2.0)) * sigma**2
+    else:
+        # Same objective through a QR factor: P unknowns instead of R rows.
+        q_fac, r_fac = np.linalg.qr(a_s)
+        loss = cp.sum_squares(r_fac @ x - q_fac.T @ b_s)
+    objective = loss + lam * cp.sum_squares(x)
+    constraints = []
+    for k in range(n + 1):
+        pi = theta[PARAMS_PER_BODY * k : PARAMS_PER_BODY * (k + 1)]
+        m = _pseudo_inertia_expr(pi)
+        constraints.append((m + m.T) / 2 >> 0)
+    rotor = theta[PARAMS_PER_BODY * (n + 1) :]
+    constraints.append(rotor >= 0)
+    problem = cp.Problem(cp.Minimize(objective), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as err:
+        raise IdentificationError(f"{where}: the identification solver failed: {err}") from None
+    if problem.status not in ("optimal", "optimal_inaccurate") or x.value is None:
+        raise IdentificationError(
+            f"{where}: identification problem is {problem.status}: no physically consistent "
+            "parameters (pseudo-inertia PSD per body, rotor inertia >= 0) fit the data"
+        )
+    theta_hat = ref + prior * x.value
+
+    # Posterior covariance in scaled units, back to physical units.
+    gram = a_s.T @ a_s + lam * np.eye(a_s.shape[1])
+    cov = sigma**2 * np.linalg.inv(gram)
+    std = prior * np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    prior_std = prior * np.sqrt(sigma**2 / lam)
+    svals = np.linalg.svd(a_s, compute_uv=False)
+    condition = float(svals[0] / max(svals[-1], 1e-300))
+
+    links = []
+    for k, joint in enumerate(model.joints):
+        pi = theta_hat[PARAMS_PER_BODY * k : PARAMS_PER_BODY * (k + 1)]
+        links.append(inertial_from_parameters(pi) if pi[0] > 1e-9 else joint.link)
+    pi_payload = theta_hat[payload_cols]
+    if pi_payload[0] > 1e-6:
+        payload = inertial_from_parameters(pi_payload)
+    else:
+        payload = Inertial(0.0, np.zeros(3), np.zeros((3, 3)))
+    reflected = theta_hat[PARAMS_PER_BODY * (n + 1) :]
+    rotor_inertia = reflected / model.gear_ratio**2
+    fitted = model.with_links(links).with_rotor_inertia(rotor_inertia)
+    if payload.mass > 0:
+        fitted = fitted.with_payload(payload)
+    return IdentificationResult(
+        model=fitted, theta=theta_hat, theta_nominal=theta_nom, std=std, prior_std=prior_std,
+        labels=parameter_labels(model), payload=payload, rotor_inertia=rotor_inertia,
+        condition=condition, rows=int(data.a.shape[0]), duration_s=data.duration_s,
+        joint_weights=weights,
+    )
