@@ -1,0 +1,63 @@
+"""Collision detection: momentum observer, rate residual, gates, detectors, metrics.
+
+Layers (pure array functions first, so tuning can rerun the cheap parts):
+
+- :mod:`~arcollide.detect.filters`: exact first-order filters on
+  non-uniform time; :func:`momentum_observer`, :func:`rate_residual`,
+  :func:`observer_and_rate`, :func:`first_order_lowpass`.
+- :mod:`~arcollide.detect.gates`: ``none``, ``velocity_error``, ``target``.
+- :mod:`~arcollide.detect.events`: debounce, refractory merge, isolation,
+  the one event format.
+- :mod:`~arcollide.detect.config`: :class:`DetectorConfig`, the detector
+  TOML (:func:`load_detector`, :func:`write_detector`).
+- :mod:`~arcollide.detect.pipeline`: :func:`prepare_log` (model terms once per
+  log) -> :func:`compute_signals` -> :func:`detect_events`;
+  :func:`detect_log` does all three.
+- :mod:`~arcollide.detect.metrics`: :func:`evaluate_log`, :func:`total_metrics`.
+- :mod:`~arcollide.detect.run`: many logs from files (what the CLI calls).
+"""
+
+from arcollide.detect.config import (
+    CRITERIA,
+    DETECTOR_KINDS,
+    STANDSTILL_MODES,
+    DetectorConfig,
+    GateSettings,
+    detector_from_dict,
+    detector_to_dict,
+    load_detector,
+    write_detector,
+)
+from arcollide.detect.events import Criterion, EventSpans, find_events
+from arcollide.detect.filters import (
+    first_order_lowpass,
+    momentum_observer,
+    observer_and_rate,
+    observer_input,
+    rate_residual,
+    raw_disturbance,
+)
+from arcollide.detect.gates import GATE_KINDS, target_gate, velocity_error_gate
+from arcollide.detect.metrics import LabelTable, LogMetrics, evaluate_log, match_events, total_metrics
+from arcollide.detect.pipeline import (
+    DetectionResult,
+    LogTerms,
+    Signals,
+    compute_signals,
+    detect_events,
+    detect_log,
+    event_spans,
+    prepare_log,
+    threshold_series,
+)
+
+__all__ = [
+    "CRITERIA", "DETECTOR_KINDS", "GATE_KINDS", "STANDSTILL_MODES",
+    "Criterion", "DetectionResult", "DetectorConfig", "EventSpans", "GateSettings", "LabelTable",
+    "LogMetrics", "LogTerms", "Signals",
+    "compute_signals", "detect_events", "detect_log", "detector_from_dict", "detector_to_dict",
+    "evaluate_log", "event_spans", "find_events", "first_order_lowpass", "load_detector",
+    "match_events", "momentum_observer", "observer_and_rate", "observer_input", "prepare_log",
+    "rate_residual", "raw_disturbance", "target_gate", "threshold_series", "total_metrics",
+    "velocity_error_gate", "write_detector",
+]

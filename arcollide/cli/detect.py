@@ -1,0 +1,46 @@
+"""``arcollide detect``: collision events per log."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+DEFAULT_ROBOT = "configs/ar10.toml"
+
+def common_options(fn):
+    """--robot, --friction, --detector, --jobs."""
+    fn = click.option("--jobs", type=int, default=1, show_default=True,
+                      help="Worker processes over logs (0: one per core).")(fn)
+    fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
+                      help="Detector TOML (gains, thresholds, gate).")(fn)
+    fn = click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
+                      help="Friction TOML (from fit-friction or written by hand).")(fn)
+    fn = click.option("--robot", "robot_path", default=DEFAULT_ROBOT, show_default=True,
+                      type=click.Path(dir_okay=False), help="Robot model (URDF or DH TOML).")(fn)
+    return fn
+
+@click.command("detect")
+@click.argument("logs", nargs=-1, required=True)
+@common_options
+@click.option("--json", "as_json", is_flag=True, help="Print {\"logs\": [{\"path\", \"events\"}]} on stdout.")
+def detect(logs, robot_path, friction_path, detector_path, jobs, as_json):
+    """Detect collisions in LOGS (files, directories or globs) with a detector file.
+
+    Prints the events of each log: time, criterion that fired, peak, joints
+    over threshold and the isolated link (0-based: contact on that link or
+    beyond).
+    """
+    from arcollide.detect.run import format_event_table, json_default, run_files
+    from arcollide.logs import expand_log_paths
+
+    paths = expand_log_paths(list(logs))
+    outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs)
+    if as_json:
+        doc = {"logs": [{"path": str(o.path), "events": o.events} for o in outcomes]}
+        click.echo(json.dumps(doc, indent=2, allow_nan=False, default=json_default))
+        return
+    for o in outcomes:
+        click.echo(f"{o.path}: {len(o.events)} event(s) in {o.duration_s:.1f} s")
+        if o.events:
+            click.echo(format_event_table(o.events))

@@ -1,0 +1,76 @@
+"""``arcollide evaluate``: recall, false alarms and delay against labeled logs."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+DEFAULT_ROBOT = "configs/ar10.toml"
+
+def common_options(fn):
+    """--robot, --friction, --detector, --jobs."""
+    fn = click.option("--jobs", type=int, default=1, show_default=True,
+                      help="Worker processes over logs (0: one per core).")(fn)
+    fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
+                      help="Detector TOML (gains, thresholds, gate).")(fn)
+    fn = click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
+                      help="Friction TOML (from fit-friction or written by hand).")(fn)
+    fn = click.option("--robot", "robot_path", default=DEFAULT_ROBOT, show_default=True,
+                      type=click.Path(dir_okay=False), help="Robot model (URDF or DH TOML).")(fn)
+    return fn
+
+def _fmt(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+def _row(name: str, m) -> str:
+    d = m.delay_ms()
+    return (f"{name[:40]:<40} {m.collisions:>5} {m.detected:>5} {_fmt(m.recall, '.3f'):>7} "
+            f"{m.false_alarms:>4} {m.free_motion_s / 60.0:>8.2f} {_fmt(m.false_alarms_per_hour, '.2f'):>7} "
+            f"{_fmt(d['median'], '.1f'):>7} {_fmt(d['p95'], '.1f'):>7} {_fmt(d['max'], '.1f'):>7}")
+
+@click.command("evaluate")
+@click.argument("logs", nargs=-1, required=True)
+@common_options
+@click.option("--tolerance", type=float, default=0.1, show_default=True,
+              help="An event matches a label when start <= t <= end + tolerance [s].")
+@click.option("--min-recall", type=float, default=None, help="CI gate: exit 1 if total recall is below this.")
+@click.option("--max-false-alarms-per-hour", type=float, default=None,
+              help="CI gate: exit 1 if false alarms per hour of free motion exceed this.")
+@click.option("--json", "as_json", is_flag=True, help="Print totals, per-log and per-label figures as JSON.")
+def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, min_recall,
+             max_false_alarms_per_hour, as_json):
+    """Score a detector on labeled LOGS (files, directories or globs).
+
+    Each log's <stem>.labels.csv gives its collision windows (a header-only
+    sidecar: collision-free). Logs without a sidecar are listed and skipped.
+    Exit code 1 when a --min-recall or --max-false-alarms-per-hour gate fails.
+    """
+    from arcollide.detect.run import evaluate_outcomes, json_default, run_files
+    from arcollide.errors import DetectError
+    from arcollide.logs import expand_log_paths
+
+    if tolerance < 0:
+        raise DetectError(f"--tolerance must not be negative, got {tolerance}")
+    paths = expand_log_paths(list(logs))
+    outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
+                         tolerance=tolerance, jobs=jobs)
+    ev = evaluate_outcomes(outcomes, min_recall, max_false_alarms_per_hour)
+    if as_json:
+        click.echo(json.dumps(ev.as_dict(), indent=2, allow_nan=False, default=json_default))
+    else:
+        click.echo(f"{'log':<40} {'coll':>5} {'det':>5} {'recall':>7} {'FA':>4} {'free min':>8} "
+                   f"{'FA/h':>7} {'med ms':>7} {'p95 ms':>7} {'max ms':>7}")
+        for o in outcomes:
+            if o.metrics is not None:
+                click.echo(_row(o.path.name, o.metrics))
+        click.echo(_row("TOTAL", ev.totals))
+        for o in outcomes:
+            if o.metrics is None:
+                click.echo(f"skipped (no labels sidecar): {o.path}")
+        for g in ev.gates:
+            value = "-" if g["value"] is None else f"{g['value']:.4g}"
+            click.echo(f"gate {g['name']}: {value} vs {g['limit']:.4g}: {'pass' if g['passed'] else 'FAIL'}")
+    if not ev.passed:
+        sys.exit(1)

@@ -1,0 +1,490 @@
+"""The detector file (TOML) and its in-memory form, :class:`DetectorConfig`.
+
+File layout (per-joint values are a table keyed by joint name, or one number
+for every joint)::
+
+    format = "arcollide-detector"
+    format_version = 1
+
+    [detector]
+    kind = "rate+residual"       # torque | residual | rate | rate+residual
+    debounce = 3                 # samples over threshold before an event fires
+    refractory_s = 0.3           # crossings closer than this merge [s]
+    isolation_fraction = 0.5     # joint counts for isolation above this x threshold
+    isolation_window_s = 0.05    # residual looked at past the event end [s]
+
+    [observer]
+    gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
+    rate_filter_s = 0.01         # T of the rate low-pass 1/(1+sT) [s], 0 = none
+    standstill = "deadband"      # velocity | deadband | target
+    deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
+    deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
+
+    [thresholds]
+    rate = { joint_1 = 400.0 }   # N m/s
+    residual = { joint_1 = 8.0 } # N m
+    torque = { joint_1 = 12.0 }  # N m
+
+    [threshold_rise]             # threshold_j(t) = base_j + slope_j |a(t)|
+    source = "joint"             # a = the joint's own target accel, or "all": max over joints
+    hold_s = 0.0                 # running max of |a| over this trailing window [s]
+    rate = { joint_1 = 50.0 }    # (signal unit) per rad/s^2; missing = 0
+
+    [torque]
+    accel_filter_s = 0.01        # low-pass of the differentiated velocity [s]
+
+    [gate]
+    kind = "velocity_error"      # none | velocity_error | target
+    threshold = 0.05             # velocity_error: |dq_ref - dq| [rad/s]
+    accel_threshold = 2.0        # target: |target accel| [rad/s^2]
+    sign_change = true           # target: also on target-velocity sign changes
+    hold_s = 0.2                 # after the condition ends [s]
+    per_joint = false            # gate each joint on its own condition
+    applies_to = ["rate"]        # criteria the gate suppresses
+
+    [provenance]                 # free-form: toolkit_version, created, inputs
+    [training]                   # optional metrics recorded by tune
+
+Only ``[detector] kind``, the thresholds the kind uses and (for every kind
+but ``torque``) ``[observer] gain`` are required.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from arcollide import __version__
+from arcollide._fileio import atomic_path
+from arcollide.detect.gates import GATE_KINDS
+from arcollide.errors import DetectError
+
+FORMAT = "arcollide-detector"
+FORMAT_VERSION = 1
+DETECTOR_KINDS = ("torque", "residual", "rate", "rate+residual")
+CRITERIA = ("rate", "residual", "torque")
+STANDSTILL_MODES = ("velocity", "deadband", "target")
+RISE_SOURCES = ("joint", "all")
+
+_KIND_CRITERIA = {
+    "torque": ("torque",),
+    "residual": ("residual",),
+    "rate": ("rate",),
+    "rate+residual": ("rate", "residual"),
+}
+
+
+def kind_criteria(kind: str) -> tuple[str, ...]:
+    """Criteria a detector kind uses, in the order they are reported."""
+    return _KIND_CRITERIA[kind]
+
+
+# A per-joint value in memory: either one number for every joint or a
+# mapping joint name -> number.
+PerJoint = float | dict[str, float]
+
+
+@dataclass
+class GateSettings:
+    """Gate kind and settings (see :mod:`arcollide.detect.gates`).
+
+    Attributes
+    ----------
+    kind : str
+        ``none``, ``velocity_error`` or ``target``.
+    threshold : float or dict
+        Velocity-error threshold in rad/s (common or per joint).
+    accel_threshold : float or dict
+        Target-acceleration threshold in rad/s^2 (``inf``: sign changes only).
+    sign_change : bool
+        Target gate also triggers on target-velocity sign changes.
+    hold_s : float
+        Hold time in s.
+    per_joint : bool
+        Gate each joint separately instead of the whole arm.
+    applies_to : tuple of str
+        Criteria suppressed by the gate.
+    """
+
+    kind: str = "none"
+    threshold: PerJoint = 0.05
+    accel_threshold: PerJoint = float("inf")
+    sign_change: bool = True
+    hold_s: float = 0.0
+    per_joint: bool = False
+    applies_to: tuple[str, ...] = ("rate",)
+
+    @property
+    def needs_target(self) -> bool:
+        """Whether the gate needs the target velocity."""
+        return self.kind in ("velocity_error", "target")
+
+
+@dataclass
+class DetectorConfig:
+    """A detector: kind, observer settings, thresholds, gate, event rules.
+
+    Per-joint attributes are ``PerJoint`` values: one float for all joints
+    or ``{joint name: float}``; :meth:`per_joint` resolves them to an array in
+    a log's joint order. Units are listed in the module docstring.
+
+    Construction validates everything that does not depend on a log and
+    raises :class:`DetectError` naming ``source`` and the key.
+    """
+
+    kind: str
+    gain: PerJoint = 50.0
+    thresholds: dict[str, PerJoint] = field(default_factory=dict)
+    rate_filter_s: float = 0.01
+    standstill: str = "velocity"
+    deadband: PerJoint | str = "auto"
+    deadband_factor: float = 3.0
+    threshold_rise: dict[str, PerJoint] = field(default_factory=dict)
+    rise_source: str = "joint"
+    rise_hold_s: float = 0.0
+    torque_accel_filter_s: float = 0.01
+    gate: GateSettings = field(default_factory=GateSettings)
+    debounce: int = 1
+    refractory_s: float = 0.2
+    isolation_fraction: float = 0.5
+    isolation_window_s: float = 0.05
+    provenance: dict[str, Any] = field(default_factory=dict)
+    training: dict[str, Any] = field(default_factory=dict)
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    # -- validation -------------------------------------------------------
+    @property
+    def where(self) -> str:
+        """File named in errors."""
+        return str(self.source) if self.source is not None else "<detector config>"
+
+    def _fail(self, key: str, what: str) -> DetectError:
+        return DetectError(f"{self.where}: {key} {what}")
+
+    def _check_per_joint(self, key: str, value: Any, positive: bool = True, allow_inf: bool = False) -> None:
+        items = value.items() if isinstance(value, Mapping) else [(None, value)]
+        for joint, v in items:
+            name = key if joint is None else f"{key}.{joint}"
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise self._fail(name, f"must be a number, got {v!r}")
+            v = float(v)
+            if np.isnan(v) or (np.isinf(v) and not allow_inf):
+                raise self._fail(name, f"must be finite, got {v}")
+            if positive and not v > 0:
+                raise self._fail(name, f"must be positive, got {v}")
+            if not positive and v < 0:
+                raise self._fail(name, f"must not be negative, got {v}")
+
+    def _check_scalar(self, key: str, v: Any, positive: bool = False) -> None:
+        self._check_per_joint(key, v, positive=positive)
+
+    def validate(self) -> None:
+        """Check every setting; raises :class:`DetectError` (file and key)."""
+        if self.kind not in DETECTOR_KINDS:
+            raise self._fail("[detector] kind", f"{self.kind!r} is unknown (expected one of {', '.join(DETECTOR_KINDS)})")
+        for name in self.thresholds:
+            if name not in CRITERIA:
+                raise self._fail(f"[thresholds] {name}", f"is not a criterion (expected {', '.join(CRITERIA)})")
+        for name in kind_criteria(self.kind):
+            if name not in self.thresholds:
+                raise self._fail(f"[thresholds] {name}", f"is missing; detector kind {self.kind!r} needs it")
+        for name, value in self.thresholds.items():
+            self._check_per_joint(f"[thresholds] {name}", value)
+        if self.uses_observer:
+            self._check_per_joint("[observer] gain", self.gain)
+        self._check_scalar("[observer] rate_filter_s", self.rate_filter_s)
+        if self.standstill not in STANDSTILL_MODES:
+            raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
+        if not (isinstance(self.deadband, str) and self.deadband == "auto"):
+            if isinstance(self.deadband, str):
+                raise self._fail("[observer] deadband", f"must be a number, a per-joint table or \"auto\", got {self.deadband!r}")
+            self._check_per_joint("[observer] deadband", self.deadband)
+        self._check_scalar("[observer] deadband_factor", self.deadband_factor, positive=True)
+        for name, value in self.threshold_rise.items():
+            if name not in CRITERIA:
+                raise self._fail(f"[threshold_rise] {name}", f"is not a criterion (expected {', '.join(CRITERIA)})")
+            self._check_per_joint(f"[threshold_rise] {name}", value, positive=False)
+        if self.rise_source not in RISE_SOURCES:
+            raise self._fail("[threshold_rise] source", f"{self.rise_source!r} is unknown (expected joint or all)")
+        self._check_scalar("[threshold_rise] hold_s", self.rise_hold_s)
+        self._check_scalar("[torque] accel_filter_s", self.torque_accel_filter_s)
+        g = self.gate
+        if g.kind not in GATE_KINDS:
+            raise self._fail("[gate] kind", f"{g.kind!r} is unknown (expected one of {', '.join(GATE_KINDS)})")
+        if g.kind == "velocity_error":
+            self._check_per_joint("[gate] threshold", g.threshold)
+        if g.kind == "target":
+            self._check_per_joint("[gate] accel_threshold", g.accel_threshold, allow_inf=True)
+        self._check_scalar("[gate] hold_s", g.hold_s)
+        for name in g.applies_to:
+            if name not in CRITERIA:
+                raise self._fail("[gate] applies_to", f"names {name!r}, not a criterion (expected {', '.join(CRITERIA)})")
+        if isinstance(self.debounce, bool) or not isinstance(self.debounce, (int, np.integer)) or self.debounce < 1:
+            raise self._fail("[detector] debounce", f"must be an integer >= 1 (samples), got {self.debounce!r}")
+        self._check_scalar("[detector] refractory_s", self.refractory_s)
+        self._check_scalar("[detector] isolation_fraction", self.isolation_fraction, positive=True)
+        self._check_scalar("[detector] isolation_window_s", self.isolation_window_s)
+        names = self.named_joints()
+        for key, value in self._per_joint_items():
+            if isinstance(value, Mapping) and names and set(value) != set(names):
+                other = sorted(set(names) ^ set(value))
+                raise self._fail(key, f"names joints {sorted(value)}, other tables name {names} (differ in {other})")
+
+    def _per_joint_items(self) -> list[tuple[str, Any]]:
+        items: list[tuple[str, Any]] = []
+        if self.uses_observer:
+            items.append(("[observer] gain", self.gain))
+        items += [(f"[thresholds] {k}", v) for k, v in self.thresholds.items()]
+        items += [(f"[threshold_rise] {k}", v) for k, v in self.threshold_rise.items()]
+        if not isinstance(self.deadband, str):
+            items.append(("[observer] deadband", self.deadband))
+        if self.gate.kind == "velocity_error":
+            items.append(("[gate] threshold", self.gate.threshold))
+        if self.gate.kind == "target":
+            items.append(("[gate] accel_threshold", self.gate.accel_threshold))
+        return items
+
+    def named_joints(self) -> list[str]:
+        """Joint names the per-joint tables use (file order), [] if all are common numbers."""
+        for _, value in self._per_joint_items():
+            if isinstance(value, Mapping):
+                return [str(k) for k in value]
+        return []
+
+    # -- use --------------------------------------------------------------
+    @property
+    def criteria(self) -> tuple[str, ...]:
+        """Criteria of this detector kind."""
+        return kind_criteria(self.kind)
+
+    @property
+    def uses_observer(self) -> bool:
+        """Whether the momentum observer runs (every kind but ``torque``)."""
+        return self.kind != "torque"
+
+    @property
+    def needs_target(self) -> bool:
+        """Whether the target velocity of the log is needed, and why (or '')."""
+        return bool(self.target_reason())
+
+    def target_reason(self) -> str:
+        """What needs the target velocity: '' when nothing does."""
+        if self.gate.needs_target:
+            return f"gate {self.gate.kind!r}"
+        if self.uses_observer and self.standstill == "target":
+            return "standstill friction mode 'target'"
+        for name in self.criteria:
+            v = self.threshold_rise.get(name, 0.0)
+            vals = v.values() if isinstance(v, Mapping) else [v]
+            if any(float(x) > 0 for x in vals):
+                return f"threshold_rise of {name!r}"
+        return ""
+
+    def per_joint(self, key: str, value: PerJoint, joint_names: Sequence[str], log_where: str = "the log") -> np.ndarray:
+        """Resolve a per-joint value to an array (n,) in ``joint_names`` order.
+
+        Raises
+        ------
+        DetectError
+            A joint of the log has no entry (names the file, the key, the
+            joint and the log).
+        """
+        if not isinstance(value, Mapping):
+            return np.full(len(joint_names), float(value))
+        missing = [j for j in joint_names if j not in value]
+        if missing:
+            raise DetectError(
+                f"{self.where}: {key} has no entry for joint(s) {missing} of {log_where} "
+                f"(file has {list(value)})"
+            )
+        return np.array([float(value[j]) for j in joint_names])
+
+    def check_joints(self, joint_names: Sequence[str], log_where: str = "the log") -> None:
+        """Raise :class:`DetectError` if a per-joint table lacks a joint of the log."""
+        for key, value in self._per_joint_items():
+            self.per_joint(key, value, joint_names, log_where)
+
+    def with_changes(self, **changes: Any) -> DetectorConfig:
+        """A validated copy with some attributes replaced (for tuning)."""
+        return replace(self, **changes)
+
+
+def _per_joint_from_doc(value: Any) -> PerJoint:
+    if isinstance(value, Mapping):
+        return {str(k): v for k, v in value.items()}
+    return value
+
+
+def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> DetectorConfig:
+    """Build a :class:`DetectorConfig` from the parsed TOML document."""
+    where = str(source) if source is not None else "<detector config>"
+
+    def table(name: str) -> Mapping[str, Any]:
+        value = doc.get(name, {})
+        if not isinstance(value, Mapping):
+            raise DetectError(f"{where}: [{name}] must be a table, got {value!r}")
+        return value
+
+    fmt = doc.get("format", FORMAT)
+    if fmt != FORMAT:
+        raise DetectError(f"{where}: format is {fmt!r}, expected {FORMAT!r}")
+    det, obs, thr, rise, torque, gate = (
+        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate")
+    )
+    if "kind" not in det:
+        raise DetectError(f"{where}: [detector] kind is missing (one of {', '.join(DETECTOR_KINDS)})")
+    applies = gate.get("applies_to", ["rate"])
+    if isinstance(applies, str):
+        applies = [applies]
+    defaults = DetectorConfig.__dataclass_fields__
+    gdefaults = GateSettings()
+
+    def get(tbl: Mapping[str, Any], key: str, default: Any) -> Any:
+        return tbl.get(key, default)
+
+    try:
+        gate_settings = GateSettings(
+            kind=get(gate, "kind", "none"),
+            threshold=_per_joint_from_doc(get(gate, "threshold", gdefaults.threshold)),
+            accel_threshold=_per_joint_from_doc(get(gate, "accel_threshold", gdefaults.accel_threshold)),
+            sign_change=bool(get(gate, "sign_change", True)),
+            hold_s=get(gate, "hold_s", 0.0),
+            per_joint=bool(get(gate, "per_joint", False)),
+            applies_to=tuple(str(a) for a in applies),
+        )
+        return DetectorConfig(
+            kind=det["kind"],
+            gain=_per_joint_from_doc(get(obs, "gain", defaults["gain"].default)),
+            thresholds={str(k): _per_joint_from_doc(v) for k, v in thr.items()},
+            rate_filter_s=get(obs, "rate_filter_s", defaults["rate_filter_s"].default),
+            standstill=get(obs, "standstill", "velocity"),
+            deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
+            deadband_factor=get(obs, "deadband_factor", 3.0),
+            threshold_rise={str(k): _per_joint_from_doc(v) for k, v in rise.items() if k not in ("source", "hold_s")},
+            rise_source=get(rise, "source", "joint"),
+            rise_hold_s=get(rise, "hold_s", 0.0),
+            torque_accel_filter_s=get(torque, "accel_filter_s", 0.01),
+            gate=gate_settings,
+            debounce=get(det, "debounce", 1),
+            refractory_s=get(det, "refractory_s", 0.2),
+            isolation_fraction=get(det, "isolation_fraction", 0.5),
+            isolation_window_s=get(det, "isolation_window_s", 0.05),
+            provenance=dict(table("provenance")),
+            training=dict(table("training")),
+            source=source,
+        )
+    except TypeError as exc:  # a wrongly typed value reaching a comparison
+        raise DetectError(f"{where}: invalid value ({exc})") from None
+
+
+def load_detector(path: str | os.PathLike) -> DetectorConfig:
+    """Read and validate a detector TOML (layout: module docstring).
+
+    Raises
+    ------
+    DetectError
+        One line naming the file and the key: missing file, not TOML, unknown
+        kind or gate, missing threshold table, a gain or threshold that is not
+        positive, per-joint tables naming different joints.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise DetectError(f"{path}: detector file not found") from None
+    except IsADirectoryError:
+        raise DetectError(f"{path}: is a directory, expected a detector TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DetectError(f"{path}: not a valid TOML file ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DetectError(f"{path}: cannot read detector file ({exc})") from None
+    return detector_from_dict(doc, source=path)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items() if _plain(v) is not None}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value if _plain(v) is not None]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        f = float(value)
+        return None if np.isnan(f) else f
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    return value
+
+
+
+
+def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
+    """The TOML document of ``config`` (module docstring layout)."""
+    g = config.gate
+    gate: dict[str, Any] = {"kind": g.kind, "hold_s": g.hold_s, "per_joint": g.per_joint, "applies_to": list(g.applies_to)}
+    if g.kind == "velocity_error":
+        gate["threshold"] = g.threshold
+    if g.kind == "target":
+        gate["accel_threshold"] = g.accel_threshold
+        gate["sign_change"] = g.sign_change
+    rise: dict[str, Any] = {"source": config.rise_source, "hold_s": config.rise_hold_s}
+    rise.update(config.threshold_rise)
+    provenance = {"toolkit_version": __version__}
+    provenance.update(config.provenance)
+    doc = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "detector": {
+            "kind": config.kind,
+            "debounce": int(config.debounce),
+            "refractory_s": config.refractory_s,
+            "isolation_fraction": config.isolation_fraction,
+            "isolation_window_s": config.isolation_window_s,
+        },
+        "observer": {
+            "gain": config.gain,
+            "rate_filter_s": config.rate_filter_s,
+            "standstill": config.standstill,
+            "deadband": config.deadband,
+            "deadband_factor": config.deadband_factor,
+        },
+        "thresholds": dict(config.thresholds),
+        "threshold_rise": rise,
+        "torque": {"accel_filter_s": config.torque_accel_filter_s},
+        "gate": gate,
+        "provenance": provenance,
+    }
+    if config.training:
+        doc["training"] = config.training
+    return _plain(doc)
+
+
+def write_detector(path: str | os.PathLike, config: DetectorConfig) -> Path:
+    """Write ``config`` as a detector TOML, atomically (no partial file on failure).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    doc = detector_to_dict(config)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            tomli_w.dump(doc, fh)
+    return path

@@ -1,0 +1,544 @@
+"""First-order filters on non-uniform time, exact per step, vectorized.
+
+Everything here is a pure function of arrays: time ``t`` (N,) in seconds and
+signals (N, n). Settings (gains, time constants) are arguments, so tuning can
+rerun the filters for many candidates on cached model terms.
+
+Discretization
+--------------
+Every filter in this package is the first-order system
+
+    y'(t) = k (x(t) - y(t)),            k > 0 [1/s],
+
+solved *exactly* over each actual sample interval ``[t_i, t_i+1]`` of length
+``h_i`` (jitter and dropped samples included) under the stated assumption
+that the input is linear inside the interval (first-order hold), going from
+``x_start`` at ``t_i`` to ``x_end`` at ``t_i+1``. With ``a = exp(-k h)`` and
+``x = k h``:
+
+    y_i+1 = a y_i + w0 x_start + w1 x_end,
+    w1 = 1 - (1 - a) / x,   w0 = (1 - a) - w1.
+
+(``w1`` is computed from its Taylor series for small ``k h`` to avoid
+cancellation.) The interval inputs may jump at samples (``x_end`` of one
+interval need not equal ``x_start`` of the next), which the momentum observer
+needs. The recursion ``y_i+1 = a_i y_i + b_i`` with variable ``a_i`` is solved
+by :func:`linear_recurrence`, a blocked scan (see there), not a Python loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# exp(-36) is below double precision relative to 1: a step that decays the
+# state by more than this forgets it entirely, so clipping the per-step decay
+# here changes nothing and keeps the in-block exponents bounded.
+_MAX_STEP_DECAY = 36.0
+# In-block decay span (log units) aimed for: the scale factors exp(c) stay
+# far inside double range (overflow is at ~709); rounding of c costs about
+# span * eps relative, far below anything that matters.
+_BLOCK_SPAN = 200.0
+_OVERFLOW_SPAN = 700.0
+_MIN_BLOCK = 16
+_MAX_BLOCK = 8192
+# Rows processed at once, to keep the temporaries in cache.
+_CHUNK_ROWS = 1 << 14
+# Below this k h the first-order-hold weight uses its Taylor series (the
+# direct formula loses about 2 eps / (k h) relative).
+_SERIES_BELOW = 1e-4
+
+
+def _as_2d(x: np.ndarray) -> tuple[np.ndarray, bool]:
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        return x[:, None], True
+    return x, False
+
+
+def _carry_scan(a: np.ndarray, b: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    """States ``c_j`` *before* block j of ``c_j+1 = a_j c_j + b_j``, ``c_0 = y0``.
+
+    A doubling (Hillis-Steele) scan over the block-level coefficients:
+    log2(nb) vectorized passes, products of numbers in [0, 1] only, so no
+    overflow and nothing lost to underflow that matters.
+    """
+    nb = a.shape[0]
+    A = a.copy()
+    B = b.copy()
+    shift = 1
+    while shift < nb:
+        # compose element j with element j - shift (both use the old A)
+        B[shift:] = A[shift:] * B[:-shift] + B[shift:]
+        A[shift:] = A[shift:] * A[:-shift]
+        shift *= 2
+    out = np.empty_like(b)
+    out[0] = y0
+    out[1:] = A[:-1] * y0 + B[:-1]
+    return out
+
+
+def _block_length(h: np.ndarray, k_max: float) -> int:
+    # a strided sample of the steps is enough for a typical step length
+    per_step = float(np.median(h[:: max(1, h.size // 4096)])) * k_max if h.size else 0.0
+    if per_step <= 0.0:
+        return _MAX_BLOCK
+    return int(min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_SPAN / per_step)))
+
+
+def _sequential(decay: np.ndarray, b: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    a = np.exp(-np.minimum(decay, _MAX_STEP_DECAY))
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    y = np.array(y0, dtype=np.float64)
+    for i in range(out.shape[0]):
+        y = a[i] * y + b[i]
+        out[i] = y
+    return out
+
+
+def _compact_gains(k: np.ndarray) -> np.ndarray:
+    """``k`` as (1,) when every column shares it, so per-step work is 1-D."""
+    return k[:1] if np.all(k == k[0]) else k
+
+
+class _Scan:
+    """Chunked solver of ``y_i = exp(-k h_i) y_i-1 + b_i`` (see linear_recurrence).
+
+    The decay of step i in column j is ``k_j h_i``: one time grid for every
+    column, so in-block cumulative decays are ``k_j * cumsum(h)`` (a 1-D
+    scan) and columns sharing one k share their scale factors.
+    """
+
+    def __init__(self, n: int, k: np.ndarray, block: int, y0: np.ndarray | float) -> None:
+        self.k = _compact_gains(np.broadcast_to(np.asarray(k, dtype=np.float64), (n,)))
+        self.block = block
+        self.rows = block * max(1, _CHUNK_ROWS // block)
+        self.y = np.broadcast_to(np.asarray(y0, dtype=np.float64), (n,)).copy()
+
+    def step(self, h: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Advance over ``len(b)`` (at most ``self.rows``) steps of lengths ``h`` [s]."""
+        m, n = b.shape
+        length = self.block
+        nb = -(-m // length)
+        pad = nb * length - m
+        if pad:
+            h = np.concatenate([h, np.zeros(pad)])
+            b = np.concatenate([b, np.zeros((pad, n))])
+        elapsed = np.cumsum(h.reshape(nb, length), axis=1)
+        c = elapsed[:, :, None] * self.k  # in-block cumulative decay
+        span = c[:, -1, :]
+        bad = np.flatnonzero(span.max(axis=1) > _OVERFLOW_SPAN)
+        if bad.size:
+            c[bad] = 0.0  # solved below by a loop
+        scale = np.exp(c)  # 1 / prod(a) inside the block
+        y = b.reshape(nb, length, n) * scale
+        np.cumsum(y, axis=1, out=y)
+        y /= scale
+        for j in bad:
+            # several long gaps in one block: exp(c) would overflow
+            hj = h.reshape(nb, length)[j][:, None] * self.k
+            y[j] = _sequential(hj, b.reshape(nb, length, n)[j], np.zeros(n))
+            span[j] = np.minimum(hj, _MAX_STEP_DECAY).sum(axis=0)
+        with np.errstate(under="ignore"):
+            block_decay = np.exp(-span)
+            if nb > 1:
+                carry = _carry_scan(np.broadcast_to(block_decay, (nb, n)), y[:, -1, :], self.y)
+            else:
+                carry = self.y[None, :]
+            for j in bad:
+                hj = h.reshape(nb, length)[j][:, None] * self.k
+                y[j] += carry[j] * np.exp(-np.cumsum(np.minimum(hj, _MAX_STEP_DECAY), axis=0))
+            if bad.size:
+                scale[bad] = np.inf
+            y += carry[:, None, :] / scale
+        out = y.reshape(nb * length, n)[:m]
+        self.y = out[-1].copy()
+        return out
+
+
+def linear_recurrence(
+    t: np.ndarray, k: np.ndarray | float, b: np.ndarray, y0: np.ndarray | float = 0.0
+) -> np.ndarray:
+    """Solve ``y_i+1 = exp(-k h_i) y_i + b_i`` on the steps ``h = diff(t)``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s (any spacing).
+    k : float or ndarray, shape (n,)
+        Decay rate per column in 1/s, >= 0.
+    b : ndarray, shape (N-1, n)
+        Per-step input, any unit U.
+    y0 : float or ndarray, shape (n,)
+        State at ``t[0]``, unit U.
+
+    Returns
+    -------
+    ndarray, shape (N-1, n)
+        ``y_1 .. y_N-1`` in unit U.
+
+    Notes
+    -----
+    Blocked scan, no Python loop per sample. Inside a block the solution from
+    a zero start is ``y_l = exp(-c_l) * cumsum(b_i exp(c_i))`` with ``c`` the
+    in-block cumulative decay ``k * (elapsed time)``; blocks are sized so
+    ``c`` spans about 200 log units (well inside double range; rounding of
+    ``c`` costs ~span*eps relative, so the error stays a few eps times the
+    signal's own scale, independent of the log length). Block start states
+    come from a doubling scan over blocks and ``y += exp(-c) * carry``. A
+    block whose span would overflow (long gaps) is solved by a plain loop.
+    Work is done in chunks of rows so the temporaries stay in cache.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    m, n = b.shape
+    h = np.diff(t)
+    k = np.broadcast_to(np.asarray(k, dtype=np.float64), (n,))
+    scan = _Scan(n, k, _block_length(h, float(k.max())), y0)
+    out = np.empty((m, n))
+    for s in range(0, m, scan.rows):
+        e = min(m, s + scan.rows)
+        out[s:e] = scan.step(h[s:e], b[s:e])
+    return out
+
+
+def _hold_weights(h: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """First-order-hold weights (1 - a, w0, w1) for steps ``h`` (C,) and poles ``k``.
+
+    Shapes are (C, len(k)); pass ``k`` compacted (see ``_compact_gains``) so
+    columns sharing a pole share the work.
+    """
+    kh = h[:, None] * k
+    one_minus_a = -np.expm1(-kh)
+    w1 = one_minus_a / kh
+    np.subtract(1.0, w1, out=w1)
+    if kh.min() < _SERIES_BELOW:
+        small = kh < _SERIES_BELOW
+        x = kh[small]
+        w1[small] = x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x / 120.0)))
+    w0 = one_minus_a - w1
+    return one_minus_a, w0, w1
+
+
+def first_order_lowpass_segments(
+    t: np.ndarray,
+    x_start: np.ndarray,
+    x_end: np.ndarray,
+    k: np.ndarray | float,
+    y0: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """Exact response of ``y' = k (x - y)`` to an input linear in each interval.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s, strictly increasing (any spacing).
+    x_start, x_end : ndarray, shape (N-1, n) or (N-1,)
+        Input at the start and at the end of each interval ``[t_i, t_i+1]``,
+        unit U; the input is linear in between and may jump at samples.
+    k : float or ndarray, shape (n,)
+        Filter pole (bandwidth) in 1/s, > 0; per column.
+    y0 : float or ndarray, shape (n,)
+        Output at ``t[0]``, unit U.
+
+    Returns
+    -------
+    ndarray, shape (N, n) or (N,)
+        Output at every sample, unit U (``y[0] = y0``).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x_start, squeeze = _as_2d(x_start)
+    x_end, _ = _as_2d(x_end)
+    n = x_start.shape[1]
+    k = np.broadcast_to(np.asarray(k, dtype=np.float64), (n,))
+    h = np.diff(t)
+    out = np.empty((t.size, n))
+    out[0] = y0
+    if t.size > 1:
+        scan = _Scan(n, k, _block_length(h, float(k.max())), out[0])
+        for s in range(0, h.size, scan.rows):
+            e = min(h.size, s + scan.rows)
+            _, w0, w1 = _hold_weights(h[s:e], scan.k)
+            b = w0 * x_start[s:e]
+            b += w1 * x_end[s:e]
+            out[s + 1 : e + 1] = scan.step(h[s:e], b)
+    return out[:, 0] if squeeze else out
+
+
+def first_order_lowpass(
+    t: np.ndarray, x: np.ndarray, time_constant: np.ndarray | float, y0: np.ndarray | float | None = None
+) -> np.ndarray:
+    """Low-pass ``1 / (1 + s T)`` of a sampled signal, exact for linear interpolation.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    x : ndarray, shape (N, n) or (N,)
+        Input, unit U, taken as linear between samples.
+    time_constant : float or ndarray, shape (n,)
+        T in s, >= 0; columns with T = 0 are returned unchanged (no filter).
+    y0 : float or ndarray, optional
+        Initial output; default ``x[0]`` (start settled, no start transient).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        Filtered signal, unit U.
+    """
+    x2, squeeze = _as_2d(x)
+    n = x2.shape[1]
+    tc = np.broadcast_to(np.asarray(time_constant, dtype=np.float64), (n,))
+    if np.any(tc < 0) or not np.all(np.isfinite(tc)):
+        raise ValueError(f"time constant must be finite and >= 0, got {tc}")
+    if np.all(tc == 0.0):
+        return np.array(x, dtype=np.float64)
+    k = 1.0 / np.where(tc > 0.0, tc, 1.0)
+    start = x2[0] if y0 is None else y0
+    y = first_order_lowpass_segments(t, x2[:-1], x2[1:], k, start)
+    if np.any(tc == 0.0):
+        y[:, tc == 0.0] = x2[:, tc == 0.0]
+    return y[:, 0] if squeeze else y
+
+
+def observer_input(
+    tau_m: np.ndarray, tau_f: np.ndarray, coriolis_t: np.ndarray, gravity: np.ndarray
+) -> np.ndarray:
+    """``u = tau_m - tau_F + C^T(q, dq) dq - g(q)``, the model part of ``dp/dt``.
+
+    All arguments and the result are (N, n) arrays in N m.
+    """
+    return tau_m - tau_f + coriolis_t - gravity
+
+
+def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
+    """Observer (and optionally the filtered rate), chunk by chunk over the log.
+
+    One pass over the data keeps every temporary in cache: per chunk the
+    momentum difference, the observer step, the raw rate and its low-pass.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    p = np.asarray(p, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    n = p.shape[1]
+    gains = np.broadcast_to(np.asarray(gains, dtype=np.float64), (n,))
+    r = np.empty((t.size, n))
+    r[0] = r0
+    rate = np.zeros((t.size, n)) if with_rate else None
+    if t.size < 2:
+        return r, rate
+    h = np.diff(t)
+    obs = _Scan(n, gains, _block_length(h, float(gains.max())), r[0])
+    if with_rate:
+        tc = np.broadcast_to(np.asarray(time_constant, dtype=np.float64), (n,))
+        if np.any(tc < 0) or not np.all(np.isfinite(tc)):
+            raise ValueError(f"time constant must be finite and >= 0, got {tc}")
+        filtered = tc > 0.0
+        k_lp = 1.0 / np.where(filtered, tc, 1.0)
+        k_max = float(k_lp[filtered].max()) if filtered.any() else 1.0
+        lp = _Scan(n, k_lp, _block_length(h, k_max), 0.0)
+        # chunks must line up for both scans: use the observer's row count
+        raw_prev = np.zeros(n)
+    for s in range(0, h.size, obs.rows):
+        e = min(h.size, s + obs.rows)
+        hc = h[s:e]
+        dpdt = p[s + 1 : e + 1] - p[s:e]
+        dpdt /= hc[:, None]
+        u0 = u[s:e]
+        u1 = u[s + 1 : e + 1]
+        one_minus_a, w0, w1 = _hold_weights(hc, obs.k)
+        # b = w0 (dp/h - u0) + w1 (dp/h - u1), and w0 + w1 = 1 - a
+        b = one_minus_a * dpdt
+        b -= w0 * u0
+        b -= w1 * u1
+        r_c = obs.step(hc, b)
+        r[s + 1 : e + 1] = r_c
+        if not with_rate:
+            continue
+        # raw rate at the samples ending each interval: K (mean(dp/dt - u) - r)
+        raw = u0 + u1
+        raw *= -0.5
+        raw += dpdt
+        raw -= r_c
+        raw *= gains
+        if not filtered.any():
+            rate[s + 1 : e + 1] = raw
+            continue
+        xs = np.concatenate([raw_prev[None, :], raw[:-1]])
+        _, v0, v1 = _hold_weights(hc, lp.k)
+        xs *= v0
+        xs += v1 * raw
+        y = _step_in_pieces(lp, hc, xs)
+        if not filtered.all():
+            y[:, ~filtered] = raw[:, ~filtered]
+        rate[s + 1 : e + 1] = y
+        raw_prev = raw[-1].copy()
+    return r, rate
+
+
+def _step_in_pieces(scan: _Scan, h: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``scan.step`` over any number of rows (its chunk size may be smaller)."""
+    if b.shape[0] <= scan.rows:
+        return scan.step(h, b)
+    out = np.empty_like(b)
+    for s in range(0, b.shape[0], scan.rows):
+        e = min(b.shape[0], s + scan.rows)
+        out[s:e] = scan.step(h[s:e], b[s:e])
+    return out
+
+
+def momentum_observer(
+    t: np.ndarray, p: np.ndarray, u: np.ndarray, gains: np.ndarray | float, r0: np.ndarray | float = 0.0
+) -> np.ndarray:
+    """Momentum-observer residual r, exact per (non-uniform) step.
+
+    ``r = K [p(t) - p(0) - int_0^t (u + r) ds]``, i.e. ``r' = K (p' - u - r)``
+    (DESIGN.md section 1), with ``u`` from :func:`observer_input`.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    p : ndarray, shape (N, n)
+        Generalized momentum ``M(q) dq`` in N m s (kg m^2/s).
+    u : ndarray, shape (N, n)
+        ``tau_m - tau_F + C^T dq - g`` in N m.
+    gains : float or ndarray, shape (n,)
+        Observer gains K_O in 1/s, > 0.
+    r0 : float or ndarray, shape (n,)
+        Residual at ``t[0]``, N m (0: the observer starts at rest).
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        r in N m, the external joint torque seen through ``K/(s + K)``.
+
+    Notes
+    -----
+    Between samples p and u are taken as linear (first-order hold). Then
+    ``p'`` is the constant ``(p_i+1 - p_i)/h`` on the interval and the
+    disturbance estimate ``d = p' - u`` is linear on it, so the integral
+    equation is solved exactly on each step by the first-order-hold
+    recursion of this module with ``x_start = dp/h - u_i`` and
+    ``x_end = dp/h - u_i+1``. Because p enters through its difference over
+    the step, the observer needs no acceleration and no differentiated
+    velocity (the momentum form).
+    """
+    r, _ = _observer_chunks(t, p, u, gains, 0.0, r0, with_rate=False)
+    return r
+
+
+def observer_and_rate(
+    t: np.ndarray,
+    p: np.ndarray,
+    u: np.ndarray,
+    gains: np.ndarray | float,
+    time_constant: np.ndarray | float,
+    r0: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Residual r and filtered rate residual r' in one pass (see the two functions).
+
+    Parameters are those of :func:`momentum_observer` and
+    :func:`rate_residual`. Returns ``(r, rate)``, both (N, n), in N m and
+    N m/s; identical to calling the two separately, about twice as fast.
+    """
+    return _observer_chunks(t, p, u, gains, time_constant, r0, with_rate=True)
+
+
+def raw_disturbance(t: np.ndarray, p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Unfiltered disturbance estimate ``tau_raw = dp/dt - u`` per sample.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    p : ndarray, shape (N, n)
+        Generalized momentum in N m s.
+    u : ndarray, shape (N, n)
+        Observer input (see :func:`observer_input`) in N m.
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        At sample i >= 1 the mean of ``p' - u`` over the interval that ends
+        there, ``(p_i - p_i-1)/h_i - (u_i-1 + u_i)/2`` in N m (momentum
+        difference over the actual step); sample 0 is 0 (no interval).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    out = np.zeros_like(u, dtype=np.float64)
+    if t.size < 2:
+        return out
+    h = np.diff(t)[:, None]
+    out[1:] = np.diff(p, axis=0) / h - 0.5 * (u[:-1] + u[1:])
+    return out
+
+
+def rate_residual(
+    t: np.ndarray,
+    p: np.ndarray,
+    u: np.ndarray,
+    r: np.ndarray,
+    gains: np.ndarray | float,
+    time_constant: np.ndarray | float,
+) -> np.ndarray:
+    """Change rate of the residual, ``r' = K (tau_raw - r)``, low-passed by ``1/(1+sT)``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    p, u : ndarray, shape (N, n)
+        Momentum (N m s) and observer input (N m), as for the observer.
+    r : ndarray, shape (N, n)
+        Residual from :func:`momentum_observer` with the same gains, N m.
+    gains : float or ndarray, shape (n,)
+        K_O in 1/s.
+    time_constant : float or ndarray, shape (n,)
+        T of the extra low-pass in s, >= 0 (0: none).
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        Filtered r' in N m/s: tau_ext through the band-pass
+        ``s K / ((s + K)(1 + s T))``.
+
+    Notes
+    -----
+    The raw rate at sample i >= 1 is ``K (tau_raw_i - r_i)`` with ``tau_raw``
+    from :func:`raw_disturbance` (interval mean of ``p' - u`` over the step
+    ending at i); at sample 0 it is 0 (the observer starts at rest). It is
+    then low-passed by the first-order-hold exact step with pole ``1/T``
+    (the rate taken as linear between samples), starting from 0.
+    """
+    n = np.asarray(p).shape[1]
+    gains = np.broadcast_to(np.asarray(gains, dtype=np.float64), (n,))
+    raw = gains * (raw_disturbance(t, p, u) - r)
+    raw[0] = 0.0
+    return first_order_lowpass(t, raw, time_constant, y0=0.0)
+
+
+def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Backward difference ``(x_i - x_i-1) / h_i`` on the actual steps.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    x : ndarray, shape (N, n) or (N,)
+        Signal, unit U.
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        Derivative in U/s; sample 0 repeats sample 1 (0 for a single sample).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    out = np.zeros_like(x)
+    if t.size < 2:
+        return out
+    h = np.diff(t)
+    if x.ndim == 2:
+        h = h[:, None]
+    out[1:] = np.diff(x, axis=0) / h
+    out[0] = out[1]
+    return out

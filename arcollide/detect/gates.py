@@ -1,0 +1,157 @@
+"""Gates: masks of samples where a detection criterion is suppressed.
+
+A gate output is a boolean mask, ``True`` = suppressed (the arm is in a phase
+where the model error is known to be large: start, stop, reversal). Masks are
+(N,) for the whole arm or (N, n) per joint. All functions are pure array
+functions; thresholds and hold times are arguments.
+
+Gate kinds
+----------
+``none``
+    Nothing is suppressed.
+``velocity_error``
+    The paper's gate (section 5.3): ``|dq_ref - dq| > threshold`` on any joint
+    (or per joint), and for ``hold_s`` after it drops below. A collision under
+    position control also raises the tracking error, so this gate can hide a
+    real collision.
+``target``
+    Built from the target alone, which a collision cannot trigger: target
+    acceleration ``|d(dq_ref)/dt| > accel_threshold`` or a sign change of the
+    target velocity (start, stop and reversal included, since 0 is its own
+    sign), and for ``hold_s`` after.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arcollide.detect.filters import derivative
+
+GATE_KINDS = ("none", "velocity_error", "target")
+
+
+def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
+    """Extend a trigger mask by a hold time.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    trigger : ndarray of bool, shape (N,) or (N, n)
+        Samples where the gate condition holds.
+    hold_s : float
+        Hold time in s, >= 0: a sample is suppressed when a trigger sample lies
+        in ``[t - hold_s, t]``.
+
+    Returns
+    -------
+    ndarray of bool, same shape as ``trigger``
+        Suppression mask.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    trigger = np.asarray(trigger, dtype=bool)
+    if hold_s <= 0.0:
+        return trigger.copy()
+    tt = t if trigger.ndim == 1 else t[:, None]
+    last = np.where(trigger, tt, -np.inf)
+    np.maximum.accumulate(last, axis=0, out=last)
+    return (tt - last) <= hold_s
+
+
+def _combine(exceed: np.ndarray, per_joint: bool) -> np.ndarray:
+    return exceed if per_joint else exceed.any(axis=1)
+
+
+def velocity_error(dq_ref: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Tracking error ``e = dq_ref - dq`` in rad/s, (N, n)."""
+    return np.asarray(dq_ref, dtype=np.float64) - np.asarray(dq, dtype=np.float64)
+
+
+def velocity_error_gate(
+    t: np.ndarray,
+    dq_ref: np.ndarray,
+    dq: np.ndarray,
+    threshold: np.ndarray | float,
+    hold_s: float,
+    per_joint: bool = False,
+) -> np.ndarray:
+    """The paper's velocity-error gate.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    dq_ref, dq : ndarray, shape (N, n)
+        Target and measured joint velocity in rad/s.
+    threshold : float or ndarray, shape (n,)
+        ``|e|`` above which detection is suppressed, rad/s (common or per joint).
+    hold_s : float
+        Hold time after ``|e|`` drops below the threshold, s.
+    per_joint : bool
+        Return a per-joint mask (N, n) instead of one for the arm (N,).
+
+    Returns
+    -------
+    ndarray of bool
+        ``True`` where suppressed.
+    """
+    exceed = np.abs(velocity_error(dq_ref, dq)) > np.asarray(threshold, dtype=np.float64)
+    return hold(t, _combine(exceed, per_joint), hold_s)
+
+
+def target_acceleration(t: np.ndarray, dq_ref: np.ndarray) -> np.ndarray:
+    """Target joint acceleration in rad/s^2 from the target velocity, (N, n).
+
+    Backward difference on the actual time steps (the target is noise-free
+    in a controller log, so no filter is applied).
+    """
+    return derivative(t, dq_ref)
+
+
+def target_gate(
+    t: np.ndarray,
+    dq_ref: np.ndarray,
+    accel_threshold: np.ndarray | float,
+    hold_s: float,
+    sign_change: bool = True,
+    per_joint: bool = False,
+    accel: np.ndarray | None = None,
+) -> np.ndarray:
+    """Gate from the target velocity alone.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    dq_ref : ndarray, shape (N, n)
+        Target joint velocity in rad/s.
+    accel_threshold : float or ndarray, shape (n,)
+        Target acceleration above which detection is suppressed, rad/s^2;
+        ``inf`` to use only sign changes.
+    hold_s : float
+        Hold time after the condition ends, s.
+    sign_change : bool
+        Also trigger on a sign change of the target velocity (a sample whose
+        sign, with 0 as its own sign, differs from the previous one).
+    per_joint : bool
+        Per-joint mask (N, n) instead of one for the arm (N,).
+    accel : ndarray, shape (N, n), optional
+        Precomputed :func:`target_acceleration` (rad/s^2), to save work.
+
+    Returns
+    -------
+    ndarray of bool
+        ``True`` where suppressed.
+    """
+    dq_ref = np.asarray(dq_ref, dtype=np.float64)
+    acc = target_acceleration(t, dq_ref) if accel is None else accel
+    exceed = np.abs(acc) > np.asarray(accel_threshold, dtype=np.float64)
+    if sign_change and dq_ref.shape[0] > 1:
+        s = np.sign(dq_ref)
+        exceed[1:] |= s[1:] != s[:-1]
+    return hold(t, _combine(exceed, per_joint), hold_s)
+
+
+def no_gate(n_samples: int) -> np.ndarray:
+    """Mask of the ``none`` gate: nothing suppressed, shape (N,)."""
+    return np.zeros(int(n_samples), dtype=bool)

@@ -1,0 +1,445 @@
+"""From a log to signals and events: model terms once, cheap filters per setting.
+
+Two steps, so tuning can rerun only the second:
+
+1. :func:`prepare_log` computes what depends only on the log and the models:
+   momentum p, gravity g, ``C^T dq`` (robot layer), target acceleration, and
+   (lazily, cached per setting) friction torque per standstill mode and the
+   rigid-body inverse dynamics for the torque detector. The result,
+   :class:`LogTerms`, holds arrays only and pickles (worker processes).
+2. :func:`compute_signals` and :func:`detect_events` run the observer, rate
+   residual, gate, thresholds and event rules of one :class:`DetectorConfig`
+   on those arrays.
+
+:func:`detect_log` does both for one log.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arcollide.detect import filters, gates
+from arcollide.detect.config import DetectorConfig
+from arcollide.detect.events import Criterion, EventSpans, alarm_mask, describe_events, find_events, isolate_links
+from arcollide.errors import DetectError
+
+
+def _log_where(log) -> str:
+    return str(log.source) if getattr(log, "source", None) is not None else "<in-memory log>"
+
+
+def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
+    topic = metadata.get("target_topic")
+    if topic:
+        return f"topic {topic}"
+    if source is not None and source.suffix.lower() in (".csv", ".parquet"):
+        return "columns dq_ref_<joint>"
+    return "topic /joint_commands"
+
+
+def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarray:
+    """Velocity resolution per joint in rad/s: quantization step or noise level.
+
+    Parameters
+    ----------
+    dq : ndarray, shape (N, n)
+        Measured joint velocity in rad/s.
+    max_samples : int
+        Only the first samples are looked at (enough for both estimates).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The larger of (a) the smallest positive step between distinct
+        velocity values (the encoder/velocity quantum) and (b) the noise
+        standard deviation from second differences,
+        ``1.4826 * median(|d2 dq|) / sqrt(6)`` (white noise: var(d2) = 6 sigma^2;
+        smooth motion contributes little at kHz rates). rad/s.
+    """
+    x = np.asarray(dq[:max_samples], dtype=np.float64)
+    out = np.zeros(x.shape[1])
+    for j in range(x.shape[1]):
+        col = x[:, j]
+        values = np.unique(col)
+        steps = np.diff(values)
+        steps = steps[steps > 0]
+        quantum = float(steps.min()) if steps.size else 0.0
+        noise = 0.0
+        if col.size > 2:
+            noise = 1.4826 * float(np.median(np.abs(np.diff(col, n=2)))) / np.sqrt(6.0)
+        out[j] = max(quantum, noise)
+    return out
+
+
+@dataclass(eq=False)
+class LogTerms:
+    """Everything a detector needs from one log, computed once.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    q, dq, tau_m : ndarray, shape (N, n)
+        Joint position (rad), velocity (rad/s), motor torque (N m).
+    dq_ref : ndarray, shape (N, n) or None
+        Target velocity, rad/s.
+    p, gravity, coriolis_t : ndarray, shape (N, n)
+        Momentum (N m s), g(q) (N m), ``C^T dq`` (N m) from the robot model.
+    joint_names : tuple of str
+        Column names (the robot model's order).
+    source : Path or None
+        Log file.
+    metadata : dict
+        The log's metadata (target topic, ...).
+    model, friction
+        The RobotModel and FrictionSet used (for lazily computed terms).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau_m: np.ndarray
+    dq_ref: np.ndarray | None
+    p: np.ndarray
+    gravity: np.ndarray
+    coriolis_t: np.ndarray
+    joint_names: tuple[str, ...]
+    source: Path | None
+    metadata: dict[str, Any]
+    model: Any
+    friction: Any
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def where(self) -> str:
+        """The log, for messages."""
+        return str(self.source) if self.source is not None else "<in-memory log>"
+
+    @property
+    def n_samples(self) -> int:
+        """N."""
+        return int(self.t.size)
+
+    def require_target(self, reason: str) -> np.ndarray:
+        """The target velocity, or DetectError saying who needs it and what was looked for."""
+        if self.dq_ref is None:
+            raise DetectError(
+                f"{self.where}: {reason} needs the target velocity, but the log has none "
+                f"(looked for {_target_looked_for(self.metadata, self.source)})"
+            )
+        return self.dq_ref
+
+    def target_acceleration(self) -> np.ndarray:
+        """Target acceleration in rad/s^2 (N, n), cached."""
+        if "target_acc" not in self._cache:
+            self._cache["target_acc"] = gates.target_acceleration(self.t, self.require_target("target acceleration"))
+        return self._cache["target_acc"]
+
+    def velocity_resolution(self) -> np.ndarray:
+        """See :func:`velocity_resolution`; cached, rad/s (n,)."""
+        if "vres" not in self._cache:
+            self._cache["vres"] = velocity_resolution(self.dq)
+        return self._cache["vres"]
+
+    def friction_torque(self, mode: str, deadband: np.ndarray | None = None) -> np.ndarray:
+        """Friction torque (N, n) in N m for a standstill mode, cached.
+
+        Parameters
+        ----------
+        mode : str
+            ``velocity``: the friction model of the measured velocity.
+            ``deadband``: below ``|dq| < deadband`` the model is replaced by
+            the straight line through 0 and its value at the deadband edge
+            (no chatter between +/- the static level from velocity noise).
+            ``target``: below the deadband, friction is the edge value in the
+            direction of the *target* velocity when the target moves
+            (``|dq_ref| >= deadband``: the arm is breaking away), else the
+            deadband line.
+        deadband : ndarray, shape (n,)
+            rad/s; needed by ``deadband`` and ``target``.
+        """
+        key = ("friction", mode, None if deadband is None else tuple(np.round(deadband, 15)))
+        if key in self._cache:
+            return self._cache[key]
+        names = list(self.joint_names)
+        if mode == "velocity":
+            out = self.friction.torque(names, self.dq)
+        else:
+            if deadband is None:
+                raise ValueError("deadband needed for standstill mode " + mode)
+            db = np.asarray(deadband, dtype=np.float64)
+            edge = self.friction.torque(names, db[None, :])[0]
+            out = self.friction.torque(names, self.dq)
+            slow = np.abs(self.dq) < db
+            line = self.dq * (edge / db)
+            if mode == "target":
+                ref = self.require_target("standstill friction mode 'target'")
+                moving = np.abs(ref) >= db
+                breakaway = np.sign(ref) * edge
+                line = np.where(moving, breakaway, line)
+            out = np.where(slow, line, out)
+        self._cache[key] = out
+        return out
+
+    def rigid_torque(self, accel_filter_s: float) -> np.ndarray:
+        """Inverse dynamics without friction, with a filtered acceleration; N m (N, n), cached.
+
+        The acceleration is the backward difference of dq on the actual steps,
+        low-passed by ``1/(1 + s accel_filter_s)`` (exact first-order hold).
+        """
+        key = ("rigid", float(accel_filter_s))
+        if key not in self._cache:
+            from arcollide.robot.dynamics import inverse_dynamics
+
+            ddq = filters.first_order_lowpass(self.t, filters.derivative(self.t, self.dq), accel_filter_s)
+            self._cache[key] = inverse_dynamics(self.model, self.q, self.dq, ddq)
+        return self._cache[key]
+
+    def clear_cache(self) -> None:
+        """Drop cached friction/inverse-dynamics arrays (memory)."""
+        self._cache.clear()
+
+
+def prepare_log(log, model, friction) -> LogTerms:
+    """Model terms of one log, computed once (see module docstring).
+
+    Parameters
+    ----------
+    log : JointLog
+        The log; its joints are matched to the model by name.
+    model : RobotModel
+        Robot model (nominal or identified).
+    friction : FrictionSet
+        Friction per joint; must cover every model joint.
+
+    Returns
+    -------
+    LogTerms
+
+    Raises
+    ------
+    LogError
+        The log lacks a joint of the model.
+    FrictionError
+        The friction file has no entry for a joint (other joint names).
+    """
+    from arcollide.robot.dynamics import observer_terms
+
+    names = tuple(model.joint_names)
+    log = log.reorder(names)
+    friction.static_levels(names)  # fails early, naming the friction file, on other joint names
+    terms = observer_terms(model, log.q, log.dq)
+    return LogTerms(
+        t=log.t, q=log.q, dq=log.dq, tau_m=log.tau, dq_ref=log.dq_ref,
+        p=np.asarray(terms.p), gravity=np.asarray(terms.g), coriolis_t=np.asarray(terms.coriolis_t),
+        joint_names=names, source=log.source, metadata=dict(log.metadata),
+        model=model, friction=friction,
+    )
+
+
+@dataclass(eq=False)
+class Signals:
+    """Signals of one detector on one log.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        s.
+    residual : ndarray (N, n) or None
+        Observer residual r, N m.
+    rate : ndarray (N, n) or None
+        Filtered rate residual r', N m/s.
+    torque_error : ndarray (N, n) or None
+        ``tau_m - tau_model`` (inverse dynamics + friction), N m.
+    suppressed : ndarray of bool, (N,) or (N, n)
+        Gate mask (True = suppressed).
+    velocity_error : ndarray (N, n) or None
+        ``dq_ref - dq``, rad/s (when the log has a target).
+    thresholds : dict
+        Criterion name -> threshold, (n,) or (N, n) when time-varying.
+    joint_names : tuple of str
+    """
+
+    t: np.ndarray
+    residual: np.ndarray | None
+    rate: np.ndarray | None
+    torque_error: np.ndarray | None
+    suppressed: np.ndarray
+    velocity_error: np.ndarray | None
+    thresholds: dict[str, np.ndarray]
+    joint_names: tuple[str, ...]
+
+    def signal(self, name: str) -> np.ndarray:
+        """The signal of a criterion (``rate``, ``residual``, ``torque``)."""
+        return {"rate": self.rate, "residual": self.residual, "torque": self.torque_error}[name]
+
+
+def resolve_deadband(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
+    """Friction deadband per joint in rad/s: the configured values or factor x resolution."""
+    if isinstance(config.deadband, str):
+        res = terms.velocity_resolution()
+        # a floor keeps the deadband meaningful on noise-free (simulated) data
+        return np.maximum(config.deadband_factor * res, 1e-6)
+    return config.per_joint("[observer] deadband", config.deadband, terms.joint_names, terms.where)
+
+
+def observer_input_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
+    """``u = tau_m - tau_F + C^T dq - g`` for the config's standstill mode, N m (N, n)."""
+    deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
+    tau_f = terms.friction_torque(config.standstill, deadband)
+    return filters.observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
+
+
+def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
+    """The config's gate on this log: bool (N,) or (N, n), True = suppressed."""
+    g = config.gate
+    if g.kind == "none":
+        return gates.no_gate(terms.n_samples)
+    ref = terms.require_target(f"gate {g.kind!r}")
+    if g.kind == "velocity_error":
+        thr = config.per_joint("[gate] threshold", g.threshold, terms.joint_names, terms.where)
+        return gates.velocity_error_gate(terms.t, ref, terms.dq, thr, g.hold_s, g.per_joint)
+    thr = config.per_joint("[gate] accel_threshold", g.accel_threshold, terms.joint_names, terms.where)
+    return gates.target_gate(terms.t, ref, thr, g.hold_s, g.sign_change, g.per_joint, accel=terms.target_acceleration())
+
+
+def threshold_series(
+    t: np.ndarray,
+    base: np.ndarray,
+    slope: np.ndarray,
+    target_acc: np.ndarray | None,
+    source: str = "joint",
+    hold_s: float = 0.0,
+) -> np.ndarray:
+    """Time-varying threshold ``base_j + slope_j * a_j(t)``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    base : ndarray, shape (n,)
+        Constant part, signal unit.
+    slope : ndarray, shape (n,)
+        Rise per rad/s^2 of target acceleration, signal unit / (rad/s^2).
+    target_acc : ndarray, shape (N, n) or None
+        Target acceleration, rad/s^2 (None when every slope is 0).
+    source : str
+        ``joint``: ``a_j = |acc_j|``; ``all``: ``a_j = max_i |acc_i|``.
+    hold_s : float
+        ``a`` is replaced by its running maximum over the trailing window
+        ``[t - hold_s, t]`` so the threshold stays up while the filters settle.
+
+    Returns
+    -------
+    ndarray
+        (n,) when every slope is 0, else (N, n); signal unit.
+    """
+    base = np.asarray(base, dtype=np.float64)
+    slope = np.asarray(slope, dtype=np.float64)
+    if not np.any(slope > 0) or target_acc is None:
+        return base
+    a = np.abs(target_acc)
+    if source == "all":
+        a = a.max(axis=1, keepdims=True)
+    if hold_s > 0 and a.shape[0] > 1:
+        from scipy.ndimage import maximum_filter1d
+
+        dt = float(np.median(np.diff(t[: min(t.size, 100_000)])))
+        size = max(1, int(round(hold_s / dt)) + 1)
+        # trailing window [k - size + 1, k]
+        a = maximum_filter1d(a, size=size, axis=0, origin=(size - 1) // 2, mode="nearest")
+    return base + slope * a
+
+
+def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
+    """Observer, rate residual, torque error, gate and thresholds of one config.
+
+    Raises
+    ------
+    DetectError
+        A per-joint table of the config lacks a joint of the log; the config
+        needs the target velocity and the log has none.
+    """
+    names = terms.joint_names
+    config.check_joints(names, terms.where)
+    reason = config.target_reason()
+    if reason:
+        terms.require_target(reason)
+    residual = rate = torque_error = None
+    if config.uses_observer:
+        gains = config.per_joint("[observer] gain", config.gain, names, terms.where)
+        u = observer_input_for(terms, config)
+        if "rate" in config.criteria:
+            residual, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, config.rate_filter_s)
+        else:
+            residual = filters.momentum_observer(terms.t, terms.p, u, gains)
+    if "torque" in config.criteria:
+        deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
+        tau_model = terms.rigid_torque(config.torque_accel_filter_s) + terms.friction_torque(config.standstill, deadband)
+        torque_error = terms.tau_m - tau_model
+    suppressed = gate_mask(terms, config)
+    acc = terms.target_acceleration() if terms.dq_ref is not None else None
+    thresholds = {}
+    for name in config.criteria:
+        base = config.per_joint(f"[thresholds] {name}", config.thresholds[name], names, terms.where)
+        slope = config.per_joint(f"[threshold_rise] {name}", config.threshold_rise.get(name, 0.0), names, terms.where)
+        thresholds[name] = threshold_series(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
+    verr = gates.velocity_error(terms.dq_ref, terms.dq) if terms.dq_ref is not None else None
+    return Signals(terms.t, residual, rate, torque_error, suppressed, verr, thresholds, names)
+
+
+def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
+    """The config's criteria on these signals (gate applied where configured)."""
+    out = []
+    for name in config.criteria:
+        sup = signals.suppressed if name in config.gate.applies_to and config.gate.kind != "none" else None
+        out.append(Criterion(name, signals.signal(name), signals.thresholds[name], sup))
+    return out
+
+
+def event_spans(signals: Signals, config: DetectorConfig) -> tuple[EventSpans, list[Criterion], list[np.ndarray]]:
+    """Event sample spans (fast path for tuning: only times needed)."""
+    criteria = criteria_of(signals, config)
+    alarm, overs = alarm_mask(criteria)
+    return find_events(signals.t, alarm, config.debounce, config.refractory_s), criteria, overs
+
+
+def detect_events(signals: Signals, config: DetectorConfig) -> list[dict]:
+    """Events (one format, see :mod:`arcollide.detect.events`) of one config."""
+    spans, criteria, overs = event_spans(signals, config)
+    if len(spans) == 0:
+        return []
+    t = signals.t
+    iso_signal = signals.residual if signals.residual is not None else signals.torque_error
+    scale = None
+    if "residual" in config.thresholds and signals.residual is not None:
+        thr = signals.thresholds.get("residual")
+        if thr is None:
+            thr = config.per_joint("[thresholds] residual", config.thresholds["residual"], signals.joint_names)
+        scale = thr if thr.ndim == 1 else None
+    elif signals.residual is None and "torque" in signals.thresholds:
+        thr = signals.thresholds["torque"]
+        scale = thr if thr.ndim == 1 else None
+    window_end = np.searchsorted(t, t[spans.end] + config.isolation_window_s, side="right") - 1
+    links = isolate_links(iso_signal, spans, window_end, config.isolation_fraction, scale)
+    return describe_events(t, spans, criteria, overs, signals.joint_names, links)
+
+
+@dataclass
+class DetectionResult:
+    """Signals and events of one log."""
+
+    terms: LogTerms
+    signals: Signals
+    events: list[dict]
+
+
+def detect_log(log, model, friction, config: DetectorConfig) -> DetectionResult:
+    """Run one detector on one log: model terms, signals, events."""
+    terms = prepare_log(log, model, friction)
+    signals = compute_signals(terms, config)
+    return DetectionResult(terms, signals, detect_events(signals, config))

@@ -1,0 +1,197 @@
+"""Detect and evaluate over log files: what ``arcollide detect`` and ``evaluate`` call.
+
+Each log is read, run through :func:`arcollide.detect.pipeline.detect_log`
+and (for evaluation) scored against its labels sidecar. With ``jobs > 1``
+logs run in worker processes; every worker reloads the model, friction and
+detector files (cheap) instead of pickling them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from arcollide._parallel import parallel_map
+from arcollide.detect.config import DetectorConfig, load_detector
+from arcollide.detect.metrics import LogMetrics, evaluate_log, label_table, total_metrics
+from arcollide.detect.pipeline import detect_log
+from arcollide.errors import DetectError
+
+
+@dataclass
+class LogOutcome:
+    """Result of one log file.
+
+    Attributes
+    ----------
+    path : Path
+    events : list of dict
+        Events in the one event format.
+    duration_s : float
+        Log duration in s.
+    metrics : LogMetrics or None
+        Evaluation figures (None when not evaluated or unlabeled).
+    labeled : bool
+        Whether the log has a labels sidecar.
+    """
+
+    path: Path
+    events: list[dict]
+    duration_s: float
+    metrics: LogMetrics | None = None
+    labeled: bool = False
+
+
+def _load_inputs(robot_path, friction_path, detector_path):
+    from arcollide.friction import load_friction
+    from arcollide.robot import load_robot
+
+    return load_robot(robot_path), load_friction(friction_path), load_detector(detector_path)
+
+
+def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool = False,
+            tolerance: float = 0.1) -> LogOutcome:
+    """Detect (and optionally evaluate) one log file.
+
+    Raises
+    ------
+    ArcollideError
+        Unreadable log, joints that do not match, a config the log cannot
+        serve, labels outside the log.
+    """
+    from arcollide.logs import read_labels, read_log
+
+    path = Path(path)
+    log = read_log(path, robot=model)
+    labels = read_labels(path) if evaluate else None
+    table = None
+    if labels is not None:
+        table = label_table(labels)
+        table.check_within(float(log.t[0]), float(log.t[-1]), str(path))
+    result = detect_log(log, model, friction, config)
+    outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
+    if table is not None:
+        times = [e["t"] for e in result.events]
+        outcome.metrics = evaluate_log(times, table, float(log.t[0]), float(log.t[-1]), tolerance)
+    return outcome
+
+
+def _worker(args) -> LogOutcome:
+    path, robot_path, friction_path, detector_path, evaluate, tolerance = args
+    model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
+    return run_one(path, model, friction, config, evaluate, tolerance)
+
+
+def run_files(
+    paths: Sequence[Path],
+    robot_path: str | Path,
+    friction_path: str | Path,
+    detector_path: str | Path,
+    evaluate: bool = False,
+    tolerance: float = 0.1,
+    jobs: int = 1,
+) -> list[LogOutcome]:
+    """Run detection (and evaluation) on every log, in input order.
+
+    Model, friction and detector files are loaded (and validated) once up
+    front so a bad file fails before any log is read.
+    """
+    model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
+    missing = [j for j in model.joint_names if j not in friction.joints]
+    if missing:
+        raise DetectError(
+            f"{friction_path}: friction file is for joints {list(friction.joints)}, "
+            f"the robot {robot_path} has {list(model.joint_names)} (no friction for {missing})"
+        )
+    config.check_joints(model.joint_names, f"the logs (joints of robot {robot_path})")
+    paths = [Path(p) for p in paths]
+    if jobs == 1 or len(paths) <= 1:
+        return [run_one(p, model, friction, config, evaluate, tolerance) for p in paths]
+    args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance) for p in paths]
+    return parallel_map(_worker, args, jobs=jobs, progress="detect")
+
+
+@dataclass
+class Evaluation:
+    """Totals, per-log figures and CI gate results of an evaluation."""
+
+    outcomes: list[LogOutcome]
+    totals: LogMetrics
+    gates: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every CI gate passed."""
+        return all(g["passed"] for g in self.gates)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON document of ``evaluate --json``."""
+        logs = []
+        for o in self.outcomes:
+            if o.metrics is None:
+                continue
+            entry = {"path": str(o.path), "events": len(o.events)}
+            entry.update(o.metrics.as_dict(with_labels=True))
+            logs.append(entry)
+        return {
+            "totals": self.totals.as_dict(with_labels=False),
+            "logs": logs,
+            "unlabeled": [str(o.path) for o in self.outcomes if o.metrics is None],
+            "gates": self.gates,
+            "passed": self.passed,
+        }
+
+
+def evaluate_outcomes(
+    outcomes: Sequence[LogOutcome],
+    min_recall: float | None = None,
+    max_false_alarms_per_hour: float | None = None,
+) -> Evaluation:
+    """Totals over labeled logs and the CI gates.
+
+    Raises
+    ------
+    DetectError
+        No input log has a labels sidecar.
+    """
+    labeled = [o for o in outcomes if o.metrics is not None]
+    if not labeled:
+        names = ", ".join(str(o.path) for o in outcomes[:3])
+        raise DetectError(f"no labeled log among the inputs ({names}{', ...' if len(outcomes) > 3 else ''}): "
+                          "evaluate needs <log stem>.labels.csv sidecars")
+    totals = total_metrics([o.metrics for o in labeled])
+    gates = []
+    if min_recall is not None:
+        recall = totals.recall
+        gates.append({
+            "name": "min_recall", "limit": min_recall, "value": recall,
+            "passed": recall is not None and recall >= min_recall,
+        })
+    if max_false_alarms_per_hour is not None:
+        rate = totals.false_alarms_per_hour
+        value = rate if rate is not None else (0.0 if totals.false_alarms == 0 else float("inf"))
+        gates.append({
+            "name": "max_false_alarms_per_hour", "limit": max_false_alarms_per_hour, "value": value,
+            "passed": value <= max_false_alarms_per_hour,
+        })
+    return Evaluation(list(outcomes), totals, gates)
+
+
+def format_event_table(events: list[dict]) -> str:
+    """Events as an aligned text table (for people; JSON is for machines)."""
+    lines = [f"  {'t [s]':>10}  {'signal':<9} {'peak':>10}  {'link':>4}  joints"]
+    for e in events:
+        link = "-" if e["link"] is None else str(e["link"])
+        lines.append(f"  {e['t']:10.3f}  {e['signal']:<9} {e['peak']:10.3g}  {link:>4}  {', '.join(e['joints'])}")
+    return "\n".join(lines)
+
+
+def json_default(value):
+    """JSON encoder fallback for numpy scalars."""
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
