@@ -21,6 +21,8 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("info", "info", "info"),
     ("simulate", "simulate", "simulate"),
     ("fit-friction", "fit_friction", "fit_friction"),
+    ("detect", "detect", "detect"),
+    ("evaluate", "evaluate", "evaluate"),
 ]
 
 
