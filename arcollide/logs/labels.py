@@ -93,6 +93,13 @@ class Labels:
         return frame
 
 
+def _seconds(text) -> float:
+    try:
+        return float(str(text).strip()) if text is not None and not pd.isna(text) else np.nan
+    except ValueError:
+        return np.nan
+
+
 def labels_path_for(log_path: str | Path) -> Path:
     """The sidecar path of a log: ``<dir>/<stem>.labels.csv``."""
     log_path = Path(log_path)
@@ -133,7 +140,10 @@ def read_labels(log_path: str | Path) -> Labels | None:
     try:
         head = pd.read_csv(path, nrows=0)
         dtypes = {c: _DTYPES[c] for c in head.columns if c in _DTYPES}
-        frame = pd.read_csv(path, float_precision="round_trip", dtype=dtypes, skipinitialspace=True)
+        # Bounds are parsed by Python's float(), which rounds correctly, so a
+        # written-and-read sidecar gives back the same float64 on any pandas.
+        dtypes.update({c: "string" for c in head.columns if str(c).strip() in ("start", "end")})
+        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True)
     except pd.errors.EmptyDataError:
         raise LogError(f"{path}: empty labels file (needs at least the header start,end)") from None
     except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
@@ -146,7 +156,7 @@ def read_labels(log_path: str | Path) -> Labels | None:
                        f"(found {list(frame.columns)})")
     bounds = {}
     for col in ("start", "end"):
-        values = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=np.float64)
+        values = np.array([_seconds(v) for v in frame[col].tolist()], dtype=np.float64)
         bad = ~np.isfinite(values)
         if bad.any():
             i = int(np.argmax(bad))

@@ -115,8 +115,8 @@ def _monotonic(path: Path, topic: str, t_ns: np.ndarray) -> np.ndarray:
     if steps.size and steps.min() < 0:
         i = int(np.argmax(steps < 0))
         raise LogError(
-            f"{path}: time goes backwards on {topic} at message {i + 1} "
-            f"({t_ns[i] / 1e9:.9f} s -> {t_ns[i + 1] / 1e9:.9f} s)"
+            f"{path}: time goes backwards on {topic} between messages {i + 1} and {i + 2} "
+            f"(counting from 1, in log-time order: {t_ns[i] / 1e9:.9f} s -> {t_ns[i + 1] / 1e9:.9f} s)"
         )
     return np.concatenate(([True], steps != 0))
 
@@ -279,6 +279,7 @@ def read_mcap(
         meta["velocity_filter"] = how
 
     dq_ref = q_ref = None
+    meta["target_has_velocity"] = meta["target_has_position"] = False
     if target_dec is not None:
         try:
             tdec = target_dec.finish()
@@ -549,3 +550,39 @@ def _register_channel(writer, topic: str, schema) -> None:
         topic=topic, message_encoding="cdr", schema_id=schema.id,
         metadata={"offered_qos_profiles": _QOS_YAML},
     )
+
+
+def decode_topic(path: str | Path, topic: str = DEFAULT_STATE_TOPIC) -> DecodedTopic:
+    """Decode every message of one JointState or controller-state topic, raw.
+
+    No time handling, no joint matching: the stamps, log times and float64
+    fields exactly as stored (for tests against the reference decoder, and for
+    users who want the raw arrays).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file.
+    topic : str
+        A ``sensor_msgs/msg/JointState`` or
+        ``control_msgs/msg/JointTrajectoryControllerState`` topic.
+
+    Returns
+    -------
+    DecodedTopic
+        ``values`` holds ``position``/``velocity``/``effort`` (JointState) or
+        ``reference.positions``... (controller state), NaN where a message
+        left a field empty.
+    """
+    path = Path(path)
+    f = McapFile(path)
+    chans = _topic_channels(f, topic, JOINT_STATE_TYPES + JTC_STATE_TYPES, "requested")
+    dec = TopicDecoder(_plan(f, chans[0]))
+    ids = {c.id for c in chans}
+    try:
+        for chunk in f.iter_raw(ids):
+            for raw in chunk.values():
+                dec.feed(raw)
+        return dec.finish()
+    except CdrFormatError as exc:
+        raise LogError(f"{path}: cannot decode {topic}: {exc}") from None
