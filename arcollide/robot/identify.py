@@ -198,6 +198,8 @@ class IdentificationResult:
     model : RobotModel
         The nominal model with identified link parameters, payload merged
         into the last link, and identified rotor inertia.
+    links : list of Inertial
+        Identified link parameters without the payload, link frames.
     theta : ndarray, shape (P,)
         Identified parameter vector (see :mod:`arcollide.robot.regressor`).
     theta_nominal : ndarray, shape (P,)
@@ -219,6 +221,7 @@ class IdentificationResult:
     """
 
     model: RobotModel
+    links: list[Inertial]
     theta: np.ndarray
     theta_nominal: np.ndarray
     std: np.ndarray
@@ -375,7 +378,7 @@ def identify(
     if payload.mass > 0:
         fitted = fitted.with_payload(payload)
     return IdentificationResult(
-        model=fitted, theta=theta_hat, theta_nominal=theta_nom, std=std, prior_std=prior_std,
+        model=fitted, links=links, theta=theta_hat, theta_nominal=theta_nom, std=std, prior_std=prior_std,
         labels=parameter_labels(model), payload=payload, rotor_inertia=rotor_inertia,
         condition=condition, rows=int(data.a.shape[0]), duration_s=data.duration_s,
         joint_weights=weights,

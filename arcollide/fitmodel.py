@@ -1,0 +1,254 @@
+"""``fit-model``: a less wrong robot model from the robot's own collision-free logs.
+
+Reads logs, leaves out labelled collision windows, builds the momentum-form
+equations of :mod:`arcollide.robot.identify` per log, solves them on the
+fitting logs and measures the momentum observer's collision-free residual r
+before (nominal model) and after (identified model) on the fitting logs and
+on held-apart logs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arcollide import __version__
+from arcollide._fileio import sha256_file
+from arcollide._parallel import parallel_map
+from arcollide.errors import IdentificationError
+from arcollide.friction import FrictionSet, load_friction
+from arcollide.logs import JointLog, read_labels, read_log, validate_labels
+from arcollide.robot import RobotModel, load_robot
+from arcollide.robot.dynamics import observer_terms
+from arcollide.robot.identify import (
+    IdentificationResult,
+    WindowData,
+    free_segments,
+    identify,
+    window_equations,
+)
+from arcollide.robot.regressor import PARAMS_PER_BODY
+from arcollide.robot.write import write_model
+
+RESIDUAL_GAIN = 25.0
+"""Observer gain K_O (1/s) of the before/after residual comparison."""
+
+
+@dataclass
+class LoadedLog:
+    """A log with its label windows (K, 2) in s, or ``None`` when unlabeled."""
+
+    log: JointLog
+    windows: np.ndarray | None
+
+
+def load_logs(paths: Sequence[Path], robot: RobotModel, jobs: int = 1) -> list[LoadedLog]:
+    """Read logs in the model's joint order, with their label windows."""
+    return parallel_map(_load_one, [(Path(p), robot) for p in paths], jobs=jobs, progress="reading logs")
+
+
+def _load_one(args) -> LoadedLog:
+    path, robot = args
+    log = read_log(path, robot=robot)
+    labels = read_labels(path)
+    if labels is None:
+        return LoadedLog(log, None)
+    validate_labels(labels, log)
+    return LoadedLog(log, np.column_stack((labels.start, labels.end)) if len(labels) else None)
+
+
+def free_motion_residual(
+    model: RobotModel, friction: FrictionSet, item: LoadedLog, gain: float = RESIDUAL_GAIN,
+    settle_s: float = 1.0, margin_s: float = 0.5,
+) -> np.ndarray:
+    """Momentum-observer residual r (N m, (M, n)) over the log's collision-free samples.
+
+    The first ``settle_s`` seconds (observer start-up) and the label windows
+    widened by ``margin_s`` are left out.
+    """
+    from arcollide.detect.filters import momentum_observer
+
+    log = item.log
+    terms = observer_terms(model, log.q, log.dq)
+    tau_f = friction.torque(log.joint_names, log.dq)
+    u = log.tau - tau_f + terms.coriolis_t - terms.g
+    r = momentum_observer(log.t, terms.p, u, gain)
+    keep = np.zeros(log.n_samples, dtype=bool)
+    for seg in free_segments(log, item.windows, margin_s):
+        keep[seg] = True
+    keep &= log.t >= log.t[0] + settle_s
+    return r[keep]
+
+
+def _equations(args) -> WindowData:
+    model, friction, item, window_s = args
+    tau_f = friction.torque(item.log.joint_names, item.log.dq)
+    return window_equations(model, item.log, tau_f, item.windows, window_s=window_s)
+
+
+def _stats(model, friction, items: Sequence[LoadedLog]) -> dict[str, list[float]] | None:
+    if not items:
+        return None
+    r = np.concatenate([free_motion_residual(model, friction, it) for it in items])
+    if r.size == 0:
+        return None
+    return {"rms": np.sqrt(np.mean(r**2, axis=0)).tolist(), "max": np.abs(r).max(axis=0).tolist()}
+
+
+_HINTS = {
+    "payload.m": "move joints 2 and 3 through large angles so the payload's weight changes its lever",
+    "rotor": "accelerate and decelerate {joint} briskly (its rotor inertia shows only in acceleration)",
+}
+
+
+def _unidentified_key_parameters(result: IdentificationResult, model: RobotModel) -> list[str]:
+    ok = result.identified()
+    missing = []
+    payload_m = PARAMS_PER_BODY * model.n
+    if not ok[payload_m]:
+        missing.append(f"payload mass ({_HINTS['payload.m']})")
+    rotor0 = PARAMS_PER_BODY * (model.n + 1)
+    for i, joint in enumerate(model.joints):
+        if not ok[rotor0 + i]:
+            missing.append(f"rotor inertia of {joint.name} ({_HINTS['rotor'].format(joint=joint.name)})")
+    return missing
+
+
+@dataclass
+class FitModelReport:
+    """Result of :func:`fit_model`: identification plus before/after residuals."""
+
+    result: IdentificationResult
+    nominal: RobotModel
+    fit_paths: list[Path]
+    holdout_paths: list[Path]
+    residual: dict[str, Any]
+    unidentified: list[str]
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary (the ``--json`` output)."""
+        res, nominal = self.result, self.nominal
+        ok = res.identified()
+        return {
+            "robot": str(nominal.source) if nominal.source else nominal.name,
+            "joints": list(nominal.joint_names),
+            "payload": {
+                "mass": res.payload.mass,
+                "mass_std": float(res.std[PARAMS_PER_BODY * nominal.n]),
+                "com": res.payload.com.tolist(),
+                "inertia": res.payload.inertia_vector().tolist(),
+            },
+            "rotor_inertia": {
+                j.name: {
+                    "identified": float(res.rotor_inertia[i]),
+                    "nominal": float(nominal.rotor_inertia[i]),
+                    "reflected": float(res.rotor_inertia[i] * nominal.gear_ratio[i] ** 2),
+                }
+                for i, j in enumerate(nominal.joints)
+            },
+            "link_mass": {
+                (j.link_name or j.name): {"identified": float(res.model.masses[i]), "nominal": float(nominal.masses[i])}
+                for i, j in enumerate(nominal.joints)
+            },
+            "identified_parameters": int(ok.sum()),
+            "parameters": len(ok),
+            "unidentified_key_parameters": self.unidentified,
+            "condition_number": res.condition,
+            "equations": res.rows,
+            "moving_time_s": res.duration_s,
+            "residual": self.residual,
+            "fit_logs": [str(p) for p in self.fit_paths],
+            "holdout_logs": [str(p) for p in self.holdout_paths],
+        }
+
+
+def split_holdout(paths: Sequence[Path], holdout: Sequence[Path] | None) -> tuple[list[Path], list[Path]]:
+    """Fitting and held-apart logs: every fourth log is held apart unless given."""
+    paths = [Path(p) for p in paths]
+    if holdout is not None:
+        held = [Path(p) for p in holdout]
+        return [p for p in paths if p not in held], held
+    if len(paths) < 2:
+        return paths, []
+    held = paths[len(paths) - 1 :: -4][: max(1, len(paths) // 4)]
+    return [p for p in paths if p not in held], sorted(held)
+
+
+def fit_model(
+    paths: Sequence[Path],
+    robot_path: Path,
+    friction_path: Path,
+    holdout: Sequence[Path] | None = None,
+    robust: bool = False,
+    window_s: float = 0.25,
+    regularization: float = 1.0,
+    jobs: int = 1,
+) -> FitModelReport:
+    """Identify payload, rotor inertia and link corrections from logs.
+
+    Parameters
+    ----------
+    paths : sequence of Path
+        Logs (collision-free, or labelled: label windows are left out).
+    robot_path, friction_path : Path
+        Nominal robot model and friction file.
+    holdout : sequence of Path, optional
+        Logs to hold apart for validation; default every fourth log.
+    robust : bool
+        Huber loss.
+    window_s : float
+        Integration window of the momentum form, seconds.
+    regularization : float
+        Strength of the pull toward the nominal model.
+    jobs : int
+        Worker processes for reading logs and building equations.
+    """
+    nominal = load_robot(robot_path)
+    friction = load_friction(friction_path)
+    friction.torque(nominal.joint_names, np.zeros((1, nominal.n)))  # names must match: fail early
+    fit_paths, held_paths = split_holdout(paths, holdout)
+    if not fit_paths:
+        raise IdentificationError("fit-model: every log is held apart; nothing left to fit on")
+    fit_logs = load_logs(fit_paths, nominal, jobs)
+    held_logs = load_logs(held_paths, nominal, jobs) if held_paths else []
+    parts = parallel_map(
+        _equations, [(nominal, friction, it, window_s) for it in fit_logs], jobs=jobs,
+        progress="building equations",
+    )
+    data = WindowData.concatenate(parts)
+    result = identify(nominal, data, robust=robust, regularization=regularization)
+    unidentified = _unidentified_key_parameters(result, nominal)
+    if len(unidentified) == nominal.n + 1:
+        names = ", ".join(str(p) for p in fit_paths)
+        raise IdentificationError(
+            f"{names}: too little motion to identify anything: " + "; ".join(unidentified)
+        )
+    residual = {
+        "gain_per_s": RESIDUAL_GAIN,
+        "fit": {"nominal": _stats(nominal, friction, fit_logs), "identified": _stats(result.model, friction, fit_logs)},
+        "holdout": {
+            "nominal": _stats(nominal, friction, held_logs),
+            "identified": _stats(result.model, friction, held_logs),
+        },
+    }
+    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified)
+
+
+def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -> Path:
+    """Write the identified model next to its provenance, in the nominal's format."""
+    res, nominal = report.result, report.nominal
+    provenance = {
+        "tool": f"arcollide {__version__} fit-model",
+        "nominal": {"path": str(nominal.source), "sha256": sha256_file(nominal.source)},
+        "friction": {"path": str(friction_path), "sha256": sha256_file(friction_path)},
+        "inputs": [{"path": str(p), "sha256": sha256_file(p)} for p in report.fit_paths],
+        "holdout": [{"path": str(p), "sha256": sha256_file(p)} for p in report.holdout_paths],
+        "payload_mass_kg": float(res.payload.mass),
+        "identified_parameters": int(res.identified().sum()),
+    }
+    return write_model(nominal, res.links, res.rotor_inertia, res.payload, out, provenance)
+
