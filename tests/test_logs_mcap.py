@@ -281,3 +281,15 @@ def test_unchunked_file_without_summary_reads_the_same(tmp_path):
         w.finish()
     out = read_log(path)
     assert np.array_equal(out.q, log.q) and np.array_equal(out.tau, log.tau)
+
+
+def test_rosbag2_directory_reads_as_its_mcap(tmp_path):
+    from arcollide.logs import expand_log_paths
+
+    bag = tmp_path / "rosbag2_2026_01_01"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: 5\n")
+    log = make_log(n_samples=20)
+    inner = write_log(log, bag / "rosbag2_2026_01_01_0.mcap")
+    assert expand_log_paths([bag]) == [inner]
+    assert np.array_equal(read_log(bag).q, log.q)

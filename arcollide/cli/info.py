@@ -7,7 +7,7 @@ import json
 import click
 
 
-@click.command("info")
+@click.command("info", short_help="What is in each log: topics, joints, rate, gaps.")
 @click.argument("logs", nargs=-1, required=True)
 @click.option("--robot", "robot_path", default=None, metavar="MODEL",
               help="Robot model (URDF or DH TOML); maps the log's joints to it by name.")
@@ -18,7 +18,13 @@ import click
               help="What the effort values are; 'current' converts with the model's torque constant and gear ratio.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
 def info(logs, robot_path, state_topic, target_topic, effort, as_json):
-    """Topics, joints, duration, sample rate, gaps and target of each log."""
+    """What is in each of LOGS (files, directories or globs), like `ros2 bag info`.
+
+    Per log: topics with types and message counts (MCAP), joint names and how
+    they map to the robot model (with --robot), duration, sample rate, dt
+    jitter, gaps and dropped samples, duplicate stamps, whether target
+    velocity/position is present and from where, and how velocity was obtained.
+    """
     from arcollide.logs import expand_log_paths, format_info, inspect_log
 
     robot = None

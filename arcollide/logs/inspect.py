@@ -125,6 +125,13 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
     return info
 
 
+def _size(n: int) -> str:
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.2f} {unit}"
+    return f"{n} bytes"
+
+
 def _ms(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e3:.3f} ms"
 
@@ -133,7 +140,7 @@ def format_info(info: dict[str, Any]) -> str:
     """Human-readable block for one :func:`inspect_log` result."""
     rows: list[tuple[str, str]] = [("File", info["path"]), ("Format", str(info["format"]))]
     if info.get("size_bytes") is not None:
-        rows.append(("Size", f"{info['size_bytes'] / 2**20:.2f} MiB"))
+        rows.append(("Size", _size(info["size_bytes"])))
     rows.append(("Duration", f"{info['duration_s']:.3f} s  ({info['start_s']:.6f} -> {info['end_s']:.6f} s)"))
     rows.append(("Samples", f"{info['samples']}  (duplicate stamps dropped: {info['duplicate_stamps']})"))
     if info["sample_rate_hz"] is not None:

@@ -373,6 +373,8 @@ def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_n
 
 # -- writing ---------------------------------------------------------------------
 
+_WRITE_BLOCK = 8192
+
 def _seconds_to_ns(log: JointLog, path: Path) -> np.ndarray:
     ns = np.round(log.t * 1e9)
     if ns[0] < 0:
@@ -468,12 +470,6 @@ def write_mcap(
     names = list(log.joint_names)
     has_target = log.dq_ref is not None or log.q_ref is not None
     n = len(ns)
-    q, dq, tau = log.q.tolist(), log.dq.tolist(), log.tau.tolist()
-    q_ref = log.q_ref.tolist() if log.q_ref is not None else None
-    dq_ref = log.dq_ref.tolist() if log.dq_ref is not None else None
-    secs = (ns // 1_000_000_000).tolist()
-    nsecs = (ns % 1_000_000_000).tolist()
-    ns_list = ns.tolist()
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         writer = Writer(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         state_schema = writer.register_msgdef(msgdefs.JOINT_STATE, msgdefs.full_text(msgdefs.JOINT_STATE))
@@ -486,47 +482,57 @@ def write_mcap(
             else:
                 target_schema = writer.register_msgdef(msgdefs.JTC_STATE, msgdefs.full_text(msgdefs.JTC_STATE))
             _register_channel(writer, target_topic, target_schema)
-        for i in range(n):
-            header = {"stamp": {"sec": secs[i], "nanosec": nsecs[i]}, "frame_id": ""}
-            writer.write_message(
-                state_topic, state_schema,
-                {"header": header, "name": names, "position": q[i], "velocity": dq[i], "effort": tau[i]},
-                log_time=ns_list[i], publish_time=ns_list[i],
-            )
-            if not has_target:
-                continue
-            pos = q_ref[i] if q_ref is not None else []
-            vel = dq_ref[i] if dq_ref is not None else []
-            if target_type == "joint_state":
-                msg = {"header": header, "name": names, "position": pos, "velocity": vel, "effort": []}
-            else:
-                zero = {"sec": 0, "nanosec": 0}
-                point = {"positions": pos, "velocities": vel, "accelerations": [], "effort": [],
-                         "time_from_start": zero}
-                fb = {"positions": q[i], "velocities": dq[i], "accelerations": [], "effort": [],
-                      "time_from_start": zero}
-                err = {
-                    "positions": [a - b for a, b in zip(pos, q[i])] if pos else [],
-                    "velocities": [a - b for a, b in zip(vel, dq[i])] if vel else [],
-                    "accelerations": [], "effort": [], "time_from_start": zero,
-                }
-                empty = {"positions": [], "velocities": [], "accelerations": [], "effort": [],
-                         "time_from_start": zero}
-                md = {"transforms": [], "velocities": [], "accelerations": [], "time_from_start": zero}
-                msg = {
-                    "header": header, "joint_names": names, "reference": point, "feedback": fb,
-                    "error": err, "output": empty, "desired": point, "actual": fb,
-                    "multi_dof_joint_names": [], "multi_dof_reference": md, "multi_dof_feedback": md,
-                    "multi_dof_error": md, "multi_dof_output": md, "multi_dof_desired": md,
-                    "multi_dof_actual": md,
-                }
-            writer.write_message(target_topic, target_schema, msg, log_time=ns_list[i],
-                                 publish_time=ns_list[i])
+        # Python lists are made a block at a time: the encoder needs them, and
+        # a one-hour log as lists would take gigabytes.
+        for b0 in range(0, n, _WRITE_BLOCK):
+            b1 = min(n, b0 + _WRITE_BLOCK)
+            q, dq, tau = log.q[b0:b1].tolist(), log.dq[b0:b1].tolist(), log.tau[b0:b1].tolist()
+            q_ref = log.q_ref[b0:b1].tolist() if log.q_ref is not None else None
+            dq_ref = log.dq_ref[b0:b1].tolist() if log.dq_ref is not None else None
+            secs = (ns[b0:b1] // 1_000_000_000).tolist()
+            nsecs = (ns[b0:b1] % 1_000_000_000).tolist()
+            ns_list = ns[b0:b1].tolist()
+            for i in range(b1 - b0):
+                header = {"stamp": {"sec": secs[i], "nanosec": nsecs[i]}, "frame_id": ""}
+                writer.write_message(
+                    state_topic, state_schema,
+                    {"header": header, "name": names, "position": q[i], "velocity": dq[i], "effort": tau[i]},
+                    log_time=ns_list[i], publish_time=ns_list[i],
+                )
+                if not has_target:
+                    continue
+                pos = q_ref[i] if q_ref is not None else []
+                vel = dq_ref[i] if dq_ref is not None else []
+                if target_type == "joint_state":
+                    msg = {"header": header, "name": names, "position": pos, "velocity": vel, "effort": []}
+                else:
+                    zero = {"sec": 0, "nanosec": 0}
+                    point = {"positions": pos, "velocities": vel, "accelerations": [], "effort": [],
+                             "time_from_start": zero}
+                    fb = {"positions": q[i], "velocities": dq[i], "accelerations": [], "effort": [],
+                          "time_from_start": zero}
+                    err = {
+                        "positions": [a - b for a, b in zip(pos, q[i])] if pos else [],
+                        "velocities": [a - b for a, b in zip(vel, dq[i])] if vel else [],
+                        "accelerations": [], "effort": [], "time_from_start": zero,
+                    }
+                    empty = {"positions": [], "velocities": [], "accelerations": [], "effort": [],
+                             "time_from_start": zero}
+                    md = {"transforms": [], "velocities": [], "accelerations": [], "time_from_start": zero}
+                    msg = {
+                        "header": header, "joint_names": names, "reference": point, "feedback": fb,
+                        "error": err, "output": empty, "desired": point, "actual": fb,
+                        "multi_dof_joint_names": [], "multi_dof_reference": md, "multi_dof_feedback": md,
+                        "multi_dof_error": md, "multi_dof_output": md, "multi_dof_desired": md,
+                        "multi_dof_actual": md,
+                    }
+                writer.write_message(target_topic, target_schema, msg, log_time=ns_list[i],
+                                     publish_time=ns_list[i])
         topics = [(state_topic, msgdefs.JOINT_STATE, n)]
         if has_target:
             topics.append((target_topic, target_ros_type, n))
         writer.add_metadata("rosbag2", {
-            "serialized_metadata": _rosbag2_metadata(path, topics, ns_list[0], ns_list[-1]),
+            "serialized_metadata": _rosbag2_metadata(path, topics, int(ns[0]), int(ns[-1])),
             "ROS_DISTRO": "humble",
         })
         writer.finish()
