@@ -268,6 +268,13 @@ class DetectorConfig:
         return kind_criteria(self.kind)
 
     @property
+    def gated_criteria(self) -> tuple[str, ...]:
+        """Criteria of this kind that the gate suppresses (none for gate ``none``)."""
+        if self.gate.kind == "none":
+            return ()
+        return tuple(c for c in self.criteria if c in self.gate.applies_to)
+
+    @property
     def uses_observer(self) -> bool:
         """Whether the momentum observer runs (every kind but ``torque``)."""
         return self.kind != "torque"
@@ -279,7 +286,7 @@ class DetectorConfig:
 
     def target_reason(self) -> str:
         """What needs the target velocity: '' when nothing does."""
-        if self.gate.needs_target:
+        if self.gate.needs_target and self.gated_criteria:
             return f"gate {self.gate.kind!r}"
         if self.uses_observer and self.standstill == "target":
             return "standstill friction mode 'target'"

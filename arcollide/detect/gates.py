@@ -41,7 +41,7 @@ def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
         Samples where the gate condition holds.
     hold_s : float
         Hold time in s, >= 0: a sample is suppressed when a trigger sample lies
-        in ``[t - hold_s, t]``.
+        in ``[t - hold_s, t]`` (with 1 ns of slack for rounding of stamps).
 
     Returns
     -------
@@ -55,7 +55,8 @@ def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
     tt = t if trigger.ndim == 1 else t[:, None]
     last = np.where(trigger, tt, -np.inf)
     np.maximum.accumulate(last, axis=0, out=last)
-    return (tt - last) <= hold_s
+    # 1 ns slack: stamps are floats, a hold of exactly k steps must not lose one
+    return (tt - last) <= hold_s + 1e-9
 
 
 def _combine(exceed: np.ndarray, per_joint: bool) -> np.ndarray:

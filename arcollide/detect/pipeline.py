@@ -297,7 +297,7 @@ def observer_input_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
 def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
     """The config's gate on this log: bool (N,) or (N, n), True = suppressed."""
     g = config.gate
-    if g.kind == "none":
+    if not config.gated_criteria:
         return gates.no_gate(terms.n_samples)
     ref = terms.require_target(f"gate {g.kind!r}")
     if g.kind == "velocity_error":
@@ -396,7 +396,7 @@ def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
     """The config's criteria on these signals (gate applied where configured)."""
     out = []
     for name in config.criteria:
-        sup = signals.suppressed if name in config.gate.applies_to and config.gate.kind != "none" else None
+        sup = signals.suppressed if name in config.gated_criteria else None
         out.append(Criterion(name, signals.signal(name), signals.thresholds[name], sup))
     return out
 

@@ -1,0 +1,99 @@
+"""Gates, thresholds, debounce, refractory merge, isolation, event format."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arcollide.detect import gates
+from arcollide.detect.events import Criterion, alarm_mask, describe_events, find_events, isolate_links, runs
+from arcollide.detect.pipeline import threshold_series
+
+
+def test_runs_and_debounce_fire_time():
+    t = np.arange(20) * 0.01
+    alarm = np.zeros(20, dtype=bool)
+    alarm[2:4] = True  # 2 samples: below debounce 3
+    alarm[8:13] = True  # 5 samples: fires at sample 10
+    s, e = runs(alarm)
+    assert s.tolist() == [2, 8] and e.tolist() == [3, 12]
+    spans = find_events(t, alarm, debounce=3, refractory_s=0.0)
+    assert spans.fire.tolist() == [10] and spans.start.tolist() == [8] and spans.end.tolist() == [12]
+
+
+def test_refractory_merges_close_crossings_only():
+    t = np.arange(100) * 0.01
+    alarm = np.zeros(100, dtype=bool)
+    alarm[10:12] = True
+    alarm[15:17] = True  # gap 0.04 s after the first: merged with refractory 0.05
+    alarm[40:42] = True  # far away: separate
+    spans = find_events(t, alarm, debounce=1, refractory_s=0.05)
+    assert spans.fire.tolist() == [10, 40]
+    assert spans.end.tolist() == [16, 41]
+    assert len(find_events(t, alarm, debounce=1, refractory_s=0.0)) == 3
+
+
+def test_hold_extends_trigger_by_time():
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.45, 0.6])
+    trig = np.array([False, True, False, False, False, False])
+    assert gates.hold(t, trig, 0.2).tolist() == [False, True, True, True, False, False]
+    assert gates.hold(t, trig, 0.0).tolist() == trig.tolist()
+
+
+def test_velocity_error_gate_any_joint_and_per_joint():
+    t = np.arange(6) * 0.1
+    dq = np.zeros((6, 2))
+    ref = np.zeros((6, 2))
+    ref[2, 1] = 0.5
+    arm = gates.velocity_error_gate(t, ref, dq, threshold=[1.0, 0.1], hold_s=0.1)
+    assert arm.tolist() == [False, False, True, True, False, False]
+    per = gates.velocity_error_gate(t, ref, dq, threshold=0.1, hold_s=0.0, per_joint=True)
+    assert per.shape == (6, 2) and per[:, 0].sum() == 0 and per[2, 1]
+
+
+def test_target_gate_sign_change_and_acceleration():
+    t = np.arange(10) * 0.1
+    ref = np.zeros((10, 1))
+    ref[3:6, 0] = 0.01  # start at 3 (sign 0 -> +), stop at 6 (+ -> 0); tiny acceleration
+    g = gates.target_gate(t, ref, accel_threshold=np.inf, hold_s=0.0)
+    assert np.flatnonzero(g).tolist() == [3, 6]
+    g2 = gates.target_gate(t, ref, accel_threshold=0.05, hold_s=0.0, sign_change=False)
+    assert np.flatnonzero(g2).tolist() == [3, 6]  # |accel| = 0.1 rad/s^2 there
+    assert not gates.target_gate(t, ref, accel_threshold=1.0, hold_s=0.0, sign_change=False).any()
+
+
+def test_time_varying_threshold_rises_with_target_acceleration():
+    t = np.arange(5) * 0.01
+    acc = np.array([[0.0, 0.0], [1.0, -2.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    base, slope = np.array([1.0, 2.0]), np.array([10.0, 0.0])
+    thr = threshold_series(t, base, slope, acc, "joint")
+    assert thr.shape == (5, 2)
+    assert thr[1].tolist() == [11.0, 2.0] and thr[0].tolist() == [1.0, 2.0]
+    thr_all = threshold_series(t, base, slope, acc, "all")
+    assert thr_all[1, 0] == 21.0
+    held = threshold_series(t, base, slope, acc, "joint", hold_s=0.02)
+    assert held[:, 0].tolist() == [1.0, 11.0, 11.0, 11.0, 1.0]  # trailing window of 3 samples
+    assert threshold_series(t, base, np.zeros(2), acc).shape == (2,)
+
+
+def test_criteria_gate_and_event_description():
+    n = 200
+    t = np.arange(n) * 0.001
+    rate = np.zeros((n, 3))
+    residual = np.zeros((n, 3))
+    rate[50:60, 1] = 5.0  # joint 2 crosses the rate threshold
+    rate[120:130, 0] = 9.0  # suppressed by the gate
+    residual[50:80, 0] = 3.0
+    residual[50:80, 1] = 2.0  # joints 0 and 1 moved: contact on link 1 or beyond
+    residual[50:80, 2] = 0.01
+    gate = np.zeros(n, dtype=bool)
+    gate[110:140] = True
+    crit = [Criterion("rate", rate, np.full(3, 1.0), gate), Criterion("residual", residual, np.full(3, 10.0))]
+    alarm, overs = alarm_mask(crit)
+    spans = find_events(t, alarm, debounce=2, refractory_s=0.01)
+    assert spans.fire.tolist() == [51]
+    links = isolate_links(residual, spans, spans.end + 30, fraction=0.1, scale=np.full(3, 10.0))
+    assert links == [1]
+    events = describe_events(t, spans, crit, overs, ("a", "b", "c"), links)
+    assert events == [{"t": t[51], "joints": ["b"], "signal": "rate", "peak": 5.0, "link": 1, "t_end": t[59]}]
+    # without a per-joint scale: relative to the largest change of that event
+    assert isolate_links(residual, spans, spans.end + 30, fraction=0.5) == [1]

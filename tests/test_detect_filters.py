@@ -1,0 +1,193 @@
+"""Observer, rate residual and low-pass: vectorized scan vs a per-sample loop, and exactness."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from arcollide.detect import filters
+
+
+# ---------------------------------------------------------------- references
+def _weights(kh: float) -> tuple[float, float, float]:
+    """Exact first-order-hold step of y' = k (x - y), computed the plain way."""
+    a = math.exp(-kh)
+    if kh < 1e-4:
+        w1 = kh / 2 - kh**2 / 6 + kh**3 / 24
+    else:
+        w1 = 1.0 - (1.0 - a) / kh
+    return a, (1.0 - a) - w1, w1
+
+
+def reference_observer(t, p, u, gains):
+    """Per-sample loop: r' = K (p' - u - r), p and u linear between samples."""
+    n_s, n = p.shape
+    r = np.zeros((n_s, n))
+    for i in range(n_s - 1):
+        h = t[i + 1] - t[i]
+        for j in range(n):
+            a, w0, w1 = _weights(gains[j] * h)
+            dpdt = (p[i + 1, j] - p[i, j]) / h
+            r[i + 1, j] = a * r[i, j] + w0 * (dpdt - u[i, j]) + w1 * (dpdt - u[i + 1, j])
+    return r
+
+
+def reference_rate(t, p, u, r, gains, tc):
+    """Per-sample loop: raw = K (mean(p' - u) - r), then 1/(1 + sT) with first-order hold."""
+    n_s, n = p.shape
+    raw = np.zeros((n_s, n))
+    for i in range(1, n_s):
+        h = t[i] - t[i - 1]
+        for j in range(n):
+            tau_raw = (p[i, j] - p[i - 1, j]) / h - 0.5 * (u[i - 1, j] + u[i, j])
+            raw[i, j] = gains[j] * (tau_raw - r[i, j])
+    y = np.zeros((n_s, n))
+    for i in range(n_s - 1):
+        h = t[i + 1] - t[i]
+        for j in range(n):
+            a, w0, w1 = _weights(h / tc)
+            y[i + 1, j] = a * y[i, j] + w0 * raw[i, j] + w1 * raw[i + 1, j]
+    return y
+
+
+def jittery_time(rng, n, dt=1e-3, jitter=0.15, drop=0.02, gaps=()):
+    h = dt * np.clip(1.0 + jitter * rng.standard_normal(n - 1), 0.2, None)
+    h[rng.random(n - 1) < drop] *= 2.0  # dropped samples: a double step
+    for idx, length in gaps:
+        h[idx] = length
+    return np.concatenate(([0.0], np.cumsum(h)))
+
+
+def rel_err(a, b):
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+@pytest.fixture(scope="module")
+def rough_log():
+    rng = np.random.default_rng(7)
+    n = 6000
+    t = jittery_time(rng, n, gaps=[(1500, 0.4), (4000, 2.5)])
+    p = np.cumsum(rng.standard_normal((n, 4)), axis=0) * 1e-3 + np.sin(t)[:, None]
+    u = rng.standard_normal((n, 4)) + 3.0 * np.cos(3 * t)[:, None]
+    return t, p, u
+
+
+# tiny K (series branch of the weight), moderate, large (short blocks, gaps
+# that overflow a block's exponent range and take the loop fallback)
+GAINS = np.array([0.05, 25.0, 250.0, 3000.0])
+
+
+def test_observer_matches_per_sample_loop(rough_log):
+    t, p, u = rough_log
+    r = filters.momentum_observer(t, p, u, GAINS)
+    ref = reference_observer(t, p, u, GAINS)
+    for j in range(GAINS.size):
+        assert rel_err(r[:, j], ref[:, j]) < 1e-9, f"gain {GAINS[j]}"
+
+
+def test_rate_matches_per_sample_loop(rough_log):
+    t, p, u = rough_log
+    r_ref = reference_observer(t, p, u, GAINS)
+    rate_ref = reference_rate(t, p, u, r_ref, GAINS, 0.01)
+    r, rate = filters.observer_and_rate(t, p, u, GAINS, 0.01)
+    rate_sep = filters.rate_residual(t, p, u, r, GAINS, 0.01)
+    for j in range(GAINS.size):
+        assert rel_err(rate[:, j], rate_ref[:, j]) < 1e-9
+        assert rel_err(rate_sep[:, j], rate_ref[:, j]) < 1e-9
+    assert rel_err(r, r_ref) < 1e-9
+
+
+def test_many_gaps_in_one_block_use_the_loop_and_stay_exact():
+    rng = np.random.default_rng(3)
+    n = 3000
+    gaps = [(i, 0.5) for i in range(100, 140)]  # 40 gaps of 0.5 s with K=3000: span >> 700
+    t = jittery_time(rng, n, gaps=gaps)
+    p = rng.standard_normal((n, 2))
+    u = rng.standard_normal((n, 2))
+    gains = np.array([3000.0, 40.0])
+    r = filters.momentum_observer(t, p, u, gains)
+    assert np.all(np.isfinite(r))
+    assert rel_err(r, reference_observer(t, p, u, gains)) < 1e-9
+
+
+def test_observer_exact_for_linear_inputs_on_nonuniform_steps():
+    # p = c t and u = alpha + beta t make d = p' - u linear in t, which the
+    # first-order hold represents exactly: r must equal the ODE's solution.
+    rng = np.random.default_rng(1)
+    t = jittery_time(rng, 4000, jitter=0.3, gaps=[(2000, 0.05)])
+    k, c, alpha, beta = 37.0, 2.0, 0.5, -1.5
+    p = (c * t)[:, None]
+    u = (alpha + beta * t)[:, None]
+    r = filters.momentum_observer(t, p, u, k)[:, 0]
+    d0, d1 = c - alpha, -beta  # d(t) = d0 + d1 t
+    e = np.exp(-k * t)
+    exact = d0 * (1 - e) + d1 * (t - (1 - e) / k)
+    assert np.abs(r - exact).max() < 1e-11 * np.abs(exact).max()
+
+
+def test_lowpass_exact_for_a_ramp():
+    rng = np.random.default_rng(2)
+    t = jittery_time(rng, 3000, jitter=0.4)
+    tc = 0.02
+    y = filters.first_order_lowpass(t, t, tc, y0=0.0)
+    exact = t - tc * (1 - np.exp(-t / tc))
+    assert np.abs(y - exact).max() < 1e-12 * t.max()
+
+
+def test_lowpass_zero_time_constant_is_identity_and_negative_rejected():
+    x = np.arange(10.0)[:, None] * [1.0, 2.0]
+    t = np.arange(10.0) * 0.1
+    y = filters.first_order_lowpass(t, x, [0.0, 0.05])
+    assert np.array_equal(y[:, 0], x[:, 0])
+    assert not np.array_equal(y[:, 1], x[:, 1])
+    with pytest.raises(ValueError):
+        filters.first_order_lowpass(t, x, -1.0)
+
+
+def test_pendulum_residual_is_filtered_external_torque():
+    # 1-DOF pendulum, its own p and g: I q'' + m g l sin q = tau_m + tau_ext.
+    # With tau_ext = A sin(w t), r solves r' = K (tau_ext - r), r(0) = 0.
+    rng = np.random.default_rng(5)
+    t = jittery_time(rng, 5000, jitter=0.2)
+    inertia, mgl, k, amp, w = 0.8, 12.0, 40.0, 3.0, 9.0
+    q = 0.7 * np.sin(1.3 * t)
+    dq = 0.7 * 1.3 * np.cos(1.3 * t)
+    ddq = -0.7 * 1.3**2 * np.sin(1.3 * t)
+    tau_ext = amp * np.sin(w * t)
+    tau_m = inertia * ddq + mgl * np.sin(q) - tau_ext
+    p = (inertia * dq)[:, None]
+    u = filters.observer_input(tau_m[:, None], np.zeros((t.size, 1)), np.zeros((t.size, 1)),
+                               (mgl * np.sin(q))[:, None])
+    r = filters.momentum_observer(t, p, u, k)[:, 0]
+    exact = amp * k / (k**2 + w**2) * (k * np.sin(w * t) - w * np.cos(w * t) + w * np.exp(-k * t))
+    # only the piecewise-linear approximation of smooth p and u remains: O(h^2)
+    assert np.abs(r - exact).max() < 1e-3 * amp
+    # the rate residual is the band-pass s K / ((s + K)(1 + s T)) of tau_ext
+    tc = 0.01
+    _, rate = filters.observer_and_rate(t, p, u, k, tc)
+    late = t > 1.0
+    gain = amp * w * k / math.sqrt(k**2 + w**2) / math.sqrt(1 + (w * tc) ** 2)
+    assert abs(np.abs(rate[late, 0]).max() / gain - 1.0) < 0.02
+
+
+def test_linear_recurrence_against_loop():
+    rng = np.random.default_rng(11)
+    t = jittery_time(rng, 20000)
+    k = np.array([10.0, 900.0])
+    b = rng.standard_normal((t.size - 1, 2))
+    y = filters.linear_recurrence(t, k, b, y0=[1.0, -2.0])
+    ref = np.empty_like(b)
+    state = np.array([1.0, -2.0])
+    h = np.diff(t)
+    for i in range(b.shape[0]):
+        state = np.exp(-k * h[i]) * state + b[i]
+        ref[i] = state
+    assert rel_err(y, ref) < 1e-11
+
+
+def test_derivative_uses_actual_steps():
+    t = np.array([0.0, 0.1, 0.3, 0.35])
+    x = 2.0 * t
+    assert np.allclose(filters.derivative(t, x), 2.0)

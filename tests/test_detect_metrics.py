@@ -1,0 +1,81 @@
+"""Evaluation figures against an independent count written here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arcollide.detect.metrics import LabelTable, evaluate_log, total_metrics, window_union_length
+from arcollide.errors import DetectError
+
+
+def brute_force(events, windows, t0, t1, tol):
+    """Count by hand: loops, a fine time grid for the free-motion time."""
+    detected, delays = [], []
+    for s, e in windows:
+        hits = [x for x in sorted(events) if s <= x <= e + tol]
+        detected.append(bool(hits))
+        if hits:
+            delays.append(hits[0] - s)
+    fa = sum(1 for x in events if not any(s <= x <= e + tol for s, e in windows))
+    grid = np.linspace(t0, t1, 2_000_001)
+    covered = np.zeros(grid.size, dtype=bool)
+    for s, e in windows:
+        covered |= (grid >= s) & (grid <= e + tol)
+    free = (t1 - t0) * (1.0 - covered.mean())
+    return detected, delays, fa, free
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_matches_independent_count(seed):
+    rng = np.random.default_rng(seed)
+    t0, t1, tol = 0.0, 100.0, 0.1
+    starts = np.sort(rng.uniform(1, 95, 8))
+    ends = starts + rng.uniform(0.0, 1.0, 8)
+    ends[3] = starts[3]  # a zero-length window (an impact)
+    events = list(rng.uniform(0, 100, 25))
+    events += [starts[0] + 0.01, starts[0] + 0.02, ends[1] + 0.05, ends[2] + 0.2]  # in, in, tol, out
+    labels = LabelTable(starts, ends, [{"kind": "push", "peak_tau_ext": float(i)} for i in range(8)])
+    m = evaluate_log(np.array(events), labels, t0, t1, tol)
+    det, delays, fa, free = brute_force(events, list(zip(starts, ends)), t0, t1, tol)
+    assert m.collisions == 8
+    assert m.detected == sum(det)
+    assert [row["detected"] for row in m.labels] == det
+    assert m.false_alarms == fa
+    assert abs(m.free_motion_s - free) < 1e-3
+    assert np.allclose(sorted(m.delays_s), sorted(delays))
+    d = m.as_dict()
+    assert d["recall"] == pytest.approx(sum(det) / 8)
+    assert d["false_alarms_per_hour"] == pytest.approx(fa / m.free_motion_s * 3600)
+    assert d["delay_ms"]["max"] == pytest.approx(max(delays) * 1000)
+    assert d["delay_ms"]["median"] == pytest.approx(np.median(delays) * 1000)
+    assert m.labels[5]["peak_tau_ext"] == 5.0 and m.labels[5]["kind"] == "push"
+
+
+def test_several_events_in_one_window_count_once_and_overlapping_windows():
+    labels = LabelTable([1.0, 1.5], [2.0, 3.0])
+    m = evaluate_log(np.array([1.2, 1.3, 1.6, 2.05, 5.0]), labels, 0.0, 10.0, 0.1)
+    assert m.detected == 2 and m.false_alarms == 1
+    assert m.delays_s.tolist() == pytest.approx([0.2, 0.1])
+    assert m.free_motion_s == pytest.approx(10.0 - 2.1)
+
+
+def test_collision_free_and_totals():
+    free_log = evaluate_log(np.array([3.0]), LabelTable([], []), 0.0, 1800.0)
+    assert free_log.recall is None and free_log.false_alarms == 1
+    assert free_log.false_alarms_per_hour == pytest.approx(2.0)
+    hit = evaluate_log(np.array([5.01]), LabelTable([5.0], [5.2]), 0.0, 60.0)
+    tot = total_metrics([free_log, hit])
+    assert (tot.collisions, tot.detected, tot.false_alarms) == (1, 1, 1)
+    assert tot.free_motion_s == pytest.approx(1800.0 + 60.0 - 0.3)
+    assert tot.delay_ms()["median"] == pytest.approx(10.0)
+    assert evaluate_log(np.array([]), LabelTable([1.0], [2.0]), 0.0, 3.0).delay_ms()["median"] is None
+
+
+def test_union_clipped_to_log():
+    assert window_union_length(np.array([-1.0, 0.5, 0.6]), np.array([0.2, 0.7, 2.0]), 0.0, 1.0) == pytest.approx(0.7)
+
+
+def test_labels_outside_log_rejected():
+    with pytest.raises(DetectError, match="falls outside the log"):
+        LabelTable([5.0], [12.0], source="run.labels.csv").check_within(0.0, 10.0, "run.csv")
