@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -140,10 +141,19 @@ def test_empty_logs(tmp_path, capsys):
     c.write_text("t,q_a,dq_a,tau_a\n")
     assert_user_error(["info", c], capsys, c, "empty")
     # A state channel registered but never published on.
-    log = make_log(n=1)
-    q = write_log(log, tmp_path / "one.mcap")
+    from arcollide.logs.mcap import _register_channel
+
+    p = tmp_path / "silent.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        schema = w.register_msgdef(msgdefs.JOINT_STATE, msgdefs.full_text(msgdefs.JOINT_STATE))
+        _register_channel(w, "/joint_states", schema)
+        w.finish()
+    assert_user_error(["info", p], capsys, p, "/joint_states has no messages")
+    # One sample is not empty: reported, with no rate.
+    q = write_log(make_log(n=1), tmp_path / "one.mcap")
     code, out, _ = run(["info", q], capsys)
-    assert code == 0 and "Samples:" in out
+    assert code == 0 and re.search(r"Samples: +1 ", out)
 
 
 def test_console_script_subprocess(good_bag, tmp_path):
