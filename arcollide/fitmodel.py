@@ -23,7 +23,6 @@ from arcollide.errors import IdentificationError
 from arcollide.friction import FrictionSet, load_friction
 from arcollide.logs import JointLog, read_labels, read_log, validate_labels
 from arcollide.robot import RobotModel, load_robot
-from arcollide.robot.dynamics import observer_terms
 from arcollide.robot.identify import (
     IdentificationResult,
     WindowData,
@@ -67,15 +66,18 @@ def free_motion_residual(
 ) -> np.ndarray:
     """Momentum-observer residual r (N m, (M, n)) over the log's collision-free samples.
 
-    The first ``settle_s`` seconds (observer start-up) and the label windows
-    widened by ``margin_s`` are left out.
+    Friction is the friction model of the measured velocity (detect's
+    ``velocity`` standstill setting: on these logs it leaves a smaller
+    residual than the deadband or target settings). The first ``settle_s``
+    seconds (observer start-up) and the label windows widened by
+    ``margin_s`` are left out.
     """
-    from arcollide.detect.filters import momentum_observer
+    from arcollide.detect.filters import momentum_observer, observer_input
+    from arcollide.detect.pipeline import prepare_log
 
     log = item.log
-    terms = observer_terms(model, log.q, log.dq)
-    tau_f = friction.torque(log.joint_names, log.dq)
-    u = log.tau - tau_f + terms.coriolis_t - terms.g
+    terms = prepare_log(log, model, friction)
+    u = observer_input(terms.tau_m, terms.friction_torque("velocity"), terms.coriolis_t, terms.gravity)
     r = momentum_observer(log.t, terms.p, u, gain)
     keep = np.zeros(log.n_samples, dtype=bool)
     for seg in free_segments(log, item.windows, margin_s):

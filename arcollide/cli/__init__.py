@@ -21,6 +21,7 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("info", "info", "info"),
     ("simulate", "simulate", "simulate"),
     ("fit-friction", "fit_friction", "fit_friction"),
+    ("fit-model", "fit_model", "fit_model"),
     ("detect", "detect", "detect"),
     ("evaluate", "evaluate", "evaluate"),
 ]

@@ -1,0 +1,78 @@
+"""``arcollide fit-model``: identify payload, rotor inertia and inertial corrections."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+
+@click.command("fit-model")
+@click.argument("logs", nargs=-1, required=True)
+@click.option("--robot", "robot_path", required=True, type=click.Path(dir_okay=False),
+              help="Nominal robot model (URDF or DH TOML).")
+@click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
+              help="Friction TOML from fit-friction.")
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="Identified model to write, in the nominal model's format (.toml or .urdf).")
+@click.option("--holdout", multiple=True,
+              help="Logs held apart for validation (repeatable; default: every fourth log).")
+@click.option("--robust", is_flag=True, help="Huber loss instead of least squares.")
+@click.option("--window", "window_s", type=float, default=0.25, show_default=True,
+              help="Integration window of the momentum form, s.")
+@click.option("--regularization", type=float, default=1.0, show_default=True,
+              help="Strength of the pull toward the nominal model.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write the JSON summary to this file (the report reads it).")
+@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: one per core).")
+def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window_s, regularization,
+              as_json, summary_path, jobs):
+    """Identify payload, rotor inertia and link corrections from collision-free LOGS.
+
+    Labeled logs may be given: their label windows are left out. The dynamics
+    are fitted in momentum form over short windows (no acceleration needed),
+    physically consistent and pulled toward the nominal model; the observer
+    residual before and after is measured on fitted and held-apart logs.
+    """
+    from arcollide._fileio import atomic_path
+    from arcollide.errors import IdentificationError
+    from arcollide.fitmodel import fit_model as run, write_fitted_model
+    from arcollide.logs import expand_log_paths
+
+    if window_s <= 0:
+        raise IdentificationError(f"--window must be positive, got {window_s}")
+    if regularization <= 0:
+        raise IdentificationError(f"--regularization must be positive, got {regularization}")
+    paths = expand_log_paths(list(logs))
+    held = expand_log_paths(list(holdout)) if holdout else None
+    if held:
+        paths = sorted(set(paths) | set(held))
+    report = run(paths, Path(robot_path), Path(friction_path), holdout=held, robust=robust,
+                 window_s=window_s, regularization=regularization, jobs=jobs)
+    write_fitted_model(report, Path(out_path), Path(friction_path))
+    summary = report.summary()
+    summary["model_file"] = str(out_path)
+    text = json.dumps(summary, indent=2, allow_nan=False)
+    if summary_path:
+        with atomic_path(summary_path) as tmp:
+            tmp.write_text(text + "\n")
+    if as_json:
+        click.echo(text)
+        return
+    click.echo(f"payload {report.result.payload.mass:.3f} kg "
+               f"(+/- {summary['payload']['mass_std']:.3f}); "
+               f"{summary['identified_parameters']} of {summary['parameters']} parameters identified")
+    names = report.nominal.joint_names
+    for part in ("fit", "holdout"):
+        before, after = report.residual[part]["nominal"], report.residual[part]["identified"]
+        if before is None:
+            continue
+        click.echo(f"collision-free residual r on {part} logs, RMS / max [N m]: nominal -> identified")
+        for i, name in enumerate(names):
+            click.echo(f"  {name:>12}: {before['rms'][i]:7.2f} / {before['max'][i]:7.2f}  ->  "
+                       f"{after['rms'][i]:7.2f} / {after['max'][i]:7.2f}")
+    for item in report.unidentified:
+        click.echo(f"not identified: {item}")
+    click.echo(f"wrote {out_path}")
