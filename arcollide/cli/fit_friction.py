@@ -91,10 +91,9 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
     write_friction(out_path, result.friction_set)
     figures = []
     if plots_dir is not None:
-        from arcollide.friction.plots import save_joint_figures
-
-        for analysis in result.joints.values():
-            figures += save_joint_figures(analysis, plots_dir)
+        tasks = [(a, plots_dir) for a in result.joints.values()]
+        for paths in parallel_map(_plot_one, tasks, jobs=jobs, progress="plots"):
+            figures += paths
     if as_json:
         doc = result.summary()
         doc["friction_file"] = str(Path(out_path))
@@ -118,6 +117,13 @@ def _json_default(value):
     if isinstance(value, np.generic):
         return value.item()
     raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+def _plot_one(args):
+    from arcollide.friction.plots import save_joint_figures
+
+    analysis, directory = args
+    return save_joint_figures(analysis, directory)
 
 
 def _read_one(args):

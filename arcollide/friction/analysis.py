@@ -371,29 +371,37 @@ def gravity_check(analysis: JointAnalysis, gravity: GravityFn) -> GravityCheck:
     )
 
 
-def robot_gravity(robot) -> GravityFn:
-    """Gravity function of a robot model for :func:`fit_friction`.
+class RobotGravity:
+    """Gravity function of a robot model, picklable for worker processes.
 
-    Columns are matched by joint name; joints of the robot that are not in the
-    log are held at zero.
+    ``RobotGravity(robot)(joint_names, q)`` is ``gravity_torque`` of the
+    model with columns matched by joint name; robot joints that are not in
+    ``joint_names`` are held at zero, columns that are not robot joints are NaN.
     """
-    from arcollide.robot.dynamics import gravity_torque
 
-    def gravity(joint_names: Sequence[str], q: np.ndarray) -> np.ndarray:
-        names = list(robot.joint_names)
+    def __init__(self, robot):
+        self.robot = robot
+
+    def __call__(self, joint_names: Sequence[str], q: np.ndarray) -> np.ndarray:
+        from arcollide.robot.dynamics import gravity_torque
+
+        names = list(self.robot.joint_names)
         index = {n: i for i, n in enumerate(names)}
         full = np.zeros((q.shape[0], len(names)))
         for c, n in enumerate(joint_names):
             if n in index:
                 full[:, index[n]] = q[:, c]
-        g = np.asarray(gravity_torque(robot, full))
+        g = np.asarray(gravity_torque(self.robot, full))
         out = np.full(q.shape, np.nan)
         for c, n in enumerate(joint_names):
             if n in index:
                 out[:, c] = g[:, index[n]]
         return out
 
-    return gravity
+
+def robot_gravity(robot) -> GravityFn:
+    """Gravity function of a robot model for :func:`fit_friction` (see :class:`RobotGravity`)."""
+    return RobotGravity(robot)
 
 
 def _swept_joints(logs: Sequence[JointLog], options: SegmentOptions) -> list[str]:
@@ -510,7 +518,22 @@ def fit_friction(
             )
     else:
         selected = list(dict.fromkeys(joints))
-    tasks = [(j, logs, st, segments, gravity) for j in selected]
+    # Each joint gets the logs it appears in and moves in (or has manual
+    # spans in), so worker processes are not sent every log.
+    def relevant(j: str) -> list[JointLog]:
+        keep = []
+        for log in logs:
+            if j not in log.joint_names:
+                continue
+            k = log.joint_names.index(j)
+            manual = segments is not None and (
+                (log.name, j) in segments or (None, j) in segments
+            )
+            if manual or np.ptp(log.q[:, k]) >= st.segment.min_range:
+                keep.append(log)
+        return keep or logs
+
+    tasks = [(j, relevant(j), st, segments, gravity) for j in selected]
     if jobs == 1 or len(tasks) == 1:
         results = [_analyse_joint(*task) for task in tasks]
     else:

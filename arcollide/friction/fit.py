@@ -139,8 +139,12 @@ class _InnerSolver:
         if self.theta.value is None:
             return np.full(B.shape[1], np.nan), np.inf
         theta = np.asarray(self.theta.value, dtype=float)
-        # Solver tolerance may leave tiny violations; project onto the cone
-        # boundary for the simple non-negativity rows.
+        # The interior-point solver stops a hair outside the boundary; put
+        # parameters constrained to be non-negative back on it.
+        for row in self.A:
+            if np.count_nonzero(row) == 1:
+                i = int(np.flatnonzero(row)[0])
+                theta[i] = max(theta[i], 0.0)
         return theta, self.loss(B @ theta - f)
 
 
@@ -290,7 +294,6 @@ def fit_model(
     if not np.all(np.isfinite(theta)):
         raise FrictionError(f"model {model_name!r}: the fit did not converge")
     params = dict(zip(model.nonlinear, (float(x) for x in best_nl)))
-    # Clip solver round-off below zero on sign-constrained linear parameters.
     for name, value in zip(model.linear, theta * scale):
         params[name] = float(value)
     params = {p: params[p] for p in model.params}
