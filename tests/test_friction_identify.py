@@ -193,3 +193,27 @@ def test_unknown_joint_and_model(dip_log):
         fit_friction(dip_log, joints=["elbow"])
     with pytest.raises(FrictionError, match="unknown friction model"):
         fit_friction(dip_log, model="lugre")
+
+
+def test_without_joint_names_the_specific_problem_is_reported(dip_log):
+    first_negative = np.flatnonzero(dip_log.dq_ref[:, 1] < 0)[0]
+    with pytest.raises(FrictionError, match="joint_2 never reverses"):
+        fit_friction(dip_log.take(slice(0, first_negative)))
+    still = dataclasses.replace(dip_log, q=np.zeros_like(dip_log.q), dq=np.zeros_like(dip_log.dq),
+                                dq_ref=None, q_ref=None)
+    with pytest.raises(FrictionError, match="no joint moves back and forth"):
+        fit_friction(still)
+
+
+def test_recorded_target_with_float_noise_still_gives_plateaus(linear_log):
+    noisy = linear_log.dq_ref + 1e-7 * np.random.default_rng(0).standard_normal(linear_log.dq_ref.shape)
+    report = find_plateaus(dataclasses.replace(linear_log, dq_ref=noisy), "joint_2")
+    assert len(report.plateaus) == 20
+    assert all(np.isfinite(p.target_speed) for p in report.plateaus)
+
+
+def test_target_that_is_never_constant_falls_back_to_measured_velocity(linear_log):
+    wobbly = linear_log.dq_ref + 1e-3 * np.sin(50.0 * linear_log.t)[:, None]
+    report = find_plateaus(dataclasses.replace(linear_log, dq_ref=wobbly), "joint_2")
+    assert len(report.plateaus) == 20
+    assert all(np.isnan(p.target_speed) for p in report.plateaus)

@@ -404,17 +404,27 @@ def robot_gravity(robot) -> GravityFn:
     return RobotGravity(robot)
 
 
-def _swept_joints(logs: Sequence[JointLog], options: SegmentOptions) -> list[str]:
-    """Joints with constant-velocity passes in some log, in first-seen order."""
-    out: list[str] = []
+def _swept_joints(logs: Sequence[JointLog], options: SegmentOptions) -> tuple[list[str], list[str]]:
+    """Joints with usable constant-velocity passes in some log, in first-seen order.
+
+    Also returns the joints that move with constant-velocity passes that are
+    all unusable (too short, one direction): they name the problem when no
+    joint is usable.
+    """
+    usable: list[str] = []
+    unusable: list[str] = []
     for i, log in enumerate(logs):
         for name in log.joint_names:
-            if name in out:
+            if name in usable:
                 continue
             rep = find_plateaus(log, name, i, options)
-            if rep.moves and rep.n_candidates and rep.plateaus:
-                out.append(name)
-    return out
+            if rep.moves and rep.plateaus:
+                usable.append(name)
+                if name in unusable:
+                    unusable.remove(name)
+            elif rep.moves and rep.n_candidates and name not in unusable:
+                unusable.append(name)
+    return usable, unusable
 
 
 def _provenance(logs: Sequence[JointLog], extra: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -509,10 +519,13 @@ def fit_friction(
         min_overlap=base.min_overlap,
     )
     if joints is None:
-        selected = _swept_joints(logs, st.segment)
+        selected, unusable = _swept_joints(logs, st.segment)
         if segments:
             selected += [j for (_, j) in segments if j not in selected]
         if not selected:
+            if unusable:
+                # Raises the specific reason (never reverses, too short, ...).
+                _analyse_joint(unusable[0], logs, st, segments, gravity)
             raise FrictionError(
                 f"{_names(logs)}: no joint moves back and forth at constant velocity"
             )

@@ -178,7 +178,9 @@ def _noise_sigma(x: np.ndarray) -> float:
 def _target_runs(dq_ref: np.ndarray, floor: float) -> list[tuple[int, int, float]]:
     """Runs of constant, non-zero target velocity: (i0, i1, value)."""
     scale = float(np.max(np.abs(dq_ref))) if dq_ref.size else 0.0
-    eps = 1e-6 * scale + 1e-12
+    # Tolerates float noise of a recorded target; ramps change the target by
+    # far more per sample (3 rad/s^2 at 1 kHz: 3e-3 rad/s).
+    eps = 1e-4 * scale + 1e-12
     same = np.abs(np.diff(dq_ref)) <= eps
     out = []
     # A run of k "same" steps covers k + 1 samples.
@@ -281,16 +283,19 @@ def find_plateaus(
             level = float(np.median(dq_s[idx]))
             cand.append((int(idx[0]), int(idx[-1]) + 1, level))
         use_target = False
-    elif opt.use_target and log.dq_ref is not None:
-        cand = _target_runs(log.dq_ref[:, j], floor)
-        use_target = True
     else:
+        cand = []
+        use_target = False
+        if opt.use_target and log.dq_ref is not None:
+            cand = _target_runs(log.dq_ref[:, j], floor)
+            use_target = bool(cand)
+    if segments is None and not use_target:
+        # No target, or a target that is never constant (a spline reference).
         # Gaps up to 0.1 s: longer than noise bursts, shorter than any ramp
         # between two passes (which also passes through standstill).
         cand = _measured_runs(
             dq_s, floor, 4.0 * sigma, opt.speed_tolerance, max(1, int(round(0.1 / dt)))
         )
-        use_target = False
     report.n_candidates = len(cand)
     report.candidate_directions = {1 if c[2] > 0 else -1 for c in cand if c[2] != 0.0}
 
