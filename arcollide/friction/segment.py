@@ -287,7 +287,10 @@ def find_plateaus(
         cand = []
         use_target = False
         if opt.use_target and log.dq_ref is not None:
-            cand = _target_runs(log.dq_ref[:, j], floor)
+            # Runs shorter than a usable plateau are float-noise flats of a
+            # target that is not piecewise constant.
+            cand = [c for c in _target_runs(log.dq_ref[:, j], floor)
+                    if t[c[1] - 1] - t[c[0]] >= opt.min_duration]
             use_target = bool(cand)
     if segments is None and not use_target:
         # No target, or a target that is never constant (a spline reference).
