@@ -88,12 +88,12 @@ def test_criteria_gate_and_event_description():
     gate = np.zeros(n, dtype=bool)
     gate[110:140] = True
     crit = [Criterion("rate", rate, np.full(3, 1.0), gate), Criterion("residual", residual, np.full(3, 10.0))]
-    alarm, overs = alarm_mask(crit)
+    alarm = alarm_mask(crit)
     spans = find_events(t, alarm, debounce=2, refractory_s=0.01)
     assert spans.fire.tolist() == [51]
     links = isolate_links(residual, spans, spans.end + 30, fraction=0.1, scale=np.full(3, 10.0))
     assert links == [1]
-    events = describe_events(t, spans, crit, overs, ("a", "b", "c"), links)
+    events = describe_events(t, spans, crit, ("a", "b", "c"), links)
     assert events == [{"t": t[51], "joints": ["b"], "signal": "rate", "peak": 5.0, "link": 1, "t_end": t[59]}]
     # without a per-joint scale: relative to the largest change of that event
     assert isolate_links(residual, spans, spans.end + 30, fraction=0.5) == [1]

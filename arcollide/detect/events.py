@@ -27,6 +27,46 @@ from dataclasses import dataclass
 import numpy as np
 
 
+# Rows per chunk when scanning (N, n) signals: keeps temporaries in cache.
+_CHUNK = 1 << 16
+
+
+@dataclass(frozen=True)
+class ThresholdSeries:
+    """A time-varying threshold ``base + slope * drive(t)``, evaluated lazily by rows.
+
+    Attributes
+    ----------
+    base : ndarray, shape (n,)
+        Constant part, signal unit.
+    slope : ndarray, shape (n,)
+        Rise per unit of drive, signal unit per rad/s^2.
+    drive : ndarray, shape (N, n) or (N, 1)
+        ``|target acceleration|`` (held), rad/s^2.
+    """
+
+    base: np.ndarray
+    slope: np.ndarray
+    drive: np.ndarray
+
+    ndim = 2
+
+    def rows(self, sl: slice) -> np.ndarray:
+        """Threshold at the samples ``sl``, shape (len, n)."""
+        return self.base + self.slope * self.drive[sl]
+
+    def values(self) -> np.ndarray:
+        """Threshold at every sample, (N, n)."""
+        return self.rows(slice(None))
+
+
+def threshold_rows(threshold: np.ndarray | ThresholdSeries, sl: slice) -> np.ndarray:
+    """Rows ``sl`` of a threshold that is constant (n,), (N, n) or a ThresholdSeries."""
+    if isinstance(threshold, ThresholdSeries):
+        return threshold.rows(sl)
+    return threshold if threshold.ndim == 1 else threshold[sl]
+
+
 @dataclass(frozen=True)
 class Criterion:
     """One detection criterion.
@@ -37,23 +77,23 @@ class Criterion:
         ``"rate"``, ``"residual"`` or ``"torque"``.
     signal : ndarray, shape (N, n)
         The signal (N m/s or N m).
-    threshold : ndarray, shape (n,) or (N, n)
-        Positive threshold in the signal's unit.
+    threshold : ndarray (n,) or (N, n), or ThresholdSeries
+        Positive threshold in the signal's unit (time-varying when 2-D).
     suppressed : ndarray of bool, shape (N,) or (N, n), optional
         Gate mask; ``True`` samples never count as over threshold.
     """
 
     name: str
     signal: np.ndarray
-    threshold: np.ndarray
+    threshold: np.ndarray | ThresholdSeries
     suppressed: np.ndarray | None = None
 
-    def over(self) -> np.ndarray:
-        """(N, n) bool: ``|signal| > threshold`` and not suppressed."""
-        over = np.abs(self.signal) > self.threshold
+    def over(self, sl: slice = slice(None)) -> np.ndarray:
+        """(rows, n) bool for the samples ``sl``: ``|signal| > threshold`` and not suppressed."""
+        over = np.abs(self.signal[sl]) > threshold_rows(self.threshold, sl)
         if self.suppressed is not None:
-            sup = self.suppressed if self.suppressed.ndim == 2 else self.suppressed[:, None]
-            over &= ~sup
+            sup = self.suppressed[sl]
+            over &= ~(sup if sup.ndim == 2 else sup[:, None])
         return over
 
 
@@ -117,23 +157,19 @@ def find_events(
     return EventSpans(start=starts[first], fire=starts[first] + debounce - 1, end=ends[last])
 
 
-def alarm_mask(criteria: Sequence[Criterion]) -> tuple[np.ndarray, list[np.ndarray]]:
-    """(N,) alarm mask of several criteria, and each criterion's (N, n) over mask."""
-    overs = [c.over() for c in criteria]
-    alarm = np.zeros(overs[0].shape[0], dtype=bool)
-    for o in overs:
-        alarm |= o.any(axis=1)
-    return alarm, overs
+def alarm_mask(criteria: Sequence[Criterion]) -> np.ndarray:
+    """(N,) alarm mask: some criterion has some joint over its threshold.
 
-
-def _span_reduce(values: np.ndarray, spans_start: np.ndarray, spans_end: np.ndarray, ufunc) -> np.ndarray:
-    """``ufunc.reduce`` of ``values`` (N, n) over each inclusive span, (E, n)."""
-    n_rows = values.shape[0]
-    padded = np.concatenate([values, values[-1:]], axis=0)
-    idx = np.empty(2 * spans_start.size, dtype=np.int64)
-    idx[0::2] = spans_start
-    idx[1::2] = np.minimum(spans_end + 1, n_rows)
-    return ufunc.reduceat(padded, idx, axis=0)[0::2]
+    Computed in row chunks, so no (N, n) temporaries are kept.
+    """
+    n_rows = criteria[0].signal.shape[0]
+    alarm = np.zeros(n_rows, dtype=bool)
+    for s in range(0, n_rows, _CHUNK):
+        sl = slice(s, min(n_rows, s + _CHUNK))
+        part = alarm[sl]
+        for c in criteria:
+            part |= c.over(sl).any(axis=1)
+    return alarm
 
 
 def isolate_links(
@@ -155,7 +191,8 @@ def isolate_links(
         Last sample (inclusive) looked at per event; the residual lags the
         rate, so this extends past the event end.
     fraction : float
-        A joint counts when its residual change exceeds ``fraction * scale_j``.
+        A joint counts when its residual change from the sample before the
+        event exceeds ``fraction * scale_j``.
     scale : ndarray, shape (n,), optional
         Per-joint reference in N m (the residual thresholds); default: the
         largest change over the joints of that event.
@@ -166,21 +203,13 @@ def isolate_links(
         0-based link index per event (contact on that link or beyond), None
         when no joint moved.
     """
-    if len(spans) == 0:
-        return []
-    baseline = residual[np.maximum(spans.start - 1, 0)]
-    hi = _span_reduce(residual, spans.start, window_end, np.maximum)
-    lo = _span_reduce(residual, spans.start, window_end, np.minimum)
-    change = np.maximum(np.abs(hi - baseline), np.abs(lo - baseline))
-    if scale is None:
-        ref = change.max(axis=1, keepdims=True)
-    else:
-        ref = np.broadcast_to(np.asarray(scale, dtype=np.float64), change.shape)
-    moved = (change > fraction * ref) & (change > 0)
     out: list[int | None] = []
-    for row in moved:
-        idx = np.flatnonzero(row)
-        out.append(int(idx[-1]) if idx.size else None)
+    for start, stop in zip(spans.start, window_end):
+        baseline = residual[max(start - 1, 0)]
+        change = np.abs(residual[start : max(stop, start) + 1] - baseline).max(axis=0)
+        ref = change.max() if scale is None else np.asarray(scale, dtype=np.float64)
+        moved = np.flatnonzero((change > fraction * ref) & (change > 0))
+        out.append(int(moved[-1]) if moved.size else None)
     return out
 
 
@@ -188,35 +217,31 @@ def describe_events(
     t: np.ndarray,
     spans: EventSpans,
     criteria: Sequence[Criterion],
-    overs: Sequence[np.ndarray],
     joint_names: Sequence[str],
     links: Sequence[int | None],
 ) -> list[dict]:
     """Events in the one event format (module docstring), in time order."""
-    if len(spans) == 0:
-        return []
     events = []
-    crossed = [_span_reduce(o, spans.start, spans.end, np.logical_or) for o in overs]
-    peaks = [
-        _span_reduce(np.where(o, np.abs(c.signal), 0.0), spans.start, spans.end, np.maximum)
-        for c, o in zip(criteria, overs)
-    ]
     for e in range(len(spans)):
-        fire = spans.fire[e]
+        fire, sl = spans.fire[e], slice(spans.start[e], spans.end[e] + 1)
+        overs = [c.over(sl) for c in criteria]
+        at_fire = fire - spans.start[e]
         # the criterion that fired: the first (in order) over threshold at
         # the firing sample, else the first that crossed in the event
-        fired_by = next((i for i, o in enumerate(overs) if o[fire].any()), None)
+        fired_by = next((i for i, o in enumerate(overs) if o[at_fire].any()), None)
         if fired_by is None:
-            fired_by = next(i for i, c in enumerate(crossed) if c[e].any())
+            fired_by = next(i for i, o in enumerate(overs) if o.any())
         joints = np.zeros(len(joint_names), dtype=bool)
-        for c in crossed:
-            joints |= c[e]
+        for o in overs:
+            joints |= o.any(axis=0)
+        sig = np.abs(criteria[fired_by].signal[sl])
+        peak = float(np.where(overs[fired_by], sig, 0.0).max())
         events.append(
             {
                 "t": float(t[fire]),
                 "joints": [joint_names[j] for j in np.flatnonzero(joints)],
                 "signal": criteria[fired_by].name,
-                "peak": float(peaks[fired_by][e].max()),
+                "peak": peak,
                 "link": links[e],
                 "t_end": float(t[spans.end[e]]),
             }

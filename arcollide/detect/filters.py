@@ -132,24 +132,31 @@ class _Scan:
         scale = np.exp(c)  # 1 / prod(a) inside the block
         y = b.reshape(nb, length, n) * scale
         np.cumsum(y, axis=1, out=y)
-        y /= scale
+        # y_l = (carry + cumsum_l) / scale_l: the block's zero-start end state
+        # feeds the carry scan, then one add and one divide finish the block
+        local_end = y[:, -1, :] / scale[:, -1, :]
         for j in bad:
             # several long gaps in one block: exp(c) would overflow
             hj = h.reshape(nb, length)[j][:, None] * self.k
             y[j] = _sequential(hj, b.reshape(nb, length, n)[j], np.zeros(n))
+            local_end[j] = y[j, -1]
             span[j] = np.minimum(hj, _MAX_STEP_DECAY).sum(axis=0)
         with np.errstate(under="ignore"):
-            block_decay = np.exp(-span)
             if nb > 1:
-                carry = _carry_scan(np.broadcast_to(block_decay, (nb, n)), y[:, -1, :], self.y)
+                carry = _carry_scan(np.broadcast_to(np.exp(-span), (nb, n)), local_end, self.y)
             else:
                 carry = self.y[None, :]
             for j in bad:
                 hj = h.reshape(nb, length)[j][:, None] * self.k
                 y[j] += carry[j] * np.exp(-np.cumsum(np.minimum(hj, _MAX_STEP_DECAY), axis=0))
-            if bad.size:
-                scale[bad] = np.inf
-            y += carry[:, None, :] / scale
+        if bad.size:
+            good = np.ones(nb, dtype=bool)
+            good[bad] = False
+            y[good] += carry[good, None, :]
+            y[good] /= scale[good]
+        else:
+            y += carry[:, None, :]
+            y /= scale
         out = y.reshape(nb * length, n)[:m]
         self.y = out[-1].copy()
         return out
@@ -336,7 +343,8 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
         k_lp = 1.0 / np.where(filtered, tc, 1.0)
         k_max = float(k_lp[filtered].max()) if filtered.any() else 1.0
         lp = _Scan(n, k_lp, _block_length(h, k_max), 0.0)
-        # chunks must line up for both scans: use the observer's row count
+        # one chunk of the observer must be one call of the low-pass scan
+        lp.rows = max(lp.rows, obs.rows)
         raw_prev = np.zeros(n)
     for s in range(0, h.size, obs.rows):
         e = min(h.size, s + obs.rows)
@@ -346,18 +354,22 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
         u0 = u[s:e]
         u1 = u[s + 1 : e + 1]
         one_minus_a, w0, w1 = _hold_weights(hc, obs.k)
-        # b = w0 (dp/h - u0) + w1 (dp/h - u1), and w0 + w1 = 1 - a
-        b = one_minus_a * dpdt
-        b -= w0 * u0
-        b -= w1 * u1
+        # interval mean of the disturbance estimate, tau_raw = dp/h - (u0 + u1)/2;
+        # with w0 + w1 = 1 - a the observer input w0 (dp/h - u0) + w1 (dp/h - u1)
+        # is (1 - a) tau_raw + (w1 - w0)/2 (u0 - u1)
+        tau_raw = u0 + u1
+        tau_raw *= -0.5
+        tau_raw += dpdt
+        du = u0 - u1
+        du *= 0.5 * (w1 - w0)
+        b = one_minus_a * tau_raw
+        b += du
         r_c = obs.step(hc, b)
         r[s + 1 : e + 1] = r_c
         if not with_rate:
             continue
-        # raw rate at the samples ending each interval: K (mean(dp/dt - u) - r)
-        raw = u0 + u1
-        raw *= -0.5
-        raw += dpdt
+        # raw rate at the samples ending each interval: K (tau_raw - r)
+        raw = tau_raw
         raw -= r_c
         raw *= gains
         if not filtered.any():

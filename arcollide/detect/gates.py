@@ -28,6 +28,8 @@ import numpy as np
 from arcollide.detect.filters import derivative
 
 GATE_KINDS = ("none", "velocity_error", "target")
+# Rows per chunk: keeps the (rows, n) temporaries in cache.
+_CHUNK = 1 << 16
 
 
 def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
@@ -96,8 +98,16 @@ def velocity_error_gate(
     ndarray of bool
         ``True`` where suppressed.
     """
-    exceed = np.abs(velocity_error(dq_ref, dq)) > np.asarray(threshold, dtype=np.float64)
-    return hold(t, _combine(exceed, per_joint), hold_s)
+    thr = np.asarray(threshold, dtype=np.float64)
+    n_rows = dq.shape[0]
+    exceed = np.empty((n_rows, dq.shape[1]) if per_joint else n_rows, dtype=bool)
+    # row chunks keep the temporaries in cache
+    for s in range(0, n_rows, _CHUNK):
+        sl = slice(s, min(n_rows, s + _CHUNK))
+        e = np.subtract(dq_ref[sl], dq[sl])
+        np.abs(e, out=e)
+        exceed[sl] = _combine(e > thr, per_joint)
+    return hold(t, exceed, hold_s)
 
 
 def target_acceleration(t: np.ndarray, dq_ref: np.ndarray) -> np.ndarray:
@@ -146,11 +156,21 @@ def target_gate(
     """
     dq_ref = np.asarray(dq_ref, dtype=np.float64)
     acc = target_acceleration(t, dq_ref) if accel is None else accel
-    exceed = np.abs(acc) > np.asarray(accel_threshold, dtype=np.float64)
-    if sign_change and dq_ref.shape[0] > 1:
-        s = np.sign(dq_ref)
-        exceed[1:] |= s[1:] != s[:-1]
-    return hold(t, _combine(exceed, per_joint), hold_s)
+    thr = np.asarray(accel_threshold, dtype=np.float64)
+    n_rows = dq_ref.shape[0]
+    exceed = np.empty((n_rows, dq_ref.shape[1]) if per_joint else n_rows, dtype=bool)
+    for s in range(0, n_rows, _CHUNK):
+        sl = slice(s, min(n_rows, s + _CHUNK))
+        cond = np.abs(acc[sl]) > thr
+        if sign_change:
+            prev = slice(max(s - 1, 0), sl.stop - 1)
+            sign_now = np.sign(dq_ref[sl])
+            sign_prev = np.sign(dq_ref[prev])
+            if s == 0:
+                sign_prev = np.concatenate([sign_now[:1], sign_prev])
+            cond |= sign_now != sign_prev
+        exceed[sl] = _combine(cond, per_joint)
+    return hold(t, exceed, hold_s)
 
 
 def no_gate(n_samples: int) -> np.ndarray:

@@ -24,7 +24,15 @@ import numpy as np
 
 from arcollide.detect import filters, gates
 from arcollide.detect.config import DetectorConfig
-from arcollide.detect.events import Criterion, EventSpans, alarm_mask, describe_events, find_events, isolate_links
+from arcollide.detect.events import (
+    Criterion,
+    EventSpans,
+    ThresholdSeries,
+    alarm_mask,
+    describe_events,
+    find_events,
+    isolate_links,
+)
 from arcollide.errors import DetectError
 
 
@@ -260,7 +268,9 @@ class Signals:
     velocity_error : ndarray (N, n) or None
         ``dq_ref - dq``, rad/s (when the log has a target).
     thresholds : dict
-        Criterion name -> threshold, (n,) or (N, n) when time-varying.
+        Criterion name -> threshold: (n,) array, or a
+        :class:`~arcollide.detect.events.ThresholdSeries` when time-varying
+        (see :meth:`threshold_values`).
     joint_names : tuple of str
     """
 
@@ -272,6 +282,13 @@ class Signals:
     velocity_error: np.ndarray | None
     thresholds: dict[str, np.ndarray]
     joint_names: tuple[str, ...]
+
+    def threshold_values(self, name: str) -> np.ndarray:
+        """Threshold of a criterion at every sample, (N, n), signal unit."""
+        thr = self.thresholds[name]
+        if isinstance(thr, ThresholdSeries):
+            return thr.values()
+        return np.broadcast_to(thr, (self.t.size, thr.size))
 
     def signal(self, name: str) -> np.ndarray:
         """The signal of a criterion (``rate``, ``residual``, ``torque``)."""
@@ -307,15 +324,15 @@ def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
     return gates.target_gate(terms.t, ref, thr, g.hold_s, g.sign_change, g.per_joint, accel=terms.target_acceleration())
 
 
-def threshold_series(
+def threshold_spec(
     t: np.ndarray,
     base: np.ndarray,
     slope: np.ndarray,
     target_acc: np.ndarray | None,
     source: str = "joint",
     hold_s: float = 0.0,
-) -> np.ndarray:
-    """Time-varying threshold ``base_j + slope_j * a_j(t)``.
+) -> np.ndarray | ThresholdSeries:
+    """Threshold ``base_j + slope_j * a_j(t)``, lazily: (n,) array or ThresholdSeries.
 
     Parameters
     ----------
@@ -331,12 +348,12 @@ def threshold_series(
         ``joint``: ``a_j = |acc_j|``; ``all``: ``a_j = max_i |acc_i|``.
     hold_s : float
         ``a`` is replaced by its running maximum over the trailing window
-        ``[t - hold_s, t]`` so the threshold stays up while the filters settle.
+        ``[t - hold_s, t]`` (in samples of the median step) so the threshold
+        stays up while the filters settle.
 
     Returns
     -------
-    ndarray
-        (n,) when every slope is 0, else (N, n); signal unit.
+    ndarray (n,) when every slope is 0, else a :class:`ThresholdSeries`.
     """
     base = np.asarray(base, dtype=np.float64)
     slope = np.asarray(slope, dtype=np.float64)
@@ -352,7 +369,20 @@ def threshold_series(
         size = max(1, int(round(hold_s / dt)) + 1)
         # trailing window [k - size + 1, k]
         a = maximum_filter1d(a, size=size, axis=0, origin=(size - 1) // 2, mode="nearest")
-    return base + slope * a
+    return ThresholdSeries(base, slope, a)
+
+
+def threshold_series(
+    t: np.ndarray,
+    base: np.ndarray,
+    slope: np.ndarray,
+    target_acc: np.ndarray | None,
+    source: str = "joint",
+    hold_s: float = 0.0,
+) -> np.ndarray:
+    """:func:`threshold_spec` as an array: (n,) if constant, else (N, n), signal unit."""
+    spec = threshold_spec(t, base, slope, target_acc, source, hold_s)
+    return spec.values() if isinstance(spec, ThresholdSeries) else spec
 
 
 def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
@@ -387,7 +417,7 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
     for name in config.criteria:
         base = config.per_joint(f"[thresholds] {name}", config.thresholds[name], names, terms.where)
         slope = config.per_joint(f"[threshold_rise] {name}", config.threshold_rise.get(name, 0.0), names, terms.where)
-        thresholds[name] = threshold_series(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
+        thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
     verr = gates.velocity_error(terms.dq_ref, terms.dq) if terms.dq_ref is not None else None
     return Signals(terms.t, residual, rate, torque_error, suppressed, verr, thresholds, names)
 
@@ -401,32 +431,30 @@ def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
     return out
 
 
-def event_spans(signals: Signals, config: DetectorConfig) -> tuple[EventSpans, list[Criterion], list[np.ndarray]]:
-    """Event sample spans (fast path for tuning: only times needed)."""
+def event_spans(signals: Signals, config: DetectorConfig) -> tuple[EventSpans, list[Criterion]]:
+    """Event sample spans and the criteria (fast path for tuning: no event details)."""
     criteria = criteria_of(signals, config)
-    alarm, overs = alarm_mask(criteria)
-    return find_events(signals.t, alarm, config.debounce, config.refractory_s), criteria, overs
+    alarm = alarm_mask(criteria)
+    return find_events(signals.t, alarm, config.debounce, config.refractory_s), criteria
 
 
 def detect_events(signals: Signals, config: DetectorConfig) -> list[dict]:
     """Events (one format, see :mod:`arcollide.detect.events`) of one config."""
-    spans, criteria, overs = event_spans(signals, config)
+    spans, criteria = event_spans(signals, config)
     if len(spans) == 0:
         return []
     t = signals.t
     iso_signal = signals.residual if signals.residual is not None else signals.torque_error
-    scale = None
-    if "residual" in config.thresholds and signals.residual is not None:
-        thr = signals.thresholds.get("residual")
-        if thr is None:
-            thr = config.per_joint("[thresholds] residual", config.thresholds["residual"], signals.joint_names)
-        scale = thr if thr.ndim == 1 else None
-    elif signals.residual is None and "torque" in signals.thresholds:
-        thr = signals.thresholds["torque"]
-        scale = thr if thr.ndim == 1 else None
+    # isolation is relative to the residual (or torque) thresholds when they
+    # are constant, else to the largest change within the event
+    iso_name = "residual" if signals.residual is not None else "torque"
+    thr = signals.thresholds.get(iso_name)
+    if thr is None and iso_name in config.thresholds:
+        thr = config.per_joint(f"[thresholds] {iso_name}", config.thresholds[iso_name], signals.joint_names)
+    scale = thr if isinstance(thr, np.ndarray) and thr.ndim == 1 else None
     window_end = np.searchsorted(t, t[spans.end] + config.isolation_window_s, side="right") - 1
     links = isolate_links(iso_signal, spans, window_end, config.isolation_fraction, scale)
-    return describe_events(t, spans, criteria, overs, signals.joint_names, links)
+    return describe_events(t, spans, criteria, signals.joint_names, links)
 
 
 @dataclass

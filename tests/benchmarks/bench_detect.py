@@ -1,0 +1,166 @@
+"""Benchmark: observer + rate + gate + thresholds + events on a 1-hour 1 kHz 6-joint log.
+
+Run as a script (not collected by pytest):
+
+    /work/venv/bin/python tests/benchmarks/bench_detect.py [--minutes 60] [--full]
+
+Given the model terms (p, g, C^T dq, friction: computed once per log and
+cached by tuning), it times the detector steps that run per candidate:
+observer and filtered rate residual, velocity-error gate, time-varying
+thresholds, alarm mask, debounce/refractory events and their description.
+
+Baseline, measured in the same run: the straightforward per-sample loop
+(one Python iteration per sample, numpy over the joints) of the same
+observer and rate discretization. It is timed on a 20 000-sample slice and
+scaled linearly to the full length (it is O(N) with a constant cost per
+sample); the scaled figure is labelled as such. Reported times are medians
+of repeated runs. ``--full`` also times ``detect`` end to end on a Parquet
+file of that length (reading, model terms, friction, signals, events).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from arcollide.detect import filters, gates
+from arcollide.detect.events import Criterion, alarm_mask, describe_events, find_events
+from arcollide.detect.pipeline import threshold_spec
+
+
+def make_inputs(n_samples: int, n_joints: int = 6, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    h = 1e-3 * np.clip(1.0 + 0.05 * rng.standard_normal(n_samples - 1), 0.5, None)
+    h[rng.random(n_samples - 1) < 0.001] *= 2.0  # dropped samples
+    t = np.concatenate(([0.0], np.cumsum(h)))
+    phase = 2 * np.pi * 0.1 * t[:, None] * (1 + np.arange(n_joints) / 10)
+    dq_ref = np.sin(phase)
+    dq = dq_ref + 0.002 * rng.standard_normal((n_samples, n_joints))
+    p = 2.0 * dq
+    u = 3.0 * np.cos(phase) + 0.5 * rng.standard_normal((n_samples, n_joints))
+    return t, p, u, dq, dq_ref
+
+
+def detector_steps(t, p, u, dq, dq_ref, acc):
+    gains = np.full(p.shape[1], 50.0)
+    r, rate = filters.observer_and_rate(t, p, u, gains, 0.01)
+    sup = gates.velocity_error_gate(t, dq_ref, dq, 0.05, 0.2)
+    thr_rate = threshold_spec(t, np.full(p.shape[1], 400.0), np.full(p.shape[1], 20.0), acc)
+    crit = [Criterion("rate", rate, thr_rate, sup), Criterion("residual", r, np.full(p.shape[1], 30.0))]
+    alarm = alarm_mask(crit)
+    spans = find_events(t, alarm, 3, 0.3)
+    events = describe_events(t, spans, crit, tuple(f"j{i}" for i in range(p.shape[1])), [None] * len(spans))
+    return events
+
+
+def reference_loop(t, p, u, gains, tc):
+    """Per-sample loop of the same discretization (numpy over joints only)."""
+    n_s, n = p.shape
+    r = np.zeros(n)
+    y = np.zeros(n)
+    raw_prev = np.zeros(n)
+    out_r = np.zeros((n_s, n))
+    out_rate = np.zeros((n_s, n))
+    for i in range(n_s - 1):
+        h = t[i + 1] - t[i]
+        kh = gains * h
+        a = np.exp(-kh)
+        w1 = 1.0 - (1.0 - a) / kh
+        w0 = (1.0 - a) - w1
+        dpdt = (p[i + 1] - p[i]) / h
+        r = a * r + w0 * (dpdt - u[i]) + w1 * (dpdt - u[i + 1])
+        raw = gains * (dpdt - 0.5 * (u[i] + u[i + 1]) - r)
+        x = h / tc
+        b = np.exp(-x)
+        v1 = 1.0 - (1.0 - b) / x
+        v0 = (1.0 - b) - v1
+        y = b * y + v0 * raw_prev + v1 * raw
+        raw_prev = raw
+        out_r[i + 1] = r
+        out_rate[i + 1] = y
+    return out_r, out_rate
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def full_detect(minutes: float) -> None:
+    from arcollide.detect import DetectorConfig, GateSettings, detect_log
+    from arcollide.friction import FrictionSet, JointFriction
+    from arcollide.logs import JointLog, read_log, write_log
+    from arcollide.robot import load_robot
+
+    root = Path(__file__).resolve().parents[2]
+    model = load_robot(root / "configs" / "ar10.toml")
+    n = int(minutes * 60_000)
+    t, _, _, dq, dq_ref = make_inputs(n)
+    q = np.cumsum(dq * np.diff(t, prepend=0.0)[:, None], axis=0) * 0.2
+    tau = np.random.default_rng(1).standard_normal(q.shape)
+    log = JointLog(t=t, q=q, dq=dq * 0.2, tau=tau, joint_names=model.joint_names, dq_ref=dq_ref * 0.2)
+    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 2.0, "sigma2": 1.0}) for j in model.joint_names})
+    cfg = DetectorConfig(kind="rate+residual", gain=50.0, thresholds={"rate": 400.0, "residual": 30.0},
+                         gate=GateSettings(kind="velocity_error", threshold=0.05, hold_s=0.2), debounce=3)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "hour.parquet"
+        write_log(log, path)
+        t0 = time.perf_counter()
+        loaded = read_log(path, robot=model)
+        t1 = time.perf_counter()
+        result = detect_log(loaded, model, fs, cfg)
+        t2 = time.perf_counter()
+    print(f"full detect on a {minutes:g}-minute Parquet log: read {t1 - t0:.2f} s, "
+          f"model terms + friction + signals + events {t2 - t1:.2f} s, total {t2 - t0:.2f} s "
+          f"({len(result.events)} events)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=60.0, help="log length (default 60)")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--full", action="store_true", help="also time detect end to end (reading included)")
+    args = parser.parse_args(argv)
+    n = int(args.minutes * 60_000)
+    t, p, u, dq, dq_ref = make_inputs(n)
+    acc = gates.target_acceleration(t, dq_ref)
+    print(f"log: {n} samples x {p.shape[1]} joints ({args.minutes:g} min at 1 kHz, jitter + dropped samples)")
+
+    detector_steps(t, p, u, dq, dq_ref, acc)  # warm-up: first-touch page faults of big arrays
+    gains = np.full(p.shape[1], 50.0)
+    t_obs = median_time(lambda: filters.observer_and_rate(t, p, u, gains, 0.01), args.repeats)
+    t_all = median_time(lambda: detector_steps(t, p, u, dq, dq_ref, acc), args.repeats)
+
+    m = min(20_000, n)
+    sl = slice(0, m)
+    t_ref_slice = median_time(lambda: reference_loop(t[sl], p[sl], u[sl], gains, 0.01), 3)
+    t_ref = t_ref_slice * (n - 1) / (m - 1)
+    r_fast, rate_fast = filters.observer_and_rate(t[sl], p[sl], u[sl], gains, 0.01)
+    r_ref, rate_ref = reference_loop(t[sl], p[sl], u[sl], gains, 0.01)
+    err = max(np.abs(r_fast - r_ref).max() / np.abs(r_ref).max(),
+              np.abs(rate_fast - rate_ref).max() / np.abs(rate_ref).max())
+
+    print(f"observer + filtered rate residual:               {t_obs:7.3f} s (median of {args.repeats})")
+    print(f"observer + rate + gate + thresholds + events:    {t_all:7.3f} s (median of {args.repeats})")
+    print(f"baseline per-sample loop, observer + rate:       {t_ref:7.1f} s "
+          f"(timed on {m} samples: {t_ref_slice:.3f} s, scaled x{(n - 1) / (m - 1):.0f})")
+    print(f"speed-up vs per-sample loop: observer + rate x{t_ref / t_obs:.0f}, "
+          f"whole detector step x{t_ref / t_all:.0f}")
+    print(f"agreement with the loop on the slice: max relative difference {err:.1e}")
+    if args.full:
+        full_detect(args.minutes)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
