@@ -62,15 +62,16 @@ def _load_one(args) -> LoadedLog:
 
 def free_motion_residual(
     model: RobotModel, friction: FrictionSet, item: LoadedLog, gain: float = RESIDUAL_GAIN,
-    settle_s: float = 1.0, margin_s: float = 0.5,
+    settle_s: float = 1.0, margin_s: float = 0.5, moving: float = 0.01,
 ) -> np.ndarray:
-    """Momentum-observer residual r (N m, (M, n)) over the log's collision-free samples.
+    """Momentum-observer residual r (N m, (N, n)) with non-moving samples as NaN.
 
-    Friction is the friction model of the measured velocity (detect's
-    ``velocity`` standstill setting: on these logs it leaves a smaller
-    residual than the deadband or target settings). The first ``settle_s``
-    seconds (observer start-up) and the label windows widened by
-    ``margin_s`` are left out.
+    Friction is the friction model of the measured velocity. A sample of
+    joint i counts only where that joint moves (``|q'_i| >= moving`` rad/s):
+    at standstill friction can hold anything up to the breakaway level, which
+    no inertial model explains, and that belongs to the detector's standstill
+    setting, not to fit-model. The first ``settle_s`` seconds (observer
+    start-up) and the label windows widened by ``margin_s`` are left out too.
     """
     from arcollide.detect.filters import momentum_observer, observer_input
     from arcollide.detect.pipeline import prepare_log
@@ -83,7 +84,7 @@ def free_motion_residual(
     for seg in free_segments(log, item.windows, margin_s):
         keep[seg] = True
     keep &= log.t >= log.t[0] + settle_s
-    return r[keep]
+    return np.where(keep[:, None] & (np.abs(log.dq) >= moving), r, np.nan)
 
 
 def _equations(args) -> WindowData:
@@ -93,12 +94,20 @@ def _equations(args) -> WindowData:
 
 
 def _stats(model, friction, items: Sequence[LoadedLog]) -> dict[str, list[float]] | None:
+    """RMS and maximum |r| per joint (N m) over moving, collision-free samples."""
     if not items:
         return None
     r = np.concatenate([free_motion_residual(model, friction, it) for it in items])
-    if r.size == 0:
+    counted = np.isfinite(r)
+    if not counted.any():
         return None
-    return {"rms": np.sqrt(np.mean(r**2, axis=0)).tolist(), "max": np.abs(r).max(axis=0).tolist()}
+    r0 = np.where(counted, r, 0.0)
+    n = np.maximum(counted.sum(axis=0), 1)
+    return {
+        "rms": np.sqrt((r0**2).sum(axis=0) / n).tolist(),
+        "max": np.abs(r0).max(axis=0).tolist(),
+        "samples": counted.sum(axis=0).tolist(),
+    }
 
 
 _HINTS = {
@@ -187,7 +196,7 @@ def fit_model(
     holdout: Sequence[Path] | None = None,
     robust: bool = False,
     window_s: float = 0.25,
-    regularization: float = 1.0,
+    regularization: float = 3.0,
     jobs: int = 1,
 ) -> FitModelReport:
     """Identify payload, rotor inertia and link corrections from logs.

@@ -21,7 +21,7 @@ import click
 @click.option("--robust", is_flag=True, help="Huber loss instead of least squares.")
 @click.option("--window", "window_s", type=float, default=0.25, show_default=True,
               help="Integration window of the momentum form, s.")
-@click.option("--regularization", type=float, default=1.0, show_default=True,
+@click.option("--regularization", type=float, default=3.0, show_default=True,
               help="Strength of the pull toward the nominal model.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,

@@ -176,7 +176,9 @@ def _prior_scale(model: RobotModel) -> np.ndarray:
     Links: 20 % of the mass, 20 % of mass times a link-length scale for the
     first moments, 20 % of the largest rotational inertia (plus a floor) for
     the inertia entries. Payload: 10 kg-class bounds (weak). Rotor: 100 %
-    of the nominal reflected inertia (weak), at least 0.05 kg m^2.
+    of the nominal reflected inertia, and never less than 0.005 kg m^2 per
+    N m of torque limit (the order of a harmonic-drive joint's ``J_m G^2``),
+    so that a model without rotor inertia (most URDFs) is free to gain it.
     """
     scale = []
     for j in model.joints:
@@ -185,7 +187,8 @@ def _prior_scale(model: RobotModel) -> np.ndarray:
         inertia = max(np.abs(j.link.inertia).max() + m * length**2, 1e-4)
         scale += [0.2 * m] + [0.2 * m * length] * 3 + [0.2 * inertia] * 6
     scale += [10.0] + [1.0] * 3 + [0.5] * 6
-    scale += list(np.maximum(model.reflected_inertia, 0.05))
+    tau_max = np.where(np.isfinite(model.tau_max), model.tau_max, 10.0)
+    scale += list(np.maximum(model.reflected_inertia, np.maximum(0.005 * tau_max, 0.01)))
     return np.asarray(scale, dtype=float)
 
 
@@ -258,7 +261,7 @@ def identify(
     model: RobotModel,
     data: WindowData,
     robust: bool = False,
-    regularization: float = 1.0,
+    regularization: float = 3.0,
     min_duration_s: float = 5.0,
 ) -> IdentificationResult:
     """Solve the momentum-form equations for payload, rotor inertia and link corrections.
