@@ -1,0 +1,83 @@
+"""Detector file: round trip, validation messages naming file and key, target checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arcollide.detect import DetectorConfig, GateSettings, load_detector, write_detector
+from arcollide.detect.pipeline import LogTerms
+from arcollide.errors import DetectError
+
+NAMES = ("j1", "j2")
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "det.toml"
+    path.write_text(text)
+    return path
+
+
+def test_round_trip_keeps_every_setting(tmp_path):
+    cfg = DetectorConfig(
+        kind="rate+residual", gain={"j1": 40.0, "j2": 60.0}, thresholds={"rate": {"j1": 1.0, "j2": 2.0}, "residual": 5.0},
+        rate_filter_s=0.02, standstill="target", deadband={"j1": 0.01, "j2": 0.02},
+        threshold_rise={"rate": {"j1": 3.0, "j2": 0.0}}, rise_source="all", rise_hold_s=0.05,
+        gate=GateSettings(kind="target", accel_threshold=float("inf"), hold_s=0.3, per_joint=True,
+                          applies_to=("rate", "residual")),
+        debounce=4, refractory_s=0.5, training={"recall": 0.95},
+    )
+    path = write_detector(tmp_path / "d.toml", cfg)
+    back = load_detector(path)
+    for key in ("kind", "gain", "thresholds", "rate_filter_s", "standstill", "deadband", "threshold_rise",
+                "rise_source", "rise_hold_s", "debounce", "refractory_s", "training"):
+        assert getattr(back, key) == getattr(cfg, key), key
+    assert back.gate == cfg.gate
+    assert back.per_joint("[observer] gain", back.gain, ("j2", "j1")).tolist() == [60.0, 40.0]
+
+
+@pytest.mark.parametrize("text, needle", [
+    ('[detector]\nkind = "psychic"\n', "[detector] kind 'psychic' is unknown"),
+    ('[detector]\nkind = "rate"\n', "[thresholds] rate is missing"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\ngain = 0.0\n', "[observer] gain must be positive"),
+    ('[detector]\nkind = "residual"\n[thresholds]\nresidual = { j1 = 1.0, j2 = -2.0 }\n',
+     "[thresholds] residual.j2 must be positive"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\nkind = "vibes"\n', "[gate] kind 'vibes' is unknown"),
+    ('[detector]\nkind = "rate"\ndebounce = 0\n[thresholds]\nrate = 1.0\n', "[detector] debounce must be an integer >= 1"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstandstill = "hover"\n',
+     "[observer] standstill 'hover' is unknown"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = { j1 = 1.0 }\n[observer]\ngain = { j1 = 5.0, j2 = 5.0 }\n',
+     "names joints"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\napplies_to = ["smell"]\n', "[gate] applies_to names 'smell'"),
+    ("not toml = = 1", "not a valid TOML file"),
+    ("[observer]\ngain = 1.0\n", "[detector] kind is missing"),
+])
+def test_validation_names_file_and_key(tmp_path, text, needle):
+    path = _write(tmp_path, text)
+    with pytest.raises(DetectError) as exc:
+        load_detector(path)
+    assert str(path) in str(exc.value) and needle in str(exc.value)
+
+
+def test_missing_file_and_missing_joint(tmp_path):
+    with pytest.raises(DetectError, match="detector file not found"):
+        load_detector(tmp_path / "nope.toml")
+    cfg = DetectorConfig(kind="residual", gain={"j1": 5.0}, thresholds={"residual": {"j1": 1.0}})
+    with pytest.raises(DetectError, match=r"\[observer\] gain has no entry for joint\(s\) \['j2'\] of run.mcap"):
+        cfg.check_joints(NAMES, "run.mcap")
+
+
+def test_target_needed_names_gate_and_topic():
+    n = 5
+    z = np.zeros((n, 2))
+    terms = LogTerms(t=np.arange(n) * 1e-3, q=z, dq=z, tau_m=z, dq_ref=None, p=z, gravity=z, coriolis_t=z,
+                     joint_names=NAMES, source=None, metadata={"target_topic": "/arm/commands"},
+                     model=None, friction=None)
+    cfg = DetectorConfig(kind="rate", thresholds={"rate": 1.0}, gate=GateSettings(kind="target"))
+    assert cfg.target_reason() == "gate 'target'"
+    with pytest.raises(DetectError, match=r"gate 'target' needs the target velocity.*topic /arm/commands"):
+        terms.require_target(cfg.target_reason())
+    # a gate that applies to no criterion of the kind needs nothing
+    assert DetectorConfig(kind="residual", thresholds={"residual": 1.0}, gate=GateSettings(kind="target")).target_reason() == ""
+    assert "threshold_rise" in DetectorConfig(kind="rate", thresholds={"rate": 1.0},
+                                              threshold_rise={"rate": 2.0}).target_reason()
