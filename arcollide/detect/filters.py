@@ -375,11 +375,12 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
         if not filtered.any():
             rate[s + 1 : e + 1] = raw
             continue
-        xs = np.concatenate([raw_prev[None, :], raw[:-1]])
         _, v0, v1 = _hold_weights(hc, lp.k)
-        xs *= v0
-        xs += v1 * raw
-        y = _step_in_pieces(lp, hc, xs)
+        # first-order-hold input of the low-pass: v0 raw_(i-1) + v1 raw_i
+        b_lp = v1 * raw
+        b_lp[1:] += v0[1:] * raw[:-1]
+        b_lp[0] += v0[0] * raw_prev
+        y = _step_in_pieces(lp, hc, b_lp)
         if not filtered.all():
             y[:, ~filtered] = raw[:, ~filtered]
         rate[s + 1 : e + 1] = y

@@ -181,7 +181,9 @@ class LogTerms:
                 raise ValueError("deadband needed for standstill mode " + mode)
             db = np.asarray(deadband, dtype=np.float64)
             edge = self.friction.torque(names, db[None, :])[0]
-            out = self.friction.torque(names, self.dq)
+            out = self._cache.get(("friction", "velocity", None))
+            if out is None:
+                out = self.friction.torque(names, self.dq)
             slow = np.abs(self.dq) < db
             line = self.dq * (edge / db)
             if mode == "target":
@@ -412,11 +414,11 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         tau_model = terms.rigid_torque(config.torque_accel_filter_s) + terms.friction_torque(config.standstill, deadband)
         torque_error = terms.tau_m - tau_model
     suppressed = gate_mask(terms, config)
-    acc = terms.target_acceleration() if terms.dq_ref is not None else None
     thresholds = {}
     for name in config.criteria:
         base = config.per_joint(f"[thresholds] {name}", config.thresholds[name], names, terms.where)
         slope = config.per_joint(f"[threshold_rise] {name}", config.threshold_rise.get(name, 0.0), names, terms.where)
+        acc = terms.target_acceleration() if np.any(slope > 0) else None
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
     verr = gates.velocity_error(terms.dq_ref, terms.dq) if terms.dq_ref is not None else None
     return Signals(terms.t, residual, rate, torque_error, suppressed, verr, thresholds, names)

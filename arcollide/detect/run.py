@@ -171,10 +171,11 @@ def evaluate_outcomes(
         })
     if max_false_alarms_per_hour is not None:
         rate = totals.false_alarms_per_hour
-        value = rate if rate is not None else (0.0 if totals.false_alarms == 0 else float("inf"))
+        # no free motion at all: only zero false alarms can pass
+        value = rate if rate is not None else (0.0 if totals.false_alarms == 0 else None)
         gates.append({
             "name": "max_false_alarms_per_hour", "limit": max_false_alarms_per_hour, "value": value,
-            "passed": value <= max_false_alarms_per_hour,
+            "passed": value is not None and value <= max_false_alarms_per_hour,
         })
     return Evaluation(list(outcomes), totals, gates)
 
