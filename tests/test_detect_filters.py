@@ -106,10 +106,10 @@ def test_many_gaps_in_one_block_use_the_loop_and_stay_exact():
     t = jittery_time(rng, n, gaps=gaps)
     p = rng.standard_normal((n, 2))
     u = rng.standard_normal((n, 2))
-    gains = np.array([3000.0, 40.0])
-    r = filters.momentum_observer(t, p, u, gains)
-    assert np.all(np.isfinite(r))
-    assert rel_err(r, reference_observer(t, p, u, gains)) < 1e-9
+    for gains in (np.array([3000.0, 40.0]), np.array([3000.0, 3000.0])):  # per joint and shared
+        r = filters.momentum_observer(t, p, u, gains)
+        assert np.all(np.isfinite(r))
+        assert rel_err(r, reference_observer(t, p, u, gains)) < 1e-9
 
 
 def test_observer_exact_for_linear_inputs_on_nonuniform_steps():

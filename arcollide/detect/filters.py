@@ -128,6 +128,7 @@ class _Scan:
         span = c[:, -1, :]
         bad = np.flatnonzero(span.max(axis=1) > _OVERFLOW_SPAN)
         if bad.size:
+            span = np.broadcast_to(span, (nb, n)).copy()
             c[bad] = 0.0  # solved below by a loop
         scale = np.exp(c)  # 1 / prod(a) inside the block
         y = b.reshape(nb, length, n) * scale
