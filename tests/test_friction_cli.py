@@ -81,6 +81,7 @@ def test_fit_two_joints_json_and_plots(logs, tmp_path, capsys):
     fs = load_friction(out)
     assert fs.joint_names == ("joint_2", "joint_5")
     assert fs.joints["joint_2"].params == doc["joints"]["joint_2"]["params"]
+    assert fs.joints["joint_2"].gravity_check["rms"] == doc["joints"]["joint_2"]["gravity"]["rms"]
     prov = fs.provenance
     assert [Path(i["path"]).name for i in prov["inputs"]] == ["sweep_joint_2.parquet", "sweep_joint_5.csv"]
     assert all(len(i["sha256"]) == 64 for i in prov["inputs"])

@@ -163,6 +163,10 @@ class JointAnalysis:
             uncertainty=dict(fit.uncertainty), n_levels=len(self.levels),
             criterion=self.criterion,
             candidates={n: f.summary() for n, f in self.fits.items() if n != self.chosen},
+            gravity_check={} if self.gravity is None else {
+                "rms": self.gravity.rms, "max_abs": self.gravity.max_abs,
+                "mean_offset": self.gravity.mean_offset,
+            },
         )
 
     def summary(self) -> dict[str, Any]:

@@ -24,10 +24,19 @@ File layout (every table keyed by joint name, so joint order never matters)::
     [joints.joint_2.uncertainty]       # standard deviation of each parameter
     Fc = 0.05
     [joints.joint_2.candidates.paper]  # other fitted models (optional)
-    params = { a = 11.8, b = 3.1, c = 20.0, d = 9.9 }
     rms = 0.08
     r2 = 0.997
+    aic = -41.3
     bic = -40.1
+    [joints.joint_2.candidates.paper.params]
+    a = 11.8
+    b = 3.1
+    c = 20.0
+    d = 9.9
+    [joints.joint_2.gravity_check]     # half-sum minus model g(q), N m (optional)
+    rms = 0.4
+    max_abs = 1.1
+    mean_offset = 0.3
 
     [provenance]
     toolkit_version = "0.1.0"
@@ -85,6 +94,9 @@ class JointFriction:
     candidates : dict
         Other models fitted to the same points: ``name -> {"params", "rms",
         "r2", "aic", "bic"}``. Informational; ``model``/``params`` are used.
+    gravity_check : dict
+        ``rms``, ``max_abs``, ``mean_offset`` [N m] of the sweep's half-sum
+        minus the robot model's gravity (empty without a robot model).
     """
 
     joint: str
@@ -99,6 +111,7 @@ class JointFriction:
     n_levels: int = 0
     criterion: str = "user"
     candidates: dict[str, dict[str, Any]] = field(default_factory=dict)
+    gravity_check: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.params = {k: float(v) for k, v in self.params.items()}
@@ -229,6 +242,7 @@ def friction_to_dict(fs: FrictionSet) -> dict[str, Any]:
             },
             "uncertainty": dict(jf.uncertainty),
             "candidates": {k: dict(v) for k, v in jf.candidates.items()},
+            "gravity_check": dict(jf.gravity_check),
         }
     return _clean(
         {
@@ -337,6 +351,8 @@ def load_friction(path: str | os.PathLike) -> FrictionSet:
                 v_max=_num(where, table, "v_max", nan),
                 uncertainty={k: _num(where, unc, k) for k in unc},
                 candidates=dict(table.get("candidates", {}) or {}),
+                gravity_check={k: _num(where, table.get("gravity_check", {}), k)
+                               for k in (table.get("gravity_check", {}) or {})},
             )
         except FrictionError as exc:
             raise FrictionError(f"{where}: {exc}") from None
