@@ -15,6 +15,21 @@ Layers (pure array functions first, so tuning can rerun the cheap parts):
   :func:`detect_log` does all three.
 - :mod:`~arcollide.detect.metrics`: :func:`evaluate_log`, :func:`total_metrics`.
 - :mod:`~arcollide.detect.run`: many logs from files (what the CLI calls).
+
+Reusing model terms (tuning)
+----------------------------
+::
+
+    terms = prepare_log(log, model, friction)          # once per log (pickles)
+    tau_f = terms.friction_torque("deadband", db)       # cached per mode/deadband
+    u = observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
+    r, rate = observer_and_rate(terms.t, terms.p, u, gains, T)   # per (K, T, mode)
+    # per candidate: gate mask, thresholds, events, metrics (cheap)
+    sig = compute_signals(terms, config)               # or build Signals by hand
+    spans, _ = event_spans(sig, config)
+    metrics = evaluate_log(terms.t[spans.fire], label_table(labels), t0, t1, tol)
+
+Every filter is a pure array function with its settings as arguments.
 """
 
 from arcollide.detect.config import (
@@ -38,13 +53,14 @@ from arcollide.detect.filters import (
     raw_disturbance,
 )
 from arcollide.detect.gates import GATE_KINDS, target_gate, velocity_error_gate
-from arcollide.detect.metrics import LabelTable, LogMetrics, evaluate_log, match_events, total_metrics
+from arcollide.detect.metrics import LabelTable, LogMetrics, evaluate_log, label_table, match_events, total_metrics
 from arcollide.detect.pipeline import (
     DetectionResult,
     LogTerms,
     Signals,
     compute_signals,
     detect_events,
+    observer_input_for,
     detect_log,
     event_spans,
     prepare_log,
@@ -56,8 +72,9 @@ __all__ = [
     "Criterion", "DetectionResult", "DetectorConfig", "EventSpans", "GateSettings", "LabelTable",
     "LogMetrics", "LogTerms", "Signals",
     "compute_signals", "detect_events", "detect_log", "detector_from_dict", "detector_to_dict",
-    "evaluate_log", "event_spans", "find_events", "first_order_lowpass", "load_detector",
-    "match_events", "momentum_observer", "observer_and_rate", "observer_input", "prepare_log",
+    "evaluate_log", "event_spans", "label_table", "find_events", "first_order_lowpass", "load_detector",
+    "match_events", "momentum_observer", "observer_and_rate", "observer_input", "observer_input_for",
+    "prepare_log",
     "rate_residual", "raw_disturbance", "target_gate", "threshold_series", "total_metrics",
     "velocity_error_gate", "write_detector",
 ]

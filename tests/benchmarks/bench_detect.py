@@ -21,6 +21,7 @@ file of that length (reading, model terms, friction, signals, events).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -88,16 +89,22 @@ def reference_loop(t, p, u, gains, tc):
 
 
 def median_time(fn, repeats: int) -> float:
-    times = []
+    """Median wall time in s; the median CPU time of the process is kept in CPU_TIMES."""
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    CPU_TIMES.append(statistics.median(cpu))
     return statistics.median(times)
 
 
+CPU_TIMES: list[float] = []
+
+
 def full_detect(minutes: float) -> None:
-    from arcollide.detect import DetectorConfig, GateSettings, detect_log
+    from arcollide.detect import DetectorConfig, GateSettings, compute_signals, detect_events, prepare_log
     from arcollide.friction import FrictionSet, JointFriction
     from arcollide.logs import JointLog, read_log, write_log
     from arcollide.robot import load_robot
@@ -118,11 +125,14 @@ def full_detect(minutes: float) -> None:
         t0 = time.perf_counter()
         loaded = read_log(path, robot=model)
         t1 = time.perf_counter()
-        result = detect_log(loaded, model, fs, cfg)
+        terms = prepare_log(loaded, model, fs)
         t2 = time.perf_counter()
+        signals = compute_signals(terms, cfg)
+        events = detect_events(signals, cfg)
+        t3 = time.perf_counter()
     print(f"full detect on a {minutes:g}-minute Parquet log: read {t1 - t0:.2f} s, "
-          f"model terms + friction + signals + events {t2 - t1:.2f} s, total {t2 - t0:.2f} s "
-          f"({len(result.events)} events)")
+          f"model terms (robot layer) {t2 - t1:.2f} s, friction + signals + events {t3 - t2:.2f} s, "
+          f"total {t3 - t0:.2f} s ({len(events)} events)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     acc = gates.target_acceleration(t, dq_ref)
     print(f"log: {n} samples x {p.shape[1]} joints ({args.minutes:g} min at 1 kHz, jitter + dropped samples)")
 
+    load = os.getloadavg()
     detector_steps(t, p, u, dq, dq_ref, acc)  # warm-up: first-touch page faults of big arrays
     gains = np.full(p.shape[1], 50.0)
     t_obs = median_time(lambda: filters.observer_and_rate(t, p, u, gains, 0.01), args.repeats)
@@ -150,8 +161,13 @@ def main(argv: list[str] | None = None) -> int:
     err = max(np.abs(r_fast - r_ref).max() / np.abs(r_ref).max(),
               np.abs(rate_fast - rate_ref).max() / np.abs(rate_ref).max())
 
-    print(f"observer + filtered rate residual:               {t_obs:7.3f} s (median of {args.repeats})")
-    print(f"observer + rate + gate + thresholds + events:    {t_all:7.3f} s (median of {args.repeats})")
+    cpu_obs, cpu_all = CPU_TIMES[0], CPU_TIMES[1]
+    print(f"load average before the run: {load[0]:.1f} (1 min) on {os.cpu_count()} cores "
+          "(other processes inflate wall time; CPU time of this process shown too)")
+    print(f"observer + filtered rate residual:               {t_obs:7.3f} s wall, {cpu_obs:.3f} s CPU "
+          f"(median of {args.repeats})")
+    print(f"observer + rate + gate + thresholds + events:    {t_all:7.3f} s wall, {cpu_all:.3f} s CPU "
+          f"(median of {args.repeats})")
     print(f"baseline per-sample loop, observer + rate:       {t_ref:7.1f} s "
           f"(timed on {m} samples: {t_ref_slice:.3f} s, scaled x{(n - 1) / (m - 1):.0f})")
     print(f"speed-up vs per-sample loop: observer + rate x{t_ref / t_obs:.0f}, "
