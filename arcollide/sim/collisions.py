@@ -136,10 +136,11 @@ def schedule_collisions(
 ) -> list[Collision]:
     """Draw ``n_collisions`` events at random times, places and motion phases.
 
-    Each event first draws a motion phase uniformly among the phases the
-    reference has, then an onset in that phase, so collisions during
-    acceleration, reversal and standstill are as common as the rest. Events
-    keep ``gap`` s apart, away from the first 1.5 s and the last second. Force
+    The time from 1.5 s to 3 s before the end is cut into one slot per event;
+    in its slot, each event first draws a motion phase uniformly among the
+    phases the reference has there, then an onset in that phase, so
+    collisions during acceleration, reversal and standstill are as common as
+    the rest. Events keep ``gap`` s apart. Force
     directions are random, turned against the contact point's motion when it
     moves faster than 5 cm/s.
 
@@ -150,8 +151,8 @@ def schedule_collisions(
     """
     from arcollide.robot.dynamics import point_jacobian
 
-    lo, hi = force_range
-    if not 0 < lo <= hi:
+    lo_force, hi_force = force_range
+    if not 0 < lo_force <= hi_force:
         raise SimError(f"force range must satisfy 0 < low <= high, got {force_range}")
     t = ref.t
     duration = float(t[-1])
@@ -163,30 +164,22 @@ def schedule_collisions(
     sites = contact_sites(model)
     weights = np.array([s["weight"] for s in sites])
     weights /= weights.sum()
-    busy = np.zeros(t.size, dtype=bool)
-    busy[t < 1.5] = True
-    busy[t > duration - 3.0] = True
-    dt = float(t[1] - t[0])
+    # One slot of the usable time per event, so every event has room.
+    first, last = 1.5, duration - 3.0
+    slot = (last - first) / max(1, n_collisions)
     events: list[Collision] = []
-    present = [k for k in range(len(PHASES)) if np.any(phases == k)]
-    for _ in range(n_collisions):
+    for i in range(n_collisions):
         kind = "impact" if rng.random() < impact_fraction else "push"
-        length = rng.uniform(0.010, 0.050) if kind == "impact" else rng.uniform(0.2, 2.0)
-        # onset k fits when busy[k : k + w] is all False
-        w = int(length / dt) + 2
-        fits = np.convolve(busy.astype(float), np.ones(w))[w - 1 : w - 1 + t.size] == 0
-        order = rng.permutation(present)
-        candidates = np.array([], dtype=int)
-        for code in order:
-            candidates = np.flatnonzero(fits & (phases == code))
-            if candidates.size:
-                break
-        if candidates.size == 0:
-            candidates = np.flatnonzero(fits)
-        if candidates.size == 0:
-            raise SimError(f"no room for {n_collisions} collisions in a {duration:.0f} s log")
+        room = slot - gap
+        length = rng.uniform(0.010, 0.050) if kind == "impact" else rng.uniform(0.2, max(0.2, min(2.0, room)))
+        lo = first + i * slot + (0.5 * gap if i else 0.0)
+        hi = max(lo, first + (i + 1) * slot - 0.5 * gap - length)
+        window = (t >= lo) & (t <= hi)
+        present = [k for k in range(len(PHASES)) if np.any(window & (phases == k))]
+        code = present[int(rng.integers(len(present)))]
+        candidates = np.flatnonzero(window & (phases == code))
         k = int(rng.choice(candidates))
-        start = float(t[k])
+        start = round(float(t[k]), 6)  # whole microseconds: clean label files
         site = sites[int(rng.choice(len(sites), p=weights))]
         point = _site_point(site, rng, 0.05)
         direction = rng.normal(size=3)
@@ -195,9 +188,8 @@ def schedule_collisions(
         velocity = jac @ ref.dq[k]
         if np.linalg.norm(velocity) > 0.05 and direction @ velocity > 0:
             direction = -direction
-        peak = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
-        events.append(Collision(start, float(length), kind, int(site["link"]), point, site["site"], peak, direction))
-        pad = int(gap / dt)
-        busy[max(0, k - pad) : min(t.size, k + int(length / dt) + pad)] = True
+        peak = float(np.exp(rng.uniform(np.log(lo_force), np.log(hi_force))))
+        events.append(Collision(start, round(float(length), 6), kind, int(site["link"]), point, site["site"],
+                                peak, direction))
     events.sort(key=lambda c: c.start)
     return events

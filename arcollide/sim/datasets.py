@@ -16,8 +16,7 @@ kind, index])``: the same options give the same bytes.
 
 from __future__ import annotations
 
-import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np

@@ -13,7 +13,7 @@ Each 1 ms control cycle (the AR10's EtherCAT period):
    evaluated once per cycle at the predicted mid-cycle state (second-order
    accurate), friction and velocity are updated every sub-step (LuGre
    bristles exactly, :func:`arcollide.sim.lugre.bristle_step`; velocity and
-   position semi-implicitly).
+   position exactly for the acceleration held over the sub-step).
 
 The logged torque is the commanded torque as the drive measures it (current
 noise and quantization added afterwards, they do not feed back).
@@ -164,6 +164,7 @@ def run_closed_loop(
 
     sub = int(ctl.substeps)
     h = dt / sub
+    half_h2 = 0.5 * h * h
     use_friction = friction is not None
     if use_friction:
         s0, s1, s2 = friction.sigma0, friction.sigma1, friction.sigma2
@@ -236,13 +237,13 @@ def run_closed_loop(
                 friction_now = s0 * z_new + s1_over_h * (z_new - z) + s2 * dq
                 z = z_new
                 acc = inv_mass @ (rhs - friction_now)
+                # exact for the held acceleration: keeps the scheme second order
+                q = q + h * dq + half_h2 * acc
                 dq = dq + h * acc
-                q = q + h * dq
         else:
             acc = inv_mass @ rhs
-            for _ in range(sub):
-                dq = dq + h * acc
-                q = q + h * dq
+            q = q + dt * dq + (0.5 * dt * dt) * acc
+            dq = dq + dt * acc
         out_fr[k] = friction_now
         if not np.all(np.isfinite(q)):
             raise SimError(f"simulation diverged at t = {ref.t[k]:.3f} s (step too large for the friction stiffness?)")

@@ -102,17 +102,18 @@ class RigidBodyKernel:
         b = q.shape[0]
         s = np.sin(q)[..., None, None]
         c = np.cos(q)[..., None, None]
-        local = self._a0 + s * self._a1 + (1.0 - c) * self._a2  # (B, n, 3, 3)
-        rot = np.empty((b, self.n, 3, 3))
-        origin = np.empty((b, self.n, 3))
-        r = np.broadcast_to(self._base[:3, :3], (b, 3, 3))
-        p = np.broadcast_to(self._base[:3, 3], (b, 3))
+        local = np.zeros((b, self.n, 4, 4))
+        local[..., :3, :3] = self._a0 + s * self._a1 + (1.0 - c) * self._a2
+        local[..., :3, 3] = self._p0
+        local[..., 3, 3] = 1.0
+        poses = np.empty((b, self.n, 4, 4))
+        pose = np.broadcast_to(self._base, (b, 4, 4))
         for i in range(self.n):
-            p = p + r @ self._p0[i]
-            r = r @ local[:, i]
-            rot[:, i] = r
-            origin[:, i] = p
-        axis = np.einsum("bnij,nj->bni", rot, self._axes)
+            pose = pose @ local[:, i]
+            poses[:, i] = pose
+        rot = poses[..., :3, :3]
+        origin = poses[..., :3, 3]
+        axis = (rot @ self._axes[:, :, None])[..., 0]
         return KernelFrames(rot, origin, axis)
 
     def point_jacobian(self, fr: KernelFrames, link: int, point: np.ndarray) -> np.ndarray:
@@ -148,8 +149,8 @@ class RigidBodyKernel:
         lower = self._lower
         # Pairs (i, j): link i, joint j.
         d = com[:, :, None, :] - o[:, None, :, :]  # (B, i, j, 3)
-        zj = np.broadcast_to(z[:, None, :, :], d.shape)
-        jv = _cross(zj, d) * lower[None, :, :, None]
+        z_skew = _skew(z)  # cross products over link pairs as one einsum each
+        jv = np.einsum("bjkl,bijl->bijk", z_skew, d) * lower[None, :, :, None]
         mass = np.einsum("i,bijd,bikd->bjk", self.mass, jv, jv)
         composite = np.cumsum(iw[:, ::-1], axis=1)[:, ::-1]  # sum over links i >= k
         rotational = np.einsum("bjd,bkde,bke->bjk", z, composite, z)  # valid for j <= k
@@ -166,12 +167,13 @@ class RigidBodyKernel:
         v_com = np.einsum("bijd,bj->bid", jv, dq)
         # Velocity of each joint origin o_j (fixed in link j).
         do = o[:, :, None, :] - o[:, None, :, :]  # (B, j, k, 3)
-        jo = _cross(np.broadcast_to(z[:, None, :, :], do.shape), do) * lower[None, :, :, None]
+        jo = np.einsum("bkld,bjkd->bjkl", z_skew, do) * lower[None, :, :, None]
         v_org = np.einsum("bjkd,bk->bjd", jo, dq)
-        dzj = np.broadcast_to(dz[:, None, :, :], d.shape)
         rel_v = v_com[:, :, None, :] - v_org[:, None, :, :]
-        acc_pairs = (_cross(dzj, d) + _cross(zj, rel_v)) * (lower * dq[:, None, :])[..., None]
-        a_com = acc_pairs.sum(axis=2)
+        weights = lower * dq[:, None, :]  # (B, i, j)
+        a_com = np.einsum("bjkl,bijl,bij->bik", _skew(dz), d, weights) + np.einsum(
+            "bjkl,bijl,bij->bik", z_skew, rel_v, weights
+        )
         force = self.mass[None, :, None] * (a_com - self.gravity)
         bias = np.einsum("bijd,bid->bj", jv, force)
         iw_w = np.einsum("bnij,bnj->bni", iw, omega)

@@ -8,10 +8,8 @@ sha256 sums so a test can regenerate one file and compare bytes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from arcollide._fileio import atomic_path, sha256_file
 from arcollide._parallel import parallel_map
@@ -179,9 +177,9 @@ def sample_plan() -> list[dict]:
     logs at the full 1 kHz.
     """
     return [
-        {"name": "sweeps", "kind": "sweeps", "log_rate": 100.0, "plateau": 2.0},
-        {"name": "collisions", "kind": "collisions", "n_logs": 4, "duration": 20.0, "n_collisions": 5},
-        {"name": "free", "kind": "free", "n_logs": 2, "duration": 15.0},
+        {"name": "sweeps", "kind": "sweeps", "log_rate": 100.0, "plateau": 1.5},
+        {"name": "collisions", "kind": "collisions", "n_logs": 3, "duration": 16.0, "n_collisions": 4},
+        {"name": "free", "kind": "free", "n_logs": 2, "duration": 10.0},
     ]
 
 
@@ -201,31 +199,27 @@ def make_sample_data(nominal: RobotModel, out: str | Path, jobs: int = 1, only: 
     """
     out = Path(out)
     robot = make_true_robot(nominal, Perturbation(), robot_seed=SAMPLE_ROBOT_SEED)
-    written: list[Path] = []
+    sweep_paths: list[Path] = []
+    tasks: list[_CollisionTask] = []
     for piece in sample_plan():
         if piece["kind"] == "sweeps":
-            settings = SimSettings(log_rate=piece["log_rate"])
-            joints = list(nominal.joint_names)
-            if only is not None:
-                joints = [j for j in joints if f"sweep_{j}" == only]
-                if not joints:
-                    continue
-            written += simulate_sweeps(robot, out, joints=joints, seed=SAMPLE_SEED, settings=settings,
-                                       plateau=piece["plateau"], jobs=jobs, progress=progress)
-        else:
-            free = piece["kind"] == "free"
-            n_logs = piece["n_logs"]
-            for i in range(n_logs):
-                stem = f"{piece['name']}_{i + 1:02d}"
-                if only is not None and stem != only:
-                    continue
-                task = _CollisionTask(robot, i, piece["duration"], 0 if free else piece["n_collisions"],
-                                      SAMPLE_SEED, SimSettings(), out, "mcap", stem, 0.4, (5.0, 150.0),
-                                      progress)
-                written.append(task)
-    tasks = [w for w in written if isinstance(w, _CollisionTask)]
-    paths = [w for w in written if isinstance(w, Path)]
-    paths += parallel_map(_run_collision, tasks, jobs=jobs, progress="logs" if progress and tasks else None)
+            joints = [j for j in nominal.joint_names if only is None or f"sweep_{j}" == only]
+            if joints:
+                sweep_paths += simulate_sweeps(
+                    robot, out, joints=joints, seed=SAMPLE_SEED, settings=SimSettings(log_rate=piece["log_rate"]),
+                    plateau=piece["plateau"], jobs=jobs, progress=progress,
+                )
+            continue
+        free = piece["kind"] == "free"
+        for i in range(piece["n_logs"]):
+            stem = f"{piece['name']}_{i + 1:02d}"
+            if only is None or stem == only:
+                tasks.append(_CollisionTask(
+                    robot, i, piece["duration"], 0 if free else piece["n_collisions"], SAMPLE_SEED,
+                    SimSettings(), out, "mcap", stem, 0.4, (5.0, 150.0), progress and jobs == 1,
+                ))
+    paths = sweep_paths + parallel_map(_run_collision, tasks, jobs=jobs,
+                                       progress="logs" if progress and tasks else None)
     if only is not None:
         if not paths:
             raise SimError(f"'{only}' is not a file of the sample set")
