@@ -1,0 +1,114 @@
+"""``arcollide tune``: observer gains, filters, gate and thresholds from labeled logs."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+
+import click
+
+DEFAULT_ROBOT = "configs/ar10.toml"
+
+
+@click.command("tune")
+@click.argument("logs", nargs=-1, required=True)
+@click.option("--robot", "robot_path", default=DEFAULT_ROBOT, show_default=True, type=click.Path(dir_okay=False),
+              help="Robot model (URDF or DH TOML).")
+@click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
+              help="Friction TOML (from fit-friction).")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Detector TOML to write.")
+@click.option("--holdout", "holdout", multiple=True,
+              help="Held-out labeled logs (files, directories or globs; repeatable): scored, never tuned on.")
+@click.option("--detectors", default="torque,residual,rate,rate+residual", show_default=True,
+              help="Detector kinds searched.")
+@click.option("--gates", default="none,velocity_error,target", show_default=True, help="Gate kinds searched.")
+@click.option("--gains", default="25,50,100", show_default=True, help="Observer gains K_O searched [1/s].")
+@click.option("--rate-filters", default="0.005,0.01,0.02", show_default=True,
+              help="Rate low-pass time constants T searched [s].")
+@click.option("--standstill", default="velocity,deadband,target", show_default=True,
+              help="Standstill friction settings searched.")
+@click.option("--velocity-error-thresholds", default="0.01,0.02,0.05", show_default=True,
+              help="Velocity-error gate thresholds [rad/s].")
+@click.option("--target-accel-thresholds", default="0.05,0.5", show_default=True,
+              help="Target gate acceleration thresholds [rad/s^2].")
+@click.option("--holds", default="0.05,0.15,0.3", show_default=True, help="Gate hold times [s].")
+@click.option("--debounce", default="1,3,5", show_default=True, help="Debounce values [samples].")
+@click.option("--rises", default="0,0.5,2", show_default=True,
+              help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
+@click.option("--margin", default="1.2", show_default=True,
+              help="Safety margin(s) >= 1 on the largest quiet-time signal (comma-separated to search).")
+@click.option("--max-candidates", type=int, default=1000, show_default=True,
+              help="Candidate budget (families share it equally).")
+@click.option("--tolerance", type=float, default=0.1, show_default=True,
+              help="An event matches a label when start <= t <= end + tolerance [s].")
+@click.option("--refractory", type=float, default=0.2, show_default=True,
+              help="Crossings closer than this merge into one event [s].")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
+@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write the JSON summary to this file (for arcollide report).")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
+         velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, max_candidates,
+         tolerance, refractory, seed, jobs, summary_path, as_json):
+    """Tune a detector on labeled LOGS (files, directories or globs).
+
+    Model terms are computed once per log; every candidate (detector kind,
+    gain, rate filter, standstill friction, gate, debounce, threshold rise)
+    gets per-joint thresholds = margin x its largest quiet-time signal
+    (outside label windows and the gate), so no training log has a false
+    alarm. Candidates are ranked by recall, then delay, then margin; the
+    best is written to --out with provenance, training, leave-one-log-out
+    and --holdout figures and the ablation (torque, residual, rate without
+    gate).
+    """
+    from arcollide._fileio import atomic_path
+    from arcollide.detect.run import json_default
+    from arcollide.errors import TuneError
+    from arcollide.logs import expand_log_paths
+    from arcollide.tune import SearchSpace, TuneOptions, format_summary, parse_list, tune_files, write_result
+
+    def words(text, option):
+        return [w.strip() for w in text.split(",") if w.strip()] or [""]
+
+    space = SearchSpace(
+        detectors=words(detectors, "--detectors"),
+        gates=words(gates, "--gates"),
+        gains=parse_list(gains, float, "--gains"),
+        rate_filters_s=parse_list(rate_filters, float, "--rate-filters"),
+        standstill=words(standstill, "--standstill"),
+        velocity_error_thresholds=parse_list(velocity_error_thresholds, float, "--velocity-error-thresholds"),
+        target_accel_thresholds=parse_list(target_accel_thresholds, float, "--target-accel-thresholds"),
+        hold_s=parse_list(holds, float, "--holds"),
+        debounce=parse_list(debounce, float, "--debounce"),
+        rise=parse_list(rises, float, "--rises"),
+        margins=parse_list(margin, float, "--margin"),
+    )
+    space.validate()
+    space.debounce = [int(d) for d in space.debounce]
+    if tolerance < 0:
+        raise TuneError(f"--tolerance must not be negative, got {tolerance}")
+    if refractory < 0:
+        raise TuneError(f"--refractory must not be negative, got {refractory}")
+    if max_candidates < 1:
+        raise TuneError(f"--max-candidates must be at least 1, got {max_candidates}")
+    paths = expand_log_paths(list(logs))
+    hold_paths = expand_log_paths(list(holdout)) if holdout else []
+    overlap = sorted(set(map(str, paths)) & set(map(str, hold_paths)))
+    if overlap:
+        raise TuneError(f"--holdout: {overlap[0]} is also a training log; held-out logs must be others")
+    command = "arcollide tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else None
+    opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, max_candidates=max_candidates, seed=seed,
+                       jobs=jobs, progress=True)
+    result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
+    write_result(result, out)
+    text = json.dumps(result.summary, indent=2, allow_nan=False, default=json_default)
+    if summary_path:
+        with atomic_path(summary_path) as tmp:
+            tmp.write_text(text + "\n", encoding="utf-8")
+    if as_json:
+        click.echo(text)
+    else:
+        click.echo(format_summary(result.summary))
+        click.echo(f"wrote {out}")

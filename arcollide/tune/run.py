@@ -1,0 +1,480 @@
+"""Tuning end to end: logs -> search -> exact figures -> detector TOML and summary.
+
+:func:`tune_logs` works on in-memory :class:`~arcollide.tune.data.TuneLog`
+objects (the library entry point); :func:`tune_files` reads log files
+(what ``arcollide tune`` calls) and with ``jobs > 1`` runs the per-log work
+in worker processes, each reading its log itself (the arrays are never
+pickled).
+
+The selected detector is the best-ranked candidate of the whole search. The
+ablation repeats the selection within the ``torque`` and ``residual``
+families and within ``rate`` without a gate (and, for comparison, gated
+``rate`` and ``rate+residual``); each is scored with the same exact
+evaluation on the same held-out logs (``--holdout``) and by leave-one-log-out.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arcollide import __version__
+from arcollide._parallel import parallel_map
+from arcollide.detect.config import DetectorConfig, detector_to_dict, write_detector
+from arcollide.detect.metrics import LogMetrics
+from arcollide.errors import TuneError
+from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
+from arcollide.tune.search import (
+    CandidateScore,
+    LogStatistics,
+    candidate_config,
+    exact_metrics,
+    log_statistics,
+    loo_thresholds,
+    needs_target,
+    score_candidates,
+    totals,
+)
+from arcollide.tune.space import FAMILIES, Candidate, SearchSpace, enumerate_candidates
+
+ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
+MAX_FA_FIX_STEPS = 60
+
+
+@dataclass
+class TuneOptions:
+    """Settings of a tuning run that are not searched.
+
+    Attributes
+    ----------
+    tolerance : float
+        An event matches a label when ``start <= t <= end + tolerance``, s.
+    refractory_s : float
+        Crossings closer than this merge into one event, s.
+    max_candidates : int or None
+        Budget of candidates (families share it equally).
+    seed : int
+        Seed of the candidate sampling.
+    jobs : int
+        Worker processes over logs (0: one per core).
+    progress : bool
+        Progress bars on stderr.
+    """
+
+    tolerance: float = 0.1
+    refractory_s: float = 0.2
+    max_candidates: int | None = 1000
+    seed: int = 0
+    jobs: int = 1
+    progress: bool = True
+
+
+@dataclass
+class TuneResult:
+    """Outcome of a tuning run.
+
+    Attributes
+    ----------
+    config : DetectorConfig
+        The selected detector, with ``provenance`` and ``training`` filled in.
+    summary : dict
+        The ``--json`` summary (also the source of ``config.training``).
+    scores : list of CandidateScore
+        Every scored candidate, best first.
+    """
+
+    config: DetectorConfig
+    summary: dict
+    scores: list = field(default_factory=list)
+
+
+# -- per-log work, in this process or in a worker ----------------------------
+
+
+def _load_models(robot_path, friction_path):
+    from arcollide.friction import load_friction
+    from arcollide.robot import load_robot
+
+    return load_robot(robot_path), load_friction(friction_path)
+
+
+def _stats_worker(args) -> LogStatistics:
+    path, robot_path, friction_path, candidates, tolerance = args
+    model, friction = _load_models(robot_path, friction_path)
+    tlog = read_tune_log(Path(path), model, friction)
+    return log_statistics(tlog, candidates, tolerance)
+
+
+def _exact_worker(args) -> list[LogMetrics]:
+    path, robot_path, friction_path, configs, tolerance = args
+    model, friction = _load_models(robot_path, friction_path)
+    tlog = read_tune_log(Path(path), model, friction)
+    return [exact_metrics(tlog, c, tolerance) for c in configs]
+
+
+class _LogSet:
+    """Training or held-out logs: in memory, or files reloaded by workers."""
+
+    def __init__(self, logs: Sequence[TuneLog] | None = None, paths: Sequence[Path] | None = None,
+                 robot_path=None, friction_path=None, jobs: int = 1):
+        self.logs = list(logs) if logs is not None else None
+        self.paths = list(paths) if paths is not None else [l.path for l in self.logs]
+        self.robot_path, self.friction_path, self.jobs = robot_path, friction_path, jobs
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def statistics(self, candidates, tolerance, progress) -> list[LogStatistics]:
+        if self.logs is not None:
+            return parallel_map(lambda l: log_statistics(l, candidates, tolerance), self.logs, jobs=1,
+                                progress="tune: logs" if progress else None)
+        args = [(p, self.robot_path, self.friction_path, candidates, tolerance) for p in self.paths]
+        return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
+
+    def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
+        if self.logs is not None:
+            return [[exact_metrics(l, c, tolerance) for c in cfgs] for l, cfgs in zip(self.logs, configs_per_log)]
+        args = [(p, self.robot_path, self.friction_path, list(c), tolerance) for p, c in zip(self.paths, configs_per_log)]
+        return parallel_map(_exact_worker, args, jobs=self.jobs, progress="tune: evaluate" if progress else None)
+
+
+# -- figures ------------------------------------------------------------------
+
+
+def _figures(m: LogMetrics) -> dict[str, Any]:
+    d = m.as_dict(with_labels=False)
+    rows = m.labels
+    by_bin: dict[str, dict] = {}
+    for name in TORQUE_BIN_NAMES + ("unknown",):
+        sel = [r for r in rows if (torque_bin(r.get("peak_tau_ext")) or "unknown") == name]
+        if sel or name != "unknown":
+            hit = sum(1 for r in sel if r["detected"])
+            by_bin[name] = {"collisions": len(sel), "detected": hit, "recall": hit / len(sel) if sel else None}
+    phases: dict[str, dict] = {}
+    for r in rows:
+        ph = str(r.get("phase") or "unknown")
+        e = phases.setdefault(ph, {"collisions": 0, "detected": 0})
+        e["collisions"] += 1
+        e["detected"] += int(bool(r["detected"]))
+    for e in phases.values():
+        e["recall"] = e["detected"] / e["collisions"]
+    caught = [r["peak_tau_ext"] for r in rows if r["detected"] and r.get("peak_tau_ext") is not None]
+    missed = [r["peak_tau_ext"] for r in rows if not r["detected"] and r.get("peak_tau_ext") is not None]
+    impacts = [r["delay_ms"] for r in rows if r["detected"] and r.get("kind") == "impact"
+               and (r.get("peak_tau_ext") or 0.0) >= 20.0]
+    d["recall_by_peak_tau_ext"] = by_bin
+    d["recall_by_phase"] = phases
+    d["smallest_caught_tau_ext"] = min(caught) if caught else None
+    d["largest_missed_tau_ext"] = max(missed) if missed else None
+    d["hard_impact_delay_ms"] = ({"n": len(impacts), "median": float(np.median(impacts)),
+                                  "p95": float(np.percentile(impacts, 95))} if impacts else None)
+    return d
+
+
+def _difference(train: dict, other: dict | None) -> dict | None:
+    if other is None:
+        return None
+    out = {}
+    for key in ("recall", "false_alarms_per_hour"):
+        a, b = train.get(key), other.get(key)
+        out[key] = None if a is None or b is None else b - a
+    for key in ("median", "p95"):
+        a, b = train["delay_ms"].get(key), other["delay_ms"].get(key)
+        out[f"delay_ms_{key}"] = None if a is None or b is None else b - a
+    return out
+
+
+def _thresholds_doc(cfg: DetectorConfig) -> dict:
+    return {k: dict(v) if isinstance(v, dict) else v for k, v in cfg.thresholds.items()}
+
+
+# -- the run ------------------------------------------------------------------
+
+
+def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics], train: _LogSet,
+                       holdout: _LogSet | None, names: Sequence[str], opts: TuneOptions) -> list[dict]:
+    """Exact training check (thresholds raised until no training false alarm), LOO and held-out."""
+    picked: list[tuple[str, CandidateScore]] = [("selected", scores[0])]
+    for fam in ABLATION_FAMILIES:
+        best = next((s for s in scores if s.candidate.family == fam), None)
+        if best is not None:
+            picked.append((fam, best))
+    configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s) for _, s in picked]
+    factors = [1.0] * len(configs)
+    # 1. training logs: exact figures; the run coupling across joints (debounce)
+    #    can still let a false alarm through, so raise those thresholds
+    for step in range(MAX_FA_FIX_STEPS):
+        res = train.exact([configs] * len(train), opts.tolerance, opts.progress)
+        bad = [i for i in range(len(configs)) if sum(r[i].false_alarms for r in res) > 0]
+        if not bad:
+            break
+        for i in bad:
+            factors[i] *= 1.1
+            s = picked[i][1]
+            thr = {c: v * factors[i] for c, v in s.thresholds.items()}
+            configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s)
+    train_res = res
+    # 2. leave one log out: thresholds from the others, figures on the one left out
+    loo_cfgs: list[list[DetectorConfig]] = [[] for _ in range(len(train))]
+    loo_ok = len(train) >= 2
+    loo_index: list[list[int]] = [[] for _ in range(len(train))]
+    if loo_ok:
+        for i, (_, s) in enumerate(picked):
+            per = loo_thresholds(stats, 0, s.index, s.candidate)
+            for li, thr in enumerate(per):
+                if thr is None:
+                    continue
+                thr = {c: v * factors[i] for c, v in thr.items()}
+                loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s))
+                loo_index[li].append(i)
+        loo_res = train.exact(loo_cfgs, opts.tolerance, opts.progress)
+    hold_res = holdout.exact([configs] * len(holdout), opts.tolerance, opts.progress) if holdout else None
+    out = []
+    for i, (role, s) in enumerate(picked):
+        tr = totals([r[i] for r in train_res])
+        entry: dict[str, Any] = {
+            "role": role,
+            "family": s.candidate.family,
+            "candidate": s.candidate.describe(),
+            "config": configs[i],
+            "threshold_factor": factors[i],
+            "training": _figures(tr),
+            "training_per_log": [{"log": st.name, **r[i].as_dict(with_labels=False)} for st, r in zip(stats, train_res)],
+        }
+        if loo_ok:
+            folds = [loo_res[li][loo_index[li].index(i)] for li in range(len(train)) if i in loo_index[li]]
+            entry["cross_validation"] = _figures(totals(folds)) if folds else None
+            entry["cross_validation_folds"] = len(folds)
+        else:
+            entry["cross_validation"] = None
+        entry["holdout"] = _figures(totals([r[i] for r in hold_res])) if hold_res else None
+        entry["cv_minus_training"] = _difference(entry["training"], entry["cross_validation"])
+        entry["holdout_minus_training"] = _difference(entry["training"], entry["holdout"])
+        det = s.peak_ratio[s.peak_ratio > 1.0]
+        entry["detection_margin_median"] = float(np.median(det)) if det.size else None
+        out.append(entry)
+    return out
+
+
+def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
+         space: SearchSpace, opts: TuneOptions, inputs: dict) -> TuneResult:
+    t_start = time.perf_counter()
+    candidates = enumerate_candidates(space, opts.max_candidates, opts.seed)
+    dropped = 0
+    if not has_target:
+        kept = [c for c in candidates if not needs_target(c)]
+        dropped = len(candidates) - len(kept)
+        candidates = kept
+        if not candidates:
+            raise TuneError("every candidate of the search space needs the target velocity, and some training "
+                            "log has none: use --gates none --standstill velocity,deadband --rises 0")
+    stats = train.statistics(candidates, opts.tolerance, opts.progress)
+    quiet = sum(s.quiet_s for s in stats)
+    if quiet <= 0:
+        raise TuneError("no collision-free time to set thresholds on: every training log is covered by its "
+                        "label windows (plus the tolerance); add collision-free logs")
+    t_search = time.perf_counter()
+    scores = score_candidates(stats, candidates)
+    if not scores:
+        raise TuneError("no candidate has quiet (ungated, collision-free) samples to set thresholds on; "
+                        "use shorter gate hold times or add collision-free logs")
+    t_scored = time.perf_counter()
+    picked = _evaluate_selected(scores, stats, train, holdout, names, opts)
+    t_done = time.perf_counter()
+    sel = picked[0]
+    ablation = []
+    for p in picked[1:]:
+        row = {k: p[k] for k in ("family", "candidate", "threshold_factor", "training", "cross_validation",
+                                 "holdout", "detection_margin_median")}
+        row["thresholds"] = _thresholds_doc(p["config"])
+        ablation.append(row)
+    top = []
+    for s in scores[:10]:
+        med, p95 = s.delay_ms()
+        top.append({"candidate": s.candidate.describe(), "recall": s.recall,
+                    "delay_ms_median": med if np.isfinite(med) else None,
+                    "delay_ms_p95": p95 if np.isfinite(p95) else None})
+    summary = {
+        "toolkit_version": __version__,
+        "inputs": inputs,
+        "search": {
+            "space": space.as_dict(),
+            "candidates": len(candidates),
+            "candidates_needing_target_dropped": dropped,
+            "scored": len(scores),
+            "max_candidates": opts.max_candidates,
+            "seed": opts.seed,
+            "tolerance_s": opts.tolerance,
+            "refractory_s": opts.refractory_s,
+            "rise_source": "all",
+            "quiet_s": quiet,
+            "time_s": {"statistics": t_search - t_start, "scoring": t_scored - t_search,
+                       "exact_evaluation": t_done - t_scored},
+            "ranking": "recall, then median delay, p95 delay, safety margin, detection margin",
+        },
+        "selected": {
+            "candidate": sel["candidate"],
+            "safety_margin": sel["candidate"]["margin"],
+            "threshold_factor": sel["threshold_factor"],
+            "thresholds": _thresholds_doc(sel["config"]),
+            "detection_margin_median": sel["detection_margin_median"],
+            "training": sel["training"],
+            "training_per_log": sel["training_per_log"],
+            "cross_validation": sel["cross_validation"],
+            "cv_minus_training": sel["cv_minus_training"],
+            "holdout": sel["holdout"],
+            "holdout_minus_training": sel["holdout_minus_training"],
+        },
+        "ablation": ablation,
+        "top": top,
+    }
+    config = sel["config"]
+    provenance = {"toolkit_version": __version__, "created_by": "arcollide tune", "inputs": inputs,
+                  "search_space": space.as_dict(), "candidates": len(candidates)}
+    if inputs.get("command"):
+        provenance["command"] = inputs["command"]
+    training = {
+        "selected": {k: summary["selected"][k] for k in ("candidate", "safety_margin", "threshold_factor",
+                                                        "detection_margin_median")},
+        "training": sel["training"],
+        "cross_validation": sel["cross_validation"],
+        "holdout": sel["holdout"],
+        "ablation": ablation,
+    }
+    config = config.with_changes(provenance=provenance, training=_toml_safe(training))
+    return TuneResult(config, summary, scores)
+
+
+def _toml_safe(value):
+    """None is not TOML: drop None entries; keep everything else plain."""
+    if isinstance(value, dict):
+        return {str(k): _toml_safe(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_toml_safe(v) for v in value if v is not None]
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)
+    return value
+
+
+def _log_inputs(paths: Sequence[Path], stats_names=None) -> list[dict]:
+    from arcollide._fileio import sha256_file
+
+    out = []
+    for p in paths:
+        entry = {"path": str(p), "sha256": sha256_file(p)}
+        side = p.with_name(p.stem + ".labels.csv")
+        if side.is_file():
+            entry["labels_sha256"] = sha256_file(side)
+        out.append(entry)
+    return out
+
+
+def tune_logs(train: Sequence[TuneLog], space: SearchSpace | None = None, holdout: Sequence[TuneLog] | None = None,
+              options: TuneOptions | None = None, inputs: dict | None = None) -> TuneResult:
+    """Tune a detector on in-memory labeled logs.
+
+    Parameters
+    ----------
+    train : sequence of TuneLog
+        Labeled logs (with collisions and collision-free ones).
+    space : SearchSpace, optional
+        Default: the full default space.
+    holdout : sequence of TuneLog, optional
+        Logs the thresholds are not set on; the selected detector and the
+        ablation are scored on them.
+    options : TuneOptions, optional
+
+    Raises
+    ------
+    TuneError
+        No logs, no collision-free time, an invalid search space.
+    """
+    if not train:
+        raise TuneError("no labeled log among the inputs: tune needs <log stem>.labels.csv sidecars")
+    opts = options or TuneOptions()
+    space = space or SearchSpace()
+    names = train[0].terms.joint_names
+    has_target = all(l.terms.dq_ref is not None for l in train) and all(l.terms.dq_ref is not None for l in holdout or [])
+    return _run(_LogSet(train), _LogSet(holdout) if holdout else None, names, has_target, space, opts,
+                inputs or {"logs": [l.name for l in train]})
+
+
+def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: Sequence[Path] = (),
+               space: SearchSpace | None = None, options: TuneOptions | None = None,
+               command: str | None = None) -> TuneResult:
+    """Tune on log files (what ``arcollide tune`` runs).
+
+    Logs without a labels sidecar are skipped (listed in the summary); label
+    windows are checked against their logs before the search.
+
+    Raises
+    ------
+    TuneError
+        No labeled log among the inputs, a label window longer than its log,
+        no collision-free time, a bad search space.
+    """
+    from arcollide._fileio import sha256_file
+    from arcollide.logs import read_labels, read_log
+
+    opts = options or TuneOptions()
+    space = space or SearchSpace()
+    space.validate()
+    model, friction = _load_models(robot_path, friction_path)
+    names = tuple(model.joint_names)
+    labeled, unlabeled = [], []
+    for p in paths:
+        (labeled if read_labels(p) is not None else unlabeled).append(Path(p))
+    if not labeled:
+        shown = ", ".join(str(p) for p in list(paths)[:3])
+        raise TuneError(f"no labeled log among the inputs ({shown}{', ...' if len(paths) > 3 else ''}): "
+                        "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log)")
+    holdout_labeled = [Path(p) for p in holdout_paths if read_labels(p) is not None]
+    if holdout_paths and not holdout_labeled:
+        raise TuneError(f"no labeled log among the --holdout logs ({holdout_paths[0]}, ...)")
+    # cheap checks first: labels against their logs, and the target velocity
+    has_target = True
+    keep_in_memory = opts.jobs == 1
+    train_logs: list[TuneLog] = []
+    hold_logs: list[TuneLog] = []
+    for group, store in ((labeled, train_logs), (holdout_labeled, hold_logs)):
+        for p in group:
+            if keep_in_memory:
+                tl = read_tune_log(p, model, friction)
+                has_target &= tl.terms.dq_ref is not None
+                store.append(tl)
+            else:
+                from arcollide.detect.metrics import label_table
+                from arcollide.tune.data import check_labels
+
+                log = read_log(p, robot=model)
+                check_labels(label_table(read_labels(p), source=str(p)), log.t, str(p))
+                has_target &= log.dq_ref is not None
+    inputs = {
+        "robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)},
+        "friction": {"path": str(friction_path), "sha256": sha256_file(friction_path)},
+        "logs": _log_inputs(labeled),
+        "holdout": _log_inputs(holdout_labeled),
+        "unlabeled_skipped": [str(p) for p in unlabeled],
+    }
+    if command:
+        inputs["command"] = command
+    if keep_in_memory:
+        train = _LogSet(train_logs)
+        hold = _LogSet(hold_logs) if hold_logs else None
+    else:
+        train = _LogSet(paths=labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs)
+        hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs)
+                if holdout_labeled else None)
+    return _run(train, hold, names, has_target, space, opts, inputs)
+
+
+def write_result(result: TuneResult, out: str | Path) -> Path:
+    """Write the tuned detector TOML (atomic, detect's own writer)."""
+    return write_detector(out, result.config)

@@ -1,0 +1,446 @@
+"""The search: thresholds from quiet time, detection in label windows, ranking.
+
+Per log (:func:`log_statistics`), for every candidate, two things are
+computed on cached arrays (model terms once per log; observer/rate signals
+once per (gain, T, standstill); gate masks once per gate setting; threshold
+rise factors once per rise):
+
+* the *quiet maximum* per criterion and joint: the largest value of
+  ``min over the last d samples of |signal| / (1 + c |a(t)|)`` over the
+  samples that are outside every label window ``[start, end + tolerance]``
+  and not suppressed by the gate in the last d samples (d = debounce, so a
+  run of d samples over threshold is what is bounded, exactly as the
+  detector fires; samples of a label window inside those d count as over,
+  which is conservative);
+* the signals, gate and rise factor inside each label window (small), so
+  detection of every candidate can be re-run cheaply for any thresholds.
+
+Thresholds are ``margin * max over logs of the quiet maximum``: no training
+log has a false alarm by construction (verified exactly for the chosen
+detectors by :func:`exact_metrics`, which runs :mod:`arcollide.detect`
+itself, and raised where the run-coupling across joints would still let
+one through). Leave-one-log-out thresholds are the same maximum over the
+other logs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arcollide.detect import filters
+from arcollide.detect.config import DetectorConfig, GateSettings
+from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
+from arcollide.detect.pipeline import (
+    compute_signals,
+    detect_events,
+    gate_mask,
+    observer_input_for,
+    resolve_deadband,
+    threshold_spec,
+)
+from arcollide.tune.data import TuneLog
+from arcollide.tune.space import Candidate
+
+RISE_SOURCE = "all"
+"""Threshold rise driven by the largest target acceleration over the joints
+(model error on one joint comes from the accelerations of all of them)."""
+RISE_HOLD_S = 0.1
+"""Hold of the rise drive, s: the filtered signals lag the acceleration."""
+TORQUE_ACCEL_FILTER_S = 0.01
+"""Low-pass of the differentiated velocity for the torque detector, s."""
+
+
+def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, joint_names: Sequence[str],
+                 refractory_s: float = 0.2) -> DetectorConfig:
+    """The detector file of a candidate (thresholds per joint, N m or N m/s)."""
+    names = list(joint_names)
+    g = cand.gate
+    applies = tuple(c for c in cand.criteria if cand.gated(c)) or ("rate",)
+    gate = GateSettings(
+        kind=g.kind,
+        threshold=g.threshold if g.kind == "velocity_error" else 0.05,
+        accel_threshold=g.threshold if g.kind == "target" else float("inf"),
+        sign_change=True,
+        hold_s=g.hold_s,
+        per_joint=False,
+        applies_to=applies,
+    )
+    thr = {c: {j: 1.0 for j in names} for c in cand.criteria}
+    rise: dict[str, dict[str, float]] = {}
+    if thresholds is not None:
+        thr = {c: {j: float(v) for j, v in zip(names, thresholds[c])} for c in cand.criteria}
+        if cand.rise > 0:
+            rise = {c: {j: float(v) * cand.rise for j, v in zip(names, thresholds[c])} for c in cand.criteria}
+    return DetectorConfig(
+        kind=cand.kind,
+        gain=float(cand.gain) if cand.kind != "torque" else 50.0,
+        thresholds=thr,
+        rate_filter_s=float(cand.rate_filter_s) if cand.kind in ("rate", "rate+residual") else 0.01,
+        standstill=cand.standstill,
+        threshold_rise=rise,
+        rise_source=RISE_SOURCE,
+        rise_hold_s=RISE_HOLD_S,
+        torque_accel_filter_s=TORQUE_ACCEL_FILTER_S,
+        gate=gate,
+        debounce=int(cand.debounce),
+        refractory_s=float(refractory_s),
+    )
+
+
+def candidate_config(cand: Candidate, thresholds: dict[str, np.ndarray], joint_names: Sequence[str],
+                     refractory_s: float = 0.2) -> DetectorConfig:
+    """:class:`DetectorConfig` of a candidate with its per-joint thresholds.
+
+    Parameters
+    ----------
+    cand : Candidate
+    thresholds : dict
+        Criterion -> (n,) base thresholds (N m/s for ``rate``, N m otherwise).
+    joint_names : sequence of str
+    refractory_s : float
+        Crossings closer than this merge into one event, s.
+    """
+    return _base_config(cand, thresholds, joint_names, refractory_s)
+
+
+def needs_target(cand: Candidate) -> bool:
+    """Whether a candidate needs the logs' target velocity."""
+    return cand.gate.kind != "none" or cand.rise > 0 or (cand.kind != "torque" and cand.standstill == "target")
+
+
+# -- per log ----------------------------------------------------------------
+
+
+def _runmin(x: np.ndarray, d: int) -> np.ndarray:
+    """Minimum over the trailing d samples ``[k - d + 1, k]`` (first rows: what exists)."""
+    if d <= 1:
+        return x
+    out = x.copy()
+    for j in range(1, d):
+        np.minimum(out[j:], x[:-j], out=out[j:])
+    return out
+
+
+def _runany(mask: np.ndarray, d: int) -> np.ndarray:
+    """Any over the trailing d samples (bool)."""
+    if d <= 1:
+        return mask
+    out = mask.copy()
+    for j in range(1, d):
+        out[j:] |= mask[:-j]
+    return out
+
+
+@dataclass
+class LogStatistics:
+    """What the search needs of one log for every candidate.
+
+    Attributes
+    ----------
+    quiet_max : dict
+        Candidate index -> {criterion: (n,) quiet maximum} (signal unit).
+    quiet_s : float
+        Seconds outside label windows (+ tolerance).
+    windows : list of dict
+        Per label: ``start``, ``end``, ``first`` (sample index of the first
+        sample at or after start within the window arrays) and
+        ``t`` (times of the window samples).
+    window_signals : dict
+        Signal key -> {criterion: (M, n)} samples of all windows, concatenated.
+    window_gates : dict
+        Gate key -> (M,) bool.
+    window_rise : dict
+        Rise c -> (M, 1) factor ``1 + c a(t)``.
+    seg : ndarray of int, (M,)
+        Label index of each window sample.
+    in_window : ndarray of bool, (M,)
+        Sample lies in ``[start, end + tolerance]`` (before: debounce lead-in).
+    wt : ndarray, (M,)
+        Sample times, s.
+    """
+
+    name: str
+    quiet_max: dict
+    quiet_s: float
+    n_labels: int
+    starts: np.ndarray
+    ends: np.ndarray
+    window_signals: dict = field(default_factory=dict)
+    window_gates: dict = field(default_factory=dict)
+    window_rise: dict = field(default_factory=dict)
+    seg: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    in_window: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    wt: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    duration_s: float = 0.0
+
+
+def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dict[str, np.ndarray]:
+    terms = tlog.terms
+    cfg = _base_config(cand, None, terms.joint_names)
+    out: dict[str, np.ndarray] = {}
+    if key[0] == "torque":
+        deadband = None if cand.standstill == "velocity" else resolve_deadband(terms, cfg)
+        model = terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + terms.friction_torque(cand.standstill, deadband)
+        out["torque"] = terms.tau_m - model
+        return out
+    u = observer_input_for(terms, cfg)
+    gains = np.full(len(terms.joint_names), float(cand.gain))
+    if "rate" in crits:
+        r, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, float(cand.rate_filter_s))
+        out["rate"] = rate
+        out["residual"] = r
+    else:
+        out["residual"] = filters.momentum_observer(terms.t, terms.p, u, gains)
+    return out
+
+
+def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: float = 0.1) -> LogStatistics:
+    """Quiet maxima of every candidate and the label-window samples of one log.
+
+    Parameters
+    ----------
+    tlog : TuneLog
+    candidates : sequence of Candidate
+        Sorted by signal key (as :func:`~arcollide.tune.space.enumerate_candidates`
+        returns them), so each filter setting runs once.
+    tolerance : float
+        Matching tolerance after each label end, s (as ``evaluate``).
+    """
+    terms = tlog.terms
+    t = terms.t
+    n = len(terms.joint_names)
+    lab = tlog.labels
+    # samples matched by a label window: an event there is never a false alarm
+    in_label = np.zeros(t.size, dtype=bool)
+    i0 = np.searchsorted(t, lab.start, side="left")
+    i1 = np.searchsorted(t, lab.end + tolerance, side="right")
+    for a, b in zip(i0, i1):
+        in_label[a:b] = True
+    quiet_s = float(np.sum(np.diff(t)[~in_label[1:]])) if t.size > 1 else 0.0
+    d_max = max((c.debounce for c in candidates), default=1)
+    # window samples: a debounce lead-in before start, then [start, end + tol]
+    idx_parts, seg_parts, inw_parts = [], [], []
+    for k, (a, b) in enumerate(zip(i0, i1)):
+        lo = max(0, a - d_max + 1)
+        idx = np.arange(lo, b)
+        idx_parts.append(idx)
+        seg_parts.append(np.full(idx.size, k))
+        inw_parts.append(idx >= a)
+    widx = np.concatenate(idx_parts) if idx_parts else np.zeros(0, dtype=np.int64)
+    stats = LogStatistics(
+        name=tlog.name, quiet_max={}, quiet_s=quiet_s, n_labels=len(lab), starts=lab.start.copy(),
+        ends=lab.end.copy(),
+        seg=np.concatenate(seg_parts) if seg_parts else np.zeros(0, dtype=np.int64),
+        in_window=np.concatenate(inw_parts) if inw_parts else np.zeros(0, dtype=bool),
+        wt=t[widx], duration_s=float(t[-1] - t[0]),
+    )
+    gate_cache: dict[tuple, np.ndarray] = {}
+    gate_d_cache: dict[tuple, np.ndarray] = {}
+    rise_cache: dict[float, np.ndarray] = {}
+
+    def gate(cand: Candidate) -> np.ndarray:
+        key = cand.gate.key
+        if key not in gate_cache:
+            m = gate_mask(terms, _base_config(cand, None, terms.joint_names))
+            gate_cache[key] = m if m.ndim == 1 else m.any(axis=1)
+            stats.window_gates[key] = gate_cache[key][widx]
+        return gate_cache[key]
+
+    def rise(c: float) -> np.ndarray:
+        if c not in rise_cache:
+            if c == 0:
+                rise_cache[c] = np.ones((t.size, 1))
+            else:
+                spec = threshold_spec(t, np.ones(n), np.full(n, c), terms.target_acceleration(), RISE_SOURCE, RISE_HOLD_S)
+                rise_cache[c] = spec.values()[:, :1] if RISE_SOURCE == "all" else spec.values()
+            stats.window_rise[c] = rise_cache[c][widx]
+        return rise_cache[c]
+
+    order = list(range(len(candidates)))
+    i = 0
+    while i < len(order):
+        key = candidates[order[i]].signal_key
+        j = i
+        crits: set[str] = set()
+        while j < len(order) and candidates[order[j]].signal_key == key:
+            crits.update(candidates[order[j]].criteria)
+            j += 1
+        sig = _signals(tlog, key, candidates[order[i]], crits)
+        stats.window_signals[key] = {c: s[widx] for c, s in sig.items()}
+        x_cache: dict[tuple, np.ndarray] = {}
+        for k in order[i:j]:
+            cand = candidates[k]
+            result = {}
+            for crit in cand.criteria:
+                xk = (crit, cand.rise, cand.debounce)
+                if xk not in x_cache:
+                    x = np.abs(sig[crit])
+                    if cand.rise > 0:
+                        x = x / rise(cand.rise)
+                    x[in_label] = np.inf
+                    x_cache[xk] = _runmin(x, cand.debounce)
+                x = x_cache[xk]
+                valid = ~in_label
+                if cand.gated(crit):
+                    gk = (cand.gate.key, cand.debounce)
+                    if gk not in gate_d_cache:
+                        # a run of d samples needs every one of them ungated
+                        gate_d_cache[gk] = _runany(gate(cand), cand.debounce)
+                    valid = valid & ~gate_d_cache[gk]
+                result[crit] = x[valid].max(axis=0) if valid.any() else np.full(n, -np.inf)
+            stats.quiet_max[k] = result
+        i = j
+    return stats
+
+
+# -- detection in windows, for any thresholds ---------------------------------
+
+
+def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str, np.ndarray]
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which labels a candidate detects with given thresholds, and when.
+
+    Returns
+    -------
+    detected : ndarray of bool, (L,)
+    delay_s : ndarray, (L,)
+        First firing time minus label start, s (NaN when missed).
+    peak_ratio : ndarray, (L,)
+        Largest ungated ``|signal| / threshold`` inside the window.
+    """
+    L = stats.n_labels
+    if L == 0:
+        return np.zeros(0, bool), np.zeros(0), np.zeros(0)
+    sig = stats.window_signals[cand.signal_key]
+    gmask = stats.window_gates.get(cand.gate.key)
+    rise = stats.window_rise.get(cand.rise, 1.0)
+    ratio = np.zeros(stats.wt.size)
+    for crit in cand.criteria:
+        r = (np.abs(sig[crit]) / (thresholds[crit] * rise)).max(axis=1)
+        if cand.gated(crit) and gmask is not None:
+            r = np.where(gmask, 0.0, r)
+        np.maximum(ratio, r, out=ratio)
+    over = ratio > 1.0
+    # run lengths of consecutive over-threshold samples, reset at each window
+    idx = np.arange(over.size)
+    seg_start = np.concatenate(([True], stats.seg[1:] != stats.seg[:-1]))
+    breaks = np.where(~over, idx, np.where(seg_start, idx - 1, -1))
+    last_break = np.maximum.accumulate(breaks)
+    run = np.where(over, idx - last_break, 0)
+    fire = over & (run >= cand.debounce) & stats.in_window
+    detected = np.zeros(L, dtype=bool)
+    delay = np.full(L, np.nan)
+    if fire.any():
+        fi = np.flatnonzero(fire)
+        segs, first = np.unique(stats.seg[fi], return_index=True)
+        detected[segs] = True
+        delay[segs] = stats.wt[fi[first]] - stats.starts[segs]
+    peak = np.zeros(L)
+    inw = stats.in_window
+    np.maximum.at(peak, stats.seg[inw], ratio[inw])
+    return detected, delay, peak
+
+
+def thresholds_from(quiet: Sequence[dict[str, np.ndarray]], cand: Candidate) -> dict[str, np.ndarray] | None:
+    """``margin * max`` of quiet maxima over logs; None without quiet samples."""
+    out = {}
+    for crit in cand.criteria:
+        vals = [q[crit] for q in quiet]
+        if not vals:
+            return None
+        m = np.max(np.stack(vals), axis=0)
+        if not np.all(np.isfinite(m)):
+            return None
+        # a signal identically zero in quiet time still needs a positive threshold
+        out[crit] = cand.margin * np.maximum(m, 1e-9)
+    return out
+
+
+@dataclass
+class CandidateScore:
+    """Training figures of one candidate (from window detection)."""
+
+    index: int
+    candidate: Candidate
+    thresholds: dict
+    collisions: int
+    detected: int
+    delays_s: np.ndarray
+    peak_ratio: np.ndarray
+    per_label: list = field(default_factory=list)
+
+    @property
+    def recall(self) -> float:
+        return self.detected / self.collisions if self.collisions else 0.0
+
+    def delay_ms(self) -> tuple[float, float]:
+        if self.delays_s.size == 0:
+            return (np.inf, np.inf)
+        d = self.delays_s * 1000.0
+        return (float(np.median(d)), float(np.percentile(d, 95)))
+
+    def rank_key(self) -> tuple:
+        """Recall (higher first), median then p95 delay, safety margin, detection margin."""
+        med, p95 = self.delay_ms()
+        det = self.peak_ratio[self.peak_ratio > 1.0]
+        return (-self.recall, med, p95, -self.candidate.margin, -(float(np.median(det)) if det.size else 0.0))
+
+
+def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate]) -> list[CandidateScore]:
+    """Thresholds and training figures of every candidate, best first."""
+    scores = []
+    for k, cand in enumerate(candidates):
+        thr = thresholds_from([s.quiet_max[k] for s in stats if s.quiet_s > 0], cand)
+        if thr is None:
+            continue
+        det_all, delay_all, peak_all = [], [], []
+        for s in stats:
+            det, delay, peak = window_detection(s, cand, thr)
+            det_all.append(det)
+            delay_all.append(delay[det])
+            peak_all.append(peak)
+        det = np.concatenate(det_all) if det_all else np.zeros(0, bool)
+        scores.append(CandidateScore(
+            k, cand, thr, int(det.size), int(det.sum()),
+            np.concatenate(delay_all) if delay_all else np.zeros(0),
+            np.concatenate(peak_all) if peak_all else np.zeros(0),
+        ))
+    scores.sort(key=lambda s: s.rank_key())
+    return scores
+
+
+def loo_thresholds(stats: Sequence[LogStatistics], k: int, cand_index: int, cand: Candidate
+                   ) -> list[dict[str, np.ndarray] | None]:
+    """Leave-one-log-out thresholds: for each log, from the quiet time of the others."""
+    out = []
+    for i in range(len(stats)):
+        others = [s.quiet_max[cand_index] for j, s in enumerate(stats) if j != i and s.quiet_s > 0]
+        out.append(thresholds_from(others, cand) if others else None)
+    return out
+
+
+# -- exact figures (arcollide.detect itself) ---------------------------------
+
+
+def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1) -> LogMetrics:
+    """Figures of one detector on one log, exactly as ``arcollide evaluate`` computes them."""
+    signals = compute_signals(tlog.terms, config)
+    events = detect_events(signals, config)
+    t = tlog.terms.t
+    metrics = evaluate_log([e["t"] for e in events], tlog.labels, float(t[0]), float(t[-1]), tolerance)
+    for row, peak, phase, kind in zip(metrics.labels, tlog.peak_tau_ext, tlog.phase, tlog.kind):
+        row["peak_tau_ext"] = None if not np.isfinite(peak) else float(peak)
+        row["phase"] = phase
+        row["kind"] = kind
+    metrics.events = events  # type: ignore[attr-defined]
+    return metrics
+
+
+def totals(per_log: Sequence[LogMetrics]) -> LogMetrics:
+    """:func:`arcollide.detect.metrics.total_metrics` keeping the per-label rows."""
+    tot = total_metrics(per_log)
+    tot.labels = [row for m in per_log for row in m.labels]
+    return tot

@@ -1,0 +1,249 @@
+"""The search space of ``arcollide tune`` and the candidates drawn from it.
+
+A :class:`Candidate` fixes everything of a detector except its thresholds,
+which :mod:`arcollide.tune.search` derives from the quiet time of the
+training logs. Candidates are grouped by *family* (``torque``,
+``residual``, ``rate`` without gate, ``rate`` with a gate,
+``rate+residual``) so the ablation can restrict the search to one family.
+
+Units: gains 1/s, time constants and hold times s, velocity-error
+thresholds rad/s, target-acceleration thresholds rad/s^2, threshold rise
+``c`` in 1/(rad/s^2) (``threshold_j(t) = base_j (1 + c |a_j(t)|)``).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from arcollide.detect.config import DETECTOR_KINDS, STANDSTILL_MODES
+from arcollide.detect.gates import GATE_KINDS
+from arcollide.errors import TuneError
+
+FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
+"""Candidate families, in the order the ablation reports them."""
+
+
+@dataclass(frozen=True)
+class GateChoice:
+    """One gate setting: kind, its threshold (rad/s or rad/s^2) and hold time (s)."""
+
+    kind: str = "none"
+    threshold: float = 0.0
+    hold_s: float = 0.0
+
+    @property
+    def key(self) -> tuple:
+        """Hashable identity (cache key)."""
+        return (self.kind, float(self.threshold), float(self.hold_s))
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """Detector settings without thresholds.
+
+    Attributes
+    ----------
+    kind : str
+        ``torque``, ``residual``, ``rate`` or ``rate+residual``.
+    gain : float
+        Observer gain K_O in 1/s (shared by every joint; ignored by ``torque``).
+    rate_filter_s : float
+        T of the rate low-pass in s.
+    standstill : str
+        Standstill friction setting (``velocity``, ``deadband``, ``target``).
+    gate : GateChoice
+    debounce : int
+        Samples over threshold before an event fires.
+    rise : float
+        Threshold rise c in 1/(rad/s^2); 0 = constant thresholds.
+    margin : float
+        Safety factor >= 1 on the largest quiet-time signal.
+    gate_residual : bool
+        ``rate+residual`` only: the gate also suppresses the residual criterion.
+    """
+
+    kind: str
+    gain: float
+    rate_filter_s: float
+    standstill: str
+    gate: GateChoice
+    debounce: int
+    rise: float
+    margin: float
+    gate_residual: bool = False
+
+    @property
+    def criteria(self) -> tuple[str, ...]:
+        """Criteria the kind uses."""
+        return {"torque": ("torque",), "residual": ("residual",), "rate": ("rate",),
+                "rate+residual": ("rate", "residual")}[self.kind]
+
+    @property
+    def family(self) -> str:
+        """Ablation family (see :data:`FAMILIES`)."""
+        if self.kind == "rate":
+            return "rate-gated" if self.gate.kind != "none" else "rate-ungated"
+        return self.kind
+
+    @property
+    def signal_key(self) -> tuple:
+        """What the signals depend on: observer (gain, T, standstill) or torque model."""
+        if self.kind == "torque":
+            return ("torque", self.standstill)
+        return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill)
+
+    def gated(self, criterion: str) -> bool:
+        """Whether the gate suppresses ``criterion``."""
+        if self.gate.kind == "none":
+            return False
+        if self.kind == "rate+residual" and criterion == "residual":
+            return self.gate_residual
+        return True
+
+    def describe(self) -> dict:
+        """Plain dict (JSON/TOML)."""
+        d = asdict(self)
+        d["family"] = self.family
+        return d
+
+
+@dataclass
+class SearchSpace:
+    """Lists of values searched (the cartesian product, sampled to a budget).
+
+    Attributes are lists; see the module docstring for units. ``gates`` names
+    the gate kinds; their thresholds come from ``velocity_error_thresholds``
+    and ``target_accel_thresholds``, hold times from ``hold_s``.
+    """
+
+    detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
+    gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
+    rate_filters_s: list[float] = field(default_factory=lambda: [0.005, 0.01, 0.02])
+    standstill: list[str] = field(default_factory=lambda: ["velocity", "deadband", "target"])
+    gates: list[str] = field(default_factory=lambda: list(GATE_KINDS))
+    velocity_error_thresholds: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05])
+    target_accel_thresholds: list[float] = field(default_factory=lambda: [0.05, 0.5])
+    hold_s: list[float] = field(default_factory=lambda: [0.05, 0.15, 0.3])
+    debounce: list[int] = field(default_factory=lambda: [1, 3, 5])
+    rise: list[float] = field(default_factory=lambda: [0.0, 0.5, 2.0])
+    margins: list[float] = field(default_factory=lambda: [1.2])
+
+    def validate(self) -> None:
+        """Raise :class:`TuneError` (one line naming the option) for a bad value."""
+        for name in self.detectors:
+            if name not in DETECTOR_KINDS:
+                raise TuneError(f"--detectors: unknown detector {name!r} (expected {', '.join(DETECTOR_KINDS)})")
+        for name in self.gates:
+            if name not in GATE_KINDS:
+                raise TuneError(f"--gates: unknown gate {name!r} (expected {', '.join(GATE_KINDS)})")
+        for name in self.standstill:
+            if name not in STANDSTILL_MODES:
+                raise TuneError(f"--standstill: unknown setting {name!r} (expected {', '.join(STANDSTILL_MODES)})")
+        positive = {"--gains": self.gains, "--velocity-error-thresholds": self.velocity_error_thresholds,
+                    "--target-accel-thresholds": self.target_accel_thresholds}
+        for opt, values in positive.items():
+            for v in values:
+                if not (np.isfinite(v) and v > 0):
+                    raise TuneError(f"{opt}: values must be positive, got {v}")
+        for opt, values in {"--rate-filters": self.rate_filters_s, "--holds": self.hold_s, "--rises": self.rise}.items():
+            for v in values:
+                if not (np.isfinite(v) and v >= 0):
+                    raise TuneError(f"{opt}: values must be finite and >= 0, got {v}")
+        for v in self.debounce:
+            if int(v) != v or v < 1:
+                raise TuneError(f"--debounce: values must be integers >= 1 (samples), got {v}")
+        for v in self.margins:
+            if not (np.isfinite(v) and v >= 1.0):
+                raise TuneError(f"--margin: the safety margin must be >= 1, got {v}")
+        for opt, values in {"--detectors": self.detectors, "--gates": self.gates, "--gains": self.gains,
+                            "--rate-filters": self.rate_filters_s, "--standstill": self.standstill,
+                            "--debounce": self.debounce, "--rises": self.rise, "--margin": self.margins}.items():
+            if len(values) == 0:
+                raise TuneError(f"{opt}: empty list")
+        if any(g != "none" for g in self.gates) and not self.hold_s:
+            raise TuneError("--holds: empty list")
+
+    def as_dict(self) -> dict:
+        """Plain dict for provenance."""
+        return {k: list(v) for k, v in asdict(self).items()}
+
+    def gate_choices(self) -> list[GateChoice]:
+        """Every gate setting of the space."""
+        out = []
+        for kind in self.gates:
+            if kind == "none":
+                out.append(GateChoice())
+            elif kind == "velocity_error":
+                out += [GateChoice(kind, thr, h) for thr in self.velocity_error_thresholds for h in self.hold_s]
+            else:
+                out += [GateChoice(kind, thr, h) for thr in self.target_accel_thresholds for h in self.hold_s]
+        return out
+
+
+def _grid(space: SearchSpace, kind: str) -> list[Candidate]:
+    gates = space.gate_choices()
+    if kind == "torque":
+        return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m)
+                for ss, g, d, c, m in itertools.product(space.standstill, gates, space.debounce, space.rise, space.margins)]
+    filters = space.rate_filters_s if kind in ("rate", "rate+residual") else [0.0]
+    out = []
+    for gain, tf, ss, g, d, c, m in itertools.product(space.gains, filters, space.standstill, gates,
+                                                      space.debounce, space.rise, space.margins):
+        if kind == "rate+residual" and g.kind != "none":
+            out += [Candidate(kind, gain, tf, ss, g, d, c, m, False), Candidate(kind, gain, tf, ss, g, d, c, m, True)]
+        else:
+            out.append(Candidate(kind, gain, tf, ss, g, d, c, m))
+    return out
+
+
+def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, seed: int = 0) -> list[Candidate]:
+    """Candidates of the space, at most ``max_candidates``, every family represented.
+
+    When the grid is larger than the budget, each family gets an equal share
+    (a family smaller than its share is taken whole and the rest is shared
+    out among the others), drawn at random with ``seed`` (deterministic).
+    Candidates sharing signals are kept together in the returned order so
+    the search computes each filter setting once.
+    """
+    space.validate()
+    by_family: dict[str, list[Candidate]] = {f: [] for f in FAMILIES}
+    for kind in space.detectors:
+        for c in _grid(space, kind):
+            by_family[c.family].append(c)
+    families = [f for f in FAMILIES if by_family[f]]
+    total = sum(len(by_family[f]) for f in families)
+    if max_candidates is not None and max_candidates < 1:
+        raise TuneError(f"--max-candidates must be at least 1, got {max_candidates}")
+    chosen: list[Candidate] = []
+    if max_candidates is None or total <= max_candidates:
+        for f in families:
+            chosen += by_family[f]
+    else:
+        rng = np.random.default_rng(seed)
+        budget = max_candidates
+        remaining = sorted(families, key=lambda f: len(by_family[f]))
+        while remaining:
+            share = budget // len(remaining)
+            f = remaining.pop(0)
+            pool = by_family[f]
+            take = min(len(pool), max(share, 1 if budget > 0 else 0))
+            idx = np.sort(rng.choice(len(pool), size=take, replace=False)) if take < len(pool) else np.arange(len(pool))
+            chosen += [pool[i] for i in idx]
+            budget -= take
+    chosen.sort(key=lambda c: (str(c.signal_key), c.kind))
+    return chosen
+
+
+def parse_list(text: str | Sequence, cast=float, option: str = "option") -> list:
+    """``"a,b,c"`` -> list of ``cast`` values; TuneError naming the option on bad text."""
+    if not isinstance(text, str):
+        return [cast(v) for v in text]
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    try:
+        return [cast(s) for s in items]
+    except ValueError:
+        raise TuneError(f"{option}: cannot read {text!r} as a comma-separated list of numbers") from None

@@ -1,0 +1,85 @@
+"""The summary ``arcollide tune`` prints for people (``--json`` prints the dict itself)."""
+
+from __future__ import annotations
+
+from arcollide.tune.data import TORQUE_BIN_NAMES
+
+
+def _f(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _line(name: str, fig: dict | None) -> str:
+    if fig is None:
+        return f"  {name:<22} (not available)"
+    d = fig["delay_ms"]
+    return (f"  {name:<22} recall {_f(fig['recall'], '.3f'):>5} ({fig['detected']}/{fig['collisions']})  "
+            f"FA {fig['false_alarms']:>3} in {fig['free_motion_s'] / 60:.1f} min ({_f(fig['false_alarms_per_hour'], '.2f')}/h)  "
+            f"delay ms median {_f(d['median'], '.1f')} p95 {_f(d['p95'], '.1f')}")
+
+
+def _bins(name: str, fig: dict | None) -> str:
+    if fig is None:
+        return ""
+    parts = []
+    for b in TORQUE_BIN_NAMES:
+        e = fig["recall_by_peak_tau_ext"].get(b)
+        if e and e["collisions"]:
+            parts.append(f"{b} N m: {e['detected']}/{e['collisions']}")
+        else:
+            parts.append(f"{b} N m: -")
+    return f"  {name:<22} " + "  ".join(parts)
+
+
+def _phases(name: str, fig: dict | None) -> str:
+    if fig is None:
+        return ""
+    parts = [f"{ph}: {e['detected']}/{e['collisions']}" for ph, e in sorted(fig["recall_by_phase"].items())]
+    return f"  {name:<22} " + "  ".join(parts)
+
+
+def format_summary(summary: dict) -> str:
+    """Text summary: selected detector, figures, recall by torque bin and phase, ablation."""
+    sel = summary["selected"]
+    c = sel["candidate"]
+    s = summary["search"]
+    lines = [
+        f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
+        f"({s['quiet_s'] / 60:.1f} min quiet time) in "
+        f"{sum(s['time_s'].values()):.1f} s",
+        f"selected: {c['kind']}  gain {c['gain']:g} 1/s  T {c['rate_filter_s']:g} s  standstill {c['standstill']}  "
+        f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s  debounce {c['debounce']}  "
+        f"rise {c['rise']:g}  safety margin {sel['safety_margin']:g} (x{sel['threshold_factor']:.3g} after check)",
+        "thresholds: " + "; ".join(f"{k}: " + ", ".join(f"{v:.3g}" for v in t.values()) for k, t in sel["thresholds"].items()),
+        "figures:",
+        _line("training", sel["training"]),
+        _line("leave-one-log-out", sel["cross_validation"]),
+        _line("held-out", sel["holdout"]),
+    ]
+    diff = sel.get("cv_minus_training")
+    if diff:
+        lines.append(f"  cross-validated minus training: recall {_f(diff['recall'], '+.3f')}, "
+                     f"FA/h {_f(diff['false_alarms_per_hour'], '+.2f')}, "
+                     f"median delay {_f(diff['delay_ms_median'], '+.1f')} ms")
+    diff = sel.get("holdout_minus_training")
+    if diff:
+        lines.append(f"  held-out minus training: recall {_f(diff['recall'], '+.3f')}, "
+                     f"FA/h {_f(diff['false_alarms_per_hour'], '+.2f')}, "
+                     f"median delay {_f(diff['delay_ms_median'], '+.1f')} ms")
+    lines.append("recall by peak external joint torque:")
+    for name, key in (("training", "training"), ("leave-one-log-out", "cross_validation"), ("held-out", "holdout")):
+        if sel[key] is not None:
+            lines.append(_bins(name, sel[key]))
+    lines.append("recall by motion phase at onset:")
+    for name, key in (("training", "training"), ("leave-one-log-out", "cross_validation"), ("held-out", "holdout")):
+        if sel[key] is not None:
+            lines.append(_phases(name, sel[key]))
+    best = sel["holdout"] or sel["cross_validation"] or sel["training"]
+    lines.append(f"smallest external torque caught: {_f(best['smallest_caught_tau_ext'], '.3g')} N m; "
+                 f"largest missed: {_f(best['largest_missed_tau_ext'], '.3g')} N m")
+    which = "held-out" if sel["holdout"] else "leave-one-log-out"
+    lines.append(f"ablation (best of each family; figures {which}):")
+    for row in summary["ablation"]:
+        fig = row["holdout"] or row["cross_validation"]
+        lines.append(_line(row["family"], fig))
+    return "\n".join(l for l in lines if l)
