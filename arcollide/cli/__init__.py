@@ -24,6 +24,8 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("fit-model", "fit_model", "fit_model"),
     ("detect", "detect", "detect"),
     ("evaluate", "evaluate", "evaluate"),
+    ("tune", "tune", "tune"),
+    ("report", "report", "report"),
 ]
 
 
