@@ -1,0 +1,83 @@
+"""``arcollide report``: PDF/PNG pages of residuals, gating, friction and metrics."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+@click.command("report")
+@click.argument("logs", nargs=-1)
+@click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
+              type=click.Path(dir_okay=False), help="Robot model the detector runs with (URDF or DH TOML).")
+@click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
+              help="Friction TOML.")
+@click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
+              help="Detector TOML.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Output directory (report.pdf, one PNG per page, report.json).")
+@click.option("--format", "formats", default="pdf,png", show_default=True, help="pdf, png or pdf,png.")
+@click.option("--sweeps", multiple=True,
+              help="Sweep logs for the friction pages, Fig. 3-5 (repeatable; files, directories, globs).")
+@click.option("--tune-summary", type=click.Path(dir_okay=False), default=None,
+              help="JSON summary of arcollide tune: its ablation rows go into the metrics table.")
+@click.option("--fit-model-summary", type=click.Path(dir_okay=False), default=None,
+              help="JSON summary of arcollide fit-model --summary: adds the nominal-vs-identified page.")
+@click.option("--baseline-detector", type=click.Path(dir_okay=False), default=None,
+              help="A second detector evaluated on the same logs as a comparison row "
+                   "(e.g. tuned with the nominal model).")
+@click.option("--baseline-robot", type=click.Path(dir_okay=False), default=None,
+              help="Robot model of --baseline-detector (default: the fit-model summary's nominal, else --robot).")
+@click.option("--tolerance", type=float, default=0.1, show_default=True,
+              help="A detection matches a label when start <= t <= end + tolerance [s].")
+@click.option("--max-zooms", type=int, default=8, show_default=True,
+              help="Zoom pages per log for collisions, and again for false alarms.")
+@click.option("--json", "as_json", is_flag=True, help="Print pages, files and metrics as JSON.")
+@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+def report(logs, robot_path, friction_path, detector_path, out_dir, formats, sweeps, tune_summary,
+           fit_model_summary, baseline_detector, baseline_robot, tolerance, max_zooms, as_json, jobs):
+    """Draw the report of LOGS (files, directories or globs) run through a detector.
+
+    A summary page (inputs with sha256, robot, friction, detector, metrics
+    with tune's ablation rows), the paper's figures reproduced from the data
+    (Fig. 1, 2, 3-5 with --sweeps, 8, 9), a fit-model page, and per log a
+    page of every joint's r, r' and velocity error plus a zoom page around
+    each collision and false alarm. Written atomically: on an error the
+    output directory is left as it was.
+    """
+    from pathlib import Path
+
+    from arcollide.errors import ReportError
+    from arcollide.logs import expand_log_paths
+    from arcollide.report import ReportInputs, build_report
+
+    if tolerance < 0:
+        raise ReportError(f"--tolerance must not be negative, got {tolerance}")
+    if max_zooms < 0:
+        raise ReportError(f"--max-zooms must not be negative, got {max_zooms}")
+    paths = expand_log_paths(list(logs)) if logs else []
+    sweep_paths = expand_log_paths(list(sweeps)) if sweeps else []
+    if not paths and not sweep_paths:
+        raise ReportError("no logs given: name LOGS and/or --sweeps")
+    base_robot = baseline_robot
+    if baseline_detector and not base_robot and fit_model_summary:
+        from arcollide.report.fitmodel_page import load_fit_model_summary
+
+        base_robot = load_fit_model_summary(fit_model_summary).get("robot")
+    inputs = ReportInputs(
+        logs=paths, robot=Path(robot_path), friction=Path(friction_path), detector=Path(detector_path),
+        sweeps=sweep_paths, tune_summary=Path(tune_summary) if tune_summary else None,
+        fit_model_summary=Path(fit_model_summary) if fit_model_summary else None,
+        baseline_detector=Path(baseline_detector) if baseline_detector else None,
+        baseline_robot=Path(base_robot) if base_robot else None, tolerance=tolerance,
+    )
+    result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
+    if as_json:
+        click.echo(json.dumps(result.as_dict(), indent=2, allow_nan=False))
+        return
+    click.echo(f"{len(result.pages)} pages in {result.seconds:.1f} s")
+    if result.pdf:
+        click.echo(f"wrote {result.pdf}")
+    if result.pngs:
+        click.echo(f"wrote {len(result.pngs)} PNGs in {result.out_dir}")

@@ -1,0 +1,161 @@
+"""The fit-model page: a held-apart log's residual with the nominal and the identified model.
+
+Reads the JSON summary ``arcollide fit-model --summary`` writes (its
+``robot`` is the nominal model, ``model_file`` the identified one,
+``holdout_logs`` the logs it did not fit on) and recomputes the collision-free
+momentum-observer residual r of one held-apart log with both models, with
+the observer gain fit-model itself used for its before/after figures.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from arcollide.errors import ReportError
+from arcollide.report import style
+from arcollide.report.decimate import DEFAULT_BUCKETS, minmax_decimate
+
+SETTLE_S = 1.0
+"""Observer start-up left out of the RMS/max figures, s (as fit-model)."""
+
+
+def load_fit_model_summary(path: str | Path) -> dict[str, Any]:
+    """The fit-model JSON summary; ReportError naming the file when it is not one."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ReportError(f"{path}: fit-model summary not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ReportError(f"{path}: not a fit-model JSON summary ({exc})") from None
+    if not isinstance(doc, dict) or "residual" not in doc or "joints" not in doc:
+        raise ReportError(f"{path}: not a fit-model summary (no 'residual' and 'joints'; "
+                          "write it with arcollide fit-model --summary FILE)")
+    return doc
+
+
+def _resolve(base: Path, p: str) -> Path:
+    path = Path(p)
+    if path.exists() or path.is_absolute():
+        return path
+    alt = base.parent / path
+    return alt if alt.exists() else path
+
+
+@dataclass
+class ModelResidual:
+    """Residual r (N m) of one log with two models, decimated for drawing."""
+
+    log_path: Path
+    joint_names: tuple[str, ...]
+    t_nominal: np.ndarray
+    r_nominal: np.ndarray
+    t_identified: np.ndarray
+    r_identified: np.ndarray
+    rms_nominal: np.ndarray
+    rms_identified: np.ndarray
+    max_nominal: np.ndarray
+    max_identified: np.ndarray
+    gain: float
+
+
+def model_residual(log_path: Path, nominal, identified, friction, gain: float,
+                   n_buckets: int = DEFAULT_BUCKETS) -> ModelResidual:
+    """Momentum-observer residual of one log with the nominal and the identified model.
+
+    Friction is the friction file's model of the measured velocity (as
+    fit-model's before/after figures); RMS and max leave out the first
+    :data:`SETTLE_S` seconds and any label windows.
+    """
+    from arcollide.detect.filters import momentum_observer, observer_input
+    from arcollide.detect.pipeline import prepare_log
+    from arcollide.logs import read_labels, read_log
+
+    log = read_log(log_path, robot=nominal)
+    labels = read_labels(log_path)
+    out = {}
+    for key, model in (("nominal", nominal), ("identified", identified)):
+        terms = prepare_log(log, model, friction)
+        u = observer_input(terms.tau_m, terms.friction_torque("velocity"), terms.coriolis_t, terms.gravity)
+        r = momentum_observer(terms.t, terms.p, u, np.full(model.n, gain))
+        keep = terms.t >= terms.t[0] + SETTLE_S
+        if labels is not None:
+            for a, b in zip(labels.start, labels.end):
+                keep &= ~((terms.t >= a - 0.5) & (terms.t <= b + 0.5))
+        quiet = r[keep] if keep.any() else r
+        tt, rr = minmax_decimate(terms.t, r, n_buckets)
+        out[key] = (tt, rr, np.sqrt(np.mean(quiet**2, axis=0)), np.abs(quiet).max(axis=0))
+    return ModelResidual(Path(log_path), tuple(nominal.joint_names), out["nominal"][0], out["nominal"][1],
+                         out["identified"][0], out["identified"][1], out["nominal"][2], out["identified"][2],
+                         out["nominal"][3], out["identified"][3], gain)
+
+
+def fit_model_inputs(summary: dict[str, Any], summary_path: Path, report_logs: list[Path]):
+    """(nominal path, identified path, held-apart log) named by a fit-model summary.
+
+    The held-apart log is the summary's first ``holdout_logs`` entry; without
+    one, a collision-free report log not among its ``fit_logs``.
+    """
+    nominal = summary.get("robot")
+    identified = summary.get("model_file")
+    if not nominal or not identified:
+        raise ReportError(f"{summary_path}: the fit-model summary names no 'robot' and 'model_file'")
+    nominal, identified = _resolve(summary_path, nominal), _resolve(summary_path, identified)
+    for p, what in ((nominal, "nominal robot"), (identified, "identified model")):
+        if not p.is_file():
+            raise ReportError(f"{summary_path}: its {what} {p} does not exist")
+    held = [_resolve(summary_path, p) for p in summary.get("holdout_logs") or []]
+    held = [p for p in held if p.is_file()]
+    if not held:
+        fitted = {Path(p).resolve() for p in summary.get("fit_logs") or []}
+        held = [p for p in report_logs if Path(p).resolve() not in fitted]
+    if not held:
+        raise ReportError(f"{summary_path}: no held-apart log to show (summary has no existing "
+                          "'holdout_logs' and every report log was fitted on)")
+    return nominal, identified, held[0]
+
+
+def _summary_lines(summary: dict[str, Any]) -> list[str]:
+    lines = []
+    pay = summary.get("payload") or {}
+    if "mass" in pay:
+        lines.append(f"payload {pay['mass']:.3f} kg (+/- {pay.get('mass_std', float('nan')):.3f} kg), "
+                     f"com {np.round(pay.get('com', [np.nan] * 3), 3).tolist()} m")
+    rotor = summary.get("rotor_inertia") or {}
+    if rotor:
+        lines.append("rotor inertia [kg m^2] identified / nominal: " + ", ".join(
+            f"{j} {v['identified']:.3g}/{v['nominal']:.3g}" for j, v in rotor.items()))
+    if "identified_parameters" in summary:
+        lines.append(f"{summary['identified_parameters']} of {summary.get('parameters')} parameters identified, "
+                     f"condition number {summary.get('condition_number', float('nan')):.3g}")
+    for item in summary.get("unidentified_key_parameters") or []:
+        lines.append(f"not identified: {item}")
+    return lines
+
+
+def fit_model_page(res: ModelResidual, summary: dict[str, Any], comparison: list[str] | None = None) -> Figure:
+    """One axis per joint: r with the nominal model (grey) and the identified model (blue)."""
+    n = len(res.joint_names)
+    fig = style.new_figure(style.PAGE_LANDSCAPE, layout=None)
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    style.grid_margins(fig, top=0.86, bottom=0.06)
+    for j, joint in enumerate(res.joint_names):
+        ax = axes[j]
+        ax.plot(res.t_nominal[:, j], res.r_nominal[:, j], color=style.NOMINAL_COLOR, lw=0.8,
+                label=f"nominal model: RMS {res.rms_nominal[j]:.3g}, max {res.max_nominal[j]:.3g} N m")
+        ax.plot(res.t_identified[:, j], res.r_identified[:, j], color=style.IDENTIFIED_COLOR, lw=0.8,
+                label=f"identified model: RMS {res.rms_identified[j]:.3g}, max {res.max_identified[j]:.3g} N m")
+        ax.set_ylabel(f"{joint}\nr [N m]", color=style.joint_color(j))
+        ax.legend(loc="upper right", fontsize=7, ncol=2)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_xlim(float(res.t_nominal[0, 0]), float(res.t_nominal[-1, 0]))
+    text = _summary_lines(summary) + (comparison or [])
+    fig.suptitle(f"fit-model: collision-free residual r of held-apart log {res.log_path.name}, nominal vs "
+                 f"identified model (observer gain {res.gain:g} 1/s)\n" + "\n".join(text), fontsize=10)
+    return fig

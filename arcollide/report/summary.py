@@ -1,0 +1,228 @@
+"""Summary pages: inputs and hashes, robot, friction, detector, metrics tables.
+
+Text pages are drawn as monospaced blocks (a table that reads like the CLI's
+output); long blocks continue on further pages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from arcollide.report import style
+
+LINES_PER_PAGE = 68
+
+
+@dataclass
+class MetricRow:
+    """One row of the metrics table.
+
+    Attributes
+    ----------
+    name : str
+        What was measured (``this detector``, ``ablation: residual``, ...).
+    source : str
+        Where the figures come from (``evaluated here on N logs``,
+        ``tune summary, held-out`` ...).
+    collisions, detected, false_alarms : int or None
+    recall : float or None
+    false_alarms_per_hour : float or None
+    delay_median_ms, delay_p95_ms : float or None
+    """
+
+    name: str
+    source: str
+    collisions: int | None = None
+    detected: int | None = None
+    false_alarms: int | None = None
+    recall: float | None = None
+    false_alarms_per_hour: float | None = None
+    delay_median_ms: float | None = None
+    delay_p95_ms: float | None = None
+
+    @classmethod
+    def from_metrics(cls, name: str, source: str, m) -> MetricRow:
+        """From a :class:`~arcollide.detect.metrics.LogMetrics`."""
+        d = m.delay_ms()
+        return cls(name, source, m.collisions, m.detected, m.false_alarms, m.recall, m.false_alarms_per_hour,
+                   d["median"], d["p95"])
+
+    @classmethod
+    def from_dict(cls, name: str, source: str, doc: Mapping[str, Any]) -> MetricRow:
+        """From an ``evaluate --json``-style mapping (``recall``, ``false_alarms_per_hour``, ``delay_ms``)."""
+        delay = doc.get("delay_ms") or {}
+        if not isinstance(delay, Mapping):
+            delay = {"median": delay}
+        return cls(name, source, _int(doc.get("collisions")), _int(doc.get("detected")),
+                   _int(doc.get("false_alarms")), _float(doc.get("recall")),
+                   _float(doc.get("false_alarms_per_hour")), _float(delay.get("median")), _float(delay.get("p95")))
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain JSON values."""
+        return dict(self.__dict__)
+
+
+def _int(v) -> int | None:
+    return None if v is None else int(v)
+
+
+def _float(v) -> float | None:
+    try:
+        return None if v is None else float(v)
+    except (TypeError, ValueError):
+        return None
+
+
+_METRIC_KEYS = ("recall", "false_alarms_per_hour", "delay_ms")
+_SET_KEYS = ("heldout", "held_out", "holdout", "test", "evaluation", "cv", "cross_validated",
+             "cross_validation", "validation", "training", "train")
+
+
+def _metric_blocks(entry: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any]]]:
+    """(set name, metrics mapping) pairs of one ablation entry, whatever nesting tune used."""
+    if any(k in entry for k in _METRIC_KEYS):
+        return [("", entry)]
+    out = []
+    for key in _SET_KEYS:
+        sub = entry.get(key)
+        if isinstance(sub, Mapping):
+            sub = sub.get("totals", sub)
+            if any(k in sub for k in _METRIC_KEYS):
+                out.append((key, sub))
+    return out
+
+
+def ablation_rows(doc: Mapping[str, Any] | None, source: str) -> list[MetricRow]:
+    """Metric rows of the ``ablation`` part of a tune summary (or a detector's ``[training]``).
+
+    Accepts a list of entries (each with ``name``/``label``/``kind``) or a
+    mapping name -> entry; an entry holds the metrics directly or per set
+    (``heldout``, ``cv``, ``training``, ...), each becoming a row.
+    """
+    if not doc:
+        return []
+    abl = doc.get("ablation")
+    if abl is None:
+        return []
+    items: list[tuple[str, Mapping[str, Any]]] = []
+    if isinstance(abl, Mapping):
+        items = [(str(k), v) for k, v in abl.items() if isinstance(v, Mapping)]
+    elif isinstance(abl, Sequence):
+        for i, v in enumerate(abl):
+            if isinstance(v, Mapping):
+                items.append((str(v.get("name") or v.get("label") or v.get("kind") or f"row {i + 1}"), v))
+    rows = []
+    for name, entry in items:
+        for set_name, block in _metric_blocks(entry):
+            rows.append(MetricRow.from_dict(f"ablation: {name}", f"{source}{', ' + set_name if set_name else ''}", block))
+    return rows
+
+
+def _fmt(v, spec: str, none: str = "-") -> str:
+    return none if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def metrics_table(rows: Sequence[MetricRow]) -> list[str]:
+    """The metrics table as aligned text lines."""
+    head = (f"{'':<44} {'detected':>9} {'recall':>7} {'false':>6} {'FA/hour':>8} "
+            f"{'delay median':>13} {'p95':>7}  source")
+    lines = [head, f"{'':<44} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7}", "-" * 130]
+    for r in rows:
+        det = f"{r.detected}/{r.collisions}" if r.collisions is not None and r.detected is not None else "-"
+        lines.append(
+            f"{r.name[:44]:<44} {det:>9} {_fmt(r.recall, '.3f'):>7} {_fmt(r.false_alarms, 'd'):>6} "
+            f"{_fmt(r.false_alarms_per_hour, '.2f'):>8} {_fmt(r.delay_median_ms, '.1f'):>13} "
+            f"{_fmt(r.delay_p95_ms, '.1f'):>7}  {r.source}")
+    return lines
+
+
+def text_pages(title: str, lines: Sequence[str], lines_per_page: int = LINES_PER_PAGE,
+               fontsize: float = 8.0) -> list[Figure]:
+    """Monospaced text pages; a long block continues on the next page (titled 'continued')."""
+    pages = []
+    chunks = [lines[i:i + lines_per_page] for i in range(0, max(len(lines), 1), lines_per_page)] or [[]]
+    for k, chunk in enumerate(chunks):
+        fig = style.new_figure(style.PAGE_LANDSCAPE, layout=None)
+        fig.text(0.02, 0.975, title + (f" (continued, {k + 1}/{len(chunks)})" if k else ""), fontsize=14,
+                 weight="bold", va="top")
+        fig.text(0.02, 0.935, "\n".join(chunk), family="monospace", fontsize=fontsize, va="top")
+        pages.append(fig)
+    return pages
+
+
+def _per_joint_text(value, names) -> str:
+    if isinstance(value, Mapping):
+        return ", ".join(f"{j} {float(value[j]):.4g}" for j in names if j in value)
+    return f"{float(value):.4g} (every joint)" if not isinstance(value, str) else value
+
+
+def robot_lines(model) -> list[str]:
+    """Robot model: joints, gear ratio, rotor inertia, torque limits, link masses."""
+    lines = [f"model: {model.name}  ({model.where}), {model.n} joints"]
+    lines.append(f"  {'joint':<10} {'gear':>7} {'rotor inertia':>14} {'tau_max':>8} {'link mass':>10}")
+    lines.append(f"  {'':<10} {'ratio':>7} {'[kg m^2]':>14} {'[N m]':>8} {'[kg]':>10}")
+    for i, name in enumerate(model.joint_names):
+        lines.append(f"  {name:<10} {model.gear_ratio[i]:7.4g} {model.rotor_inertia[i]:14.4g} "
+                     f"{model.tau_max[i]:8.4g} {model.masses[i]:10.4g}")
+    return lines
+
+
+def friction_lines(friction, names) -> list[str]:
+    """Friction model per joint: name, parameters, fit RMS, speed range."""
+    lines = []
+    for name in names:
+        jf = friction.joints.get(name)
+        if jf is None:
+            lines.append(f"  {name:<10} (no friction entry)")
+            continue
+        params = ", ".join(f"{k}={v:.4g}" for k, v in jf.params.items())
+        lines.append(f"  {name:<10} {jf.model:<16} {params}")
+        lines.append(f"  {'':<10} fit RMS {jf.rms:.3g} N m, {jf.n_levels} speeds, "
+                     f"{jf.v_min:.3g}..{jf.v_max:.3g} rad/s, chosen by {jf.criterion}")
+    return lines
+
+
+def detector_lines(config, names) -> list[str]:
+    """Detector settings as text."""
+    g = config.gate
+    lines = [f"kind {config.kind}; criteria {', '.join(config.criteria)}; debounce {config.debounce} samples; "
+             f"refractory {config.refractory_s} s"]
+    if config.uses_observer:
+        lines.append(f"observer gain K_O [1/s]: {_per_joint_text(config.gain, names)}")
+        lines.append(f"rate filter T {config.rate_filter_s} s; standstill friction '{config.standstill}'"
+                     + (f", deadband {_per_joint_text(config.deadband, names)}" if config.standstill != "velocity" else ""))
+    units = {"rate": "N m/s", "residual": "N m", "torque": "N m"}
+    for crit, value in config.thresholds.items():
+        lines.append(f"threshold {crit} [{units[crit]}]: {_per_joint_text(value, names)}")
+    for crit, value in config.threshold_rise.items():
+        lines.append(f"threshold rise {crit} [{units[crit]} per rad/s^2]: {_per_joint_text(value, names)} "
+                     f"(source {config.rise_source}, hold {config.rise_hold_s} s)")
+    if g.kind == "none":
+        lines.append("gate: none")
+    elif g.kind == "velocity_error":
+        lines.append(f"gate: velocity error |dq_ref - dq| > {_per_joint_text(g.threshold, names)} rad/s, "
+                     f"hold {g.hold_s} s, {'per joint' if g.per_joint else 'whole arm'}, on {', '.join(g.applies_to)}")
+    else:
+        lines.append(f"gate: target acceleration > {_per_joint_text(g.accel_threshold, names)} rad/s^2"
+                     f"{' or target sign change' if g.sign_change else ''}, hold {g.hold_s} s, "
+                     f"{'per joint' if g.per_joint else 'whole arm'}, on {', '.join(g.applies_to)}")
+    return lines
+
+
+def label_lines(logs) -> list[str]:
+    """Every labelled collision with its outcome."""
+    lines = [f"  {'log':<22} {'#':>3} {'start [s]':>10} {'link':>4} {'peak tau_ext':>13} {'kind':<10} "
+             f"{'outcome':<22} note", f"  {'':<22} {'':>3} {'':>10} {'':>4} {'[N m]':>13}"]
+    for d in logs:
+        for i, r in enumerate(d.labels or []):
+            tau = r.get("peak_tau_ext")
+            out = f"detected, {r['delay_ms']:.0f} ms" if r.get("detected") else "MISSED"
+            lines.append(f"  {d.name[:22]:<22} {i + 1:>3} {r['start']:10.3f} {str(r.get('link', '-')):>4} "
+                         f"{_fmt(_float(tau), '.3g'):>13} {str(r.get('kind') or '-')[:10]:<10} {out:<22} "
+                         f"{str(r.get('note') or '')[:40]}")
+    return lines
