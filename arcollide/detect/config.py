@@ -12,6 +12,7 @@ for every joint)::
     refractory_s = 0.3           # crossings closer than this merge [s]
     isolation_fraction = 0.5     # joint counts for isolation above this x threshold
     isolation_window_s = 0.05    # residual looked at past the event end [s]
+    settle_s = 0.0               # no alarm in the first settle_s of a log (start-up) [s]
 
     [observer]
     gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
@@ -155,6 +156,7 @@ class DetectorConfig:
     refractory_s: float = 0.2
     isolation_fraction: float = 0.5
     isolation_window_s: float = 0.05
+    settle_s: float = 0.0
     provenance: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
@@ -234,6 +236,7 @@ class DetectorConfig:
         self._check_scalar("[detector] refractory_s", self.refractory_s)
         self._check_scalar("[detector] isolation_fraction", self.isolation_fraction, positive=True)
         self._check_scalar("[detector] isolation_window_s", self.isolation_window_s)
+        self._check_scalar("[detector] settle_s", self.settle_s)
         names = self.named_joints()
         for key, value in self._per_joint_items():
             if isinstance(value, Mapping) and names and set(value) != set(names):
@@ -386,6 +389,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             refractory_s=get(det, "refractory_s", 0.2),
             isolation_fraction=get(det, "isolation_fraction", 0.5),
             isolation_window_s=get(det, "isolation_window_s", 0.05),
+            settle_s=get(det, "settle_s", 0.0),
             provenance=dict(table("provenance")),
             training=dict(table("training")),
             source=source,
@@ -462,6 +466,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
             "refractory_s": config.refractory_s,
             "isolation_fraction": config.isolation_fraction,
             "isolation_window_s": config.isolation_window_s,
+            "settle_s": config.settle_s,
         },
         "observer": {
             "gain": config.gain,

@@ -437,6 +437,9 @@ def event_spans(signals: Signals, config: DetectorConfig) -> tuple[EventSpans, l
     """Event sample spans and the criteria (fast path for tuning: no event details)."""
     criteria = criteria_of(signals, config)
     alarm = alarm_mask(criteria)
+    if config.settle_s > 0 and signals.t.size:
+        # start-up: the observer starts at rest and the arm may still settle
+        alarm[: np.searchsorted(signals.t, signals.t[0] + config.settle_s, side="left")] = False
     return find_events(signals.t, alarm, config.debounce, config.refractory_s), criteria
 
 
