@@ -73,7 +73,7 @@ def test_fit_two_joints_json_and_plots(logs, tmp_path, capsys):
         assert {"model", "params", "rms", "r2", "n_plateaus", "points"} <= set(j)
         assert j["n_plateaus"] == 20 and len(j["points"]) == 10
         for p in j["points"]:
-            assert set(p) == {"v", "measured", "spread", "fitted"}
+            assert {"v", "measured", "spread", "fitted"} <= set(p)
             assert p["fitted"] == pytest.approx(evaluate(j["model"], j["params"], np.array([p["v"]]))[0])
         assert relative_rms_error(j["model"], j["params"], "stribeck", truth, 0.01, 1.5) < 0.03
         # The data were made with the model's own gravity.

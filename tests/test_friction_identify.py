@@ -62,7 +62,7 @@ def test_points_and_friction_file_entry(dip_log):
     a = fit_friction(dip_log, model="paper").joints["joint_2"]
     assert a.chosen == "paper" and a.criterion == "user"
     pts = a.points()
-    assert len(pts) == 10 and set(pts[0]) == {"v", "measured", "spread", "fitted"}
+    assert len(pts) == 10 and set(pts[0]) == {"v", "measured", "spread", "fitted", "raw"}
     for p in pts:
         assert p["fitted"] == pytest.approx(evaluate("paper", a.fit.params, np.array([p["v"]]))[0])
         true = evaluate("stribeck", DIP, np.array([p["v"]]))[0]
@@ -217,3 +217,38 @@ def test_target_that_is_never_constant_falls_back_to_measured_velocity(linear_lo
     report = find_plateaus(dataclasses.replace(linear_log, dq_ref=wobbly), "joint_2")
     assert len(report.plateaus) == 20
     assert all(np.isnan(p.target_speed) for p in report.plateaus)
+
+
+def test_position_normalization_moves_short_levels_to_the_reference_range():
+    # Friction with a 3 % position ripple on its Coulomb part; fast levels
+    # cover 1 rad, slow ones 0.04 rad around a spot where the ripple is high.
+    from arcollide.friction.symmetric import SpeedLevel, normalize_positions
+
+    def ripple(q):
+        return 1.0 + 0.03 * np.sin(4.0 * q + 1.3)
+
+    sigma2 = 3.0
+    levels, want = [], []
+    for v in SPEEDS:
+        half = 0.02 if v < 0.2 else 0.5
+        q = np.linspace(-half, half, max(5, int(2 * half / 0.01)))
+        g = evaluate("stribeck", {**DIP, "sigma2": 0.0}, np.array([v]))[0]
+        diff = g * ripple(q) + sigma2 * v
+        levels.append(SpeedLevel(speed=v, friction=float(diff.mean()), spread=float(diff.std()),
+                                 n_plateaus=2, n_bins=q.size, q=q, difference=diff,
+                                 half_sum=np.zeros_like(q), config=np.zeros((q.size, 1))))
+        ref = np.linspace(-0.5, 0.5, 1001)
+        want.append(g * ripple(ref).mean() + sigma2 * v)
+    before = np.array([lv.friction for lv in levels])
+    assert normalize_positions(levels, sigma2)
+    after = np.array([lv.friction for lv in levels])
+    want = np.array(want)
+    slow = SPEEDS < 0.2
+    assert np.max(np.abs(before[slow] / want[slow] - 1)) > 0.015  # the bias is there
+    np.testing.assert_allclose(after, want, rtol=0.003)
+    assert all(lv.raw_friction == b for lv, b in zip(levels, before))
+
+
+def test_position_normalization_leaves_equal_ranges_alone(dip_log):
+    a = fit_friction(dip_log).joints["joint_2"]
+    assert all(lv.position_factor == 1.0 and lv.raw_friction == lv.friction for lv in a.levels)

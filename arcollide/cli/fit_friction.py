@@ -38,13 +38,16 @@ def _split_joints(value: str | None) -> list[str] | None:
               help="Shortest usable plateau after dropping transients, s.")
 @click.option("--settle", type=float, default=None,
               help="Transient dropped at each plateau start, s (default max(0.1 s, 10 %)).")
+@click.option("--position-normalization/--no-position-normalization", default=True, show_default=True,
+              help="Move levels that cover a short position range onto the wide levels' range "
+                   "(removes position-dependent friction bias).")
 @click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None,
               help="Directory for per-joint figures (sweep, friction, gravity PNGs).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--jobs", type=int, default=1, show_default=True,
               help="Worker processes (0: one per core).")
 def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, segments_path,
-                 min_plateau, settle, plots_dir, as_json, jobs):
+                 min_plateau, settle, position_normalization, plots_dir, as_json, jobs):
     """Identify joint friction from sweep LOGS (files, directories or globs).
 
     Each swept joint moves back and forth at several constant speeds while the
@@ -75,7 +78,8 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
     else:
         loaded = [read_log(p, robot=robot) for p in paths]
     segments = read_segments_csv(segments_path) if segments_path else None
-    settings = FitSettings(segment=SegmentOptions(settle=settle, min_duration=min_plateau))
+    settings = FitSettings(segment=SegmentOptions(settle=settle, min_duration=min_plateau),
+                           normalize_positions=position_normalization)
     result = run(
         loaded, joints=joint_list, model=model, robust=robust, criterion=criterion,
         segments=segments, gravity=robot_gravity(robot), settings=settings,
@@ -102,9 +106,11 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
     else:
         for name, a in result.joints.items():
             fit = a.fit
+            paper = a.fits.get("paper")
             click.echo(
                 f"{name}: {a.chosen} ({a.criterion})  RMS {fit.rms:.3g} N m  R^2 {fit.r2:.4f}  "
-                f"{len(a.levels)} speeds / {a.n_plateaus} plateaus  "
+                + (f"(paper model RMS {paper.rms:.3g} N m)  " if paper and a.chosen != "paper" else "")
+                + f"{len(a.levels)} speeds / {a.n_plateaus} plateaus  "
                 f"{a.speeds.min():.3g}..{a.speeds.max():.3g} rad/s"
                 + (f"  gravity check RMS {a.gravity.rms:.3g} N m" if a.gravity is not None else "")
             )

@@ -32,7 +32,7 @@ from arcollide.friction.segment import (
     SegmentReport,
     find_plateaus,
 )
-from arcollide.friction.symmetric import SpeedLevel, pair_levels
+from arcollide.friction.symmetric import SpeedLevel, normalize_positions, pair_levels
 from arcollide.logs.jointlog import JointLog
 
 # gravity(joint_names, q) -> g: q and g of shape (m, n), columns named by
@@ -145,11 +145,16 @@ class JointAnalysis:
         return int(sum(lv.n_plateaus for lv in self.levels))
 
     def points(self) -> list[dict[str, float]]:
-        """``[{v, measured, spread, fitted}]`` per speed level (rad/s, N m)."""
+        """``[{v, measured, spread, fitted, raw}]`` per speed level (rad/s, N m).
+
+        ``measured`` is the friction that was fitted; ``raw`` the plain mean
+        symmetric difference before position normalization (equal to
+        ``measured`` for levels that cover the reference range).
+        """
         fitted = self.fit.torque(self.speeds)
         return [
             {"v": float(lv.speed), "measured": float(lv.friction),
-             "spread": float(lv.spread), "fitted": float(y)}
+             "spread": float(lv.spread), "fitted": float(y), "raw": float(lv.raw_friction)}
             for lv, y in zip(self.levels, fitted)
         ]
 
@@ -230,6 +235,11 @@ class FitSettings:
     speed_gap: float = 0.15
     bin_width: float = 0.01
     min_overlap: float = 0.02
+    normalize_positions: bool = True
+
+
+def _friction(levels: Sequence[SpeedLevel]) -> np.ndarray:
+    return np.array([lv.friction for lv in levels])
 
 
 def _names(logs: Sequence[JointLog]) -> str:
@@ -327,9 +337,15 @@ def _analyse_joint(
             f"({2 * need} plateaus, one each way per speed)"
         )
     v = np.array([lv.speed for lv in levels])
-    f = np.array([lv.friction for lv in levels])
     try:
-        fits, chosen = fit_candidates(v, f, robust=settings.robust, criterion=settings.criterion)
+        fits, chosen = fit_candidates(v, _friction(levels), robust=settings.robust,
+                                      criterion=settings.criterion)
+        if settings.normalize_positions:
+            pick = settings.model or chosen
+            viscous = fits[pick].params[get_model(pick).viscous]
+            if normalize_positions(levels, viscous):
+                fits, chosen = fit_candidates(v, _friction(levels), robust=settings.robust,
+                                              criterion=settings.criterion)
     except FrictionError as exc:
         raise FrictionError(f"{where}: joint {joint}: {exc}") from None
     criterion = settings.criterion
@@ -520,7 +536,7 @@ def fit_friction(
         robust=robust or base.robust,
         criterion=criterion,
         segment=base.segment, speed_gap=base.speed_gap, bin_width=base.bin_width,
-        min_overlap=base.min_overlap,
+        min_overlap=base.min_overlap, normalize_positions=base.normalize_positions,
     )
     if joints is None:
         selected, unusable = _swept_joints(logs, st.segment)

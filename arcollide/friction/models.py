@@ -68,6 +68,8 @@ class FrictionModel:
         parameter; velocities in rad/s, rates in s/rad.
     formula : str
         The expression, for documentation and reports.
+    viscous : str
+        Name of the viscous coefficient (N m s/rad).
     """
 
     name: str
@@ -76,6 +78,7 @@ class FrictionModel:
     nonlinear: tuple[str, ...]
     nonlinear_bounds: dict[str, tuple[float, float, bool]]
     formula: str
+    viscous: str
     _basis: Basis
     _static: Callable[[Mapping[str, float]], float]
     # Linear inequality constraints A @ theta >= 0 on the linear parameters,
@@ -157,6 +160,7 @@ MODELS: dict[str, FrictionModel] = {
         nonlinear=("c",),
         nonlinear_bounds={"c": (0.1, 500.0, True)},
         formula="sign(v) (a + b exp(-c |v|)) + d v",
+        viscous="d",
         _basis=_paper_basis,
         _static=lambda p: float(p["a"]) + float(p["b"]),
         # a >= 0, a + b >= 0 (breakaway), d >= 0.
@@ -170,6 +174,7 @@ MODELS: dict[str, FrictionModel] = {
         nonlinear=(),
         nonlinear_bounds={},
         formula="Fc sign(v) + sigma2 v",
+        viscous="sigma2",
         _basis=_cv_basis,
         _static=lambda p: float(p["Fc"]),
         constraint_rows=((1.0, 0.0), (0.0, 1.0)),
@@ -181,6 +186,7 @@ MODELS: dict[str, FrictionModel] = {
         nonlinear=("vs", "delta"),
         nonlinear_bounds={"vs": (0.002, 2.0, True), "delta": (0.5, 3.0, False)},
         formula="sign(v) (Fc + (Fs - Fc) exp(-(|v|/vs)^delta)) + sigma2 v",
+        viscous="sigma2",
         _basis=_stribeck_basis,
         _static=lambda p: float(p["Fs"]),
         constraint_rows=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
@@ -193,6 +199,7 @@ MODELS: dict[str, FrictionModel] = {
         nonlinear=("vt",),
         nonlinear_bounds={"vt": (1e-4, 0.5, True)},
         formula="Fc tanh(v / vt) + sigma2 v",
+        viscous="sigma2",
         _basis=_sigmoid_basis,
         _static=lambda p: float(p["Fc"]),
         constraint_rows=((1.0, 0.0), (0.0, 1.0)),

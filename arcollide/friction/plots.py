@@ -109,6 +109,13 @@ def plot_friction_curve(
                     label="measured (tau+ - tau-)/2 ± spread")
         ax.axhline(0.0, color="0.7", lw=0.8)
         ax.axvline(0.0, color="0.7", lw=0.8)
+    raw = np.array([lv.raw_friction for lv in analysis.levels])
+    moved = np.abs(raw - f) > 1e-12
+    if moved.any():
+        vr, fr = v[moved], raw[moved]
+        if xscale != "log":
+            vr, fr = np.concatenate([-vr[::-1], vr]), np.concatenate([-fr[::-1], fr])
+        ax.plot(vr, fr, "x", color="0.45", ms=5, label="before position normalization")
     if candidates:
         for name, fit in analysis.fits.items():
             if name == analysis.chosen:

@@ -52,6 +52,12 @@ class SpeedLevel:
         Half-sum per bin (gravity estimate), N m.
     config : ndarray, shape (m, n)
         Full arm configuration of each bin (others at their held positions), rad.
+    raw_friction : float
+        ``friction`` before position normalization (see
+        :func:`normalize_positions`), N m; equal to it where none was applied.
+    position_factor : float
+        ``1 + mean relative friction ripple`` over this level's positions
+        against the reference range (1.0: not normalized).
     """
 
     speed: float
@@ -63,6 +69,17 @@ class SpeedLevel:
     difference: np.ndarray
     half_sum: np.ndarray
     config: np.ndarray
+    raw_friction: float = float("nan")
+    position_factor: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.raw_friction):
+            self.raw_friction = self.friction
+
+    @property
+    def position_range(self) -> float:
+        """Width of the covered position range, rad."""
+        return float(self.q.max() - self.q.min()) if self.q.size else 0.0
 
 
 @dataclass
@@ -234,3 +251,96 @@ def pair_levels(
         )
     report.levels.sort(key=lambda lv: lv.speed)
     return report
+
+
+def normalize_positions(
+    levels: Sequence[SpeedLevel],
+    viscous: float,
+    wide_fraction: float = 0.5,
+    min_reference_range: float = 0.2,
+    bin_width: float = 0.01,
+    smooth_bins: int = 5,
+    max_factor: float = 0.2,
+) -> bool:
+    """Put levels that cover a short position range on the wide levels' reference.
+
+    Friction of a real joint changes a little with position (a harmonic drive
+    rubs harder at some wave-generator angles), and sweeps often cover a short
+    range at low speed to stay short. A slow level then measures friction at
+    one spot while the fast levels average over a wide range, which bends the
+    fitted curve. The wide levels show the position profile: their per-bin
+    symmetric difference relative to the level's Coulomb part ``f - viscous v``
+    gives ``1 + r(q)``, pooled over wide levels and smoothed. Each short level's
+    Coulomb part is divided by the profile's mean over its positions, i.e.
+    moved to the mean over the reference range; the viscous part is kept.
+
+    Parameters
+    ----------
+    levels : sequence of SpeedLevel
+        Levels of one joint; modified in place (``friction``,
+        ``raw_friction``, ``position_factor``).
+    viscous : float
+        Viscous coefficient of a preliminary fit, N m s/rad.
+    wide_fraction : float
+        Levels covering at least this fraction of the widest range are the
+        reference; the others are normalized.
+    min_reference_range : float
+        No normalization when the widest range is shorter, rad.
+    bin_width : float
+        Profile resolution, rad.
+    smooth_bins : int
+        Moving-average width of the profile, bins.
+    max_factor : float
+        Largest relative correction applied; a larger one is not trusted and
+        the level is left as measured.
+
+    Returns
+    -------
+    bool
+        Whether any level was normalized.
+    """
+    if not levels:
+        return False
+    widest = max(lv.position_range for lv in levels)
+    if widest < min_reference_range:
+        return False
+    wide = [lv for lv in levels if lv.position_range >= wide_fraction * widest]
+    narrow = [lv for lv in levels if lv.position_range < wide_fraction * widest]
+    if len(wide) < 2 or not narrow:
+        return False
+    qs, rel = [], []
+    for lv in wide:
+        coulomb = lv.raw_friction - viscous * lv.speed
+        # A level that is nearly all viscous says little about the ripple.
+        if coulomb < 0.2 * abs(lv.raw_friction):
+            continue
+        qs.append(lv.q)
+        rel.append((lv.difference - lv.raw_friction) / coulomb)
+    if len(qs) < 2:
+        return False
+    q = np.concatenate(qs)
+    r = np.concatenate(rel)
+    edges = np.arange(q.min(), q.max() + bin_width, bin_width)
+    nb = max(1, edges.size - 1)
+    k = np.clip(np.searchsorted(edges, q, side="right") - 1, 0, nb - 1)
+    count = np.bincount(k, minlength=nb)
+    total = np.bincount(k, weights=r, minlength=nb)
+    ok = count > 0
+    centres = (0.5 * (edges[:-1] + edges[1:]))[:nb][ok]
+    profile = total[ok] / count[ok]
+    if profile.size >= smooth_bins:
+        pad = smooth_bins // 2
+        profile = np.convolve(np.pad(profile, pad, mode="edge"), np.ones(smooth_bins) / smooth_bins,
+                              mode="valid")[: centres.size]
+    changed = False
+    for lv in narrow:
+        if lv.q.min() < centres.min() or lv.q.max() > centres.max():
+            continue
+        c = float(np.mean(np.interp(lv.q, centres, profile)))
+        if abs(c) > max_factor:
+            continue
+        coulomb = lv.raw_friction - viscous * lv.speed
+        lv.friction = coulomb / (1.0 + c) + viscous * lv.speed
+        lv.position_factor = 1.0 + c
+        changed = True
+    return changed
