@@ -97,3 +97,18 @@ def test_criteria_gate_and_event_description():
     assert events == [{"t": t[51], "joints": ["b"], "signal": "rate", "peak": 5.0, "link": 1, "t_end": t[59]}]
     # without a per-joint scale: relative to the largest change of that event
     assert isolate_links(residual, spans, spans.end + 30, fraction=0.5) == [1]
+
+
+def test_gates_across_chunk_boundaries():
+    n = 70_000
+    t = np.arange(n) * 1e-3
+    ref = np.ones((n, 2))
+    ref[65_536:, 0] = -1.0  # reversal exactly at a chunk boundary
+    ref[65_535:, 1] = 0.0  # stop one sample before it
+    g = gates.target_gate(t, ref, accel_threshold=np.inf, hold_s=0.0, per_joint=True)
+    assert np.flatnonzero(g[:, 0]).tolist() == [65_536]
+    assert np.flatnonzero(g[:, 1]).tolist() == [65_535]
+    dq = ref.copy()
+    dq[65_530:65_540, 1] += 0.2
+    v = gates.velocity_error_gate(t, ref, dq, 0.1, hold_s=0.0)
+    assert np.flatnonzero(v).tolist() == list(range(65_530, 65_540))

@@ -191,3 +191,14 @@ def test_derivative_uses_actual_steps():
     t = np.array([0.0, 0.1, 0.3, 0.35])
     x = 2.0 * t
     assert np.allclose(filters.derivative(t, x), 2.0)
+
+
+def test_observer_and_rate_into_reused_buffers(rough_log):
+    t, p, u = rough_log
+    r_new, rate_new = filters.observer_and_rate(t, p, u, GAINS, 0.01)
+    bufs = (np.full(p.shape, np.nan), np.full(p.shape, np.nan))
+    r, rate = filters.observer_and_rate(t, p, u, GAINS, 0.01, out=bufs)
+    assert r is bufs[0] and rate is bufs[1]
+    assert np.array_equal(r, r_new) and np.array_equal(rate, rate_new)
+    with pytest.raises(ValueError):
+        filters.observer_and_rate(t, p, u, GAINS, 0.01, out=(bufs[0][:-1], bufs[1]))

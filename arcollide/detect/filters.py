@@ -114,8 +114,12 @@ class _Scan:
         self.rows = block * max(1, _CHUNK_ROWS // block)
         self.y = np.broadcast_to(np.asarray(y0, dtype=np.float64), (n,)).copy()
 
-    def step(self, h: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Advance over ``len(b)`` (at most ``self.rows``) steps of lengths ``h`` [s]."""
+    def step(self, h: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Advance over ``len(b)`` (at most ``self.rows``) steps of lengths ``h`` [s].
+
+        ``out`` (contiguous, shape of ``b``), when given, receives the states
+        (saves a copy) and is returned.
+        """
         m, n = b.shape
         length = self.block
         nb = -(-m // length)
@@ -131,7 +135,10 @@ class _Scan:
             span = np.broadcast_to(span, (nb, n)).copy()
             c[bad] = 0.0  # solved below by a loop
         scale = np.exp(c)  # 1 / prod(a) inside the block
-        y = b.reshape(nb, length, n) * scale
+        if out is not None and not pad and out.flags.c_contiguous:
+            y = np.multiply(b.reshape(nb, length, n), scale, out=out.reshape(nb, length, n))
+        else:
+            y = b.reshape(nb, length, n) * scale
         np.cumsum(y, axis=1, out=y)
         # y_l = (carry + cumsum_l) / scale_l: the block's zero-start end state
         # feeds the carry scan, then one add and one divide finish the block
@@ -158,9 +165,12 @@ class _Scan:
         else:
             y += carry[:, None, :]
             y /= scale
-        out = y.reshape(nb * length, n)[:m]
-        self.y = out[-1].copy()
-        return out
+        states = y.reshape(nb * length, n)[:m]
+        self.y = states[-1].copy()
+        if out is not None and not np.shares_memory(states, out):
+            out[...] = states
+            return out
+        return states
 
 
 def linear_recurrence(
@@ -318,7 +328,7 @@ def observer_input(
     return tau_m - tau_f + coriolis_t - gravity
 
 
-def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
+def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate, out=None):
     """Observer (and optionally the filtered rate), chunk by chunk over the log.
 
     One pass over the data keeps every temporary in cache: per chunk the
@@ -329,23 +339,40 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
     u = np.asarray(u, dtype=np.float64)
     n = p.shape[1]
     gains = np.broadcast_to(np.asarray(gains, dtype=np.float64), (n,))
-    r = np.empty((t.size, n))
+    if out is not None:
+        # caller's buffers (tuning reruns the filters many times: reusing
+        # memory saves the page faults of fresh arrays)
+        r, rate = out
+        if r.shape != (t.size, n) or not r.flags.c_contiguous or (
+            with_rate and (rate is None or rate.shape != (t.size, n) or not rate.flags.c_contiguous)
+        ):
+            raise ValueError(f"out buffers must be C-contiguous arrays of shape {(t.size, n)}")
+        if with_rate:
+            rate[0] = 0.0
+    else:
+        r = np.empty((t.size, n))
+        rate = np.empty((t.size, n)) if with_rate else None
+        if with_rate:
+            rate[0] = 0.0
     r[0] = r0
-    rate = np.zeros((t.size, n)) if with_rate else None
     if t.size < 2:
         return r, rate
     h = np.diff(t)
-    obs = _Scan(n, gains, _block_length(h, float(gains.max())), r[0])
+    k_max = float(gains.max())
     if with_rate:
         tc = np.broadcast_to(np.asarray(time_constant, dtype=np.float64), (n,))
         if np.any(tc < 0) or not np.all(np.isfinite(tc)):
             raise ValueError(f"time constant must be finite and >= 0, got {tc}")
         filtered = tc > 0.0
         k_lp = 1.0 / np.where(filtered, tc, 1.0)
-        k_max = float(k_lp[filtered].max()) if filtered.any() else 1.0
-        lp = _Scan(n, k_lp, _block_length(h, k_max), 0.0)
-        # one chunk of the observer must be one call of the low-pass scan
-        lp.rows = max(lp.rows, obs.rows)
+        if filtered.any():
+            k_max = max(k_max, float(k_lp[filtered].max()))
+    # one block length for both scans (the faster pole sets it), so a chunk
+    # of the observer is exactly one call of the low-pass scan
+    block = _block_length(h, k_max)
+    obs = _Scan(n, gains, block, r[0])
+    if with_rate:
+        lp = _Scan(n, k_lp, block, 0.0)
         raw_prev = np.zeros(n)
     for s in range(0, h.size, obs.rows):
         e = min(h.size, s + obs.rows)
@@ -365,8 +392,7 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
         du *= 0.5 * (w1 - w0)
         b = one_minus_a * tau_raw
         b += du
-        r_c = obs.step(hc, b)
-        r[s + 1 : e + 1] = r_c
+        r_c = obs.step(hc, b, out=r[s + 1 : e + 1])
         if not with_rate:
             continue
         # raw rate at the samples ending each interval: K (tau_raw - r)
@@ -381,23 +407,11 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate):
         b_lp = v1 * raw
         b_lp[1:] += v0[1:] * raw[:-1]
         b_lp[0] += v0[0] * raw_prev
-        y = _step_in_pieces(lp, hc, b_lp)
+        y = lp.step(hc, b_lp, out=rate[s + 1 : e + 1])
         if not filtered.all():
             y[:, ~filtered] = raw[:, ~filtered]
-        rate[s + 1 : e + 1] = y
         raw_prev = raw[-1].copy()
     return r, rate
-
-
-def _step_in_pieces(scan: _Scan, h: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``scan.step`` over any number of rows (its chunk size may be smaller)."""
-    if b.shape[0] <= scan.rows:
-        return scan.step(h, b)
-    out = np.empty_like(b)
-    for s in range(0, b.shape[0], scan.rows):
-        e = min(b.shape[0], s + scan.rows)
-        out[s:e] = scan.step(h[s:e], b[s:e])
-    return out
 
 
 def momentum_observer(
@@ -448,14 +462,17 @@ def observer_and_rate(
     gains: np.ndarray | float,
     time_constant: np.ndarray | float,
     r0: np.ndarray | float = 0.0,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residual r and filtered rate residual r' in one pass (see the two functions).
 
     Parameters are those of :func:`momentum_observer` and
-    :func:`rate_residual`. Returns ``(r, rate)``, both (N, n), in N m and
-    N m/s; identical to calling the two separately, about twice as fast.
+    :func:`rate_residual`; ``out`` optionally gives two C-contiguous (N, n)
+    buffers to fill (reused across calls by tuning). Returns ``(r, rate)``,
+    both (N, n), in N m and N m/s; identical to calling the two separately,
+    about twice as fast.
     """
-    return _observer_chunks(t, p, u, gains, time_constant, r0, with_rate=True)
+    return _observer_chunks(t, p, u, gains, time_constant, r0, with_rate=True, out=out)
 
 
 def raw_disturbance(t: np.ndarray, p: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -151,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     gains = np.full(p.shape[1], 50.0)
     t_obs = median_time(lambda: filters.observer_and_rate(t, p, u, gains, 0.01), args.repeats)
     t_all = median_time(lambda: detector_steps(t, p, u, dq, dq_ref, acc), args.repeats)
+    buffers = (np.empty_like(p), np.empty_like(p))
+    t_reuse = median_time(lambda: filters.observer_and_rate(t, p, u, gains, 0.01, out=buffers), args.repeats)
 
     m = min(20_000, n)
     sl = slice(0, m)
@@ -161,13 +163,14 @@ def main(argv: list[str] | None = None) -> int:
     err = max(np.abs(r_fast - r_ref).max() / np.abs(r_ref).max(),
               np.abs(rate_fast - rate_ref).max() / np.abs(rate_ref).max())
 
-    cpu_obs, cpu_all = CPU_TIMES[0], CPU_TIMES[1]
+    cpu_obs, cpu_all, cpu_reuse = CPU_TIMES[0], CPU_TIMES[1], CPU_TIMES[2]
     print(f"load average before the run: {load[0]:.1f} (1 min) on {os.cpu_count()} cores "
           "(other processes inflate wall time; CPU time of this process shown too)")
     print(f"observer + filtered rate residual:               {t_obs:7.3f} s wall, {cpu_obs:.3f} s CPU "
           f"(median of {args.repeats})")
     print(f"observer + rate + gate + thresholds + events:    {t_all:7.3f} s wall, {cpu_all:.3f} s CPU "
           f"(median of {args.repeats})")
+    print(f"observer + rate into reused buffers (tuning):    {t_reuse:7.3f} s wall, {cpu_reuse:.3f} s CPU")
     print(f"baseline per-sample loop, observer + rate:       {t_ref:7.1f} s "
           f"(timed on {m} samples: {t_ref_slice:.3f} s, scaled x{(n - 1) / (m - 1):.0f})")
     print(f"speed-up vs per-sample loop: observer + rate x{t_ref / t_obs:.0f}, "
