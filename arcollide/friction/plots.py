@@ -70,7 +70,7 @@ def plot_sweep_position(ax: Axes, analysis: JointAnalysis) -> None:
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{analysis.joint} position [rad]")
     ax.set_title(f"{analysis.joint}: sweep position ({len(analysis.plateaus)} plateaus)")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.grid(True, alpha=0.3)
 
 
