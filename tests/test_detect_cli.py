@@ -211,6 +211,10 @@ def test_log_without_target_and_labels_outside_log(setup, capsys, tmp_path):
     common = ["--robot", ROBOT, "--friction", root / "friction.toml"]
     code, _, err = run_cli(["detect", no_target, *common, "--detector", root / "rate.toml"], capsys)
     assert code == 2 and "gate 'velocity_error' needs the target velocity" in err and "dq_ref" in err
+    bag = tmp_path / "no_target.mcap"
+    write_log(_make_log(model, fr, seed=5, with_target=False), bag)
+    code, _, err = run_cli(["detect", bag, *common, "--detector", root / "rate.toml"], capsys)
+    assert code == 2 and "gate 'velocity_error'" in err and "topic /joint_commands" in err
     # the same log is fine for a detector that needs no target
     code, _, _ = run_cli(["detect", no_target, *common, "--detector", root / "residual.toml"], capsys)
     assert code == 0

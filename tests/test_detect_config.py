@@ -75,7 +75,7 @@ def test_target_needed_names_gate_and_topic():
                      model=None, friction=None)
     cfg = DetectorConfig(kind="rate", thresholds={"rate": 1.0}, gate=GateSettings(kind="target"))
     assert cfg.target_reason() == "gate 'target'"
-    with pytest.raises(DetectError, match=r"gate 'target' needs the target velocity.*topic /arm/commands"):
+    with pytest.raises(DetectError, match=r"gate 'target' needs the target velocity.*topic /arm/commands, which carries no target velocity"):
         terms.require_target(cfg.target_reason())
     # a gate that applies to no criterion of the kind needs nothing
     assert DetectorConfig(kind="residual", thresholds={"residual": 1.0}, gate=GateSettings(kind="target")).target_reason() == ""

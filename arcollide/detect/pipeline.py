@@ -43,10 +43,11 @@ def _log_where(log) -> str:
 def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
     topic = metadata.get("target_topic")
     if topic:
-        return f"topic {topic}"
+        return f"topic {topic}, which carries no target velocity"
     if source is not None and source.suffix.lower() in (".csv", ".parquet"):
         return "columns dq_ref_<joint>"
-    return "topic /joint_commands"
+    return ("topic /joint_commands or a single control_msgs/JointTrajectoryControllerState topic; "
+            "none in the bag")
 
 
 def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarray:
