@@ -44,6 +44,8 @@ DEFAULT_ROBOT = "configs/ar10.toml"
               help="An event matches a label when start <= t <= end + tolerance [s].")
 @click.option("--refractory", type=float, default=0.2, show_default=True,
               help="Crossings closer than this merge into one event [s].")
+@click.option("--settle", type=float, default=0.5, show_default=True,
+              help="Start-up time of each log without alarms (observer at rest, arm settling) [s].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
 @click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
@@ -51,7 +53,7 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
          velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, max_candidates,
-         tolerance, refractory, seed, jobs, summary_path, as_json):
+         tolerance, refractory, settle, seed, jobs, summary_path, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
@@ -91,6 +93,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         raise TuneError(f"--tolerance must not be negative, got {tolerance}")
     if refractory < 0:
         raise TuneError(f"--refractory must not be negative, got {refractory}")
+    if settle < 0:
+        raise TuneError(f"--settle must not be negative, got {settle}")
     if max_candidates < 1:
         raise TuneError(f"--max-candidates must be at least 1, got {max_candidates}")
     paths = expand_log_paths(list(logs))
@@ -99,7 +103,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     if overlap:
         raise TuneError(f"--holdout: {overlap[0]} is also a training log; held-out logs must be others")
     command = "arcollide tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else None
-    opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, max_candidates=max_candidates, seed=seed,
+    opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True)
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     write_result(result, out)

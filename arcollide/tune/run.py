@@ -56,6 +56,9 @@ class TuneOptions:
         An event matches a label when ``start <= t <= end + tolerance``, s.
     refractory_s : float
         Crossings closer than this merge into one event, s.
+    settle_s : float
+        Start-up time of each log without alarms (observer at rest, arm
+        settling), s; written to the detector.
     max_candidates : int or None
         Budget of candidates (families share it equally).
     seed : int
@@ -68,6 +71,7 @@ class TuneOptions:
 
     tolerance: float = 0.1
     refractory_s: float = 0.2
+    settle_s: float = 0.5
     max_candidates: int | None = 1000
     seed: int = 0
     jobs: int = 1
@@ -104,10 +108,10 @@ def _load_models(robot_path, friction_path):
 
 
 def _stats_worker(args) -> LogStatistics:
-    path, robot_path, friction_path, candidates, tolerance = args
+    path, robot_path, friction_path, candidates, tolerance, settle_s, after_s = args
     model, friction = _load_models(robot_path, friction_path)
     tlog = read_tune_log(Path(path), model, friction)
-    return log_statistics(tlog, candidates, tolerance)
+    return log_statistics(tlog, candidates, tolerance, settle_s, after_s)
 
 
 def _exact_worker(args) -> list[LogMetrics]:
@@ -129,11 +133,11 @@ class _LogSet:
     def __len__(self) -> int:
         return len(self.paths)
 
-    def statistics(self, candidates, tolerance, progress) -> list[LogStatistics]:
+    def statistics(self, candidates, tolerance, settle_s, after_s, progress) -> list[LogStatistics]:
         if self.logs is not None:
-            return parallel_map(lambda l: log_statistics(l, candidates, tolerance), self.logs, jobs=1,
-                                progress="tune: logs" if progress else None)
-        args = [(p, self.robot_path, self.friction_path, candidates, tolerance) for p in self.paths]
+            return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s), self.logs,
+                                jobs=1, progress="tune: logs" if progress else None)
+        args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s) for p in self.paths]
         return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
 
     def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
@@ -204,7 +208,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         best = next((s for s in scores if s.candidate.family == fam), None)
         if best is not None:
             picked.append((fam, best))
-    configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s) for _, s in picked]
+    configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s, opts.settle_s) for _, s in picked]
     factors = [1.0] * len(configs)
     # 1. training logs: exact figures; the run coupling across joints (debounce)
     #    can still let a false alarm through, so raise those thresholds
@@ -217,7 +221,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
             factors[i] *= 1.1
             s = picked[i][1]
             thr = {c: v * factors[i] for c, v in s.thresholds.items()}
-            configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s)
+            configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s)
     train_res = res
     # 2. leave one log out: thresholds from the others, figures on the one left out
     loo_cfgs: list[list[DetectorConfig]] = [[] for _ in range(len(train))]
@@ -230,7 +234,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
                 if thr is None:
                     continue
                 thr = {c: v * factors[i] for c, v in thr.items()}
-                loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s))
+                loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s))
                 loo_index[li].append(i)
         loo_res = train.exact(loo_cfgs, opts.tolerance, opts.progress)
     hold_res = holdout.exact([configs] * len(holdout), opts.tolerance, opts.progress) if holdout else None
@@ -273,7 +277,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         if not candidates:
             raise TuneError("every candidate of the search space needs the target velocity, and some training "
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
-    stats = train.statistics(candidates, opts.tolerance, opts.progress)
+    stats = train.statistics(candidates, opts.tolerance, opts.settle_s, opts.refractory_s, opts.progress)
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError("no collision-free time to set thresholds on: every training log is covered by its "
@@ -311,6 +315,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "seed": opts.seed,
             "tolerance_s": opts.tolerance,
             "refractory_s": opts.refractory_s,
+            "settle_s": opts.settle_s,
             "rise_source": "all",
             "quiet_s": quiet,
             "time_s": {"statistics": t_search - t_start, "scoring": t_scored - t_search,

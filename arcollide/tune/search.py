@@ -54,7 +54,7 @@ TORQUE_ACCEL_FILTER_S = 0.01
 
 
 def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, joint_names: Sequence[str],
-                 refractory_s: float = 0.2) -> DetectorConfig:
+                 refractory_s: float = 0.2, settle_s: float = 0.0) -> DetectorConfig:
     """The detector file of a candidate (thresholds per joint, N m or N m/s)."""
     names = list(joint_names)
     g = cand.gate
@@ -87,11 +87,12 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
         gate=gate,
         debounce=int(cand.debounce),
         refractory_s=float(refractory_s),
+        settle_s=float(settle_s),
     )
 
 
 def candidate_config(cand: Candidate, thresholds: dict[str, np.ndarray], joint_names: Sequence[str],
-                     refractory_s: float = 0.2) -> DetectorConfig:
+                     refractory_s: float = 0.2, settle_s: float = 0.0) -> DetectorConfig:
     """:class:`DetectorConfig` of a candidate with its per-joint thresholds.
 
     Parameters
@@ -102,8 +103,10 @@ def candidate_config(cand: Candidate, thresholds: dict[str, np.ndarray], joint_n
     joint_names : sequence of str
     refractory_s : float
         Crossings closer than this merge into one event, s.
+    settle_s : float
+        Start-up time without alarms, s.
     """
-    return _base_config(cand, thresholds, joint_names, refractory_s)
+    return _base_config(cand, thresholds, joint_names, refractory_s, settle_s)
 
 
 def needs_target(cand: Candidate) -> bool:
@@ -175,6 +178,7 @@ class LogStatistics:
     in_window: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     wt: np.ndarray = field(default_factory=lambda: np.zeros(0))
     duration_s: float = 0.0
+    settle_until: float = -np.inf
 
 
 def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dict[str, np.ndarray]:
@@ -197,7 +201,8 @@ def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dic
     return out
 
 
-def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: float = 0.1) -> LogStatistics:
+def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: float = 0.1,
+                   settle_s: float = 0.0, after_s: float = 0.0) -> LogStatistics:
     """Quiet maxima of every candidate and the label-window samples of one log.
 
     Parameters
@@ -208,6 +213,13 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         returns them), so each filter setting runs once.
     tolerance : float
         Matching tolerance after each label end, s (as ``evaluate``).
+    settle_s : float
+        Start-up time without alarms (the detector's ``settle_s``), s.
+    after_s : float
+        Time after ``end + tolerance`` also left out of the quiet time, s:
+        the arm's and the filters' response to the collision, which merges
+        into the collision's event when it comes within the refractory time
+        (the exact check raises thresholds where it does not).
     """
     terms = tlog.terms
     t = terms.t
@@ -219,6 +231,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     i1 = np.searchsorted(t, lab.end + tolerance, side="right")
     for a, b in zip(i0, i1):
         in_label[a:b] = True
+    excluded = in_label.copy()
+    for a, b in zip(i0, np.searchsorted(t, lab.end + tolerance + after_s, side="right")):
+        excluded[a:b] = True
     quiet_s = float(np.sum(np.diff(t)[~in_label[1:]])) if t.size > 1 else 0.0
     d_max = max((c.debounce for c in candidates), default=1)
     # window samples: a debounce lead-in before start, then [start, end + tol]
@@ -235,8 +250,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         ends=lab.end.copy(),
         seg=np.concatenate(seg_parts) if seg_parts else np.zeros(0, dtype=np.int64),
         in_window=np.concatenate(inw_parts) if inw_parts else np.zeros(0, dtype=bool),
-        wt=t[widx], duration_s=float(t[-1] - t[0]),
+        wt=t[widx], duration_s=float(t[-1] - t[0]), settle_until=float(t[0] + settle_s),
     )
+    n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
     gate_cache: dict[tuple, np.ndarray] = {}
     gate_d_cache: dict[tuple, np.ndarray] = {}
     rise_cache: dict[float, np.ndarray] = {}
@@ -280,10 +296,13 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                     x = np.abs(sig[crit])
                     if cand.rise > 0:
                         x = x / rise(cand.rise)
-                    x[in_label] = np.inf
+                    x[excluded] = np.inf
                     x_cache[xk] = _runmin(x, cand.debounce)
                 x = x_cache[xk]
-                valid = ~in_label
+                valid = ~excluded
+                if n_settle:
+                    # no alarm during start-up: runs start after it
+                    valid[: n_settle + cand.debounce - 1] = False
                 if cand.gated(crit):
                     gk = (cand.gate.key, cand.debounce)
                     if gk not in gate_d_cache:
@@ -323,7 +342,7 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
         if cand.gated(crit) and gmask is not None:
             r = np.where(gmask, 0.0, r)
         np.maximum(ratio, r, out=ratio)
-    over = ratio > 1.0
+    over = (ratio > 1.0) & (stats.wt >= stats.settle_until)
     # run lengths of consecutive over-threshold samples, reset at each window
     idx = np.arange(over.size)
     seg_start = np.concatenate(([True], stats.seg[1:] != stats.seg[:-1]))
