@@ -252,3 +252,12 @@ def test_position_normalization_moves_short_levels_to_the_reference_range():
 def test_position_normalization_leaves_equal_ranges_alone(dip_log):
     a = fit_friction(dip_log).joints["joint_2"]
     assert all(lv.position_factor == 1.0 and lv.raw_friction == lv.friction for lv in a.levels)
+
+
+def test_jobs_give_the_same_result(dip_log, linear_log):
+    other = dataclasses.replace(linear_log, joint_names=("joint_4", "joint_5", "joint_6"))
+    serial = fit_friction([dip_log, other], jobs=1)
+    parallel = fit_friction([dip_log, other], jobs=2)
+    assert list(serial.joints) == list(parallel.joints) == ["joint_2", "joint_5"]
+    for name in serial.joints:
+        assert serial.joints[name].fit.params == parallel.joints[name].fit.params

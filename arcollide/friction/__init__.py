@@ -9,6 +9,7 @@ load_friction(path), write_friction(path, fs)   the friction TOML of DESIGN.md
 fit_friction(logs, ...)              identification from sweep logs -> FrictionAnalysis
 fit_model, fit_candidates            fits of models to (speed, friction) points
 find_plateaus, pair_levels           sweep segmentation and symmetric difference
+normalize_positions                  short-range levels onto the wide levels' positions
 
 Figures: :mod:`arcollide.friction.plots` (imports matplotlib, so not imported here).
 """
@@ -20,13 +21,14 @@ from arcollide.friction.analysis import (
     FrictionAnalysis,
     GravityCheck,
     JointAnalysis,
+    RobotGravity,
     fit_friction,
     gravity_check,
     robot_gravity,
 )
 from arcollide.friction.fit import ModelFit, fit_candidates, fit_model
 from arcollide.friction.segment import Plateau, SegmentOptions, find_plateaus
-from arcollide.friction.symmetric import SpeedLevel, pair_levels
+from arcollide.friction.symmetric import SpeedLevel, normalize_positions, pair_levels
 
 __all__ = [
     "FitSettings",
@@ -34,6 +36,7 @@ __all__ = [
     "GravityCheck",
     "JointAnalysis",
     "ModelFit",
+    "RobotGravity",
     "Plateau",
     "SegmentOptions",
     "SpeedLevel",
@@ -42,6 +45,7 @@ __all__ = [
     "fit_friction",
     "fit_model",
     "gravity_check",
+    "normalize_positions",
     "pair_levels",
     "robot_gravity",
     "MODELS",
