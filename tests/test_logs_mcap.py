@@ -241,6 +241,11 @@ def test_writer_is_deterministic_and_rosbag2_like(tmp_path):
         assert ch.message_encoding == "cdr"
         assert "offered_qos_profiles" in ch.metadata
     assert "rosbag2" in meta and "message_count: 600" in meta["rosbag2"]["serialized_metadata"]
+    # Chunk and data CRCs check out when the whole file is streamed.
+    from mcap.reader import NonSeekingReader
+
+    with open(tmp_path / "x" / "run.mcap", "rb") as fh:
+        assert sum(1 for _ in NonSeekingReader(fh, validate_crcs=True).iter_messages()) == 600
 
 
 def test_round_trip_exact_with_and_without_target(tmp_path):
@@ -293,3 +298,25 @@ def test_rosbag2_directory_reads_as_its_mcap(tmp_path):
     inner = write_log(log, bag / "rosbag2_2026_01_01_0.mcap")
     assert expand_log_paths([bag]) == [inner]
     assert np.array_equal(read_log(bag).q, log.q)
+
+
+def test_damaged_files_give_one_line_log_errors(tmp_path):
+    """Flipped bytes, overwritten runs and cuts (with the end magic restored so
+    the file looks complete) never escape as anything but a LogError."""
+    data = write_log(make_log(n_samples=2000), tmp_path / "ok.mcap").read_bytes()
+    rng = np.random.default_rng(0)
+    path = tmp_path / "damaged.mcap"
+    for trial in range(60):
+        d = bytearray(data)
+        i = int(rng.integers(8, len(d) - 8))
+        if trial % 3 == 0:
+            d[i] ^= 0xFF
+        elif trial % 3 == 1:
+            d[i:i + 64] = rng.integers(0, 256, 64, dtype=np.uint8).tobytes()
+        else:
+            d = d[:i] + data[-8:]
+        path.write_bytes(bytes(d))
+        try:
+            read_log(path)
+        except LogError as exc:
+            assert "\n" not in str(exc) and str(path) in str(exc)

@@ -193,7 +193,7 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     if not path.is_file():
         raise LogError(f"No such file: {path}")
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             header = next(csv.reader(fh), None)
     except UnicodeDecodeError:
         raise LogError(f"{path}: not a text CSV file") from None
