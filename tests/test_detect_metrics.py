@@ -79,3 +79,12 @@ def test_union_clipped_to_log():
 def test_labels_outside_log_rejected():
     with pytest.raises(DetectError, match="falls outside the log"):
         LabelTable([5.0], [12.0], source="run.labels.csv").check_within(0.0, 10.0, "run.csv")
+
+
+def test_label_rows_name_the_first_matching_event():
+    events = [{"t": 1.2, "signal": "rate", "link": 3}, {"t": 1.3, "signal": "residual", "link": 1},
+              {"t": 7.0, "signal": "rate", "link": 0}]
+    m = evaluate_log(np.array([e["t"] for e in events]), LabelTable([1.0, 4.0], [2.0, 5.0]), 0.0, 10.0,
+                     events=events)
+    assert (m.labels[0]["signal"], m.labels[0]["link_estimate"]) == ("rate", 3)
+    assert (m.labels[1]["signal"], m.labels[1]["link_estimate"]) == (None, None)

@@ -10,7 +10,7 @@ for every joint)::
     kind = "rate+residual"       # torque | residual | rate | rate+residual
     debounce = 3                 # samples over threshold before an event fires
     refractory_s = 0.3           # crossings closer than this merge [s]
-    isolation_fraction = 0.5     # joint counts for isolation above this x threshold
+    isolation_fraction = 0.3     # joint counts for isolation above this x threshold
     isolation_window_s = 0.05    # residual looked at past the event end [s]
     settle_s = 0.0               # no alarm in the first settle_s of a log (start-up) [s]
 
@@ -154,7 +154,7 @@ class DetectorConfig:
     gate: GateSettings = field(default_factory=GateSettings)
     debounce: int = 1
     refractory_s: float = 0.2
-    isolation_fraction: float = 0.5
+    isolation_fraction: float = 0.3
     isolation_window_s: float = 0.05
     settle_s: float = 0.0
     provenance: dict[str, Any] = field(default_factory=dict)
@@ -387,7 +387,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             gate=gate_settings,
             debounce=get(det, "debounce", 1),
             refractory_s=get(det, "refractory_s", 0.2),
-            isolation_fraction=get(det, "isolation_fraction", 0.5),
+            isolation_fraction=get(det, "isolation_fraction", 0.3),
             isolation_window_s=get(det, "isolation_window_s", 0.05),
             settle_s=get(det, "settle_s", 0.0),
             provenance=dict(table("provenance")),

@@ -16,7 +16,10 @@ the criterion that fired, over the event and the joints that crossed (N m for
 ``residual``/``torque``, N m/s for ``rate``). ``link`` is the isolation
 estimate, 0-based like :func:`arcollide.robot.dynamics.point_jacobian`: link k
 is the body moved by joint k, and the contact is on link k or beyond
-(Haddadin et al. 2017: the residual of joints past the contact is zero).
+(Haddadin et al. 2017: the residual of joints past the contact is zero). It
+is the highest joint whose residual changed by more than
+``isolation_fraction`` of its threshold from just before the event (see
+:func:`isolate_links`), else the highest joint over threshold.
 """
 
 from __future__ import annotations
@@ -220,7 +223,13 @@ def describe_events(
     joint_names: Sequence[str],
     links: Sequence[int | None],
 ) -> list[dict]:
-    """Events in the one event format (module docstring), in time order."""
+    """Events in the one event format (module docstring), in time order.
+
+    Where isolation found no joint whose residual moved clearly (``links[e]``
+    None: typically a residual crossing from slowly growing model error), the
+    link is the highest joint over threshold in the event, whose residual is
+    non-zero by definition.
+    """
     events = []
     for e in range(len(spans)):
         fire, sl = spans.fire[e], slice(spans.start[e], spans.end[e] + 1)
@@ -242,7 +251,7 @@ def describe_events(
                 "joints": [joint_names[j] for j in np.flatnonzero(joints)],
                 "signal": criteria[fired_by].name,
                 "peak": peak,
-                "link": links[e],
+                "link": links[e] if links[e] is not None else int(np.flatnonzero(joints)[-1]),
                 "t_end": float(t[spans.end[e]]),
             }
         )

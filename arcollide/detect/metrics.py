@@ -230,6 +230,7 @@ def evaluate_log(
     t_first: float,
     t_last: float,
     tolerance: float = 0.1,
+    events: Sequence[Mapping[str, Any]] | None = None,
 ) -> LogMetrics:
     """Figures of one log from its event times and labels (rules: module docstring).
 
@@ -243,13 +244,23 @@ def evaluate_log(
         First and last sample time of the log, s.
     tolerance : float
         Matching tolerance after each window's end, s.
+    events : sequence of dict, optional
+        The events behind ``event_t`` (same order, event format); when given,
+        each label row also says which criterion caught it (``signal``) and
+        the isolation estimate of that event (``link_estimate``, 0-based).
     """
+    event_t = np.asarray(event_t, dtype=np.float64)
     detected, delay, fa = match_events(event_t, labels.start, labels.end, tolerance)
     free = (t_last - t_first) - window_union_length(labels.start, labels.end + tolerance, t_first, t_last)
     rows = []
     for i in range(len(labels)):
         row = {"start": float(labels.start[i]), "end": float(labels.end[i]), "detected": bool(detected[i]),
                "delay_ms": float(delay[i] * 1000.0) if detected[i] else None}
+        if events is not None:
+            # the first matching event: which criterion caught it, isolation estimate
+            first = events[int(np.flatnonzero(event_t == labels.start[i] + delay[i])[0])] if detected[i] else None
+            row["signal"] = first["signal"] if first else None
+            row["link_estimate"] = first["link"] if first else None
         row.update(labels.extra[i] if i < len(labels.extra) else {})
         rows.append(row)
     return LogMetrics(

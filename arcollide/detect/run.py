@@ -74,7 +74,8 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
     if table is not None:
         times = [e["t"] for e in result.events]
-        outcome.metrics = evaluate_log(times, table, float(log.t[0]), float(log.t[-1]), tolerance)
+        outcome.metrics = evaluate_log(times, table, float(log.t[0]), float(log.t[-1]), tolerance,
+                                       events=result.events)
     return outcome
 
 
