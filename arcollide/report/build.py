@@ -42,6 +42,7 @@ from arcollide.report.summary import (  # noqa: E402
     label_lines,
     metrics_table,
     robot_lines,
+    selected_rows,
     text_pages,
 )
 
@@ -71,6 +72,11 @@ class ReportInputs:
         the same logs with its own robot model, as a comparison row.
     tolerance : float
         Matching tolerance after a label's end, s.
+    baseline_name, main_name : str
+        Row names of the two detectors in the metrics table.
+    friction_analysis : FrictionAnalysis, optional
+        The analysis of ``sweeps`` when the caller has it already (the demo
+        ran fit-friction); otherwise the sweeps are analysed again.
     """
 
     logs: list[Path]
@@ -85,6 +91,7 @@ class ReportInputs:
     baseline_name: str = "baseline detector"
     main_name: str = "this detector"
     tolerance: float = 0.1
+    friction_analysis: Any = None
 
 
 @dataclass
@@ -203,17 +210,13 @@ def metric_rows(inputs: ReportInputs, logs: Sequence[LogData], config, tune_doc,
         rows.append(baseline)
     for d in labeled:
         rows.append(MetricRow.from_metrics(f"  {d.name}", "evaluated here", d.metrics))
-    training = config.training or {}
-    for key, label in (("training", "training"), ("cross_validated", "cross-validated"), ("cv", "cross-validated")):
-        block = training.get(key) if isinstance(training.get(key), dict) else None
-        if block is not None:
-            rows.append(MetricRow.from_dict(f"tune: {label}", f"detector TOML [training.{key}]",
-                                            block.get("totals", block)))
-    if any(k in training for k in ("recall", "false_alarms_per_hour")):
-        rows.append(MetricRow.from_dict("tune: training", "detector TOML [training]", training))
-    rows += ablation_rows(tune_doc, f"tune summary {inputs.tune_summary.name}" if inputs.tune_summary else "")
-    if not any(r.name.startswith("ablation") for r in rows):
-        rows += ablation_rows(training, "detector TOML [training]")
+    if tune_doc is not None:
+        src = f"tune summary {inputs.tune_summary.name}"
+        rows += selected_rows(tune_doc, src)
+        rows += ablation_rows(tune_doc, src)
+    elif config.training:
+        rows += selected_rows(config.training, "detector TOML [training]")
+        rows += ablation_rows(config.training, "detector TOML [training]")
     return rows
 
 
@@ -251,7 +254,7 @@ def _pages(inputs: ReportInputs, logs: list[LogData], model, friction, config, r
     if inputs.sweeps:
         from arcollide.report.friction_pages import friction_pages
 
-        analysis = sweep_analysis(inputs.sweeps, model, jobs)
+        analysis = inputs.friction_analysis or sweep_analysis(inputs.sweeps, model, jobs)
         for name, fig in friction_pages(analysis):
             yield name, fig
     if logs:

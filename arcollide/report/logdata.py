@@ -188,8 +188,21 @@ def _slice_window(t, shown, thresholds, suppressed, lo, hi, title, kind, label=N
     for k, v in (extra or {}).items():
         if v is not None:
             sig[k] = v[sl]
-    thr = {k: (v if v.ndim == 1 else v[sl]) for k, v in thresholds.items()}
+    thr = {k: _threshold_rows(v, sl) for k, v in thresholds.items()}
     return Window(title, kind, t[sl].copy(), sig, thr, suppressed[sl], label, center)
+
+
+def _threshold_rows(threshold, sl: slice) -> np.ndarray:
+    """Rows ``sl`` of a threshold: constant (n,) stays (n,); time-varying -> (rows, n).
+
+    Time-varying thresholds may be arrays or lazy series
+    (:func:`arcollide.detect.events.threshold_rows` evaluates both).
+    """
+    from arcollide.detect.events import threshold_rows
+
+    if isinstance(threshold, np.ndarray) and threshold.ndim == 1:
+        return threshold
+    return np.asarray(threshold_rows(threshold, sl))
 
 
 def _label_title(i: int, row: dict, joint_names) -> str:
@@ -315,7 +328,8 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         overview_t[k], overview[k] = minmax_decimate(t, v, n_buckets)
     thresholds: dict[str, Any] = {}
     for k, v in signals.thresholds.items():
-        thresholds[k] = v if v.ndim == 1 else minmax_decimate(t, v, n_buckets)
+        full = _threshold_rows(v, slice(None))
+        thresholds[k] = full if full.ndim == 1 else minmax_decimate(t, full, n_buckets)
     pixel = (t[-1] - t[0]) / max(n_buckets, 1)
     gate_spans = mask_spans(t, sup_any, min_gap_s=pixel) if config.gate.kind != "none" else []
 

@@ -79,8 +79,8 @@ def _float(v) -> float | None:
 
 
 _METRIC_KEYS = ("recall", "false_alarms_per_hour", "delay_ms")
-_SET_KEYS = ("heldout", "held_out", "holdout", "test", "evaluation", "cv", "cross_validated",
-             "cross_validation", "validation", "training", "train")
+_SET_KEYS = ("training", "train", "cross_validation", "cross_validated", "cv", "validation",
+             "holdout", "heldout", "held_out", "test", "evaluation")
 
 
 def _metric_blocks(entry: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any]]]:
@@ -95,6 +95,18 @@ def _metric_blocks(entry: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any
             if any(k in sub for k in _METRIC_KEYS):
                 out.append((key, sub))
     return out
+
+
+def selected_rows(doc: Mapping[str, Any] | None, source: str, name: str = "tune: selected") -> list[MetricRow]:
+    """Rows of tune's selected detector per set (training, cross-validation, held-out)."""
+    if not doc:
+        return []
+    block = doc.get("selected") if isinstance(doc.get("selected"), Mapping) else None
+    if block is None:
+        # a detector TOML's [training] table holds the sets at top level
+        block = doc
+    return [MetricRow.from_dict(name, f"{source}, {set_name}", m) for set_name, m in _metric_blocks(block)
+            if set_name]
 
 
 def ablation_rows(doc: Mapping[str, Any] | None, source: str) -> list[MetricRow]:
@@ -115,7 +127,8 @@ def ablation_rows(doc: Mapping[str, Any] | None, source: str) -> list[MetricRow]
     elif isinstance(abl, Sequence):
         for i, v in enumerate(abl):
             if isinstance(v, Mapping):
-                items.append((str(v.get("name") or v.get("label") or v.get("kind") or f"row {i + 1}"), v))
+                items.append((str(v.get("family") or v.get("name") or v.get("label") or v.get("kind")
+                                  or f"row {i + 1}"), v))
     rows = []
     for name, entry in items:
         for set_name, block in _metric_blocks(entry):

@@ -1,0 +1,45 @@
+"""``arcollide demo``: the whole job on the bundled data, in one command."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+@click.command("demo")
+@click.option("--out", "out_dir", default="reports/demo", show_default=True, type=click.Path(file_okay=False),
+              help="Directory for the report and every intermediate file.")
+@click.option("--data", "data_dir", default="data", show_default=True, type=click.Path(file_okay=False),
+              help="Sweeps and labeled logs (the bundled sample set).")
+@click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
+              type=click.Path(dir_okay=False), help="Nominal robot model.")
+@click.option("--format", "formats", default="pdf,png", show_default=True, help="Report formats: pdf, png or pdf,png.")
+@click.option("--max-candidates", type=int, default=1000, show_default=True, help="Tune's candidate budget.")
+@click.option("--no-nominal", is_flag=True, help="Skip tuning with the nominal model (the comparison row).")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: one per core).")
+def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_json, jobs):
+    """Run fit-friction, fit-model, tune, evaluate and report on --data.
+
+    fit-friction on the sweeps, fit-model on the collision-free time of the
+    training logs, tune on the training labeled logs (with the identified
+    and, for comparison, the nominal model), evaluate on the held-apart
+    logs, and the report of the held-apart logs. Prints friction RMS per
+    joint, the payload found, recall / false alarms / delay on the held-out
+    logs and where the report is.
+    """
+    from arcollide.demo import format_demo, run_demo
+    from arcollide.detect.run import json_default
+    from arcollide.errors import ArcollideError
+    from arcollide.report import parse_formats
+
+    if max_candidates < 1:
+        raise ArcollideError(f"--max-candidates must be at least 1, got {max_candidates}")
+    echo = None if as_json else (lambda s: click.echo(f"[demo] {s}", err=True))
+    result = run_demo(out_dir, data_dir, robot_path, jobs=jobs, formats=parse_formats(formats),
+                      max_candidates=max_candidates, compare_nominal=not no_nominal, echo=echo)
+    if as_json:
+        click.echo(json.dumps(result.as_dict(), indent=2, allow_nan=False, default=json_default))
+    else:
+        click.echo(format_demo(result))
