@@ -26,6 +26,7 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("evaluate", "evaluate", "evaluate"),
     ("tune", "tune", "tune"),
     ("report", "report", "report"),
+    ("demo", "demo", "demo"),
 ]
 
 
