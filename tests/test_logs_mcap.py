@@ -148,6 +148,8 @@ def test_zero_stamp_uses_log_time_and_empty_velocity_is_differentiated(tmp_path)
                         log_time=int(round(t[i] * 1e9)) + 5_000_000_000)
     w.finish()
     fh.close()
+    # Empty velocity: effort follows without 8-byte alignment, as mcap_ros2 reads it.
+    assert_joint_state_identical(path, "/joint_states")
     log = read_log(path)
     assert np.allclose(log.t, t + 5.0, atol=1e-12, rtol=0)
     assert log.metadata["velocity_source"] == "differentiated"
