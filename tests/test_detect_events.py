@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from arcollide.detect import gates
-from arcollide.detect.events import Criterion, alarm_mask, describe_events, find_events, isolate_links, runs
+from arcollide.detect.events import (
+    Criterion,
+    alarm_mask,
+    describe_events,
+    exceedance,
+    find_events,
+    isolate_links,
+    runs,
+)
 from arcollide.detect.pipeline import threshold_series
 
 
@@ -112,3 +120,15 @@ def test_gates_across_chunk_boundaries():
     dq[65_530:65_540, 1] += 0.2
     v = gates.velocity_error_gate(t, ref, dq, 0.1, hold_s=0.0)
     assert np.flatnonzero(v).tolist() == list(range(65_530, 65_540))
+
+
+def test_exceedance_equals_alarm_and_scales_with_margin():
+    rng = np.random.default_rng(0)
+    n = 5000
+    sig = rng.standard_normal((n, 3))
+    gate = rng.random(n) < 0.3
+    crit = [Criterion("rate", sig, np.array([2.0, 2.5, 3.0]), gate), Criterion("residual", sig * 0.5, np.full(3, 1.5))]
+    z = exceedance(crit)
+    assert np.array_equal(z > 1.0, alarm_mask(crit))
+    scaled = [Criterion(c.name, c.signal, c.threshold * 1.3, c.suppressed) for c in crit]
+    assert np.array_equal(z > 1.3, alarm_mask(scaled))

@@ -43,7 +43,7 @@ from arcollide.detect.config import (
     load_detector,
     write_detector,
 )
-from arcollide.detect.events import Criterion, EventSpans, find_events
+from arcollide.detect.events import Criterion, EventSpans, ThresholdSeries, alarm_mask, exceedance, find_events
 from arcollide.detect.filters import (
     first_order_lowpass,
     momentum_observer,
@@ -69,7 +69,7 @@ from arcollide.detect.pipeline import (
 
 __all__ = [
     "CRITERIA", "DETECTOR_KINDS", "GATE_KINDS", "STANDSTILL_MODES",
-    "Criterion", "DetectionResult", "DetectorConfig", "EventSpans", "GateSettings", "LabelTable",
+    "Criterion", "ThresholdSeries", "alarm_mask", "exceedance", "DetectionResult", "DetectorConfig", "EventSpans", "GateSettings", "LabelTable",
     "LogMetrics", "LogTerms", "Signals",
     "compute_signals", "detect_events", "detect_log", "detector_from_dict", "detector_to_dict",
     "evaluate_log", "event_spans", "label_table", "find_events", "first_order_lowpass", "load_detector",

@@ -175,6 +175,27 @@ def alarm_mask(criteria: Sequence[Criterion]) -> np.ndarray:
     return alarm
 
 
+def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
+    """(N,) largest ``|signal| / threshold`` over joints and criteria; 0 where gated.
+
+    ``exceedance(c) > 1`` is :func:`alarm_mask` ``(c)``, and ``> m`` is the alarm
+    with every threshold multiplied by ``m``: tuning can scan safety margins
+    on one 1-D array instead of rerunning the criteria.
+    """
+    n_rows = criteria[0].signal.shape[0]
+    out = np.zeros(n_rows)
+    for s in range(0, n_rows, _CHUNK):
+        sl = slice(s, min(n_rows, s + _CHUNK))
+        part = out[sl]
+        for c in criteria:
+            ratio = np.abs(c.signal[sl]) / threshold_rows(c.threshold, sl)
+            if c.suppressed is not None:
+                sup = c.suppressed[sl]
+                ratio[sup if sup.ndim == 2 else np.broadcast_to(sup[:, None], ratio.shape)] = 0.0
+            np.maximum(part, ratio.max(axis=1), out=part)
+    return out
+
+
 def isolate_links(
     residual: np.ndarray,
     spans: EventSpans,
