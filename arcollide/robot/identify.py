@@ -24,8 +24,8 @@ The parameters are solved with cvxpy as a regularized least-squares problem
   semidefinite (Wensing, Kim and Slotine 2017), which also makes masses
   non-negative; rotor inertia non-negative.
 
-Rows are weighted per joint by the nominal model's misfit on that joint, so
-wrist and shoulder joints count alike. Identifiability is reported from the
+Rows are weighted per joint by that joint's noise floor (the misfit of a
+barely regularized least-squares fit), so every joint counts by its precision. Identifiability is reported from the
 weighted data matrix: per-parameter posterior standard deviation against
 the prior (regularization) standard deviation.
 """
@@ -292,12 +292,6 @@ def identify(
 
     where = model.where
     n = model.n
-    if data.duration_s < min_duration_s or data.a.shape[0] < n_parameters(model):
-        raise IdentificationError(
-            f"{where}: only {data.duration_s:.1f} s of collision-free moving time "
-            f"({data.a.shape[0]} equations); fit-model needs at least {min_duration_s:.0f} s of motion "
-            "with every joint moving"
-        )
     theta_nom = nominal_parameters(model)
     for k, joint in enumerate(model.joints):
         pi = theta_nom[PARAMS_PER_BODY * k : PARAMS_PER_BODY * (k + 1)]
@@ -307,27 +301,37 @@ def identify(
                 "consistent (pseudo-inertia not positive semidefinite: the inertia violates the "
                 "triangle inequality or the mass is negative); fix it before fitting"
             )
-    # Per-joint weights from the nominal misfit, so every joint counts.
-    resid_nom = data.a @ theta_nom - data.b
+    if data.duration_s < min_duration_s:
+        raise IdentificationError(
+            f"{where}: only {data.duration_s:.1f} s of collision-free moving time in the logs; "
+            f"fit-model needs at least {min_duration_s:.0f} s of motion with every joint moving"
+        )
+    if data.a.shape[0] < n_parameters(model):
+        raise IdentificationError(
+            f"{where}: only {data.a.shape[0]} window equations for {n_parameters(model)} parameters "
+            "(joints stand still in most windows); record longer logs in which every joint moves"
+        )
+    prior = _prior_scale(model)
+    ref = theta_nom.copy()
+    payload_cols = slice(PARAMS_PER_BODY * n, PARAMS_PER_BODY * (n + 1))
+    ref[payload_cols] = 0.0
+    # Unknowns are x = (theta - ref) / prior. Rows are weighted per joint by the
+    # noise floor of that joint (misfit of a barely regularized fit), so a
+    # precise wrist joint counts as much as its precision warrants.
+    a_u = data.a * prior[None, :]
+    b_u = data.b - data.a @ ref
+    ridge = 1e-3 * np.eye(a_u.shape[1])
+    x_ls, *_ = np.linalg.lstsq(np.vstack([a_u, ridge]), np.concatenate([b_u, np.zeros(a_u.shape[1])]), rcond=None)
+    floor = a_u @ x_ls - b_u
     weights = np.ones(n)
     for i in range(n):
         sel = data.joint == i
         if sel.any():
-            weights[i] = 1.0 / max(np.sqrt(np.mean(resid_nom[sel] ** 2)), 1e-6)
+            weights[i] = 1.0 / max(float(np.sqrt(np.mean(floor[sel] ** 2))), 1e-9)
     w = weights[data.joint]
-    prior = _prior_scale(model)
-    a_s = data.a * w[:, None] * prior[None, :]  # scaled: unknowns are (theta - ref) / prior
-    ref = theta_nom.copy()
-    payload_cols = slice(PARAMS_PER_BODY * n, PARAMS_PER_BODY * (n + 1))
-    ref[payload_cols] = 0.0
-    b_s = (data.b - data.a @ ref) * w
-    # Noise level in scaled units: the misfit the data has at its best.
-    x_ls, *_ = np.linalg.lstsq(
-        np.vstack([a_s, 1e-3 * np.eye(a_s.shape[1])]),
-        np.concatenate([b_s, np.zeros(a_s.shape[1])]),
-        rcond=None,
-    )
-    sigma = max(float(np.sqrt(np.mean((a_s @ x_ls - b_s) ** 2))), 1e-9)
+    a_s = a_u * w[:, None]
+    b_s = b_u * w
+    sigma = max(float(np.sqrt(np.mean((floor * w) ** 2))), 1e-9)
     lam = regularization * sigma**2
 
     x = cp.Variable(a_s.shape[1])
