@@ -110,7 +110,7 @@ class SimulatedLog:
         What a recorder would store (measured state and the target).
     labels : list of dict
         Label rows (``start``, ``end``, ``kind``, ``link``, ``peak_force``,
-        ``peak_tau_ext``, ``note``); empty for collision-free logs.
+        ``peak_tau_ext``, ``site``, ``phase``); empty for collision-free logs.
     truth : dict
         The truth file's content.
     run : SimRun
@@ -382,7 +382,7 @@ def simulate_collision_log(
         labels.append({
             "start": c.start, "end": c.end, "kind": c.kind, "link": c.link,
             "peak_force": round(c.peak_force, 3), "peak_tau_ext": round(row["peak_tau_ext_max"], 3),
-            "note": f"{c.site}; {row['phase']}",
+            "site": c.site, "phase": row["phase"],
         })
     truth["collisions"] = rows
     return SimulatedLog(log, labels, truth, run, ref)

@@ -3,8 +3,8 @@
 For a log ``DIR/<stem>.<fmt>`` (fmt ``mcap``, ``csv`` or ``parquet``):
 
 * ``DIR/<stem>.labels.csv``: one row per collision (``start,end,kind,link,
-  peak_force,peak_tau_ext,note``; seconds on the log's clock, link 0-based,
-  N, N m); header only for a collision-free log; no sidecar for sweeps
+  peak_force,peak_tau_ext,site,phase``; seconds on the log's clock, link
+  0-based, N, N m); header only for a collision-free log; no sidecar for sweeps
   (they are unlabeled identification data);
 * ``DIR/<stem>.truth.toml``: everything the simulator knows and a user's
   tools must estimate (see data/README.md for the fields).
@@ -67,8 +67,9 @@ def read_truth(path: str | Path) -> dict:
 def write_label_rows(rows: list[dict], log_path: str | Path) -> Path:
     """Write the labels sidecar ``<stem>.labels.csv`` of ``log_path`` (atomic).
 
-    Columns ``start,end,kind,link,peak_force,peak_tau_ext,note``: s, s, impact
-    or push, 0-based link index, N, N m (largest over joints), site and phase.
+    Columns ``start,end,kind,link,peak_force,peak_tau_ext,site,phase``: s, s,
+    impact or push, 0-based link index, N, N m (largest over joints), where on
+    the arm, motion phase at onset (:data:`arcollide.sim.trajectory.PHASES`).
     """
     import pandas as pd
 
@@ -79,7 +80,8 @@ def write_label_rows(rows: list[dict], log_path: str | Path) -> Path:
         "link": pd.array([int(r["link"]) for r in rows], dtype="Int64"),
         "peak_force": np.array([float(r["peak_force"]) for r in rows], dtype=float),
         "peak_tau_ext": np.array([float(r["peak_tau_ext"]) for r in rows], dtype=float),
-        "note": pd.array([r["note"] for r in rows], dtype="string"),
+        "site": pd.array([r["site"] for r in rows], dtype="string"),
+        "phase": pd.array([r["phase"] for r in rows], dtype="string"),
     })
     labels = Labels(
         start=np.array([r["start"] for r in rows], dtype=float),
