@@ -88,9 +88,10 @@ def free_motion_residual(
 
 
 def _equations(args) -> WindowData:
-    model, friction, item, window_s = args
+    model, friction, item, window_s, regressor_step = args
     tau_f = friction.torque(item.log.joint_names, item.log.dq)
-    return window_equations(model, item.log, tau_f, item.windows, window_s=window_s)
+    return window_equations(model, item.log, tau_f, item.windows, window_s=window_s,
+                            regressor_step=regressor_step)
 
 
 def _stats(model, friction, items: Sequence[LoadedLog]) -> dict[str, list[float]] | None:
@@ -198,6 +199,7 @@ def fit_model(
     window_s: float = 0.25,
     regularization: float = 3.0,
     jobs: int = 1,
+    regressor_step: int = 5,
 ) -> FitModelReport:
     """Identify payload, rotor inertia and link corrections from logs.
 
@@ -217,6 +219,9 @@ def fit_model(
         Strength of the pull toward the nominal model.
     jobs : int
         Worker processes for reading logs and building equations.
+    regressor_step : int
+        Evaluate the regressor on every ``regressor_step``-th sample (see
+        :func:`arcollide.robot.identify.window_equations`).
     """
     nominal = load_robot(robot_path)
     friction = load_friction(friction_path)
@@ -227,7 +232,7 @@ def fit_model(
     fit_logs = load_logs(fit_paths, nominal, jobs)
     held_logs = load_logs(held_paths, nominal, jobs) if held_paths else []
     parts = parallel_map(
-        _equations, [(nominal, friction, it, window_s) for it in fit_logs], jobs=jobs,
+        _equations, [(nominal, friction, it, window_s, regressor_step) for it in fit_logs], jobs=jobs,
         progress="building equations",
     )
     data = WindowData.concatenate(parts)
