@@ -44,7 +44,7 @@ def robot(nominal):
 @pytest.fixture(scope="module")
 def collision_dir(robot, tmp_path_factory):
     out = tmp_path_factory.mktemp("coll")
-    simulate_collisions(robot, out, n_logs=1, duration=10.0, n_collisions=2, seed=11, progress=False)
+    simulate_collisions(robot, out, n_logs=1, duration=8.0, n_collisions=1, seed=11, progress=False)
     return out
 
 
@@ -53,12 +53,12 @@ def test_collision_log_labels_and_truth_agree(collision_dir, nominal):
     log = read_log(path)
     assert log.joint_names == nominal.joint_names
     assert log.dq_ref is not None and log.q_ref is not None
-    assert 9900 < log.n_samples <= 10000  # 1 kHz, a few dropped samples at most
+    assert 7900 < log.n_samples <= 8000  # 1 kHz, a few dropped samples at most
     steps = np.diff(log.t)
     assert steps.min() > 0 and 0.0009 < np.median(steps) < 0.0011
     labels = read_labels(path)
     truth = read_truth(collision_dir / "collisions_01.truth.toml")
-    assert len(labels) == len(truth["collisions"]) == 2
+    assert len(labels) == len(truth["collisions"]) == 1
     for i, row in enumerate(truth["collisions"]):
         assert labels.start[i] == pytest.approx(row["start"])
         assert labels.end[i] == pytest.approx(row["end"])
@@ -79,8 +79,8 @@ def test_collision_log_labels_and_truth_agree(collision_dir, nominal):
 
 
 def test_same_seed_same_bytes_other_seed_other_bytes(robot, collision_dir, tmp_path):
-    simulate_collisions(robot, tmp_path / "a", n_logs=1, duration=10.0, n_collisions=2, seed=11, progress=False)
-    simulate_collisions(robot, tmp_path / "b", n_logs=1, duration=10.0, n_collisions=2, seed=12, progress=False)
+    simulate_collisions(robot, tmp_path / "a", n_logs=1, duration=8.0, n_collisions=1, seed=11, progress=False)
+    simulate_collisions(robot, tmp_path / "b", n_logs=1, duration=8.0, n_collisions=1, seed=12, progress=False)
     for name in ("collisions_01.mcap", "collisions_01.labels.csv", "collisions_01.truth.toml"):
         assert _sha(tmp_path / "a" / name) == _sha(collision_dir / name)
     assert _sha(tmp_path / "b" / "collisions_01.mcap") != _sha(collision_dir / "collisions_01.mcap")

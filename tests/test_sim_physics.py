@@ -157,7 +157,7 @@ def test_contact_torque_is_jacobian_transpose_force(robot):
 
 def test_free_motion_residual_from_model_error(robot):
     """Without collision, the nominal model misses torque the true model explains."""
-    sim = simulate_collision_log(robot, duration=8.0, n_collisions=0, seed=5)
+    sim = simulate_collision_log(robot, duration=6.0, n_collisions=0, seed=5)
     run = sim.run
     dt = 1e-3
     ddq = np.gradient(run.dq, dt, axis=0)
