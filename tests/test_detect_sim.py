@@ -27,7 +27,9 @@ GAIN = 50.0
 def sim_signals():
     model = load_robot(ROBOT)
     robot = make_true_robot(model, Perturbation(mass_error=0.2, inertia_error=0.2), robot_seed=4)
-    sim = simulate_collision_log(robot, duration=20.0, n_collisions=4, seed=11)
+    # strong contacts, three of them in constant motion (where the model error
+    # changes slowly, so the change of r is the contact's)
+    sim = simulate_collision_log(robot, duration=20.0, n_collisions=6, seed=3, force_range=(40.0, 150.0))
     fr = robot.friction
     friction = FrictionSet({
         n: JointFriction(n, "stribeck", {"Fc": fr.fc[i], "Fs": fr.fs[i], "vs": fr.vs[i],
@@ -59,8 +61,12 @@ def test_residual_tracks_external_torque_after_filter_lag(sim_signals):
     ext_f = first_order_lowpass(t, s["ext"], 1.0 / GAIN, y0=0.0)
     checked = 0
     for row in s["truth"]["collisions"]:
-        if row["phase"] not in ("constant", "standstill") or row["peak_tau_ext_max"] < 10.0:
-            continue  # model error of accelerating phases is measured elsewhere
+        # constant motion only: while accelerating or reversing the inertial
+        # error times the contact's own acceleration adds to r, and at
+        # standstill static friction takes up part of the contact torque
+        # without any motion or motor torque change, so no observer sees it
+        if row["phase"] != "constant" or row["peak_tau_ext_max"] < 5.0:
+            continue
         w = (t >= row["start"]) & (t <= row["end"] + 5.0 / GAIN)
         j = int(np.argmax(np.abs(s["ext"][w]).max(axis=0)))
         before = np.searchsorted(t, row["start"]) - 1
@@ -68,7 +74,7 @@ def test_residual_tracks_external_torque_after_filter_lag(sim_signals):
         peak = np.abs(ext_f[w, j]).max()
         assert np.abs(change - ext_f[w, j]).max() < 0.15 * peak + 2.0, row
         checked += 1
-    assert checked >= 2
+    assert checked >= 3
 
 
 def test_free_motion_residual_nonzero_but_rate_quiet_away_from_starts_and_stops(sim_signals):
