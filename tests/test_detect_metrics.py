@@ -88,3 +88,17 @@ def test_label_rows_name_the_first_matching_event():
                      events=events)
     assert (m.labels[0]["signal"], m.labels[0]["link_estimate"]) == ("rate", 3)
     assert (m.labels[1]["signal"], m.labels[1]["link_estimate"]) == (None, None)
+
+
+def test_label_extras_with_missing_cells_are_json_nulls():
+    import json
+
+    import pandas as pd
+
+    from arcollide.detect.metrics import label_table
+    from arcollide.logs import Labels
+
+    labels = Labels(np.array([1.0, 2.0]), np.array([1.5, 2.5]),
+                    pd.DataFrame({"link": pd.array([1, None], dtype="Int64"), "peak_force": [3.0, np.nan]}))
+    table = label_table(labels)
+    assert json.loads(json.dumps(table.extra)) == [{"link": 1, "peak_force": 3.0}, {"link": None, "peak_force": None}]

@@ -101,10 +101,18 @@ def label_table(labels: Any, source: str = "<labels>") -> LabelTable:
 
 
 def _scalar(v: Any) -> Any:
+    """Plain JSON-able value of one label cell: missing (NaN, pandas NA) -> None."""
     if isinstance(v, np.generic):
         v = v.item()
-    if isinstance(v, float) and np.isnan(v):
+    if v is None or (isinstance(v, float) and np.isnan(v)):
         return None
+    try:
+        import pandas as pd
+
+        if v is pd.NA or v is pd.NaT:
+            return None
+    except ImportError:  # pragma: no cover - pandas is a dependency
+        pass
     return v
 
 
