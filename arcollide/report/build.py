@@ -202,7 +202,7 @@ def metric_rows(inputs: ReportInputs, logs: Sequence[LogData], config, tune_doc,
     labeled = [d for d in logs if d.metrics is not None]
     rows = []
     if labeled:
-        rows.append(MetricRow.from_metrics(f"{inputs.main_name} (all labelled logs)",
+        rows.append(MetricRow.from_metrics(f"{inputs.main_name} (total)",
                                            f"evaluated here on {len(labeled)} logs",
                                            total_metrics([d.metrics for d in labeled])))
     baseline = _evaluate_baseline(inputs, jobs)
@@ -356,8 +356,20 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
         raise ReportError(f"--out {out_dir}: exists and is not a directory")
     if not inputs.logs and not inputs.sweeps:
         raise ReportError("no logs given: the report needs logs and/or --sweeps")
+    for path, what in ((inputs.robot, "robot model"), (inputs.friction, "friction file"),
+                       (inputs.detector, "detector file"), (inputs.tune_summary, "tune summary"),
+                       (inputs.fit_model_summary, "fit-model summary"),
+                       (inputs.baseline_detector, "baseline detector"), (inputs.baseline_robot, "baseline robot")):
+        if path is not None and not Path(path).is_file():
+            raise ReportError(f"{path}: {what} not found")
     model, friction, config = _load(inputs)
     tune_doc = _read_json(inputs.tune_summary, "tune summary") if inputs.tune_summary else None
+    if inputs.fit_model_summary is not None:
+        from arcollide.report.fitmodel_page import fit_model_inputs, load_fit_model_summary
+
+        # fail before any log is analysed: the summary and the files it names
+        fit_model_inputs(load_fit_model_summary(inputs.fit_model_summary), Path(inputs.fit_model_summary),
+                         inputs.logs)
     logs = analyse_logs(inputs.logs, inputs.robot, inputs.friction, inputs.detector, inputs.tolerance, jobs,
                         max_zooms) if inputs.logs else []
     rows = metric_rows(inputs, logs, config, tune_doc, jobs)

@@ -47,6 +47,28 @@ def _threshold_line(ax: Axes, thr, j: int, t_span: tuple[float, float], label: s
         ax.axhline(-v, color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
 
 
+def _fit_ylim(ax: Axes, y: np.ndarray, thr) -> None:
+    """Keep the signal readable under a time-varying threshold that rises far above it.
+
+    ``thr`` is ``(times, values)`` of one joint's threshold (constant
+    thresholds: pass None, nothing to do).
+
+    The y-range covers the signal and the threshold's lowest level (its
+    constant part); higher threshold values run off the axis instead of
+    squashing the signal into a flat line.
+    """
+    if thr is None:
+        return
+    col = np.asarray(thr[1] if isinstance(thr, tuple) else thr, dtype=np.float64)
+    if col.size == 0:
+        return
+    low = float(np.nanmin(col))
+    peak = float(np.nanmax(np.abs(y))) if y.size else 0.0
+    lim = 1.25 * max(peak, low)
+    if np.isfinite(lim) and lim > 0 and float(np.nanmax(col)) > lim:
+        ax.set_ylim(-lim, lim)
+
+
 def _event_lines(ax: Axes, events: Sequence[dict], joint: str | None = None) -> None:
     for e in events:
         fa = e.get("false_alarm")
@@ -61,7 +83,8 @@ def _label_spans(labels) -> list[tuple[float, float]]:
 
 
 def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool) -> list:
-    handles = [Line2D([], [], color=style.THRESHOLD_COLOR, ls="--", label="threshold (+/-)")]
+    handles = [Line2D([], [], color=style.THRESHOLD_COLOR, ls="--",
+                      label="threshold (+/-; where it rises with target acceleration it may leave the axis)")]
     if labeled:
         handles.append(Patch(color=style.LABEL_COLOR, alpha=0.5, label="labelled collision"))
     if has_gate:
@@ -110,6 +133,9 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
                 ax.plot(tt, data.overview[col][:, j], color=style.joint_color(j), lw=0.8)
                 if col in data.thresholds:
                     _threshold_line(ax, data.thresholds[col], j, span, None)
+                    thr = data.thresholds[col]
+                    _fit_ylim(ax, data.overview[col][:, j],
+                              (thr[0], thr[1][:, j]) if isinstance(thr, tuple) else None)
             _event_lines(ax, data.events, joint if col in data.criteria else None)
             if j == 0:
                 ax.set_title(_column_title(col, data.criteria, data.gate_applies_to))
@@ -149,6 +175,7 @@ def _window_axes(ax: Axes, w: Window, col: str, j: int, events: Sequence[dict], 
         else:
             ax.plot(t, thr[:, j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
             ax.plot(t, -thr[:, j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
+            _fit_ylim(ax, w.signals[col][:, j], (t, thr[:, j]))
     inside = [e for e in events if t[0] <= e["t"] <= t[-1]]
     _event_lines(ax, inside, joint if col in criteria else None)
 
@@ -318,6 +345,9 @@ def pick_fig9_windows(logs: Sequence[LogData]) -> dict[str, tuple[LogData, Windo
                     continue
                 if bool(w.label and w.label.get("near_collision")) == near:
                     out[name] = (d, w)
+    fallback = out.pop("acceleration_fallback", None)
+    if "acceleration" not in out and fallback is not None:
+        out["acceleration"] = fallback
     return out
 
 
@@ -364,7 +394,10 @@ def fig09(logs: Sequence[LogData], gate_threshold=None) -> Figure:
             ref = w.signals["dq_ref"]
             flips = [d.joint_names[j] for j in range(ref.shape[1])
                      if ref[:, j].max() > 1e-2 and ref[:, j].min() < -1e-2]
-            what = f": {', '.join(flips)} reverses" if flips else ""
+            if len(flips) > 3:
+                what = f": {len(flips)} joints reverse"
+            elif flips:
+                what = f": {', '.join(flips)} reverse{'s' if len(flips) == 1 else ''}"
         top.set_title(f"{phase}{what}\n({d.name}, t = {w.center:.2f} s)")
         top.set_ylabel("velocity [rad/s]\n(dashed: target)")
         bottom.set_ylabel("e = target - actual [rad/s]")

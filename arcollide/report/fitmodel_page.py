@@ -21,8 +21,6 @@ from arcollide.errors import ReportError
 from arcollide.report import style
 from arcollide.report.decimate import DEFAULT_BUCKETS, minmax_decimate
 
-SETTLE_S = 1.0
-"""Observer start-up left out of the RMS/max figures, s (as fit-model)."""
 
 
 def load_fit_model_summary(path: str | Path) -> dict[str, Any]:
@@ -69,28 +67,33 @@ def model_residual(log_path: Path, nominal, identified, friction, gain: float,
                    n_buckets: int = DEFAULT_BUCKETS) -> ModelResidual:
     """Momentum-observer residual of one log with the nominal and the identified model.
 
-    Friction is the friction file's model of the measured velocity (as
-    fit-model's before/after figures); RMS and max leave out the first
-    :data:`SETTLE_S` seconds and any label windows.
+    The drawn residual is the whole log's r (friction model of the measured
+    velocity, as fit-model). RMS and max come from
+    :func:`arcollide.fitmodel.free_motion_residual`, fit-model's own
+    selection (after the observer settles, outside label windows, where the
+    joint moves), so they equal the summary's before/after figures.
     """
     from arcollide.detect.filters import momentum_observer, observer_input
     from arcollide.detect.pipeline import prepare_log
+    from arcollide.fitmodel import LoadedLog, free_motion_residual
     from arcollide.logs import read_labels, read_log
 
     log = read_log(log_path, robot=nominal)
     labels = read_labels(log_path)
+    windows = np.column_stack((labels.start, labels.end)) if labels is not None and len(labels) else None
     out = {}
     for key, model in (("nominal", nominal), ("identified", identified)):
         terms = prepare_log(log, model, friction)
         u = observer_input(terms.tau_m, terms.friction_torque("velocity"), terms.coriolis_t, terms.gravity)
         r = momentum_observer(terms.t, terms.p, u, np.full(model.n, gain))
-        keep = terms.t >= terms.t[0] + SETTLE_S
-        if labels is not None:
-            for a, b in zip(labels.start, labels.end):
-                keep &= ~((terms.t >= a - 0.5) & (terms.t <= b + 0.5))
-        quiet = r[keep] if keep.any() else r
+        counted = free_motion_residual(model, friction, LoadedLog(log.reorder(model.joint_names), windows), gain)
+        ok = np.isfinite(counted)
+        r0 = np.where(ok, counted, 0.0)
+        rms = np.sqrt((r0**2).sum(axis=0) / np.maximum(ok.sum(axis=0), 1))
+        rms = np.where(ok.any(axis=0), rms, np.nan)
+        peak = np.where(ok.any(axis=0), np.abs(r0).max(axis=0), np.nan)
         tt, rr = minmax_decimate(terms.t, r, n_buckets)
-        out[key] = (tt, rr, np.sqrt(np.mean(quiet**2, axis=0)), np.abs(quiet).max(axis=0))
+        out[key] = (tt, rr, rms, peak)
     return ModelResidual(Path(log_path), tuple(nominal.joint_names), out["nominal"][0], out["nominal"][1],
                          out["identified"][0], out["identified"][1], out["nominal"][2], out["identified"][2],
                          out["nominal"][3], out["identified"][3], gain)
@@ -142,9 +145,13 @@ def _summary_lines(summary: dict[str, Any]) -> list[str]:
 def fit_model_page(res: ModelResidual, summary: dict[str, Any], comparison: list[str] | None = None) -> Figure:
     """One axis per joint: r with the nominal model (grey) and the identified model (blue)."""
     n = len(res.joint_names)
+    text = _summary_lines(summary) + (comparison or [])
     fig = style.new_figure(style.PAGE_LANDSCAPE, layout=None)
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
-    style.grid_margins(fig, top=0.86, bottom=0.06)
+    # the header block takes what its lines need; the axes get the rest
+    line_h = 0.016
+    top = 0.955 - line_h * (len(text) + 1)
+    style.grid_margins(fig, top=top, bottom=0.06, hspace=0.18)
     for j, joint in enumerate(res.joint_names):
         ax = axes[j]
         ax.plot(res.t_nominal[:, j], res.r_nominal[:, j], color=style.NOMINAL_COLOR, lw=0.8,
@@ -155,7 +162,8 @@ def fit_model_page(res: ModelResidual, summary: dict[str, Any], comparison: list
         ax.legend(loc="upper right", fontsize=7, ncol=2)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_xlim(float(res.t_nominal[0, 0]), float(res.t_nominal[-1, 0]))
-    text = _summary_lines(summary) + (comparison or [])
-    fig.suptitle(f"fit-model: collision-free residual r of held-apart log {res.log_path.name}, nominal vs "
-                 f"identified model (observer gain {res.gain:g} 1/s)\n" + "\n".join(text), fontsize=10)
+    fig.suptitle(f"fit-model: residual r of held-apart log {res.log_path.name}, nominal vs identified model "
+                 f"(observer gain {res.gain:g} 1/s; RMS and max over the samples fit-model counts: "
+                 "after 1 s, outside labels, joint moving)", fontsize=11, y=0.99)
+    fig.text(0.065, 0.955, "\n".join(text), fontsize=8.5, va="top", ha="left", family="monospace")
     return fig

@@ -232,8 +232,8 @@ def motion_events(t: np.ndarray, q_ref: np.ndarray | None, dq_ref: np.ndarray) -
     ``acceleration`` the middle of an accelerating stretch that does not
     begin at a standstill (speeding up while already moving) and lies more
     than two windows from every start and reversal, or, if the log has none,
-    of the longest accelerating stretch; ``reversal`` the middle of a
-    reversal stretch.
+    under the key ``acceleration_fallback``, the accelerating stretch
+    farthest from them; ``reversal`` the middle of a reversal stretch.
 
     Returns
     -------
@@ -277,8 +277,11 @@ def motion_events(t: np.ndarray, q_ref: np.ndarray | None, dq_ref: np.ndarray) -
     if moving:
         out["acceleration"] = float(t[moving[0]])
     elif acc:
-        candidates = [(b - a, (a + b) // 2) for a, b in acc if far((a + b) // 2)] or [(b - a, (a + b) // 2) for a, b in acc]
-        out["acceleration"] = float(t[max(candidates)[1]])
+        # no clean one: the accelerating stretch farthest from any start or
+        # reversal, under its own key so another log's clean one wins
+        mids = [(a + b) // 2 for a, b in acc]
+        dist = [min((abs(t[k] - x) for x in taken), default=np.inf) for k in mids]
+        out["acceleration_fallback"] = float(t[mids[int(np.argmax(dist))]])
     return out
 
 

@@ -142,13 +142,18 @@ def _fmt(v, spec: str, none: str = "-") -> str:
 
 def metrics_table(rows: Sequence[MetricRow]) -> list[str]:
     """The metrics table as aligned text lines."""
-    head = (f"{'':<44} {'detected':>9} {'recall':>7} {'false':>6} {'FA/hour':>8} "
+    head = (f"{'':<50} {'detected':>9} {'recall':>7} {'false':>6} {'FA/hour':>8} "
             f"{'delay median':>13} {'p95':>7}  source")
-    lines = [head, f"{'':<44} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7}", "-" * 130]
+    lines = [head, f"{'':<50} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7}", "-" * 136]
+    previous = None
     for r in rows:
+        group = r.name.strip() if r.name.startswith(("ablation", "tune")) else "here"
+        if previous is not None and group != previous:
+            lines.append("")
+        previous = group
         det = f"{r.detected}/{r.collisions}" if r.collisions is not None and r.detected is not None else "-"
         lines.append(
-            f"{r.name[:44]:<44} {det:>9} {_fmt(r.recall, '.3f'):>7} {_fmt(r.false_alarms, 'd'):>6} "
+            f"{r.name[:50]:<50} {det:>9} {_fmt(r.recall, '.3f'):>7} {_fmt(r.false_alarms, 'd'):>6} "
             f"{_fmt(r.false_alarms_per_hour, '.2f'):>8} {_fmt(r.delay_median_ms, '.1f'):>13} "
             f"{_fmt(r.delay_p95_ms, '.1f'):>7}  {r.source}")
     return lines
