@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arcollide.detect._rows import any_columns, max_columns, row_block
+
 
 # Rows per chunk when scanning (N, n) signals: keeps temporaries in cache.
 _CHUNK = 1 << 16
@@ -91,9 +93,18 @@ class Criterion:
     threshold: np.ndarray | ThresholdSeries
     suppressed: np.ndarray | None = None
 
-    def over(self, sl: slice = slice(None)) -> np.ndarray:
-        """(rows, n) bool for the samples ``sl``: ``|signal| > threshold`` and not suppressed."""
-        over = np.abs(self.signal[sl]) > threshold_rows(self.threshold, sl)
+    def over(self, sl: slice = slice(None), threshold_block: np.ndarray | None = None) -> np.ndarray:
+        """(rows, n) bool for the samples ``sl``: ``|signal| > threshold`` and not suppressed.
+
+        ``threshold_block`` optionally gives a constant threshold already
+        repeated over at least the chunk's rows (faster same-shape compare).
+        """
+        sig = np.abs(self.signal[sl])
+        if threshold_block is not None:
+            thr = threshold_block[: sig.shape[0]]
+        else:
+            thr = threshold_rows(self.threshold, sl)
+        over = sig > thr
         if self.suppressed is not None:
             sup = self.suppressed[sl]
             over &= ~(sup if sup.ndim == 2 else sup[:, None])
@@ -167,12 +178,20 @@ def alarm_mask(criteria: Sequence[Criterion]) -> np.ndarray:
     """
     n_rows = criteria[0].signal.shape[0]
     alarm = np.zeros(n_rows, dtype=bool)
+    blocks = [_constant_block(c, n_rows) for c in criteria]
     for s in range(0, n_rows, _CHUNK):
         sl = slice(s, min(n_rows, s + _CHUNK))
         part = alarm[sl]
-        for c in criteria:
-            part |= c.over(sl).any(axis=1)
+        for c, block in zip(criteria, blocks):
+            part |= any_columns(c.over(sl, block))
     return alarm
+
+
+def _constant_block(c: Criterion, n_rows: int) -> np.ndarray | None:
+    thr = c.threshold
+    if isinstance(thr, np.ndarray) and thr.ndim == 1:
+        return row_block(thr, min(n_rows, _CHUNK))
+    return None
 
 
 def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
@@ -192,7 +211,7 @@ def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
             if c.suppressed is not None:
                 sup = c.suppressed[sl]
                 ratio[sup if sup.ndim == 2 else np.broadcast_to(sup[:, None], ratio.shape)] = 0.0
-            np.maximum(part, ratio.max(axis=1), out=part)
+            np.maximum(part, max_columns(ratio), out=part)
     return out
 
 

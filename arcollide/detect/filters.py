@@ -370,6 +370,8 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate, out=None):
     # one block length for both scans (the faster pole sets it), so a chunk
     # of the observer is exactly one call of the low-pass scan
     block = _block_length(h, k_max)
+    # a shared gain multiplies as a scalar (a per-joint row broadcasts slowly)
+    gain_factor = float(gains[0]) if np.all(gains == gains[0]) else gains
     obs = _Scan(n, gains, block, r[0])
     if with_rate:
         lp = _Scan(n, k_lp, block, 0.0)
@@ -398,7 +400,7 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate, out=None):
         # raw rate at the samples ending each interval: K (tau_raw - r)
         raw = tau_raw
         raw -= r_c
-        raw *= gains
+        raw *= gain_factor
         if not filtered.any():
             rate[s + 1 : e + 1] = raw
             continue

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from arcollide.detect._rows import any_columns, row_block
 from arcollide.detect.filters import derivative
 
 GATE_KINDS = ("none", "velocity_error", "target")
@@ -62,7 +63,12 @@ def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
 
 
 def _combine(exceed: np.ndarray, per_joint: bool) -> np.ndarray:
-    return exceed if per_joint else exceed.any(axis=1)
+    return exceed if per_joint else any_columns(exceed)
+
+
+def _threshold_block(threshold, n_rows: int, n: int) -> np.ndarray:
+    thr = np.broadcast_to(np.asarray(threshold, dtype=np.float64), (n,))
+    return row_block(thr, min(n_rows, _CHUNK))
 
 
 def velocity_error(dq_ref: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -98,15 +104,15 @@ def velocity_error_gate(
     ndarray of bool
         ``True`` where suppressed.
     """
-    thr = np.asarray(threshold, dtype=np.float64)
     n_rows = dq.shape[0]
+    thr = _threshold_block(threshold, n_rows, dq.shape[1])
     exceed = np.empty((n_rows, dq.shape[1]) if per_joint else n_rows, dtype=bool)
     # row chunks keep the temporaries in cache
     for s in range(0, n_rows, _CHUNK):
         sl = slice(s, min(n_rows, s + _CHUNK))
         e = np.subtract(dq_ref[sl], dq[sl])
         np.abs(e, out=e)
-        exceed[sl] = _combine(e > thr, per_joint)
+        exceed[sl] = _combine(e > thr[: e.shape[0]], per_joint)
     return hold(t, exceed, hold_s)
 
 
@@ -156,12 +162,13 @@ def target_gate(
     """
     dq_ref = np.asarray(dq_ref, dtype=np.float64)
     acc = target_acceleration(t, dq_ref) if accel is None else accel
-    thr = np.asarray(accel_threshold, dtype=np.float64)
     n_rows = dq_ref.shape[0]
+    thr = _threshold_block(accel_threshold, n_rows, dq_ref.shape[1])
     exceed = np.empty((n_rows, dq_ref.shape[1]) if per_joint else n_rows, dtype=bool)
     for s in range(0, n_rows, _CHUNK):
         sl = slice(s, min(n_rows, s + _CHUNK))
-        cond = np.abs(acc[sl]) > thr
+        cond = np.abs(acc[sl])
+        cond = cond > thr[: cond.shape[0]]
         if sign_change:
             prev = slice(max(s - 1, 0), sl.stop - 1)
             sign_now = np.sign(dq_ref[sl])

@@ -364,7 +364,9 @@ def threshold_spec(
         return base
     a = np.abs(target_acc)
     if source == "all":
-        a = a.max(axis=1, keepdims=True)
+        from arcollide.detect._rows import max_columns
+
+        a = max_columns(a)[:, None]
     if hold_s > 0 and a.shape[0] > 1:
         from scipy.ndimage import maximum_filter1d
 

@@ -1,0 +1,31 @@
+"""Reductions over the joint axis of (rows, n) chunks, column by column.
+
+numpy reduces a short last axis (n = 6 joints) with one inner-loop call per
+row, which is several times slower than n whole-column operations on a
+chunk; these helpers do the latter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def any_columns(x: np.ndarray) -> np.ndarray:
+    """``x.any(axis=1)`` for a (rows, n) bool array, as (rows,)."""
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        out |= x[:, j]
+    return out
+
+
+def max_columns(x: np.ndarray) -> np.ndarray:
+    """``x.max(axis=1)`` for a (rows, n) array, as (rows,)."""
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        np.maximum(out, x[:, j], out=out)
+    return out
+
+
+def row_block(values: np.ndarray, rows: int) -> np.ndarray:
+    """A (rows, n) copy of a per-joint (n,) vector, for same-shape operations."""
+    return np.broadcast_to(np.asarray(values, dtype=np.float64), (rows, np.size(values))).copy()
