@@ -325,7 +325,10 @@ def observer_input(
 
     All arguments and the result are (N, n) arrays in N m.
     """
-    return tau_m - tau_f + coriolis_t - gravity
+    u = np.subtract(tau_m, tau_f)
+    u += coriolis_t
+    u -= gravity
+    return u
 
 
 def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate, out=None):

@@ -268,13 +268,14 @@ class Signals:
         ``tau_m - tau_model`` (inverse dynamics + friction), N m.
     suppressed : ndarray of bool, (N,) or (N, n)
         Gate mask (True = suppressed).
-    velocity_error : ndarray (N, n) or None
-        ``dq_ref - dq``, rad/s (when the log has a target).
     thresholds : dict
         Criterion name -> threshold: (n,) array, or a
         :class:`~arcollide.detect.events.ThresholdSeries` when time-varying
         (see :meth:`threshold_values`).
     joint_names : tuple of str
+    dq, dq_ref : ndarray (N, n) or None
+        Measured and target velocity, rad/s; :attr:`velocity_error` is their
+        difference (when the log has a target).
     """
 
     t: np.ndarray
@@ -282,9 +283,17 @@ class Signals:
     rate: np.ndarray | None
     torque_error: np.ndarray | None
     suppressed: np.ndarray
-    velocity_error: np.ndarray | None
     thresholds: dict[str, np.ndarray]
     joint_names: tuple[str, ...]
+    dq: np.ndarray | None = None
+    dq_ref: np.ndarray | None = None
+
+    @property
+    def velocity_error(self) -> np.ndarray | None:
+        """``dq_ref - dq`` in rad/s (N, n), computed on use; None without a target."""
+        if self.dq_ref is None or self.dq is None:
+            return None
+        return gates.velocity_error(self.dq_ref, self.dq)
 
     def threshold_values(self, name: str) -> np.ndarray:
         """Threshold of a criterion at every sample, (N, n), signal unit."""
@@ -423,8 +432,8 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         slope = config.per_joint(f"[threshold_rise] {name}", config.threshold_rise.get(name, 0.0), names, terms.where)
         acc = terms.target_acceleration() if np.any(slope > 0) else None
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
-    verr = gates.velocity_error(terms.dq_ref, terms.dq) if terms.dq_ref is not None else None
-    return Signals(terms.t, residual, rate, torque_error, suppressed, verr, thresholds, names)
+    return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
+                   dq=terms.dq, dq_ref=terms.dq_ref)
 
 
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
