@@ -275,6 +275,15 @@ def simulate_sweep_log(
     model = robot.nominal
     j = _joint_index(model, joint)
     speeds = default_sweep_speeds() if speeds is None else np.asarray(speeds, dtype=float)
+    if speeds.size == 0 or np.any(~(speeds > 0)):
+        raise SimError(f"sweep speeds must be positive numbers, got {speeds.tolist()}")
+    if np.any(speeds > model.dq_max[j]):
+        raise SimError(
+            f"sweep speed {speeds.max():g} rad/s exceeds the velocity limit {model.dq_max[j]:g} rad/s "
+            f"of {model.joint_names[j]}"
+        )
+    if plateau <= 0 or accel <= 0:
+        raise SimError(f"plateau ({plateau} s) and acceleration ({accel} rad/s^2) must be positive")
     home = np.asarray(settings.home, dtype=float) if settings.home is not None else default_home(model)
     moves, plateaus = sweep_moves(j, float(home[j]), speeds, accel=accel, plateau=plateau, n=model.n)
     dt = settings.controller.dt
@@ -340,6 +349,8 @@ def simulate_collision_log(
         raise SimError(f"duration must be at least 5 s, got {duration}")
     if n_collisions < 0:
         raise SimError(f"number of collisions must not be negative, got {n_collisions}")
+    if not 0 < ee_speed <= 2.0:
+        raise SimError(f"end-effector speed must be in (0, 2] m/s, got {ee_speed}")
     model = robot.nominal
     kind = _KIND_COLLISION if n_collisions else _KIND_FREE
     home = np.asarray(settings.home, dtype=float) if settings.home is not None else default_home(model)
