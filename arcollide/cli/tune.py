@@ -24,17 +24,17 @@ DEFAULT_ROBOT = "configs/ar10.toml"
               help="Detector kinds searched.")
 @click.option("--gates", default="none,velocity_error,target", show_default=True, help="Gate kinds searched.")
 @click.option("--gains", default="25,50,100", show_default=True, help="Observer gains K_O searched [1/s].")
-@click.option("--rate-filters", default="0.005,0.01,0.02", show_default=True,
+@click.option("--rate-filters", default="0.01,0.02", show_default=True,
               help="Rate low-pass time constants T searched [s].")
-@click.option("--standstill", default="velocity,deadband,target", show_default=True,
+@click.option("--standstill", default="deadband,target", show_default=True,
               help="Standstill friction settings searched.")
 @click.option("--velocity-error-thresholds", default="0.01,0.02,0.05", show_default=True,
               help="Velocity-error gate thresholds [rad/s].")
 @click.option("--target-accel-thresholds", default="0.05,0.5", show_default=True,
               help="Target gate acceleration thresholds [rad/s^2].")
 @click.option("--holds", default="0.05,0.15,0.3", show_default=True, help="Gate hold times [s].")
-@click.option("--debounce", default="1,3,5", show_default=True, help="Debounce values [samples].")
-@click.option("--rises", default="0,0.5,2", show_default=True,
+@click.option("--debounce", default="1,3", show_default=True, help="Debounce values [samples].")
+@click.option("--rises", default="0,1", show_default=True,
               help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
 @click.option("--margin", default="1.2", show_default=True,
               help="Safety margin(s) >= 1 on the largest quiet-time signal (comma-separated to search).")
@@ -50,10 +50,11 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (for arcollide report).")
+@click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
          velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, max_candidates,
-         tolerance, refractory, settle, seed, jobs, summary_path, as_json):
+         tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
@@ -106,6 +107,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True)
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
+    if note:
+        result.config.provenance["note"] = note
     write_result(result, out)
     text = json.dumps(result.summary, indent=2, allow_nan=False, default=json_default)
     if summary_path:

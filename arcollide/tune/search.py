@@ -137,6 +137,56 @@ def _runany(mask: np.ndarray, d: int) -> np.ndarray:
     return out
 
 
+_BLOCK = 64
+"""Rows per block of the quiet-maximum shortcut: blocks that are entirely quiet
+use their precomputed maximum, only blocks cut by a gate or label edge are
+looked at row by row (exact either way)."""
+
+
+def _block_max(x: np.ndarray) -> np.ndarray:
+    """Maximum of each block of ``_BLOCK`` rows, (ceil(N/B), n)."""
+    nb = -(-x.shape[0] // _BLOCK)
+    pad = nb * _BLOCK - x.shape[0]
+    if pad:
+        x = np.concatenate([x, np.full((pad, x.shape[1]), -np.inf)])
+    return x.reshape(nb, _BLOCK, x.shape[1]).max(axis=1)
+
+
+def _runmin_rows(x: np.ndarray, d: int) -> np.ndarray:
+    """:func:`_runmin` along axis 1 (joints as rows)."""
+    if d <= 1:
+        return x
+    out = x.copy()
+    for j in range(1, d):
+        np.minimum(out[:, j:], x[:, :-j], out=out[:, j:])
+    return out
+
+
+def _block_max_rows(x: np.ndarray) -> np.ndarray:
+    """Maximum of each block of ``_BLOCK`` samples along axis 1, (n, ceil(N/B))."""
+    n, m = x.shape
+    nb = -(-m // _BLOCK)
+    full = m // _BLOCK
+    out = np.empty((n, nb), dtype=x.dtype)
+    out[:, :full] = x[:, : full * _BLOCK].reshape(n, full, _BLOCK).max(axis=2)
+    if nb > full:
+        out[:, full] = x[:, full * _BLOCK:].max(axis=1)
+    return out
+
+
+def _block_split(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks that are entirely valid, and the valid rows of the partly valid blocks."""
+    nb = -(-valid.size // _BLOCK)
+    v = np.zeros(nb * _BLOCK, dtype=bool)
+    v[: valid.size] = valid
+    v = v.reshape(nb, _BLOCK)
+    full = v.all(axis=1)
+    part = np.flatnonzero(v.any(axis=1) & ~full)
+    rows = (part[:, None] * _BLOCK + np.arange(_BLOCK)).ravel()
+    rows = rows[v.ravel()[rows]]
+    return np.flatnonzero(full), rows
+
+
 @dataclass
 class LogStatistics:
     """What the search needs of one log for every candidate.
@@ -254,7 +304,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     )
     n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
     gate_cache: dict[tuple, np.ndarray] = {}
-    gate_d_cache: dict[tuple, np.ndarray] = {}
+    valid_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     rise_cache: dict[float, np.ndarray] = {}
 
     def gate(cand: Candidate) -> np.ndarray:
@@ -286,30 +336,41 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
             j += 1
         sig = _signals(tlog, key, candidates[order[i]], crits)
         stats.window_signals[key] = {c: s[widx] for c, s in sig.items()}
-        x_cache: dict[tuple, np.ndarray] = {}
+        x_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        sig_t: dict[str, np.ndarray] = {}
         for k in order[i:j]:
             cand = candidates[k]
             result = {}
             for crit in cand.criteria:
                 xk = (crit, cand.rise, cand.debounce)
                 if xk not in x_cache:
-                    x = np.abs(sig[crit])
-                    if cand.rise > 0:
-                        x = x / rise(cand.rise)
-                    x[excluded] = np.inf
-                    x_cache[xk] = _runmin(x, cand.debounce)
-                x = x_cache[xk]
-                valid = ~excluded
-                if n_settle:
-                    # no alarm during start-up: runs start after it
-                    valid[: n_settle + cand.debounce - 1] = False
-                if cand.gated(crit):
-                    gk = (cand.gate.key, cand.debounce)
-                    if gk not in gate_d_cache:
+                    # joints as rows, float32: every pass below is contiguous
+                    # (the margin >= 1 and the exact check cover the rounding)
+                    if crit not in sig_t:
+                        sig_t[crit] = np.abs(sig[crit]).T.astype(np.float32)
+                    x = sig_t[crit] / rise(cand.rise)[:, 0].astype(np.float32) if cand.rise > 0 else sig_t[crit].copy()
+                    x[:, excluded] = np.inf
+                    x = _runmin_rows(x, cand.debounce)
+                    x_cache[xk] = (x, _block_max_rows(x))
+                x, bmax = x_cache[xk]
+                gkey = cand.gate.key if cand.gated(crit) else None
+                vk = (gkey, cand.debounce)
+                if vk not in valid_cache:
+                    valid = ~excluded
+                    if n_settle:
+                        # no alarm during start-up: runs start after it
+                        valid[: n_settle + cand.debounce - 1] = False
+                    if gkey is not None:
                         # a run of d samples needs every one of them ungated
-                        gate_d_cache[gk] = _runany(gate(cand), cand.debounce)
-                    valid = valid & ~gate_d_cache[gk]
-                result[crit] = x[valid].max(axis=0) if valid.any() else np.full(n, -np.inf)
+                        valid &= ~_runany(gate(cand), cand.debounce)
+                    valid_cache[vk] = _block_split(valid)
+                full, rows = valid_cache[vk]
+                parts = []
+                if full.size:
+                    parts.append(bmax[:, full].max(axis=1))
+                if rows.size:
+                    parts.append(x[:, rows].max(axis=1))
+                result[crit] = np.max(parts, axis=0).astype(np.float64) if parts else np.full(n, -np.inf)
             stats.quiet_max[k] = result
         i = j
     return stats

@@ -115,6 +115,12 @@ class Candidate:
 class SearchSpace:
     """Lists of values searched (the cartesian product, sampled to a budget).
 
+    The defaults are shaped for speed: the filters run once per (gain, T,
+    standstill) and every (rise, debounce) pair costs a pass over the data,
+    while gates, hold times and margins are nearly free; ``velocity``
+    standstill friction (sign of the measured velocity, which chatters at
+    rest) is searched only when asked for.
+
     Attributes are lists; see the module docstring for units. ``gates`` names
     the gate kinds; their thresholds come from ``velocity_error_thresholds``
     and ``target_accel_thresholds``, hold times from ``hold_s``.
@@ -122,14 +128,14 @@ class SearchSpace:
 
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
-    rate_filters_s: list[float] = field(default_factory=lambda: [0.005, 0.01, 0.02])
-    standstill: list[str] = field(default_factory=lambda: ["velocity", "deadband", "target"])
+    rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02])
+    standstill: list[str] = field(default_factory=lambda: ["deadband", "target"])
     gates: list[str] = field(default_factory=lambda: list(GATE_KINDS))
     velocity_error_thresholds: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05])
     target_accel_thresholds: list[float] = field(default_factory=lambda: [0.05, 0.5])
     hold_s: list[float] = field(default_factory=lambda: [0.05, 0.15, 0.3])
-    debounce: list[int] = field(default_factory=lambda: [1, 3, 5])
-    rise: list[float] = field(default_factory=lambda: [0.0, 0.5, 2.0])
+    debounce: list[int] = field(default_factory=lambda: [1, 3])
+    rise: list[float] = field(default_factory=lambda: [0.0, 1.0])
     margins: list[float] = field(default_factory=lambda: [1.2])
 
     def validate(self) -> None:
