@@ -17,7 +17,8 @@ import click
 @click.option("--effort", type=click.Choice(["torque", "current"]), default="torque", show_default=True,
               help="What the effort values are; 'current' converts with the model's torque constant and gear ratio.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-def info(logs, robot_path, state_topic, target_topic, effort, as_json):
+@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+def info(logs, robot_path, state_topic, target_topic, effort, as_json, jobs):
     """What is in each of LOGS (files, directories or globs), like `ros2 bag info`.
 
     Per log: topics with types and message counts (MCAP), joint names and how
@@ -25,6 +26,9 @@ def info(logs, robot_path, state_topic, target_topic, effort, as_json):
     jitter, gaps and dropped samples, duplicate stamps, whether target
     velocity/position is present and from where, and how velocity was obtained.
     """
+    from functools import partial
+
+    from arcollide._parallel import parallel_map
     from arcollide.logs import expand_log_paths, format_info, inspect_log
 
     robot = None
@@ -33,11 +37,9 @@ def info(logs, robot_path, state_topic, target_topic, effort, as_json):
 
         robot = load_robot(robot_path)
     paths = expand_log_paths(logs)
-    results = [
-        inspect_log(p, robot=robot, robot_path=robot_path, state_topic=state_topic,
-                    target_topic=target_topic, effort=effort)
-        for p in paths
-    ]
+    inspect = partial(inspect_log, robot=robot, robot_path=robot_path, state_topic=state_topic,
+                      target_topic=target_topic, effort=effort)
+    results = parallel_map(inspect, paths, jobs=jobs)
     if as_json:
         click.echo(json.dumps({"logs": results}, indent=2))
     else:
