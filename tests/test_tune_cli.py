@@ -208,3 +208,17 @@ def test_unknown_search_space_values(simset, tmp_path, capsys, option, value, wo
     line = _bad(["tune", simset["train"][2], "--robot", ROBOT, "--friction", simset["friction"],
                  "--out", tmp_path / "x.toml", option, value], capsys)
     assert word in line
+
+
+def test_jobs_give_the_same_detector(simset, tmp_path, capsys):
+    common = [*simset["train"], "--robot", ROBOT, "--friction", simset["friction"], "--detectors", "rate,residual",
+              "--gates", "none,target", "--gains", "50", "--rate-filters", "0.02", "--standstill", "deadband",
+              "--target-accel-thresholds", "0.05", "--holds", "0.3", "--debounce", "1", "--rises", "0", "--json"]
+    docs = []
+    for jobs in (1, 2):
+        code, text, err = _run(["tune", *common, "--out", tmp_path / f"d{jobs}.toml", "--jobs", jobs], capsys)
+        assert code == 0, err
+        docs.append(json.loads(text)["selected"])
+    assert docs[0]["candidate"] == docs[1]["candidate"]
+    assert docs[0]["thresholds"] == docs[1]["thresholds"]
+    assert docs[0]["training"]["detected"] == docs[1]["training"]["detected"]

@@ -1,0 +1,163 @@
+"""Benchmark of ``arcollide tune``: search speed and the accuracy bar of issue 7.
+
+Run as a script (not collected by pytest)::
+
+    python tests/benchmarks/bench_tune.py [--data DIR] [--jobs 2] [--candidates 1000] [--part speed,bar]
+
+Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0):
+
+* ``train``: 6 x 60 s logs with 6 collisions each (seed 11) and 5 x 120 s
+  collision-free logs (seed 11);
+* ``test``: 8 x 60 s logs with 6 collisions each and 16 x 120 s collision-free
+  logs (32 min; seed 22);
+* friction: ``fit-friction`` on the bundled ``data/`` sweeps (same true arm).
+
+Speed: ``tune`` with ``--candidates`` candidates over every log of both sets
+(about an hour at 1 kHz, 6 joints), ``--jobs`` workers; printed with the
+search time per hour of log and against the named baseline *naive*: every
+candidate run through ``arcollide.detect`` (observer, rate, gate, events) on
+the whole log, measured on 3 candidates in the same run (median per
+candidate) and scaled to the candidate count.
+
+Bar: ``tune`` on ``train`` and the selected detector scored on ``test``
+exactly as ``arcollide evaluate`` scores it; prints recall per peak
+external torque bin and motion phase, false alarms in the collision-free
+minutes, hard-impact delays, the ablation, and PASS/FAIL per bar item.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+ROBOT = ROOT / "configs" / "ar10.toml"
+
+
+def make_data(data: Path, jobs: int) -> None:
+    from arcollide.robot import load_robot
+    from arcollide.sim import make_true_robot, simulate_collisions
+
+    robot = make_true_robot(load_robot(ROBOT), robot_seed=0)
+    plan = [("train", 11, 6, 5), ("test", 22, 8, 16)]
+    for split, seed, n_coll, n_free in plan:
+        out = data / split
+        if len(list(out.glob("collisions_*.mcap"))) < n_coll:
+            simulate_collisions(robot, out, n_logs=n_coll, duration=60.0, n_collisions=6, seed=seed, jobs=jobs)
+        if len(list(out.glob("free_*.mcap"))) < n_free:
+            simulate_collisions(robot, out, n_logs=n_free, duration=120.0, seed=seed, free=True, jobs=jobs)
+    friction = data / "friction.toml"
+    if not friction.is_file():
+        sweeps = sorted(str(p) for p in (ROOT / "data").glob("sweep_joint_*.mcap"))
+        exe = Path(sys.executable).parent / "arcollide"
+        subprocess.run([str(exe), "fit-friction", *sweeps, "--robot", str(ROBOT),
+                        "--out", str(friction)], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def logs_of(data: Path, split: str) -> list[Path]:
+    return sorted((data / split).glob("*.mcap"))
+
+
+def duration_of(paths) -> float:
+    from arcollide.logs import read_log
+
+    return sum(read_log(p).duration for p in paths)
+
+
+def naive_per_candidate(paths, friction_path, candidates) -> float:
+    """Median seconds per candidate when every candidate runs arcollide.detect on every log."""
+    from arcollide.detect.pipeline import compute_signals, detect_events
+    from arcollide.friction import load_friction
+    from arcollide.robot import load_robot
+    from arcollide.tune import read_tune_log
+    from arcollide.tune.search import candidate_config
+
+    model, friction = load_robot(ROBOT), load_friction(friction_path)
+    logs = [read_tune_log(p, model, friction) for p in paths]
+    times = []
+    for cand in candidates:
+        thr = {c: np.full(model.n, 1e9) for c in cand.criteria}
+        cfg = candidate_config(cand, thr, model.joint_names)
+        t0 = time.perf_counter()
+        for tl in logs:
+            detect_events(compute_signals(tl.terms, cfg), cfg)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def speed(data: Path, jobs: int, n_candidates: int) -> None:
+    from arcollide.tune import SearchSpace, TuneOptions, enumerate_candidates, tune_files
+
+    paths = logs_of(data, "train") + logs_of(data, "test")
+    hours = duration_of(paths) / 3600.0
+    t0 = time.perf_counter()
+    result = tune_files(paths, ROBOT, data / "friction.toml", (), SearchSpace(),
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False))
+    total = time.perf_counter() - t0
+    ts = result.summary["search"]["time_s"]
+    n = result.summary["search"]["candidates"]
+    search = ts["statistics"] + ts["scoring"]
+    print(f"speed: {n} candidates over {hours * 60:.1f} min of 1 kHz 6-joint logs ({len(paths)} logs), jobs={jobs}")
+    print(f"  search (model terms once per log + every candidate's quiet maxima and window detection): {search:.1f} s"
+          f"  = {search / hours:.1f} s per hour of log (bar: < 60 s)")
+    print(f"  exact check, leave-one-log-out and ablation: {ts['exact_evaluation']:.1f} s; whole run {total:.1f} s")
+    cands = enumerate_candidates(SearchSpace(), n_candidates)
+    sample = [cands[i] for i in np.linspace(0, len(cands) - 1, 3).astype(int)]
+    naive = naive_per_candidate(paths, data / "friction.toml", sample) * n
+    print(f"  baseline naive (arcollide.detect per candidate, whole logs, 3 measured, x{n}): {naive:.1f} s;"
+          f" tune's search is {naive / search:.1f}x faster")
+
+
+def bar(data: Path, jobs: int, n_candidates: int) -> None:
+    from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files
+
+    train, test = logs_of(data, "train"), logs_of(data, "test")
+    result = tune_files(train, ROBOT, data / "friction.toml", test, SearchSpace(),
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False))
+    s = result.summary
+    print(format_summary(s))
+    held = s["selected"]["holdout"]
+    bins = held["recall_by_peak_tau_ext"]
+    free_min = sum(1 for p in test if p.name.startswith("free")) * 2.0
+    print("bar (held-out set, other seeds):")
+    big = [bins[b] for b in ("20-50", ">50")]
+    n_big, d_big = sum(b["collisions"] for b in big), sum(b["detected"] for b in big)
+    mid = bins["10-20"]
+    hard = held["hard_impact_delay_ms"]
+    checks = [
+        (f"every collision >= 20 N m detected: {d_big}/{n_big}", n_big > 0 and d_big == n_big),
+        (f">= 90 % of 10-20 N m detected: {mid['detected']}/{mid['collisions']}",
+         mid["collisions"] > 0 and mid["detected"] >= 0.9 * mid["collisions"]),
+        (f"no false alarm in {held['free_motion_s'] / 60:.1f} min of collision-free motion "
+         f"({free_min:.0f} min in collision-free logs): {held['false_alarms']} false alarms",
+         held["false_alarms"] == 0 and held["free_motion_s"] >= 1800.0),
+        (f"hard impacts (>= 20 N m) median delay <= 15 ms, p95 <= 40 ms: "
+         f"{'-' if hard is None else f'{hard['median']:.1f} / {hard['p95']:.1f} ms (n={hard['n']})'}",
+         hard is not None and hard["median"] <= 15.0 and hard["p95"] <= 40.0),
+    ]
+    for text, ok in checks:
+        print(f"  {'PASS' if ok else 'FAIL'}  {text}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=Path("/tmp/arcollide-bench-tune"))
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--candidates", type=int, default=1000)
+    ap.add_argument("--part", default="speed,bar")
+    args = ap.parse_args()
+    make_data(args.data, args.jobs)
+    parts = args.part.split(",")
+    if "bar" in parts:
+        bar(args.data, args.jobs, args.candidates)
+    if "speed" in parts:
+        speed(args.data, args.jobs, args.candidates)
+
+
+if __name__ == "__main__":
+    main()
