@@ -12,21 +12,25 @@ from __future__ import annotations
 
 import numpy as np
 
-DEFAULT_BUCKETS = 2000
-"""Buckets per axis: about two per pixel column of a 1000-pixel-wide axis."""
+DEFAULT_BUCKETS = 1500
+"""Buckets per axis: at least one per pixel column of the widest report axis
+(about 1300 px at 100 dpi), two to three per column of a three-column page."""
 
 
 def bucket_edges(n_samples: int, n_buckets: int) -> np.ndarray:
-    """Sample-index edges of ``n_buckets`` near-equal buckets over ``n_samples``.
+    """Sample-index edges of about ``n_buckets`` equal buckets over ``n_samples``.
+
+    Every bucket holds ``L = ceil(n_samples / n_buckets)`` consecutive
+    samples except the last, which holds the rest (at least one).
 
     Returns
     -------
     ndarray of int, shape (B + 1,)
-        ``edges[k]:edges[k+1]`` is bucket k; B = min(n_buckets, n_samples),
-        every bucket holds at least one sample.
+        ``edges[k]:edges[k+1]`` is bucket k; ``B = ceil(n_samples / L) <= n_buckets``.
     """
-    n_buckets = max(1, min(int(n_buckets), int(n_samples)))
-    return np.linspace(0, n_samples, n_buckets + 1).round().astype(np.int64)
+    n_samples = int(n_samples)
+    length = max(1, -(-n_samples // max(1, int(n_buckets))))
+    return np.append(np.arange(0, n_samples, length), n_samples).astype(np.int64)
 
 
 def minmax_decimate(t: np.ndarray, y: np.ndarray, n_buckets: int = DEFAULT_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +42,8 @@ def minmax_decimate(t: np.ndarray, y: np.ndarray, n_buckets: int = DEFAULT_BUCKE
         Sample times, s (increasing).
     y : ndarray, shape (N,) or (N, k)
         Signal(s), any unit; columns are decimated independently but share
-        the bucket layout, so the output times are per column.
+        the bucket layout (:func:`bucket_edges`), so the output times are per
+        column.
     n_buckets : int
         Number of buckets; a signal with no more than ``2 * n_buckets``
         samples is returned unchanged.
@@ -54,9 +59,9 @@ def minmax_decimate(t: np.ndarray, y: np.ndarray, n_buckets: int = DEFAULT_BUCKE
 
     Notes
     -----
-    Every local extreme of ``y`` that is a bucket extreme is kept; in
-    particular the global maximum and minimum of every bucket, hence of the
-    whole signal, are in the output. Cost: O(N) with ``np.fmin.reduceat``.
+    The minimum and maximum of every bucket, hence of the whole signal, are
+    in the output: no peak narrower than a pixel column is lost. Cost: O(N),
+    one ``argmin`` and one ``argmax`` pass over a (B, L, k) view.
     """
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
@@ -69,46 +74,34 @@ def minmax_decimate(t: np.ndarray, y: np.ndarray, n_buckets: int = DEFAULT_BUCKE
         tt = np.broadcast_to(t[:, None], y2.shape).copy()
         return (tt[:, 0], y2[:, 0].copy()) if one else (tt, y2.copy())
     edges = bucket_edges(n, n_buckets)
-    starts = edges[:-1]
-    lengths = np.diff(edges)
-    # positions of the min and max inside each bucket, via argmin over a
-    # padded (B, L) view would need copies; instead find values with
-    # reduceat, then the first index reaching them with a masked search.
-    nan_safe = np.where(np.isnan(y2), np.inf, y2)
-    mins = np.minimum.reduceat(nan_safe, starts, axis=0)
-    nan_safe = np.where(np.isnan(y2), -np.inf, y2)
-    maxs = np.maximum.reduceat(nan_safe, starts, axis=0)
-    bucket_of = np.repeat(np.arange(starts.size), lengths)
-    idx = np.arange(n)
-    out_t = np.empty((2 * starts.size, y2.shape[1]))
-    out_y = np.empty_like(out_t)
-    for c in range(y2.shape[1]):
-        col = y2[:, c]
-        i_min = _first_index(col == mins[bucket_of, c], bucket_of, starts, idx)
-        i_max = _first_index(col == maxs[bucket_of, c], bucket_of, starts, idx)
-        empty = ~np.isfinite(mins[:, c])  # all-NaN bucket
-        i_min = np.where(empty, starts, i_min)
-        i_max = np.where(empty, starts, i_max)
-        first = np.minimum(i_min, i_max)
-        second = np.maximum(i_min, i_max)
-        pair = np.column_stack((first, second)).reshape(-1)
-        out_t[:, c] = t[pair]
-        vals = col[pair]
-        vals[np.repeat(empty, 2)] = np.nan
-        out_y[:, c] = vals
+    length = int(edges[1] - edges[0])
+    b = edges.size - 1
+    k = y2.shape[1]
+    pad = b * length - n
+    nan = np.isnan(y2)
+    # +inf / -inf stand for NaN and for the padding of the last bucket, so
+    # argmin / argmax never pick them unless a whole bucket is NaN
+    low = np.where(nan, np.inf, y2)
+    if pad:
+        low = np.concatenate([low, np.full((pad, k), np.inf)])
+    i_min = np.argmin(low.reshape(b, length, k), axis=1)
+    empty = ~np.isfinite(np.take_along_axis(low.reshape(b, length, k), i_min[:, None, :], axis=1)[:, 0, :])
+    del low
+    high = np.where(nan, -np.inf, y2)
+    if pad:
+        high = np.concatenate([high, np.full((pad, k), -np.inf)])
+    i_max = np.argmax(high.reshape(b, length, k), axis=1)
+    del high
+    base = (np.arange(b) * length)[:, None]
+    i_min = np.minimum(base + i_min, n - 1)
+    i_max = np.minimum(base + i_max, n - 1)
+    first = np.minimum(i_min, i_max)
+    second = np.maximum(i_min, i_max)
+    pair = np.stack((first, second), axis=1).reshape(2 * b, k)
+    out_t = t[pair]
+    out_y = np.take_along_axis(y2, pair, axis=0)
+    out_y[np.repeat(empty, 2, axis=0)] = np.nan
     return (out_t[:, 0], out_y[:, 0]) if one else (out_t, out_y)
-
-
-def _first_index(hit: np.ndarray, bucket_of: np.ndarray, starts: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Index of the first True of ``hit`` inside each bucket (the bucket start if none)."""
-    out = starts.copy()
-    where = np.flatnonzero(hit)
-    if where.size:
-        b = bucket_of[where]
-        # first hit per bucket: where the bucket number changes along the hits
-        first = np.concatenate(([True], b[1:] != b[:-1]))
-        out[b[first]] = idx[where[first]]
-    return out
 
 
 def mask_spans(t: np.ndarray, mask: np.ndarray, min_gap_s: float = 0.0) -> list[tuple[float, float]]:
@@ -142,8 +135,6 @@ def mask_spans(t: np.ndarray, mask: np.ndarray, min_gap_s: float = 0.0) -> list[
     ts, te = t[s], t[e]
     if min_gap_s > 0 and ts.size > 1:
         new = np.concatenate(([True], ts[1:] - te[:-1] >= min_gap_s))
-        group = np.cumsum(new) - 1
         ts = ts[new]
         te = np.maximum.reduceat(te, np.flatnonzero(new))
-        del group
     return [(float(a), float(b)) for a, b in zip(ts, te)]

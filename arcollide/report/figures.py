@@ -70,16 +70,35 @@ def _fit_ylim(ax: Axes, y: np.ndarray, thr) -> None:
 
 
 def _event_lines(ax: Axes, events: Sequence[dict], joint: str | None = None) -> None:
+    """Detections as vertical lines: green = matches a label, red = false alarm, blue = unlabelled.
+
+    Solid and thicker on the axes of a joint that crossed its threshold,
+    dotted elsewhere. One LineCollection per style, so a log with thousands
+    of detections still draws in a fraction of a second.
+    """
+    groups: dict[tuple[str, bool], list[float]] = {}
     for e in events:
         fa = e.get("false_alarm")
         color = style.FALSE_ALARM_COLOR if fa else (style.HIT_COLOR if fa is False else "tab:blue")
         fired_here = joint is None or joint in e["joints"]
-        ax.axvline(e["t"], color=color, lw=1.4 if fired_here else 0.7, ls="-" if fired_here else ":",
-                   alpha=0.9, zorder=3)
+        groups.setdefault((color, fired_here), []).append(float(e["t"]))
+    for (color, here), xs in groups.items():
+        ax.vlines(xs, 0, 1, transform=ax.get_xaxis_transform(), colors=color, linewidths=1.4 if here else 0.7,
+                  linestyles="solid" if here else "dotted", alpha=0.9, zorder=3)
 
 
-def _label_spans(labels) -> list[tuple[float, float]]:
-    return [(r["start"], r["end"]) for r in (labels or [])]
+def _label_spans(labels, min_gap_s: float = 0.0) -> list[tuple[float, float]]:
+    """Label windows (s); windows closer than ``min_gap_s`` merge (one pixel apart on a long axis)."""
+    spans = sorted((float(r["start"]), float(r["end"])) for r in (labels or []))
+    if min_gap_s <= 0 or len(spans) < 2:
+        return spans
+    out = [list(spans[0])]
+    for a, b in spans[1:]:
+        if a - out[-1][1] < min_gap_s:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return [(a, b) for a, b in out]
 
 
 def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool) -> list:
@@ -115,8 +134,8 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
     axes = fig.subplots(n, len(cols), sharex=True, squeeze=False)
     style.grid_margins(fig)
     span = (data.t_first, data.t_last)
-    labels = _label_spans(data.labels)
     min_w = (span[1] - span[0]) / 1500.0
+    labels = _label_spans(data.labels, min_w)
     has_gate = bool(data.gate_spans)
     for j, joint in enumerate(data.joint_names):
         for c, col in enumerate(cols):
@@ -236,8 +255,8 @@ def fig_single_joint(logs: Sequence[LogData], signal: str, figure: str, joint_nu
     joint = data.joint_names[j]
     fig = style.new_figure(style.PAGE_WIDE)
     ax = fig.subplots()
-    labels = _label_spans(data.labels)
     min_w = data.duration_s / 1500.0
+    labels = _label_spans(data.labels, min_w)
     style.shade_spans(ax, labels, style.LABEL_COLOR, 0.5, label="labelled collision", min_width=min_w)
     if signal in data.gate_applies_to and signal in data.criteria:
         style.shade_spans(ax, data.gate_spans, style.GATE_COLOR, 0.2, label="gate: suppressed", min_width=min_w)
@@ -253,10 +272,12 @@ def fig_single_joint(logs: Sequence[LogData], signal: str, figure: str, joint_nu
                    label=f"fixed threshold {v:.3g} {unit}: largest collision-free |{name.split()[-1]}|")
         ax.axhline(-v, color=style.THRESHOLD_COLOR, ls="--", lw=1.0)
         what = "the lowest fixed threshold without a false alarm on this log"
-    for e in data.events:
-        if joint in e["joints"] and e["signal"] == signal:
-            ax.plot([e["t"]], [0], marker="v", color=style.FALSE_ALARM_COLOR if e.get("false_alarm")
-                    else style.HIT_COLOR, ms=7, ls="none")
+    for fa, color, what in ((False, style.HIT_COLOR, "detection"), (True, style.FALSE_ALARM_COLOR, "false alarm")):
+        xs = [e["t"] for e in data.events
+              if joint in e["joints"] and e["signal"] == signal and bool(e.get("false_alarm")) == fa]
+        if xs:
+            ax.plot(xs, np.zeros(len(xs)), marker="v", color=color, ms=7, ls="none",
+                    label=f"{what} by {name.split()[-1]} on {joint}")
     ax.set_xlim(data.t_first, data.t_last)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{name} of {joint} [{unit}]")

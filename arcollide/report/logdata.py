@@ -148,6 +148,25 @@ class LogData:
         return self.labels is not None
 
 
+def windows_mask(t: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """True where ``start_i <= t <= end_i`` for some window i; O(N + W log N) for thousands of windows.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Increasing sample times, s.
+    start, end : ndarray, shape (W,)
+        Window bounds, s.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    depth = np.zeros(t.size + 1, dtype=np.int64)
+    a = np.searchsorted(t, np.asarray(start, dtype=np.float64), side="left")
+    b = np.searchsorted(t, np.asarray(end, dtype=np.float64), side="right")
+    np.add.at(depth, a, 1)
+    np.add.at(depth, b, -1)
+    return np.cumsum(depth[:-1]) > 0
+
+
 def display_signals(terms, signals, config) -> dict[str, np.ndarray]:
     """Every signal a page shows: the detector's own plus r and r' for context.
 
@@ -352,8 +371,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
 
     quiet = t >= t[0] + 1.0
     if table is not None:
-        for a, b in zip(table.start, table.end):
-            quiet &= ~((t >= a) & (t <= b + tolerance))
+        quiet &= ~windows_mask(t, table.start, table.end + tolerance)
     quiet_peak = {k: (np.abs(v[quiet]).max(axis=0) if quiet.any() else np.full(v.shape[1], np.nan))
                   for k, v in shown.items()}
 
@@ -395,7 +413,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
             phase_windows[name] = _slice_window(
                 t, shown, signals.thresholds, suppressed, tc - PHASE_WINDOW_S, tc + PHASE_WINDOW_S,
                 f"{name} at {tc:.2f} s", name, center=tc, extra=extra)
-            inside = rows and any(r["start"] - 0.5 <= tc <= r["end"] + 0.5 for r in rows)
+            inside = bool(rows) and any(r["start"] - 0.5 <= tc <= r["end"] + 0.5 for r in rows)
             phase_windows[name].label = {"near_collision": bool(inside)}
 
     return LogData(
