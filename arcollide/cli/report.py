@@ -29,6 +29,8 @@ import click
                    "(e.g. tuned with the nominal model).")
 @click.option("--baseline-robot", type=click.Path(dir_okay=False), default=None,
               help="Robot model of --baseline-detector (default: the fit-model summary's nominal, else --robot).")
+@click.option("--baseline-name", default="baseline detector", show_default=True,
+              help="Row name of --baseline-detector in the metrics table.")
 @click.option("--tolerance", type=float, default=0.1, show_default=True,
               help="A detection matches a label when start <= t <= end + tolerance [s].")
 @click.option("--max-zooms", type=int, default=8, show_default=True,
@@ -36,7 +38,7 @@ import click
 @click.option("--json", "as_json", is_flag=True, help="Print pages, files and metrics as JSON.")
 @click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 def report(logs, robot_path, friction_path, detector_path, out_dir, formats, sweeps, tune_summary,
-           fit_model_summary, baseline_detector, baseline_robot, tolerance, max_zooms, as_json, jobs):
+           fit_model_summary, baseline_detector, baseline_robot, baseline_name, tolerance, max_zooms, as_json, jobs):
     """Draw the report of LOGS (files, directories or globs) run through a detector.
 
     A summary page (inputs with sha256, robot, friction, detector, metrics
@@ -58,6 +60,14 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
         raise ReportError(f"--max-zooms must not be negative, got {max_zooms}")
     paths = expand_log_paths(list(logs)) if logs else []
     sweep_paths = expand_log_paths(list(sweeps)) if sweeps else []
+    if sweep_paths:
+        from arcollide.logs import read_labels
+
+        # a directory given to --sweeps may hold labeled logs too; sweeps have no labels
+        sweep_paths = [p for p in sweep_paths if read_labels(p) is None]
+        if not sweep_paths:
+            raise ReportError(f"--sweeps {sweeps[0]}: every log there has a labels sidecar; "
+                              "sweep logs (for fit-friction's Fig. 3-5) have none")
     if not paths and not sweep_paths:
         raise ReportError("no logs given: name LOGS and/or --sweeps")
     base_robot = baseline_robot
@@ -70,7 +80,7 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
         sweeps=sweep_paths, tune_summary=Path(tune_summary) if tune_summary else None,
         fit_model_summary=Path(fit_model_summary) if fit_model_summary else None,
         baseline_detector=Path(baseline_detector) if baseline_detector else None,
-        baseline_robot=Path(base_robot) if base_robot else None, tolerance=tolerance,
+        baseline_robot=Path(base_robot) if base_robot else None, baseline_name=baseline_name, tolerance=tolerance,
     )
     result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
     if as_json:

@@ -106,6 +106,7 @@ def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool) -> list:
                       label="threshold (+/-; where it rises with target acceleration it may leave the axis)")]
     if labeled:
         handles.append(Patch(color=style.LABEL_COLOR, alpha=0.5, label="labelled collision"))
+        handles.append(Patch(color=style.MISSED_COLOR, alpha=0.5, label="labelled collision, missed"))
     if has_gate:
         handles.append(Patch(color=style.GATE_COLOR, alpha=0.35, label="gate: detection suppressed"))
     handles.append(Line2D([], [], color=style.HIT_COLOR, lw=1.4, label="detection (matches a label)"))
@@ -136,11 +137,13 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
     span = (data.t_first, data.t_last)
     min_w = (span[1] - span[0]) / 1500.0
     labels = _label_spans(data.labels, min_w)
+    missed = _label_spans([r for r in data.labels or [] if not r.get("detected")], min_w)
     has_gate = bool(data.gate_spans)
     for j, joint in enumerate(data.joint_names):
         for c, col in enumerate(cols):
             ax = axes[j, c]
             style.shade_spans(ax, labels, style.LABEL_COLOR, 0.5, min_width=min_w)
+            style.shade_spans(ax, missed, style.MISSED_COLOR, 0.5, min_width=min_w, zorder=0.6)
             if col == "velocity_error" or col in data.gate_applies_to:
                 style.shade_spans(ax, data.gate_spans, style.GATE_COLOR, 0.35 if col == "velocity_error" else 0.18,
                                   min_width=min_w)
@@ -176,9 +179,10 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
 
 
 def _window_axes(ax: Axes, w: Window, col: str, j: int, events: Sequence[dict], joint: str,
-                 criteria: Sequence[str], applies_to: Sequence[str], labels) -> None:
+                 criteria: Sequence[str], applies_to: Sequence[str], labels, missed=()) -> None:
     t = w.t
     style.shade_spans(ax, labels, style.LABEL_COLOR, 0.5)
+    style.shade_spans(ax, list(missed), style.MISSED_COLOR, 0.5, zorder=0.6)
     sup = w.suppressed if w.suppressed.ndim == 1 else w.suppressed[:, j]
     if col == "velocity_error" or col in applies_to:
         style.shade_spans(ax, mask_spans(t, sup), style.GATE_COLOR, 0.35 if col == "velocity_error" else 0.18)
@@ -207,10 +211,12 @@ def zoom_page(data: LogData, w: Window, note: str = "") -> Figure:
     axes = fig.subplots(n, len(cols), sharex=True, squeeze=False)
     style.grid_margins(fig, top=0.905 if note else 0.93)
     labels = [s for s in _label_spans(data.labels) if s[1] >= w.t[0] and s[0] <= w.t[-1]]
+    missed = [s for s in _label_spans([r for r in data.labels or [] if not r.get("detected")])
+              if s[1] >= w.t[0] and s[0] <= w.t[-1]]
     for j, joint in enumerate(data.joint_names):
         for c, col in enumerate(cols):
             ax = axes[j, c]
-            _window_axes(ax, w, col, j, data.events, joint, data.criteria, data.gate_applies_to, labels)
+            _window_axes(ax, w, col, j, data.events, joint, data.criteria, data.gate_applies_to, labels, missed)
             if j == 0:
                 ax.set_title(_column_title(col, data.criteria, data.gate_applies_to))
             ax.set_ylabel((f"{joint}\n" if c == 0 else "") + f"[{style.SIGNAL_LABELS[col][1]}]",
@@ -258,6 +264,9 @@ def fig_single_joint(logs: Sequence[LogData], signal: str, figure: str, joint_nu
     min_w = data.duration_s / 1500.0
     labels = _label_spans(data.labels, min_w)
     style.shade_spans(ax, labels, style.LABEL_COLOR, 0.5, label="labelled collision", min_width=min_w)
+    missed = _label_spans([r for r in data.labels or [] if not r.get("detected")], min_w)
+    style.shade_spans(ax, missed, style.MISSED_COLOR, 0.5, label="labelled collision, missed", min_width=min_w,
+                      zorder=0.6)
     if signal in data.gate_applies_to and signal in data.criteria:
         style.shade_spans(ax, data.gate_spans, style.GATE_COLOR, 0.2, label="gate: suppressed", min_width=min_w)
     name, unit = style.SIGNAL_LABELS[signal]
@@ -272,12 +281,15 @@ def fig_single_joint(logs: Sequence[LogData], signal: str, figure: str, joint_nu
                    label=f"fixed threshold {v:.3g} {unit}: largest collision-free |{name.split()[-1]}|")
         ax.axhline(-v, color=style.THRESHOLD_COLOR, ls="--", lw=1.0)
         what = "the lowest fixed threshold without a false alarm on this log"
-    for fa, color, what in ((False, style.HIT_COLOR, "detection"), (True, style.FALSE_ALARM_COLOR, "false alarm")):
+    for fa, color, kind in ((False, style.HIT_COLOR, "detection"), (True, style.FALSE_ALARM_COLOR, "false alarm")):
         xs = [e["t"] for e in data.events
               if joint in e["joints"] and e["signal"] == signal and bool(e.get("false_alarm")) == fa]
         if xs:
-            ax.plot(xs, np.zeros(len(xs)), marker="v", color=color, ms=7, ls="none",
-                    label=f"{what} by {name.split()[-1]} on {joint}")
+            ax.plot(xs, np.zeros(len(xs)), marker="v", color=color, ms=8, ls="none", zorder=4,
+                    label=f"{kind} by {name.split()[-1]} on {joint}")
+    thr = data.thresholds.get(signal)
+    if isinstance(thr, tuple):
+        _fit_ylim(ax, data.overview[signal][:, j], (thr[0], thr[1][:, j]))
     ax.set_xlim(data.t_first, data.t_last)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{name} of {joint} [{unit}]")

@@ -17,6 +17,7 @@ JOINT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", 
                 "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
 
 LABEL_COLOR = "gold"          # labelled collision windows
+MISSED_COLOR = "darkorange"   # labelled collision windows the detector missed
 GATE_COLOR = "0.55"           # gate (suppression) windows
 THRESHOLD_COLOR = "crimson"   # threshold lines
 HIT_COLOR = "forestgreen"     # detections that match a label
