@@ -22,9 +22,9 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("simulate", "simulate", "simulate"),
     ("fit-friction", "fit_friction", "fit_friction"),
     ("fit-model", "fit_model", "fit_model"),
+    ("tune", "tune", "tune"),
     ("detect", "detect", "detect"),
     ("evaluate", "evaluate", "evaluate"),
-    ("tune", "tune", "tune"),
     ("report", "report", "report"),
     ("demo", "demo", "demo"),
 ]
