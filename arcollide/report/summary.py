@@ -232,15 +232,28 @@ def detector_lines(config, names) -> list[str]:
     return lines
 
 
-def label_lines(logs) -> list[str]:
-    """Every labelled collision with its outcome."""
+MAX_LABEL_LINES = 120
+"""Labelled collisions listed on the metrics pages; the rest are counted (long logs)."""
+
+
+def label_lines(logs, max_lines: int = MAX_LABEL_LINES) -> list[str]:
+    """Every labelled collision with its outcome (the first ``max_lines``, then a count of the rest)."""
     lines = [f"  {'log':<22} {'#':>3} {'start [s]':>10} {'link':>4} {'peak tau_ext':>13} {'kind':<10} "
              f"{'outcome':<22} note", f"  {'':<22} {'':>3} {'':>10} {'':>4} {'[N m]':>13}"]
+    total = sum(len(d.labels or []) for d in logs)
+    shown = 0
     for d in logs:
         for i, r in enumerate(d.labels or []):
+            if shown >= max_lines:
+                break
+            shown += 1
             tau = r.get("peak_tau_ext")
             out = f"detected, {r['delay_ms']:.0f} ms" if r.get("detected") else "MISSED"
             lines.append(f"  {d.name[:22]:<22} {i + 1:>3} {r['start']:10.3f} {str(r.get('link', '-')):>4} "
                          f"{_fmt(_float(tau), '.3g'):>13} {str(r.get('kind') or '-')[:10]:<10} {out:<22} "
                          f"{str(r.get('note') or '')[:40]}")
+    if total > shown:
+        missed = sum(1 for d in logs for r in (d.labels or []) if not r.get("detected"))
+        lines.append(f"  ... {total - shown} more collisions not listed ({total} in all, {missed} missed); "
+                     "per-label results: arcollide evaluate --json")
     return lines

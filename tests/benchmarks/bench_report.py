@@ -10,6 +10,7 @@ written as Parquet. Timed, medians of repeats:
   events), evaluate, min/max-decimate every signal (what a report worker does);
 * ``draw``: build the log page (6 joints x 3 signals) from the decimated data
   and save it as PNG and as a PDF page;
+* ``report``: the whole ``build_report`` of that log (every page, PDF + PNG);
 * baseline ``naive``: one axis of that page (joint 1's residual) drawn with
   every one of the 3.6 million samples, against the same axis decimated.
 
@@ -104,6 +105,17 @@ def main() -> None:
 
         t_draw, _ = _median_time(draw)
         print(f"draw the log page (18 axes) as PNG + PDF: {t_draw:.2f} s  (median of {REPEATS})")
+
+        from arcollide.friction import write_friction
+        from arcollide.report import ReportInputs, build_report
+
+        fpath = tmp / "friction.toml"
+        write_friction(fpath, friction)
+        rin = ReportInputs(logs=[path], robot=ROOT / "configs" / "ar10.toml", friction=fpath, detector=det)
+        t0 = time.perf_counter()
+        rep = build_report(rin, tmp / "report", ("pdf", "png"))
+        print(f"whole report of the 1-hour log (build_report, PDF + PNG, {len(rep.pages)} pages with zooms "
+              f"capped at 8 per kind): {time.perf_counter() - t0:.1f} s")
 
         # baseline: one axis with every sample vs the same axis decimated
         from arcollide.detect.pipeline import detect_log
