@@ -431,6 +431,8 @@ def fig09(logs: Sequence[LogData], gate_threshold=None) -> Figure:
                 what = f": {len(flips)} joints reverse"
             elif flips:
                 what = f": {', '.join(flips)} reverse{'s' if len(flips) == 1 else ''}"
+        if w.kind == "acceleration_fallback":
+            what = " (near a start: no speed-up while moving in these logs)"
         top.set_title(f"{phase}{what}\n({d.name}, t = {w.center:.2f} s)")
         top.set_ylabel("velocity [rad/s]\n(dashed: target)")
         bottom.set_ylabel("e = target - actual [rad/s]")
