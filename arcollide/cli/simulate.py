@@ -16,6 +16,10 @@ def _floats(text: str | None, what: str):
         raise SimError(f"--{what}: expected comma-separated numbers, got '{text}'") from None
 
 
+_JSON = click.option("--json", "as_json", is_flag=True,
+                     help='Print {"logs": [{"path", "labels", "truth"}]} instead of one path per line.')
+
+
 def _common(fn):
     """Options every simulate command shares: robot, seeds, model error, sensors, output."""
     options = [
@@ -29,6 +33,7 @@ def _common(fn):
         click.option("--format", "fmt", type=click.Choice(["mcap", "csv", "parquet"]), default="mcap",
                      show_default=True, help="Log file format."),
         click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: all cores)."),
+        _JSON,
         click.option("--mass-error", type=float, default=0.2, show_default=True,
                      help="Largest relative error of the true link masses."),
         click.option("--inertia-error", type=float, default=0.2, show_default=True,
@@ -75,9 +80,24 @@ def _setup(robot_path, robot_seed, mass_error, inertia_error, com_shift, payload
     return robot, settings
 
 
-def _report(paths) -> None:
-    for p in paths:
-        click.echo(str(p))
+def _report(paths, as_json: bool) -> None:
+    """The written logs, one per line, or as JSON with their sidecars."""
+    from pathlib import Path
+
+    if not as_json:
+        for p in paths:
+            click.echo(str(p))
+        return
+    import json
+
+    from arcollide.logs import labels_path_for
+
+    rows = []
+    for p in map(Path, paths):
+        labels, truth = labels_path_for(p), p.with_suffix(".truth.toml")
+        rows.append({"path": str(p), "labels": str(labels) if labels.exists() else None,
+                     "truth": str(truth) if truth.exists() else None})
+    click.echo(json.dumps({"logs": rows}, indent=2))
 
 
 @click.group("simulate")
@@ -99,7 +119,7 @@ def simulate() -> None:
                    "clip(speed * plateau, 0.04, 1.0) rad, the same in both directions.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @_common
-def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs, **kw) -> None:
+def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs, as_json, **kw) -> None:
     """One back-and-forth constant-speed sweep log per joint, other joints held."""
     from arcollide.sim import simulate_sweeps
 
@@ -107,7 +127,7 @@ def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs
     joint_list = [j for j in joints.split(",") if j] if joints else None
     paths = simulate_sweeps(robot, out, joints=joint_list, speeds=_floats(speeds, "speeds"), seed=seed,
                             settings=settings, fmt=fmt, plateau=plateau, jobs=jobs)
-    _report(paths)
+    _report(paths, as_json)
 
 
 @simulate.command("collisions")
@@ -122,7 +142,7 @@ def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @_common
 def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_force, out,
-               robot_path, robot_seed, seed, fmt, jobs, **kw) -> None:
+               robot_path, robot_seed, seed, fmt, jobs, as_json, **kw) -> None:
     """Random point-to-point logs with labeled collisions (or --free)."""
     from arcollide.sim import simulate_collisions
 
@@ -130,7 +150,7 @@ def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_fo
     paths = simulate_collisions(robot, out, n_logs=n_logs, duration=duration, n_collisions=n_collisions,
                                 seed=seed, free=free, settings=settings, fmt=fmt, ee_speed=ee_speed,
                                 force_range=(min_force, max_force), jobs=jobs)
-    _report(paths)
+    _report(paths, as_json)
 
 
 @simulate.command("sample-data")
@@ -140,10 +160,11 @@ def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_fo
               help="Nominal robot model.")
 @click.option("--only", default=None, help="Regenerate one log of the set by stem (e.g. free_02).")
 @click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: all cores).")
-def sample_data(out, robot_path, only, jobs) -> None:
+@_JSON
+def sample_data(out, robot_path, only, jobs, as_json) -> None:
     """Regenerate the bundled sample set (data/), bit for bit, and its MANIFEST."""
     from arcollide.robot import load_robot
     from arcollide.sim import make_sample_data
 
     paths = make_sample_data(load_robot(robot_path), out, jobs=jobs, only=only)
-    _report(paths)
+    _report(paths, as_json)
