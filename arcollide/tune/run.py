@@ -140,6 +140,13 @@ class _LogSet:
         args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s) for p in self.paths]
         return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
 
+    def subset(self, indices: Sequence[int]) -> "_LogSet":
+        """The logs at ``indices``, same loading rules."""
+        if self.logs is not None:
+            return _LogSet([self.logs[i] for i in indices])
+        return _LogSet(paths=[self.paths[i] for i in indices], robot_path=self.robot_path,
+                       friction_path=self.friction_path, jobs=self.jobs)
+
     def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
         if self.logs is not None:
             return [[exact_metrics(l, c, tolerance) for c in cfgs] for l, cfgs in zip(self.logs, configs_per_log)]
@@ -211,10 +218,11 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
     configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s, opts.settle_s) for _, s in picked]
     factors = [1.0] * len(configs)
     # 1. training logs: exact figures; the run coupling across joints (debounce)
-    #    can still let a false alarm through, so raise those thresholds
+    #    can still let a false alarm through, so raise those thresholds (only
+    #    the detectors that had one are run again)
+    train_res = train.exact([configs] * len(train), opts.tolerance, opts.progress)
     for step in range(MAX_FA_FIX_STEPS):
-        res = train.exact([configs] * len(train), opts.tolerance, opts.progress)
-        bad = [i for i in range(len(configs)) if sum(r[i].false_alarms for r in res) > 0]
+        bad = [i for i in range(len(configs)) if sum(r[i].false_alarms for r in train_res) > 0]
         if not bad:
             break
         for i in bad:
@@ -222,21 +230,35 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
             s = picked[i][1]
             thr = {c: v * factors[i] for c, v in s.thresholds.items()}
             configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s)
-    train_res = res
-    # 2. leave one log out: thresholds from the others, figures on the one left out
-    loo_cfgs: list[list[DetectorConfig]] = [[] for _ in range(len(train))]
+        again = train.exact([[configs[i] for i in bad]] * len(train), opts.tolerance, opts.progress)
+        for r, new in zip(train_res, again):
+            for i, m in zip(bad, new):
+                r[i] = m
+    # 2. leave one log out: thresholds from the others, figures on the one left
+    #    out; where the log left out set none of the maxima the thresholds are
+    #    the training ones and so are its figures
     loo_ok = len(train) >= 2
+    loo_cfgs: list[list[DetectorConfig]] = [[] for _ in range(len(train))]
     loo_index: list[list[int]] = [[] for _ in range(len(train))]
+    loo_same: dict[tuple[int, int], LogMetrics] = {}
     if loo_ok:
         for i, (_, s) in enumerate(picked):
             per = loo_thresholds(stats, 0, s.index, s.candidate)
             for li, thr in enumerate(per):
                 if thr is None:
                     continue
+                if all(np.array_equal(thr[c], s.thresholds[c]) for c in thr):
+                    loo_same[(li, i)] = train_res[li][i]
+                    continue
                 thr = {c: v * factors[i] for c, v in thr.items()}
                 loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s))
                 loo_index[li].append(i)
-        loo_res = train.exact(loo_cfgs, opts.tolerance, opts.progress)
+        need = [li for li in range(len(train)) if loo_cfgs[li]]
+        sub = train.subset(need)
+        got = sub.exact([loo_cfgs[li] for li in need], opts.tolerance, opts.progress) if need else []
+        loo_res = [[] for _ in range(len(train))]
+        for li, r in zip(need, got):
+            loo_res[li] = r
     hold_res = holdout.exact([configs] * len(holdout), opts.tolerance, opts.progress) if holdout else None
     out = []
     for i, (role, s) in enumerate(picked):
@@ -251,7 +273,12 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
             "training_per_log": [{"log": st.name, **r[i].as_dict(with_labels=False)} for st, r in zip(stats, train_res)],
         }
         if loo_ok:
-            folds = [loo_res[li][loo_index[li].index(i)] for li in range(len(train)) if i in loo_index[li]]
+            folds = []
+            for li in range(len(train)):
+                if (li, i) in loo_same:
+                    folds.append(loo_same[(li, i)])
+                elif i in loo_index[li]:
+                    folds.append(loo_res[li][loo_index[li].index(i)])
             entry["cross_validation"] = _figures(totals(folds)) if folds else None
             entry["cross_validation_folds"] = len(folds)
         else:

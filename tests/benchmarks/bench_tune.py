@@ -129,6 +129,7 @@ def bar(data: Path, jobs: int, n_candidates: int) -> None:
     n_big, d_big = sum(b["collisions"] for b in big), sum(b["detected"] for b in big)
     mid = bins["10-20"]
     hard = held["hard_impact_delay_ms"]
+    hard_text = "-" if hard is None else f"{hard['median']:.1f} / {hard['p95']:.1f} ms (n={hard['n']})"
     checks = [
         (f"every collision >= 20 N m detected: {d_big}/{n_big}", n_big > 0 and d_big == n_big),
         (f">= 90 % of 10-20 N m detected: {mid['detected']}/{mid['collisions']}",
@@ -136,8 +137,7 @@ def bar(data: Path, jobs: int, n_candidates: int) -> None:
         (f"no false alarm in {held['free_motion_s'] / 60:.1f} min of collision-free motion "
          f"({free_min:.0f} min in collision-free logs): {held['false_alarms']} false alarms",
          held["false_alarms"] == 0 and held["free_motion_s"] >= 1800.0),
-        (f"hard impacts (>= 20 N m) median delay <= 15 ms, p95 <= 40 ms: "
-         f"{'-' if hard is None else f'{hard['median']:.1f} / {hard['p95']:.1f} ms (n={hard['n']})'}",
+        (f"hard impacts (>= 20 N m) median delay <= 15 ms, p95 <= 40 ms: {hard_text}",
          hard is not None and hard["median"] <= 15.0 and hard["p95"] <= 40.0),
     ]
     for text, ok in checks:
@@ -150,8 +150,10 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--candidates", type=int, default=1000)
     ap.add_argument("--part", default="speed,bar")
+    ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
     args = ap.parse_args()
-    make_data(args.data, args.jobs)
+    if not args.no_generate:
+        make_data(args.data, args.jobs)
     parts = args.part.split(",")
     if "bar" in parts:
         bar(args.data, args.jobs, args.candidates)
