@@ -41,3 +41,31 @@ def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
         while block := fh.read(chunk):
             digest.update(block)
     return digest.hexdigest()
+
+
+def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dict:
+    """Parse a TOML file, turning every way it can fail into one ``error`` line.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    error : exception type
+        The calling layer's error type (an ArcollideError subclass).
+    what : str
+        What the file should be, for messages ("friction file", ...).
+    """
+    import tomllib
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a directory, expected a {what} (TOML)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not a valid TOML file ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read {what} ({exc})") from None

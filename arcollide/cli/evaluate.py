@@ -7,19 +7,8 @@ import sys
 
 import click
 
-DEFAULT_ROBOT = "configs/ar10.toml"
+from arcollide.cli.detect import common_options
 
-def common_options(fn):
-    """--robot, --friction, --detector, --jobs."""
-    fn = click.option("--jobs", type=int, default=1, show_default=True,
-                      help="Worker processes over logs (0: one per core).")(fn)
-    fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
-                      help="Detector TOML (gains, thresholds, gate).")(fn)
-    fn = click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
-                      help="Friction TOML (from fit-friction or written by hand).")(fn)
-    fn = click.option("--robot", "robot_path", default=DEFAULT_ROBOT, show_default=True,
-                      type=click.Path(dir_okay=False), help="Robot model (URDF or DH TOML).")(fn)
-    return fn
 
 def _fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)

@@ -53,7 +53,6 @@ but ``torque``) ``[observer] gain`` are required.
 from __future__ import annotations
 
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -63,7 +62,7 @@ import numpy as np
 import tomli_w
 
 from arcollide import __version__
-from arcollide._fileio import atomic_path
+from arcollide._fileio import atomic_path, read_toml
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
 
@@ -409,17 +408,7 @@ def load_detector(path: str | os.PathLike) -> DetectorConfig:
         positive, per-joint tables naming different joints.
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise DetectError(f"{path}: detector file not found") from None
-    except IsADirectoryError:
-        raise DetectError(f"{path}: is a directory, expected a detector TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DetectError(f"{path}: not a valid TOML file ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DetectError(f"{path}: cannot read detector file ({exc})") from None
+    doc = read_toml(path, DetectError, "detector file")
     return detector_from_dict(doc, source=path)
 
 

@@ -48,7 +48,6 @@ File layout (every table keyed by joint name, so joint order never matters)::
 from __future__ import annotations
 
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,7 +56,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from arcollide._fileio import atomic_path
+from arcollide._fileio import atomic_path, read_toml
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
 
@@ -301,17 +300,7 @@ def load_friction(path: str | os.PathLike) -> FrictionSet:
         missing or non-numeric parameter.
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise FrictionError(f"{path}: friction file not found") from None
-    except IsADirectoryError:
-        raise FrictionError(f"{path}: is a directory, expected a friction TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FrictionError(f"{path}: not a valid TOML file ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FrictionError(f"{path}: cannot read friction file ({exc})") from None
+    doc = read_toml(path, FrictionError, "friction file")
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:
         raise FrictionError(f"{path}: format is {fmt!r}, expected {FORMAT!r}")
