@@ -97,8 +97,10 @@ class JointLog:
                     f"{where}: {key} has shape {arr.shape}, expected ({t.size}, {n}) "
                     f"for {t.size} samples of {n} joints"
                 )
-            bad = ~np.isfinite(arr)
-            if bad.any():
+            # A sum is finite exactly when every value is (NaN and Inf propagate),
+            # and costs no (N, n) temporary; look closer only when it is not.
+            bad = None if np.isfinite(arr.sum()) else ~np.isfinite(arr)
+            if bad is not None and bad.any():
                 i, j = np.argwhere(bad)[0]
                 raise LogError(
                     f"{where}: {key} of joint {names[j]} is {arr[i, j]} at t={t[i]:.6f} s "
