@@ -156,7 +156,7 @@ def test_json_summary_and_text(simset, tmp_path, capsys):
     out = tmp_path / "d.toml"
     base = ["tune", *simset["train"][:1], simset["train"][2], "--robot", ROBOT, "--friction", simset["friction"],
             "--out", out, "--detectors", "rate", "--gates", "none", "--gains", "50", "--rate-filters", "0.01",
-            "--standstill", "deadband", "--debounce", "1", "--rises", "0"]
+            "--standstill", "deadband", "--deadbands", "auto", "--debounce", "1", "--rises", "0"]
     code, text, err = _run([*base, "--json"], capsys)
     assert code == 0, err
     doc = json.loads(text)

@@ -28,6 +28,9 @@ DEFAULT_ROBOT = "configs/ar10.toml"
               help="Rate low-pass time constants T searched [s].")
 @click.option("--standstill", default="deadband,target", show_default=True,
               help="Standstill friction settings searched.")
+@click.option("--deadbands", default="auto,0.03", show_default=True,
+              help="Friction deadbands searched for the deadband/target settings [rad/s]; "
+                   "'auto' = 3 x the log's velocity resolution.")
 @click.option("--velocity-error-thresholds", default="0.01,0.02,0.05", show_default=True,
               help="Velocity-error gate thresholds [rad/s].")
 @click.option("--target-accel-thresholds", default="0.05,0.5", show_default=True,
@@ -53,7 +56,7 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
-         velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, max_candidates,
+         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, max_candidates,
          tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
@@ -81,6 +84,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         gains=parse_list(gains, float, "--gains"),
         rate_filters_s=parse_list(rate_filters, float, "--rate-filters"),
         standstill=words(standstill, "--standstill"),
+        deadbands=parse_list(",".join("0" if w == "auto" else w for w in words(deadbands, "--deadbands")),
+                             float, "--deadbands"),
         velocity_error_thresholds=parse_list(velocity_error_thresholds, float, "--velocity-error-thresholds"),
         target_accel_thresholds=parse_list(target_accel_thresholds, float, "--target-accel-thresholds"),
         hold_s=parse_list(holds, float, "--holds"),

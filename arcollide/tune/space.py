@@ -64,6 +64,12 @@ class Candidate:
         Safety factor >= 1 on the largest quiet-time signal.
     gate_residual : bool
         ``rate+residual`` only: the gate also suppresses the residual criterion.
+    deadband : float
+        Friction deadband in rad/s for the ``deadband`` and ``target``
+        standstill settings; 0 means detect's ``"auto"`` (a multiple of the
+        log's velocity resolution). A wider band smooths the friction model's
+        sign change at stops and reversals, where the true (presliding)
+        friction changes over milliseconds rather than at once.
     """
 
     kind: str
@@ -75,6 +81,7 @@ class Candidate:
     rise: float
     margin: float
     gate_residual: bool = False
+    deadband: float = 0.0
 
     @property
     def criteria(self) -> tuple[str, ...]:
@@ -93,8 +100,8 @@ class Candidate:
     def signal_key(self) -> tuple:
         """What the signals depend on: observer (gain, T, standstill) or torque model."""
         if self.kind == "torque":
-            return ("torque", self.standstill)
-        return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill)
+            return ("torque", self.standstill, float(self.deadband))
+        return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill, float(self.deadband))
 
     def gated(self, criterion: str) -> bool:
         """Whether the gate suppresses ``criterion``."""
@@ -130,6 +137,7 @@ class SearchSpace:
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
     rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02])
     standstill: list[str] = field(default_factory=lambda: ["deadband", "target"])
+    deadbands: list[float] = field(default_factory=lambda: [0.0, 0.03])
     gates: list[str] = field(default_factory=lambda: list(GATE_KINDS))
     velocity_error_thresholds: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05])
     target_accel_thresholds: list[float] = field(default_factory=lambda: [0.05, 0.5])
@@ -159,6 +167,9 @@ class SearchSpace:
             for v in values:
                 if not (np.isfinite(v) and v >= 0):
                     raise TuneError(f"{opt}: values must be finite and >= 0, got {v}")
+        for v in self.deadbands:
+            if not (np.isfinite(v) and v >= 0):
+                raise TuneError(f"--deadbands: values must be 'auto' or >= 0 rad/s, got {v}")
         for v in self.debounce:
             if int(v) != v or v < 1:
                 raise TuneError(f"--debounce: values must be integers >= 1 (samples), got {v}")
@@ -167,7 +178,8 @@ class SearchSpace:
                 raise TuneError(f"--margin: the safety margin must be >= 1, got {v}")
         for opt, values in {"--detectors": self.detectors, "--gates": self.gates, "--gains": self.gains,
                             "--rate-filters": self.rate_filters_s, "--standstill": self.standstill,
-                            "--debounce": self.debounce, "--rises": self.rise, "--margin": self.margins}.items():
+                            "--debounce": self.debounce, "--rises": self.rise, "--margin": self.margins,
+                            "--deadbands": self.deadbands}.items():
             if len(values) == 0:
                 raise TuneError(f"{opt}: empty list")
         if any(g != "none" for g in self.gates) and not self.hold_s:
@@ -190,19 +202,30 @@ class SearchSpace:
         return out
 
 
+def _friction_settings(space: SearchSpace) -> list[tuple[str, float]]:
+    """(standstill, deadband) pairs: the deadband matters only where it is used."""
+    out = []
+    for ss in space.standstill:
+        out += [(ss, 0.0)] if ss == "velocity" else [(ss, float(db)) for db in space.deadbands]
+    return out
+
+
 def _grid(space: SearchSpace, kind: str) -> list[Candidate]:
     gates = space.gate_choices()
+    friction = _friction_settings(space)
     if kind == "torque":
-        return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m)
-                for ss, g, d, c, m in itertools.product(space.standstill, gates, space.debounce, space.rise, space.margins)]
+        return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m, deadband=db)
+                for (ss, db), g, d, c, m in itertools.product(friction, gates, space.debounce, space.rise,
+                                                              space.margins)]
     filters = space.rate_filters_s if kind in ("rate", "rate+residual") else [0.0]
     out = []
-    for gain, tf, ss, g, d, c, m in itertools.product(space.gains, filters, space.standstill, gates,
-                                                      space.debounce, space.rise, space.margins):
+    for gain, tf, (ss, db), g, d, c, m in itertools.product(space.gains, filters, friction, gates,
+                                                            space.debounce, space.rise, space.margins):
         if kind == "rate+residual" and g.kind != "none":
-            out += [Candidate(kind, gain, tf, ss, g, d, c, m, False), Candidate(kind, gain, tf, ss, g, d, c, m, True)]
+            out += [Candidate(kind, gain, tf, ss, g, d, c, m, False, db),
+                    Candidate(kind, gain, tf, ss, g, d, c, m, True, db)]
         else:
-            out.append(Candidate(kind, gain, tf, ss, g, d, c, m))
+            out.append(Candidate(kind, gain, tf, ss, g, d, c, m, deadband=db))
     return out
 
 
