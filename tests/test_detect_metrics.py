@@ -102,3 +102,22 @@ def test_label_extras_with_missing_cells_are_json_nulls():
                     pd.DataFrame({"link": pd.array([1, None], dtype="Int64"), "peak_force": [3.0, np.nan]}))
     table = label_table(labels)
     assert json.loads(json.dumps(table.extra)) == [{"link": 1, "peak_force": 3.0}, {"link": None, "peak_force": None}]
+
+
+def test_first_matching_event_found_without_float_equality():
+    """A label starting at 0.039 s caught at 0.1065 s: start + delay != t in floating point."""
+    from arcollide.detect.metrics import LabelTable, evaluate_log
+
+    events = [{"t": 0.1065, "signal": "rate", "link": 3}, {"t": 5.0, "signal": "residual", "link": 1}]
+    table = LabelTable(start=np.array([0.039]), end=np.array([0.1165]))
+    metrics = evaluate_log(np.array([e["t"] for e in events]), table, 0.0, 10.0, 0.1, events=events)
+    assert metrics.detected == 1 and metrics.false_alarms == 1
+    assert metrics.labels[0]["signal"] == "rate" and metrics.labels[0]["link_estimate"] == 3
+
+
+def test_false_alarm_flags_follow_the_input_order():
+    from arcollide.detect.metrics import match_events
+
+    detected, _, false_alarm = match_events(np.array([5.0, 1.0]), np.array([0.9]), np.array([1.1]), 0.1)
+    assert detected.tolist() == [True]
+    assert false_alarm.tolist() == [True, False]

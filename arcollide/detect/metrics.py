@@ -216,20 +216,31 @@ def match_events(
     false_alarm : ndarray of bool, shape (E,)
         Events that match no window.
     """
-    et = np.sort(np.asarray(event_t, dtype=np.float64))
+    event_t = np.asarray(event_t, dtype=np.float64)
+    detected, delay, false_alarm, _ = _match(event_t, start, end, tolerance)
+    return detected, delay, false_alarm
+
+
+def _match(event_t: np.ndarray, start, end, tolerance: float):
+    """:func:`match_events` plus the index (into ``event_t``) of each window's first event."""
+    order = np.argsort(event_t, kind="stable")
+    et = event_t[order]
     start = np.asarray(start, dtype=np.float64)
     stop = np.asarray(end, dtype=np.float64) + tolerance
     first = np.searchsorted(et, start, side="left")
     has = first < et.size
-    first_t = np.where(has, et[np.minimum(first, max(et.size - 1, 0))] if et.size else np.nan, np.nan)
+    clipped = np.minimum(first, max(et.size - 1, 0))
+    first_t = np.where(has, et[clipped] if et.size else np.nan, np.nan)
     detected = has & (first_t <= stop)
     delay = np.where(detected, first_t - start, np.nan)
+    first_index = np.where(detected, order[clipped] if et.size else -1, -1)
     # an event is matched if some window contains it: count windows with
     # start <= t minus windows with stop < t, per event, on sorted bounds
     n_started = np.searchsorted(np.sort(start), et, side="right")
     n_stopped = np.searchsorted(np.sort(stop), et, side="left")
-    false_alarm = (n_started - n_stopped) <= 0
-    return detected, delay, false_alarm
+    false_alarm = np.empty(et.size, dtype=bool)
+    false_alarm[order] = (n_started - n_stopped) <= 0  # back in the caller's event order
+    return detected, delay, false_alarm, first_index
 
 
 def evaluate_log(
@@ -258,7 +269,7 @@ def evaluate_log(
         the isolation estimate of that event (``link_estimate``, 0-based).
     """
     event_t = np.asarray(event_t, dtype=np.float64)
-    detected, delay, fa = match_events(event_t, labels.start, labels.end, tolerance)
+    detected, delay, fa, first_index = _match(event_t, labels.start, labels.end, tolerance)
     free = (t_last - t_first) - window_union_length(labels.start, labels.end + tolerance, t_first, t_last)
     rows = []
     for i in range(len(labels)):
@@ -266,7 +277,7 @@ def evaluate_log(
                "delay_ms": float(delay[i] * 1000.0) if detected[i] else None}
         if events is not None:
             # the first matching event: which criterion caught it, isolation estimate
-            first = events[int(np.flatnonzero(event_t == labels.start[i] + delay[i])[0])] if detected[i] else None
+            first = events[int(first_index[i])] if detected[i] else None
             row["signal"] = first["signal"] if first else None
             row["link_estimate"] = first["link"] if first else None
         row.update(labels.extra[i] if i < len(labels.extra) else {})
