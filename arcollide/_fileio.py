@@ -66,6 +66,6 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dic
     except IsADirectoryError:
         raise error(f"{path}: is a directory, expected a {what} (TOML)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not a valid TOML file ({exc})") from None
+        raise error(f"Could not read {what} {path}: not a valid TOML file ({exc})") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"{path}: cannot read {what} ({exc})") from None

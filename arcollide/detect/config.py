@@ -290,7 +290,7 @@ class DetectorConfig:
         """What needs the target velocity: '' when nothing does."""
         if self.gate.needs_target and self.gated_criteria:
             return f"gate {self.gate.kind!r}"
-        if self.uses_observer and self.standstill == "target":
+        if self.standstill == "target":  # the torque detector's friction model uses it too
             return "standstill friction mode 'target'"
         for name in self.criteria:
             v = self.threshold_rise.get(name, 0.0)

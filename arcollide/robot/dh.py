@@ -44,12 +44,13 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from arcollide._fileio import read_toml
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, Joint, RobotModel
 
@@ -150,10 +151,7 @@ def read_inertial(table: dict, where: str) -> Inertial:
 
 def load_dh_toml(path: Path) -> RobotModel:
     """Load a DH-table TOML robot model (see the module docstring)."""
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise RobotError(f"Could not read robot model {path}: {err}") from None
+    doc = read_toml(path, RobotError, "robot model")
     where = str(path)
     convention = doc.get("convention", "standard")
     if convention not in ("standard", "modified"):
@@ -224,5 +222,5 @@ def load_dh_toml(path: Path) -> RobotModel:
     if "payload" in doc:
         payload = read_inertial(doc["payload"], f"{where}: [payload]")
         model = model.with_payload(payload)
-        model.metadata["payload"] = payload
+        model = replace(model, metadata={**model.metadata, "payload": payload})
     return model

@@ -247,13 +247,13 @@ class RobotModel:
         if len(links) != self.n:
             raise RobotError(f"{self.where}: expected {self.n} link inertials, got {len(links)}")
         joints = tuple(replace(j, link=link) for j, link in zip(self.joints, links))
-        return replace(self, joints=joints)
+        return replace(self, joints=joints, metadata=dict(self.metadata))
 
     def with_rotor_inertia(self, rotor_inertia) -> RobotModel:
         """A copy with motor-side rotor inertias (kg m^2, shape (n,)) replaced."""
         values = np.broadcast_to(np.asarray(rotor_inertia, dtype=float), (self.n,))
         joints = tuple(replace(j, rotor_inertia=float(v)) for j, v in zip(self.joints, values))
-        return replace(self, joints=joints)
+        return replace(self, joints=joints, metadata=dict(self.metadata))
 
     def with_payload(self, payload: Inertial) -> RobotModel:
         """A copy with a payload rigidly attached at the flange.

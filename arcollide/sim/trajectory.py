@@ -257,7 +257,8 @@ def motion_phases(
     * constant: moving otherwise.
     """
     dq, ddq = ref.dq, ref.ddq
-    dt = float(ref.t[1] - ref.t[0]) if ref.t.size > 1 else 1e-3
+    # Median step: a recorded log's first step may be a gap (the report applies this to real logs).
+    dt = float(np.median(np.diff(ref.t))) if ref.t.size > 1 else 1e-3
     speed = np.linalg.norm(dq, axis=1)
     rate = np.einsum("ij,ij->i", dq, ddq) / np.maximum(speed, 1e-12)
     phase = np.full(speed.size, PHASES.index("constant"))

@@ -112,7 +112,7 @@ def candidate_config(cand: Candidate, thresholds: dict[str, np.ndarray], joint_n
 
 def needs_target(cand: Candidate) -> bool:
     """Whether a candidate needs the logs' target velocity."""
-    return cand.gate.kind != "none" or cand.rise > 0 or (cand.kind != "torque" and cand.standstill == "target")
+    return cand.gate.kind != "none" or cand.rise > 0 or cand.standstill == "target"
 
 
 # -- per log ----------------------------------------------------------------
