@@ -32,13 +32,9 @@ from pathlib import Path
 from typing import Any
 
 from arcollide._fileio import atomic_path
-from arcollide.errors import ArcollideError
+from arcollide.errors import DemoError
 
 DEFAULT_ROBOT = Path("configs/ar10.toml")
-
-
-class DemoError(ArcollideError):
-    """The data directory cannot serve the demo (missing sweeps or labeled logs)."""
 
 
 @dataclass

@@ -42,3 +42,7 @@ class SimError(ArcollideError):
 
 class IdentificationError(ArcollideError):
     """Model identification (fit-model) cannot proceed."""
+
+
+class DemoError(ArcollideError):
+    """The data directory cannot serve the demo (missing sweeps or labeled logs)."""

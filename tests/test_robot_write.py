@@ -32,7 +32,7 @@ def test_written_model_reloads_to_the_same_dynamics(request, tmp_path, which, su
     expected = nominal.with_links(links).with_rotor_inertia(rotor).with_payload(payload)
     rng = np.random.default_rng(0)
     q = rng.uniform(-3, 3, (10, nominal.n))
-    dq = rng.uniform(-2, 2, (10, nominal.n))
+
     np.testing.assert_allclose(dyn.mass_matrix(reloaded, q), dyn.mass_matrix(expected, q), rtol=1e-8, atol=1e-9)
     np.testing.assert_allclose(dyn.gravity_torque(reloaded, q), dyn.gravity_torque(expected, q), rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(reloaded.rotor_inertia, rotor, rtol=1e-9)

@@ -7,7 +7,6 @@ import json
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from arcollide.cli import main
@@ -46,7 +45,7 @@ def simset(tmp_path_factory):
     for j, name in enumerate(nominal.joint_names):
         joints[name] = JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
                                                         "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
-    friction = write_friction(root / "friction.toml", FrictionSet(joints)) or root / "friction.toml"
+    write_friction(root / "friction.toml", FrictionSet(joints))
     sets = {}
     for split, seed in (("train", 101), ("test", 202)):
         d = root / split

@@ -31,11 +31,11 @@ def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_
     """
     from arcollide.demo import format_demo, run_demo
     from arcollide.detect.run import json_default
-    from arcollide.errors import ArcollideError
+    from arcollide.errors import DemoError
     from arcollide.report import parse_formats
 
     if max_candidates < 1:
-        raise ArcollideError(f"--max-candidates must be at least 1, got {max_candidates}")
+        raise DemoError(f"--max-candidates must be at least 1, got {max_candidates}")
     echo = None if as_json else (lambda s: click.echo(f"[demo] {s}", err=True))
     result = run_demo(out_dir, data_dir, robot_path, jobs=jobs, formats=parse_formats(formats),
                       max_candidates=max_candidates, compare_nominal=not no_nominal, echo=echo)

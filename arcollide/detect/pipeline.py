@@ -36,10 +36,6 @@ from arcollide.detect.events import (
 from arcollide.errors import DetectError
 
 
-def _log_where(log) -> str:
-    return str(log.source) if getattr(log, "source", None) is not None else "<in-memory log>"
-
-
 def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
     topic = metadata.get("target_topic")
     if topic:

@@ -17,7 +17,7 @@ import numpy as np
 
 from arcollide.detect.metrics import LabelTable, label_table
 from arcollide.detect.pipeline import LogTerms, prepare_log
-from arcollide.errors import TuneError
+from arcollide.errors import DetectError, TuneError
 
 TORQUE_BINS = (10.0, 20.0, 50.0)
 """Edges of the peak external torque bins, N m: <10, 10-20, 20-50, >50."""
@@ -127,7 +127,7 @@ def check_labels(table: LabelTable, t: np.ndarray, where: str) -> None:
                             f"longer than its log {where} ({duration:.6g} s)")
     try:
         table.check_within(float(t[0]), float(t[-1]), where)
-    except Exception as exc:  # DetectError -> the tune layer's error, same one line
+    except DetectError as exc:  # the tune layer's error, same one line
         raise TuneError(str(exc)) from None
 
 

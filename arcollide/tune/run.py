@@ -16,7 +16,7 @@ evaluation on the same held-out logs (``--holdout``) and by leave-one-log-out.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,7 +25,7 @@ import numpy as np
 
 from arcollide import __version__
 from arcollide._parallel import parallel_map
-from arcollide.detect.config import DetectorConfig, detector_to_dict, write_detector
+from arcollide.detect.config import DetectorConfig, write_detector
 from arcollide.detect.metrics import LogMetrics
 from arcollide.errors import TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
@@ -40,7 +40,7 @@ from arcollide.tune.search import (
     score_candidates,
     totals,
 )
-from arcollide.tune.space import FAMILIES, Candidate, SearchSpace, enumerate_candidates
+from arcollide.tune.space import SearchSpace, enumerate_candidates
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 MAX_FA_FIX_STEPS = 60
