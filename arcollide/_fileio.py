@@ -18,8 +18,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     file is removed and ``path`` keeps whatever it held before.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Keep the real suffix last, so writers that check it accept the temporary file.
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
+    except OSError as exc:  # name the file the user asked for, not the temporary one
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -69,3 +73,41 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dic
         raise error(f"Could not read {what} {path}: not a valid TOML file ({exc})") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"{path}: cannot read {what} ({exc})") from None
+
+
+def check_output(path: str | os.PathLike, error: type[Exception], option: str, directory: bool = False,
+                 inputs=()) -> Path:
+    """Fail early, before any work, when an output path cannot be written.
+
+    Parameters
+    ----------
+    path : path-like
+        The output file (or directory with ``directory=True``).
+    error : exception type
+        The caller's error type.
+    option : str
+        The option that named the path (``--out``), for the message.
+    inputs : iterable of path-like
+        Input files the output must not overwrite.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    if directory and path.exists() and not path.is_dir():
+        raise error(f"{option} {path}: exists and is not a directory")
+    if not directory and path.is_dir():
+        raise error(f"{option} {path}: is a directory, expected a file name")
+    resolved = path.resolve()
+    for item in inputs:
+        if Path(item).resolve() == resolved:
+            raise error(f"{option} {path}: is also an input; writing it would overwrite that input")
+    ancestor = path if directory else path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise error(f"{option} {path}: {ancestor} is not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise error(f"{option} {path}: cannot write in {ancestor}")
+    return path

@@ -55,7 +55,12 @@ def main(argv: list[str] | None = None) -> None:
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
     except click.ClickException as exc:
-        exc.show()
+        # One line, like every other user error (click's own form takes four).
+        where = ""
+        ctx = getattr(exc, "ctx", None)
+        if ctx is not None and ctx.command_path:
+            where = f"{ctx.command_path}: "
+        click.echo(f"arcollide: error: {where}{exc.format_message()}", err=True)
         sys.exit(exc.exit_code)
     except click.exceptions.Abort:
         click.echo("Aborted.", err=True)
@@ -65,4 +70,10 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     except BrokenPipeError:
         sys.exit(0)
+    except OSError as exc:
+        # A path the user gave cannot be written or read (no such directory,
+        # permission, not a directory): their environment, not a bug.
+        target = exc.filename if exc.filename is not None else ""
+        click.echo(f"arcollide: error: cannot use {target}: {exc.strerror or exc}", err=True)
+        sys.exit(2)
     sys.exit(0)

@@ -6,6 +6,8 @@ import json
 
 import click
 
+from arcollide.cli.types import JOBS
+
 
 @click.command("demo")
 @click.option("--out", "out_dir", default="reports/demo", show_default=True, type=click.Path(file_okay=False),
@@ -18,7 +20,7 @@ import click
 @click.option("--max-candidates", type=int, default=1000, show_default=True, help="Tune's candidate budget.")
 @click.option("--no-nominal", is_flag=True, help="Skip tuning with the nominal model (the comparison row).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: one per core).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: one per core).")
 def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_json, jobs):
     """Run fit-friction, fit-model, tune, evaluate and report on --data.
 
@@ -29,6 +31,7 @@ def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_
     joint, the payload found, recall / false alarms / delay on the held-out
     logs and where the report is.
     """
+    from arcollide._fileio import check_output
     from arcollide.demo import format_demo, run_demo
     from arcollide.detect.run import json_default
     from arcollide.errors import DemoError
@@ -36,6 +39,7 @@ def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_
 
     if max_candidates < 1:
         raise DemoError(f"--max-candidates must be at least 1, got {max_candidates}")
+    check_output(out_dir, DemoError, "--out", directory=True)
     echo = None if as_json else (lambda s: click.echo(f"[demo] {s}", err=True))
     result = run_demo(out_dir, data_dir, robot_path, jobs=jobs, formats=parse_formats(formats),
                       max_candidates=max_candidates, compare_nominal=not no_nominal, echo=echo)

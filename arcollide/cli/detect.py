@@ -6,11 +6,13 @@ import json
 
 import click
 
+from arcollide.cli.types import JOBS
+
 DEFAULT_ROBOT = "configs/ar10.toml"
 
 def common_options(fn):
     """--robot, --friction, --detector, --jobs."""
-    fn = click.option("--jobs", type=int, default=1, show_default=True,
+    fn = click.option("--jobs", type=JOBS, default=1, show_default=True,
                       help="Worker processes over logs (0: one per core).")(fn)
     fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
                       help="Detector TOML (gains, thresholds, gate).")(fn)

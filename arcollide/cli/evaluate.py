@@ -8,6 +8,7 @@ import sys
 import click
 
 from arcollide.cli.detect import common_options
+from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE
 
 
 def _fmt(value, spec: str) -> str:
@@ -22,10 +23,10 @@ def _row(name: str, m) -> str:
 @click.command("evaluate")
 @click.argument("logs", nargs=-1, required=True)
 @common_options
-@click.option("--tolerance", type=float, default=0.1, show_default=True,
+@click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
               help="An event matches a label when start <= t <= end + tolerance [s].")
-@click.option("--min-recall", type=float, default=None, help="CI gate: exit 1 if total recall is below this.")
-@click.option("--max-false-alarms-per-hour", type=float, default=None,
+@click.option("--min-recall", type=FRACTION, default=None, help="CI gate: exit 1 if total recall is below this.")
+@click.option("--max-false-alarms-per-hour", type=NON_NEGATIVE, default=None,
               help="CI gate: exit 1 if false alarms per hour of free motion exceed this.")
 @click.option("--json", "as_json", is_flag=True, help="Print totals, per-log and per-label figures as JSON.")
 def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, min_recall,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from arcollide.cli.types import FINITE_FLOAT, JOBS
 from arcollide.friction.models import MODELS
 
 
@@ -34,9 +35,9 @@ def _split_joints(value: str | None) -> list[str] | None:
 @click.option("--robust", is_flag=True, help="Huber loss instead of least squares.")
 @click.option("--segments", "segments_path", type=click.Path(dir_okay=False), default=None,
               help="CSV joint,start,end[,log] of manual plateau spans (s), replacing detection.")
-@click.option("--min-plateau", type=float, default=0.2, show_default=True,
+@click.option("--min-plateau", type=FINITE_FLOAT, default=0.2, show_default=True,
               help="Shortest usable plateau after dropping transients, s.")
-@click.option("--settle", type=float, default=None,
+@click.option("--settle", type=FINITE_FLOAT, default=None,
               help="Transient dropped at each plateau start, s (default max(0.1 s, 10 %)).")
 @click.option("--position-normalization/--no-position-normalization", default=True, show_default=True,
               help="Move levels that cover a short position range onto the wide levels' range "
@@ -44,7 +45,7 @@ def _split_joints(value: str | None) -> list[str] | None:
 @click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None,
               help="Directory for per-joint figures (sweep, friction, gravity PNGs).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
-@click.option("--jobs", type=int, default=1, show_default=True,
+@click.option("--jobs", type=JOBS, default=1, show_default=True,
               help="Worker processes (0: one per core).")
 def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, segments_path,
                  min_plateau, settle, position_normalization, plots_dir, as_json, jobs):
@@ -54,15 +55,20 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
     others are held; friction per speed is the symmetric torque difference
     (tau+ - tau-)/2 over the common position range, gravity the half-sum.
     """
-    from arcollide._fileio import sha256_file
+    from arcollide._fileio import check_output, sha256_file
     from arcollide._parallel import parallel_map
     from arcollide.errors import FrictionError
-    from arcollide.friction.analysis import FitSettings, fit_friction as run, robot_gravity
+    from arcollide.friction.analysis import FitSettings, robot_gravity
+    from arcollide.friction.analysis import fit_friction as run
     from arcollide.friction.io import write_friction
     from arcollide.friction.segment import SegmentOptions, read_segments_csv
     from arcollide.logs import expand_log_paths, read_log
     from arcollide.robot import load_robot
 
+    paths = expand_log_paths(list(logs))
+    check_output(out_path, FrictionError, "--out", inputs=paths)
+    if plots_dir is not None:
+        check_output(plots_dir, FrictionError, "--plots", directory=True)
     robot = load_robot(robot_path)
     joint_list = _split_joints(joints)
     if joint_list is not None:
@@ -71,7 +77,6 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
             raise FrictionError(
                 f"--joints: {unknown} are not joints of {robot_path} (it has {list(robot.joint_names)})"
             )
-    paths = expand_log_paths(list(logs))
     if len(paths) > 1 and jobs != 1:
         loaded = parallel_map(_read_one, [(p, robot_path) for p in paths], jobs=jobs,
                               progress="reading logs")
@@ -92,12 +97,12 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
             raise FrictionError(
                 f"{paths[0]}: swept joints {outside} are not joints of {robot_path}"
             )
-    write_friction(out_path, result.friction_set)
     figures = []
-    if plots_dir is not None:
+    if plots_dir is not None:  # before the friction file, so a failed plot leaves no friction file
         tasks = [(a, plots_dir) for a in result.joints.values()]
         for paths in parallel_map(_plot_one, tasks, jobs=jobs, progress="plots"):
             figures += paths
+    write_friction(out_path, result.friction_set)
     if as_json:
         doc = result.summary()
         doc["friction_file"] = str(Path(out_path))

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
 import click
+
+from arcollide.cli.types import FINITE_FLOAT, JOBS
 
 
 @click.command("fit-model")
@@ -19,14 +22,14 @@ import click
 @click.option("--holdout", multiple=True,
               help="Logs held apart for validation (repeatable; default: every fourth log).")
 @click.option("--robust", is_flag=True, help="Huber loss instead of least squares.")
-@click.option("--window", "window_s", type=float, default=0.25, show_default=True,
+@click.option("--window", "window_s", type=FINITE_FLOAT, default=0.25, show_default=True,
               help="Integration window of the momentum form, s.")
-@click.option("--regularization", type=float, default=3.0, show_default=True,
+@click.option("--regularization", type=FINITE_FLOAT, default=3.0, show_default=True,
               help="Strength of the pull toward the nominal model.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (the report reads it).")
-@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: one per core).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: one per core).")
 def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window_s, regularization,
               as_json, summary_path, jobs):
     """Identify payload, rotor inertia and link corrections from collision-free LOGS.
@@ -36,9 +39,10 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window
     physically consistent and pulled toward the nominal model; the observer
     residual before and after is measured on fitted and held-apart logs.
     """
-    from arcollide._fileio import atomic_path
+    from arcollide._fileio import atomic_path, check_output
     from arcollide.errors import IdentificationError
-    from arcollide.fitmodel import fit_model as run, write_fitted_model
+    from arcollide.fitmodel import fit_model as run
+    from arcollide.fitmodel import write_fitted_model
     from arcollide.logs import expand_log_paths
 
     if window_s <= 0:
@@ -49,15 +53,19 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window
     held = expand_log_paths(list(holdout)) if holdout else None
     if held:
         paths = sorted(set(paths) | set(held))
+    check_output(out_path, IdentificationError, "--out", inputs=[*paths, robot_path, friction_path])
+    if summary_path:
+        check_output(summary_path, IdentificationError, "--summary", inputs=[*paths, out_path])
     report = run(paths, Path(robot_path), Path(friction_path), holdout=held, robust=robust,
                  window_s=window_s, regularization=regularization, jobs=jobs)
-    write_fitted_model(report, Path(out_path), Path(friction_path))
     summary = report.summary()
     summary["model_file"] = str(out_path)
     text = json.dumps(summary, indent=2, allow_nan=False)
-    if summary_path:
-        with atomic_path(summary_path) as tmp:
-            tmp.write_text(text + "\n")
+    # Both files move into place only when both are written.
+    with atomic_path(out_path) as tmp_model, contextlib.ExitStack() as stack:
+        if summary_path:
+            stack.enter_context(atomic_path(summary_path)).write_text(text + "\n")
+        write_fitted_model(report, tmp_model, Path(friction_path))
     if as_json:
         click.echo(text)
         return

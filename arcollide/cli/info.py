@@ -6,6 +6,8 @@ import json
 
 import click
 
+from arcollide.cli.types import JOBS
+
 
 @click.command("info", short_help="What is in each log: topics, joints, rate, gaps.")
 @click.argument("logs", nargs=-1, required=True)
@@ -17,7 +19,7 @@ import click
 @click.option("--effort", type=click.Choice(["torque", "current"]), default="torque", show_default=True,
               help="What the effort values are; 'current' converts with the model's torque constant and gear ratio.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 def info(logs, robot_path, state_topic, target_topic, effort, as_json, jobs):
     """What is in each of LOGS (files, directories or globs), like `ros2 bag info`.
 

@@ -6,6 +6,8 @@ import json
 
 import click
 
+from arcollide.cli.types import FINITE_FLOAT, JOBS
+
 
 @click.command("report")
 @click.argument("logs", nargs=-1)
@@ -31,12 +33,12 @@ import click
               help="Robot model of --baseline-detector (default: the fit-model summary's nominal, else --robot).")
 @click.option("--baseline-name", default="baseline detector", show_default=True,
               help="Row name of --baseline-detector in the metrics table.")
-@click.option("--tolerance", type=float, default=0.1, show_default=True,
+@click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
               help="A detection matches a label when start <= t <= end + tolerance [s].")
 @click.option("--max-zooms", type=int, default=8, show_default=True,
               help="Zoom pages per log for collisions, and again for false alarms.")
 @click.option("--json", "as_json", is_flag=True, help="Print pages, files and metrics as JSON.")
-@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 def report(logs, robot_path, friction_path, detector_path, out_dir, formats, sweeps, tune_summary,
            fit_model_summary, baseline_detector, baseline_robot, baseline_name, tolerance, max_zooms, as_json, jobs):
     """Draw the report of LOGS (files, directories or globs) run through a detector.
@@ -58,6 +60,9 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
         raise ReportError(f"--tolerance must not be negative, got {tolerance}")
     if max_zooms < 0:
         raise ReportError(f"--max-zooms must not be negative, got {max_zooms}")
+    from arcollide._fileio import check_output
+
+    check_output(out_dir, ReportError, "--out", directory=True)
     paths = expand_log_paths(list(logs)) if logs else []
     sweep_paths = expand_log_paths(list(sweeps)) if sweeps else []
     if sweep_paths:

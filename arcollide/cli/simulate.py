@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from arcollide.cli.types import FINITE_FLOAT, JOBS
 from arcollide.errors import SimError
 
 
@@ -32,30 +33,30 @@ def _common(fn):
                      help="Seed of trajectories, collisions and sensor noise."),
         click.option("--format", "fmt", type=click.Choice(["mcap", "csv", "parquet"]), default="mcap",
                      show_default=True, help="Log file format."),
-        click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: all cores)."),
+        click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: all cores)."),
         _JSON,
-        click.option("--mass-error", type=float, default=0.2, show_default=True,
+        click.option("--mass-error", type=FINITE_FLOAT, default=0.2, show_default=True,
                      help="Largest relative error of the true link masses."),
-        click.option("--inertia-error", type=float, default=0.2, show_default=True,
+        click.option("--inertia-error", type=FINITE_FLOAT, default=0.2, show_default=True,
                      help="Largest relative error of the true link inertias."),
-        click.option("--com-shift", type=float, default=0.02, show_default=True,
+        click.option("--com-shift", type=FINITE_FLOAT, default=0.02, show_default=True,
                      help="Largest COM shift per axis in m."),
-        click.option("--payload-mass", type=float, default=None,
+        click.option("--payload-mass", type=FINITE_FLOAT, default=None,
                      help="Payload at the flange in kg (default: drawn from 1..2 kg; 0: none)."),
         click.option("--encoder-bits", type=int, default=17, show_default=True,
                      help="Motor-side encoder bits per motor turn."),
-        click.option("--torque-noise", type=float, default=0.001, show_default=True,
+        click.option("--torque-noise", type=FINITE_FLOAT, default=0.001, show_default=True,
                      help="Torque noise std as a fraction of each joint's torque limit."),
-        click.option("--velocity-tau", type=float, default=0.002, show_default=True,
+        click.option("--velocity-tau", type=FINITE_FLOAT, default=0.002, show_default=True,
                      help="Drive velocity filter time constant in s."),
-        click.option("--jitter", type=float, default=20e-6, show_default=True, help="Time-stamp jitter std in s."),
-        click.option("--drop-prob", type=float, default=1e-4, show_default=True,
+        click.option("--jitter", type=FINITE_FLOAT, default=20e-6, show_default=True, help="Time-stamp jitter std in s."),
+        click.option("--drop-prob", type=FINITE_FLOAT, default=1e-4, show_default=True,
                      help="Probability of a dropped sample."),
-        click.option("--log-rate", type=float, default=1000.0, show_default=True,
+        click.option("--log-rate", type=FINITE_FLOAT, default=1000.0, show_default=True,
                      help="Recorded sample rate in Hz (a divisor of 1000)."),
         click.option("--substeps", type=int, default=4, show_default=True,
                      help="Plant integration sub-steps per 1 ms control cycle."),
-        click.option("--bandwidth", type=float, default=8.0, show_default=True,
+        click.option("--bandwidth", type=FINITE_FLOAT, default=8.0, show_default=True,
                      help="Joint controller bandwidth in Hz."),
     ]
     for opt in reversed(options):
@@ -66,7 +67,13 @@ def _common(fn):
 def _setup(robot_path, robot_seed, mass_error, inertia_error, com_shift, payload_mass,
            encoder_bits, torque_noise, velocity_tau, jitter, drop_prob, log_rate, substeps, bandwidth):
     from arcollide.robot import load_robot
-    from arcollide.sim import ControllerConfig, Perturbation, SensorConfig, SimSettings, make_true_robot
+    from arcollide.sim import (
+        ControllerConfig,
+        Perturbation,
+        SensorConfig,
+        SimSettings,
+        make_true_robot,
+    )
 
     nominal = load_robot(robot_path)
     perturbation = Perturbation(mass_error=mass_error, inertia_error=inertia_error, com_shift=com_shift,
@@ -114,14 +121,18 @@ def simulate() -> None:
 @click.option("--joints", default=None, help="Comma-separated joint names (default: all).")
 @click.option("--speeds", default=None,
               help="Comma-separated speeds in rad/s (default: 10 log-spaced levels 0.01..1.5).")
-@click.option("--plateau", type=float, default=2.5, show_default=True,
+@click.option("--plateau", type=FINITE_FLOAT, default=2.5, show_default=True,
               help="Target seconds per constant-speed pass; the range per speed is "
                    "clip(speed * plateau, 0.04, 1.0) rad, the same in both directions.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @_common
 def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs, as_json, **kw) -> None:
     """One back-and-forth constant-speed sweep log per joint, other joints held."""
+    from arcollide._fileio import check_output
+    from arcollide.errors import SimError
     from arcollide.sim import simulate_sweeps
+
+    check_output(out, SimError, "--out", directory=True)
 
     robot, settings = _setup(robot_path, robot_seed, **kw)
     joint_list = [j for j in joints.split(",") if j] if joints else None
@@ -132,19 +143,23 @@ def sweeps(joints, speeds, plateau, out, robot_path, robot_seed, seed, fmt, jobs
 
 @simulate.command("collisions")
 @click.option("--n-logs", type=int, default=4, show_default=True, help="Number of logs.")
-@click.option("--duration", type=float, default=60.0, show_default=True, help="Seconds per log.")
+@click.option("--duration", type=FINITE_FLOAT, default=60.0, show_default=True, help="Seconds per log.")
 @click.option("--collisions", "n_collisions", type=int, default=5, show_default=True,
               help="Collisions per log.")
 @click.option("--free", is_flag=True, help="Collision-free logs (labels sidecar with only the header).")
-@click.option("--ee-speed", type=float, default=0.4, show_default=True, help="Typical end-effector speed in m/s.")
-@click.option("--min-force", type=float, default=5.0, show_default=True, help="Smallest peak contact force in N.")
-@click.option("--max-force", type=float, default=150.0, show_default=True, help="Largest peak contact force in N.")
+@click.option("--ee-speed", type=FINITE_FLOAT, default=0.4, show_default=True, help="Typical end-effector speed in m/s.")
+@click.option("--min-force", type=FINITE_FLOAT, default=5.0, show_default=True, help="Smallest peak contact force in N.")
+@click.option("--max-force", type=FINITE_FLOAT, default=150.0, show_default=True, help="Largest peak contact force in N.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @_common
 def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_force, out,
                robot_path, robot_seed, seed, fmt, jobs, as_json, **kw) -> None:
     """Random point-to-point logs with labeled collisions (or --free)."""
+    from arcollide._fileio import check_output
+    from arcollide.errors import SimError
     from arcollide.sim import simulate_collisions
+
+    check_output(out, SimError, "--out", directory=True)
 
     robot, settings = _setup(robot_path, robot_seed, **kw)
     paths = simulate_collisions(robot, out, n_logs=n_logs, duration=duration, n_collisions=n_collisions,
@@ -159,12 +174,16 @@ def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_fo
 @click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
               help="Nominal robot model.")
 @click.option("--only", default=None, help="Regenerate one log of the set by stem (e.g. free_02).")
-@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes (0: all cores).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: all cores).")
 @_JSON
 def sample_data(out, robot_path, only, jobs, as_json) -> None:
     """Regenerate the bundled sample set (data/), bit for bit, and its MANIFEST."""
+    from arcollide._fileio import check_output
+    from arcollide.errors import SimError
     from arcollide.robot import load_robot
     from arcollide.sim import make_sample_data
+
+    check_output(out, SimError, "--out", directory=True)
 
     paths = make_sample_data(load_robot(robot_path), out, jobs=jobs, only=only)
     _report(paths, as_json)

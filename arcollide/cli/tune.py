@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shlex
 import sys
 
 import click
+
+from arcollide.cli.types import FINITE_FLOAT, JOBS
 
 DEFAULT_ROBOT = "configs/ar10.toml"
 
@@ -43,14 +46,14 @@ DEFAULT_ROBOT = "configs/ar10.toml"
               help="Safety margin(s) >= 1 on the largest quiet-time signal (comma-separated to search).")
 @click.option("--max-candidates", type=int, default=1000, show_default=True,
               help="Candidate budget (families share it equally).")
-@click.option("--tolerance", type=float, default=0.1, show_default=True,
+@click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
               help="An event matches a label when start <= t <= end + tolerance [s].")
-@click.option("--refractory", type=float, default=0.2, show_default=True,
+@click.option("--refractory", type=FINITE_FLOAT, default=0.2, show_default=True,
               help="Crossings closer than this merge into one event [s].")
-@click.option("--settle", type=float, default=0.5, show_default=True,
+@click.option("--settle", type=FINITE_FLOAT, default=0.5, show_default=True,
               help="Start-up time of each log without alarms (observer at rest, arm settling) [s].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
-@click.option("--jobs", type=int, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (for arcollide report).")
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
@@ -69,11 +72,18 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     and --holdout figures and the ablation (torque, residual, rate without
     gate).
     """
-    from arcollide._fileio import atomic_path
+    from arcollide._fileio import atomic_path, check_output
     from arcollide.detect.run import json_default
     from arcollide.errors import TuneError
     from arcollide.logs import expand_log_paths
-    from arcollide.tune import SearchSpace, TuneOptions, format_summary, parse_list, tune_files, write_result
+    from arcollide.tune import (
+        SearchSpace,
+        TuneOptions,
+        format_summary,
+        parse_list,
+        tune_files,
+        write_result,
+    )
 
     def words(text, option):
         return [w.strip() for w in text.split(",") if w.strip()] or [""]
@@ -95,6 +105,9 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     )
     space.validate()
     space.debounce = [int(d) for d in space.debounce]
+    check_output(out, TuneError, "--out", inputs=[robot_path, friction_path])
+    if summary_path:
+        check_output(summary_path, TuneError, "--summary", inputs=[out])
     if tolerance < 0:
         raise TuneError(f"--tolerance must not be negative, got {tolerance}")
     if refractory < 0:
@@ -114,11 +127,12 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note
-    write_result(result, out)
     text = json.dumps(result.summary, indent=2, allow_nan=False, default=json_default)
-    if summary_path:
-        with atomic_path(summary_path) as tmp:
-            tmp.write_text(text + "\n", encoding="utf-8")
+    # Both files move into place only when both are written.
+    with atomic_path(out) as tmp_out, contextlib.ExitStack() as stack:
+        if summary_path:
+            stack.enter_context(atomic_path(summary_path)).write_text(text + "\n", encoding="utf-8")
+        write_result(result, tmp_out)
     if as_json:
         click.echo(text)
     else:

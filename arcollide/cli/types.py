@@ -1,0 +1,32 @@
+"""Parameter types shared by the commands: the checks click does not make."""
+
+from __future__ import annotations
+
+import math
+
+import click
+
+
+class FiniteFloat(click.types.FloatParamType):
+    """A float option that must be a finite number ("nan" and "inf" are usage errors)."""
+
+    name = "float"
+
+    def convert(self, value, param, ctx):
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return number
+
+
+FINITE_FLOAT = FiniteFloat()
+"""Use instead of ``type=float``."""
+
+JOBS = click.IntRange(min=0)
+"""Worker processes: 0 (one per core) or more."""
+
+FRACTION = click.FloatRange(0.0, 1.0)
+"""A number from 0 to 1 (recall, rates)."""
+
+NON_NEGATIVE = click.FloatRange(min=0.0)
+"""A finite number >= 0."""
