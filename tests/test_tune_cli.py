@@ -113,8 +113,8 @@ def test_evaluate_reproduces_recorded_figures(tuned, simset, capsys):
 
 @pytest.mark.xfail(strict=True, reason=(
     "issue 7's bar is not met on the simulator's default realism; bench_tune.py (tuned on 16 min, "
-    "held-out 8 x 60 s with 48 collisions + 32 min collision-free, other seeds) measured 13/20 of >= 20 N m "
-    "and 3/6 of 10-20 N m detected, 3 false alarms in 39.6 min: friction transitions at stops and model "
+    "held-out 8 x 60 s with 48 collisions + 32 min collision-free, other seeds) measured 16/20 of >= 20 N m "
+    "and 3/6 of 10-20 N m detected, 3 false alarms in 39.6 min (with the deadband search): friction transitions at stops and model "
     "error at starts put the quiet-time rate near the peak of 10-50 N m collisions, and the gates that remove "
     "them also hide collisions during acceleration and reversal; strict, so it fails once the bar holds"))
 def test_bar_on_small_held_out_set(tuned):
