@@ -24,8 +24,11 @@ def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotMo
         With one line naming the file and what is wrong.
     """
     path = Path(path)
+    if path.is_dir():
+        raise RobotError(f"{path}: is a directory, expected a robot model file (.urdf or .toml)")
     if not path.is_file():
-        raise RobotError(f"No such robot model file: {path}")
+        hint = "" if path.is_absolute() else f" (relative to the working directory {Path.cwd()}; pass --robot)"
+        raise RobotError(f"No such robot model file: {path}{hint}")
     suffix = path.suffix.lower()
     if suffix == ".toml":
         from arcollide.robot.dh import load_dh_toml

@@ -21,6 +21,7 @@ top-level extension element that other URDF tools ignore::
 
 from __future__ import annotations
 
+import logging
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -67,6 +68,9 @@ def load_urdf(path: Path, base: str | None = None, tip: str | None = None) -> Ro
     """
     import yourdfpy  # deferred: it pulls in trimesh, which is slow to import
 
+    # yourdfpy logs parse trouble itself (several lines on stderr); the error
+    # below is the one line the user gets.
+    logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(
             str(path), build_scene_graph=False, load_meshes=False,
