@@ -184,9 +184,10 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path = "data"
 
     say = echo or (lambda s: None)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     robot_path = Path(robot_path)
-    split = split_data(data_dir)
+    split = split_data(data_dir)  # before creating --out: a bad data directory leaves nothing behind
+    load_robot(robot_path)
+    out.mkdir(parents=True, exist_ok=True)
     seconds: dict[str, float] = {}
     files: dict[str, Path] = {}
     t0 = time.perf_counter()
