@@ -111,3 +111,14 @@ def check_output(path: str | os.PathLike, error: type[Exception], option: str, d
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise error(f"{option} {path}: cannot write in {ancestor}")
     return path
+
+
+def write_toml(path: str | os.PathLike, doc: dict) -> Path:
+    """Write a TOML document atomically (no partial file on failure); returns ``path``."""
+    import tomli_w
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            tomli_w.dump(doc, fh)
+    return path

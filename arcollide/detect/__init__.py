@@ -43,7 +43,14 @@ from arcollide.detect.config import (
     load_detector,
     write_detector,
 )
-from arcollide.detect.events import Criterion, EventSpans, ThresholdSeries, alarm_mask, exceedance, find_events
+from arcollide.detect.events import (
+    Criterion,
+    EventSpans,
+    ThresholdSeries,
+    alarm_mask,
+    exceedance,
+    find_events,
+)
 from arcollide.detect.filters import (
     first_order_lowpass,
     momentum_observer,
@@ -53,16 +60,23 @@ from arcollide.detect.filters import (
     raw_disturbance,
 )
 from arcollide.detect.gates import GATE_KINDS, target_gate, velocity_error_gate
-from arcollide.detect.metrics import LabelTable, LogMetrics, evaluate_log, label_table, match_events, total_metrics
+from arcollide.detect.metrics import (
+    LabelTable,
+    LogMetrics,
+    evaluate_log,
+    label_table,
+    match_events,
+    total_metrics,
+)
 from arcollide.detect.pipeline import (
     DetectionResult,
     LogTerms,
     Signals,
     compute_signals,
     detect_events,
-    observer_input_for,
     detect_log,
     event_spans,
+    observer_input_for,
     prepare_log,
     threshold_series,
 )

@@ -59,10 +59,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 
 from arcollide import __version__
-from arcollide._fileio import atomic_path, read_toml
+from arcollide._fileio import read_toml, write_toml
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
 
@@ -483,9 +482,4 @@ def write_detector(path: str | os.PathLike, config: DetectorConfig) -> Path:
     Path
         ``path``.
     """
-    path = Path(path)
-    doc = detector_to_dict(config)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            tomli_w.dump(doc, fh)
-    return path
+    return write_toml(path, detector_to_dict(config))

@@ -31,7 +31,6 @@ import numpy as np
 
 from arcollide.detect._rows import any_columns, max_columns, row_block
 
-
 # Rows per chunk when scanning (N, n) signals: keeps temporaries in cache.
 _CHUNK = 1 << 16
 

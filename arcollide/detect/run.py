@@ -15,7 +15,12 @@ from typing import Any
 
 from arcollide._parallel import parallel_map
 from arcollide.detect.config import DetectorConfig, load_detector
-from arcollide.detect.metrics import LogMetrics, evaluate_log, label_table, total_metrics
+from arcollide.detect.metrics import (
+    LogMetrics,
+    evaluate_log,
+    label_table,
+    total_metrics,
+)
 from arcollide.detect.pipeline import detect_log
 from arcollide.errors import DetectError
 

@@ -14,8 +14,6 @@ normalize_positions                  short-range levels onto the wide levels' po
 Figures: :mod:`arcollide.friction.plots` (imports matplotlib, so not imported here).
 """
 
-from arcollide.friction.io import FrictionSet, JointFriction, load_friction, write_friction
-from arcollide.friction.models import MODELS, FrictionModel, evaluate, get_model, static_level
 from arcollide.friction.analysis import (
     FitSettings,
     FrictionAnalysis,
@@ -27,6 +25,19 @@ from arcollide.friction.analysis import (
     robot_gravity,
 )
 from arcollide.friction.fit import ModelFit, fit_candidates, fit_model
+from arcollide.friction.io import (
+    FrictionSet,
+    JointFriction,
+    load_friction,
+    write_friction,
+)
+from arcollide.friction.models import (
+    MODELS,
+    FrictionModel,
+    evaluate,
+    get_model,
+    static_level,
+)
 from arcollide.friction.segment import Plateau, SegmentOptions, find_plateaus
 from arcollide.friction.symmetric import SpeedLevel, normalize_positions, pair_levels
 

@@ -54,9 +54,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 
-from arcollide._fileio import atomic_path, read_toml
+from arcollide._fileio import read_toml, write_toml
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
 
@@ -268,12 +267,7 @@ def write_friction(path: str | os.PathLike, fs: FrictionSet) -> Path:
     Path
         ``path``.
     """
-    path = Path(path)
-    doc = friction_to_dict(fs)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            tomli_w.dump(doc, fh)
-    return path
+    return write_toml(path, friction_to_dict(fs))
 
 
 def _num(where: str, table: Mapping[str, Any], key: str, default: float | None = None) -> float:

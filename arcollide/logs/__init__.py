@@ -8,7 +8,13 @@ target), CSV and Parquet tables, and ``<log stem>.labels.csv`` sidecars.
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
 from arcollide.logs.inspect import format_info, inspect_log, timing
 from arcollide.logs.jointlog import JointLog
-from arcollide.logs.labels import Labels, labels_path_for, read_labels, validate_labels, write_labels
+from arcollide.logs.labels import (
+    Labels,
+    labels_path_for,
+    read_labels,
+    validate_labels,
+    write_labels,
+)
 from arcollide.logs.mcap import DEFAULT_STATE_TOPIC, DEFAULT_TARGET_TOPIC
 from arcollide.logs.paths import LOG_SUFFIXES, expand_log_paths
 from arcollide.logs.readwrite import read_log, write_log

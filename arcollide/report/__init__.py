@@ -13,8 +13,13 @@ Fig. 1, 2, 8, 9), :mod:`arcollide.report.friction_pages` (Fig. 3-5) and
 :mod:`arcollide.report.fitmodel_page`; they import matplotlib (Agg).
 """
 
+from arcollide.report.build import (
+    ReportInputs,
+    ReportResult,
+    build_report,
+    parse_formats,
+)
 from arcollide.report.decimate import mask_spans, minmax_decimate
-from arcollide.report.build import ReportInputs, ReportResult, build_report, parse_formats
 from arcollide.report.logdata import LogData, Window, analyse_log
 
 __all__ = [

@@ -283,7 +283,12 @@ def _pages(inputs: ReportInputs, logs: list[LogData], model, friction, config, r
 def fit_model_page_for(inputs: ReportInputs, friction, rows: Sequence[MetricRow]) -> tuple[str, Figure]:
     """The fit-model page of a report (held-apart log, nominal vs identified)."""
     from arcollide.fitmodel import RESIDUAL_GAIN
-    from arcollide.report.fitmodel_page import fit_model_inputs, fit_model_page, load_fit_model_summary, model_residual
+    from arcollide.report.fitmodel_page import (
+        fit_model_inputs,
+        fit_model_page,
+        load_fit_model_summary,
+        model_residual,
+    )
     from arcollide.robot import load_robot
 
     summary = load_fit_model_summary(inputs.fit_model_summary)
@@ -365,7 +370,10 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
     model, friction, config = _load(inputs)
     tune_doc = _read_json(inputs.tune_summary, "tune summary") if inputs.tune_summary else None
     if inputs.fit_model_summary is not None:
-        from arcollide.report.fitmodel_page import fit_model_inputs, load_fit_model_summary
+        from arcollide.report.fitmodel_page import (
+            fit_model_inputs,
+            load_fit_model_summary,
+        )
 
         # fail before any log is analysed: the summary and the files it names
         fit_model_inputs(load_fit_model_summary(inputs.fit_model_summary), Path(inputs.fit_model_summary),

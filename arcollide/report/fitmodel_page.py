@@ -22,7 +22,6 @@ from arcollide.report import style
 from arcollide.report.decimate import DEFAULT_BUCKETS, minmax_decimate
 
 
-
 def load_fit_model_summary(path: str | Path) -> dict[str, Any]:
     """The fit-model JSON summary; ReportError naming the file when it is not one."""
     path = Path(path)

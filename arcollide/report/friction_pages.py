@@ -9,7 +9,11 @@ from __future__ import annotations
 
 from matplotlib.figure import Figure
 
-from arcollide.friction.plots import plot_friction_curve, plot_gravity_check, plot_sweep_position
+from arcollide.friction.plots import (
+    plot_friction_curve,
+    plot_gravity_check,
+    plot_sweep_position,
+)
 from arcollide.report import style
 
 

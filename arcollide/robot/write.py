@@ -13,9 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 
-from arcollide._fileio import atomic_path
+from arcollide._fileio import atomic_path, write_toml
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, RobotModel
 from arcollide.robot.regressor import body_parameters, inertial_from_parameters
@@ -93,9 +92,7 @@ def _write_toml(nominal, links, rotor_inertia, payload, path, provenance) -> Pat
     else:
         doc.pop("payload", None)
     doc["provenance"] = provenance
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(tomli_w.dumps(doc).encode())
-    return path
+    return write_toml(path, doc)
 
 
 def _write_urdf(nominal, links, rotor_inertia, payload, path, provenance) -> Path:

@@ -22,12 +22,23 @@ from arcollide.sim.datasets import (
     simulate_sweep_log,
 )
 from arcollide.sim.engine import ControllerConfig, SimRun, run_closed_loop
-from arcollide.sim.lugre import LuGreParams, bristle_step, default_lugre, steady_state_friction, stribeck
+from arcollide.sim.lugre import (
+    LuGreParams,
+    bristle_step,
+    default_lugre,
+    steady_state_friction,
+    stribeck,
+)
 from arcollide.sim.output import read_truth, write_simulated, write_truth
 from arcollide.sim.perturb import Perturbation, perturb_model
 from arcollide.sim.plant import RigidBodyKernel
 from arcollide.sim.sensors import SensorConfig
-from arcollide.sim.sets import make_sample_data, read_manifest, simulate_collisions, simulate_sweeps
+from arcollide.sim.sets import (
+    make_sample_data,
+    read_manifest,
+    simulate_collisions,
+    simulate_sweeps,
+)
 from arcollide.sim.trajectory import PHASES, Reference, motion_phases, sample_moves
 
 __all__ = [

@@ -22,7 +22,6 @@ from arcollide.errors import SimError
 from arcollide.sim.datasets import FORMATS, SimulatedLog
 
 
-
 def _plain(value):
     """Make numpy scalars and arrays TOML-serializable (floats rounded to 12 digits)."""
     if isinstance(value, dict):
@@ -52,16 +51,9 @@ def write_truth(truth: dict, path: str | Path) -> Path:
 
 def read_truth(path: str | Path) -> dict:
     """Read a truth file written by :func:`write_truth`."""
-    import tomllib
+    from arcollide._fileio import read_toml
 
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise SimError(f"No such truth file: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SimError(f"{path}: not a valid truth file ({exc})") from None
+    return read_toml(path, SimError, "truth file")
 
 
 def write_label_rows(rows: list[dict], log_path: str | Path) -> Path:

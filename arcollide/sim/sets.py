@@ -19,10 +19,10 @@ from arcollide.sim.datasets import (
     FORMATS,
     SimSettings,
     TrueRobot,
+    _joint_index,
     make_true_robot,
     simulate_collision_log,
     simulate_sweep_log,
-    _joint_index,
 )
 from arcollide.sim.output import write_simulated
 from arcollide.sim.perturb import Perturbation

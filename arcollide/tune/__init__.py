@@ -10,8 +10,21 @@ TuneOptions, TuneResult, tune_logs, tune_files, write_result   end to end
 format_summary                                            the printed summary
 """
 
-from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, collision_info, make_tune_log, read_tune_log, torque_bin
-from arcollide.tune.run import TuneOptions, TuneResult, tune_files, tune_logs, write_result
+from arcollide.tune.data import (
+    TORQUE_BIN_NAMES,
+    TuneLog,
+    collision_info,
+    make_tune_log,
+    read_tune_log,
+    torque_bin,
+)
+from arcollide.tune.run import (
+    TuneOptions,
+    TuneResult,
+    tune_files,
+    tune_logs,
+    write_result,
+)
 from arcollide.tune.search import (
     CandidateScore,
     LogStatistics,
@@ -21,7 +34,14 @@ from arcollide.tune.search import (
     score_candidates,
     window_detection,
 )
-from arcollide.tune.space import FAMILIES, Candidate, GateChoice, SearchSpace, enumerate_candidates, parse_list
+from arcollide.tune.space import (
+    FAMILIES,
+    Candidate,
+    GateChoice,
+    SearchSpace,
+    enumerate_candidates,
+    parse_list,
+)
 from arcollide.tune.summary import format_summary
 
 __all__ = [
