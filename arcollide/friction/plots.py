@@ -191,10 +191,14 @@ def save_joint_figures(analysis: JointAnalysis, directory: str | os.PathLike, dp
     """
     directory = Path(directory)
     paths = []
-    for kind, fig in joint_figures(analysis).items():
-        path = directory / f"{analysis.joint}_{kind}.png"
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, format="png")
-        plt.close(fig)
-        paths.append(path)
+    figures = joint_figures(analysis)
+    try:
+        for kind, fig in figures.items():
+            path = directory / f"{analysis.joint}_{kind}.png"
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, dpi=dpi, format="png")
+            paths.append(path)
+    finally:  # a failed save must not leave figures open in a long-lived worker
+        for fig in figures.values():
+            plt.close(fig)
     return paths

@@ -369,7 +369,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         for e in events:
             e["false_alarm"] = None
 
-    quiet = t >= t[0] + 1.0
+    quiet = t >= t[0] + max(float(config.settle_s), 0.0)  # the detector's own start-up rule
     if table is not None:
         quiet &= ~windows_mask(t, table.start, table.end + tolerance)
     quiet_peak = {k: (np.abs(v[quiet]).max(axis=0) if quiet.any() else np.full(v.shape[1], np.nan))
