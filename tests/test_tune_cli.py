@@ -113,10 +113,10 @@ def test_evaluate_reproduces_recorded_figures(tuned, simset, capsys):
 
 @pytest.mark.xfail(strict=True, reason=(
     "issue 7's bar is not met on the simulator's default realism; bench_tune.py (tuned on 16 min, "
-    "held-out 8 x 60 s with 48 collisions + 32 min collision-free, other seeds) measured 16/20 of >= 20 N m "
-    "and 3/6 of 10-20 N m detected, 3 false alarms in 39.6 min (with the deadband search): friction transitions at stops and model "
-    "error at starts put the quiet-time rate near the peak of 10-50 N m collisions, and the gates that remove "
-    "them also hide collisions during acceleration and reversal; strict, so it fails once the bar holds"))
+    "held-out 8 x 60 s with 48 collisions + 32 min collision-free, other seeds) measured 17/20 of >= 20 N m "
+    "and 3/6 of 10-20 N m detected with no false alarm in 39.6 min and hard-impact delays 10/15 ms "
+    "(median/p95): friction transitions at stops and model error at starts put the quiet-time rate near the "
+    "peak of 10-50 N m collisions; strict, so it fails once the bar holds"))
 def test_bar_on_small_held_out_set(tuned):
     """The issue's bar as far as a small set can show it, on logs the thresholds were not
     set on: every collision of at least 20 N m peak external torque found, no false
@@ -155,7 +155,8 @@ def test_json_summary_and_text(simset, tmp_path, capsys):
     out = tmp_path / "d.toml"
     base = ["tune", *simset["train"][:1], simset["train"][2], "--robot", ROBOT, "--friction", simset["friction"],
             "--out", out, "--detectors", "rate", "--gates", "none", "--gains", "50", "--rate-filters", "0.01",
-            "--standstill", "deadband", "--deadbands", "auto", "--debounce", "1", "--rises", "0"]
+            "--standstill", "deadband", "--deadbands", "auto", "--debounce", "1", "--rises", "0",
+            "--margin", "1.2"]
     code, text, err = _run([*base, "--json"], capsys)
     assert code == 0, err
     doc = json.loads(text)

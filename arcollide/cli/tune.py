@@ -42,7 +42,7 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--debounce", default="1,3", show_default=True, help="Debounce values [samples].")
 @click.option("--rises", default="0,1", show_default=True,
               help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
-@click.option("--margin", default="1.2", show_default=True,
+@click.option("--margin", default="1.2,1.5,2", show_default=True,
               help="Safety margin(s) >= 1 on the largest quiet-time signal (comma-separated to search).")
 @click.option("--max-candidates", type=int, default=1000, show_default=True,
               help="Candidate budget (families share it equally).")

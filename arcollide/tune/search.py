@@ -452,6 +452,7 @@ class CandidateScore:
     delays_s: np.ndarray
     peak_ratio: np.ndarray
     per_label: list = field(default_factory=list)
+    loo_alarm_logs: int = 0
 
     @property
     def recall(self) -> float:
@@ -464,10 +465,32 @@ class CandidateScore:
         return (float(np.median(d)), float(np.percentile(d, 95)))
 
     def rank_key(self) -> tuple:
-        """Recall (higher first), median then p95 delay, safety margin, detection margin."""
+        """Logs that would alarm under leave-one-log-out thresholds (fewer first), then recall
+        (higher first), median then p95 delay, safety margin, detection margin.
+
+        Training logs have no false alarm by construction, so without the
+        first key the smallest safety margin always wins and the thresholds
+        sit exactly on the training maxima; held-out logs then alarm.
+        """
         med, p95 = self.delay_ms()
         det = self.peak_ratio[self.peak_ratio > 1.0]
-        return (-self.recall, med, p95, -self.candidate.margin, -(float(np.median(det)) if det.size else 0.0))
+        return (self.loo_alarm_logs, -self.recall, med, p95, -self.candidate.margin,
+                -(float(np.median(det)) if det.size else 0.0))
+
+
+def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate) -> int:
+    """Logs whose own quiet-time maximum exceeds the thresholds the other logs give.
+
+    Such a log would have had a false alarm had it not been among the
+    training logs: a cheap leave-one-log-out estimate (no detection rerun)."""
+    count = 0
+    for i, thr in enumerate(loo_thresholds(stats, 0, cand_index, cand)):
+        own = stats[i].quiet_max.get(cand_index) if stats[i].quiet_s > 0 else None
+        if thr is None or own is None:
+            continue
+        if any(np.any(np.asarray(own[c]) > thr[c]) for c in cand.criteria):
+            count += 1
+    return count
 
 
 def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate]) -> list[CandidateScore]:
@@ -488,6 +511,7 @@ def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candid
             k, cand, thr, int(det.size), int(det.sum()),
             np.concatenate(delay_all) if delay_all else np.zeros(0),
             np.concatenate(peak_all) if peak_all else np.zeros(0),
+            loo_alarm_logs=loo_alarm_logs(stats, k, cand),
         ))
     scores.sort(key=lambda s: s.rank_key())
     return scores

@@ -144,7 +144,7 @@ class SearchSpace:
     hold_s: list[float] = field(default_factory=lambda: [0.05, 0.15, 0.3])
     debounce: list[int] = field(default_factory=lambda: [1, 3])
     rise: list[float] = field(default_factory=lambda: [0.0, 1.0])
-    margins: list[float] = field(default_factory=lambda: [1.2])
+    margins: list[float] = field(default_factory=lambda: [1.2, 1.5, 2.0])
 
     def validate(self) -> None:
         """Raise :class:`TuneError` (one line naming the option) for a bad value."""
