@@ -122,3 +122,34 @@ def write_toml(path: str | os.PathLike, doc: dict) -> Path:
         with open(tmp, "wb") as fh:
             tomli_w.dump(doc, fh)
     return path
+
+
+def toml_ready(value, drop_infinite: bool = False):
+    """A TOML-writable copy of nested data: numpy scalars and arrays to Python, paths
+    to strings, NaN entries dropped (TOML has no null), and +/-inf too when
+    ``drop_infinite`` (TOML can hold inf, but not every reader wants it)."""
+    import numpy as np
+
+    if isinstance(value, dict) or hasattr(value, "items"):
+        out = {}
+        for k, v in value.items():
+            c = toml_ready(v, drop_infinite)
+            if c is not None:
+                out[str(k)] = c
+        return out
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [c for c in (toml_ready(v, drop_infinite) for v in value) if c is not None]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        f = float(value)
+        if np.isnan(f) or (drop_infinite and not np.isfinite(f)):
+            return None
+        return f
+    if isinstance(value, Path):
+        return str(value)
+    return value

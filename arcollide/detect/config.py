@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from arcollide import __version__
-from arcollide._fileio import read_toml, write_toml
+from arcollide._fileio import read_toml, toml_ready, write_toml
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
 
@@ -411,26 +411,6 @@ def load_detector(path: str | os.PathLike) -> DetectorConfig:
     return detector_from_dict(doc, source=path)
 
 
-def _plain(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items() if _plain(v) is not None}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value if _plain(v) is not None]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        f = float(value)
-        return None if np.isnan(f) else f
-    if isinstance(value, Path):
-        return str(value)
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    return value
-
-
-
 
 def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
     """The TOML document of ``config`` (module docstring layout)."""
@@ -471,7 +451,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
     }
     if config.training:
         doc["training"] = config.training
-    return _plain(doc)
+    return toml_ready(doc)
 
 
 def write_detector(path: str | os.PathLike, config: DetectorConfig) -> Path:

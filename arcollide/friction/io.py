@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from arcollide._fileio import read_toml, write_toml
+from arcollide._fileio import read_toml, toml_ready, write_toml
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
 
@@ -199,28 +199,6 @@ class FrictionSet:
         return np.array([jf.static_level for jf in self._select(list(joint_names))])
 
 
-def _clean(value: Any) -> Any:
-    """TOML-writable copy: numpy scalars to Python, NaN entries dropped."""
-    if isinstance(value, Mapping):
-        out = {}
-        for k, v in value.items():
-            c = _clean(v)
-            if c is not None:
-                out[str(k)] = c
-        return out
-    if isinstance(value, (list, tuple)):
-        return [c for c in (_clean(v) for v in value) if c is not None]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        f = float(value)
-        return f if np.isfinite(f) else None
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
 
 def friction_to_dict(fs: FrictionSet) -> dict[str, Any]:
     """The TOML document of ``fs`` as nested dicts (see module docstring)."""
@@ -242,13 +220,14 @@ def friction_to_dict(fs: FrictionSet) -> dict[str, Any]:
             "candidates": {k: dict(v) for k, v in jf.candidates.items()},
             "gravity_check": dict(jf.gravity_check),
         }
-    return _clean(
+    return toml_ready(
         {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "joints": joints,
             "provenance": dict(fs.provenance),
-        }
+        },
+        drop_infinite=True,
     )
 
 
