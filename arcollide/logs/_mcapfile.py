@@ -81,6 +81,20 @@ def _prefixed_str(buf, pos: int) -> tuple[str, int]:
     return bytes(buf[pos:pos + n]).decode("utf-8"), pos + n
 
 
+
+def _metadata_record(buf, pos: int) -> tuple[str, dict[str, str]]:
+    """Name and string map of an MCAP metadata record whose body starts at ``pos``."""
+    name, pos = _prefixed_str(buf, pos)
+    (map_len,) = _U32.unpack_from(buf, pos)
+    pos += 4
+    end = pos + map_len
+    meta = {}
+    while pos < end:
+        k, pos = _prefixed_str(buf, pos)
+        v, pos = _prefixed_str(buf, pos)
+        meta[k] = v
+    return name, meta
+
 def _parse_schema(buf, pos: int) -> tuple[int, str, str, bytes]:
     (sid,) = _U16.unpack_from(buf, pos)
     name, pos = _prefixed_str(buf, pos + 2)
@@ -195,15 +209,7 @@ class McapFile:
                 fh.seek(index.offset)
                 raw = fh.read(index.length)
                 if raw and raw[0] == _OP_METADATA:
-                    name, pos = _prefixed_str(raw, 9)
-                    (map_len,) = _U32.unpack_from(raw, pos)
-                    pos += 4
-                    end = pos + map_len
-                    meta = {}
-                    while pos < end:
-                        k, pos = _prefixed_str(raw, pos)
-                        v, pos = _prefixed_str(raw, pos)
-                        meta[k] = v
+                    name, meta = _metadata_record(raw, 9)
                     metadata[name] = meta
         counts = dict(summary.statistics.channel_message_counts) if summary.statistics else None
         if counts is None and summary.chunk_indexes:
@@ -265,15 +271,7 @@ class McapFile:
                     records, _s, _e = _parse_chunk(buf, pos)
                     walk(records, base + pos, top=False)
                 elif op == _OP_METADATA and top:
-                    name, p = _prefixed_str(buf, body)
-                    (map_len,) = _U32.unpack_from(buf, p)
-                    p += 4
-                    stop = p + map_len
-                    meta = {}
-                    while p < stop:
-                        k, p = _prefixed_str(buf, p)
-                        v, p = _prefixed_str(buf, p)
-                        meta[k] = v
+                    name, meta = _metadata_record(buf, body)
                     self.metadata[name] = meta
                 elif op == _OP_FOOTER and top:
                     break
