@@ -51,33 +51,32 @@ def fig_friction(analysis, figure_number: int, joint_number: int) -> tuple[str, 
     return f"fig{figure_number:02d}_friction_{joint}", fig
 
 
-def friction_overview(analysis) -> tuple[str, Figure]:
-    """Every identified joint's friction curve (linear speed axis) on one page."""
+def _joint_grid(analysis, draw, title: str) -> Figure:
+    """One axis per swept joint, three to a row, drawn by ``draw(ax, joint_analysis)``."""
     joints = list(analysis.joints)
     cols = 3
     rows = max(1, (len(joints) + cols - 1) // cols)
     fig = style.new_figure(style.PAGE_LANDSCAPE)
     axes = fig.subplots(rows, cols, squeeze=False)
     for k, joint in enumerate(joints):
-        plot_friction_curve(axes[k // cols, k % cols], analysis.joints[joint], "linear", candidates=False)
+        draw(axes[k // cols, k % cols], analysis.joints[joint])
     for k in range(len(joints), rows * cols):
         axes[k // cols, k % cols].axis("off")
-    fig.suptitle("Friction of every swept joint: measured symmetric difference and the chosen model", fontsize=12)
+    fig.suptitle(title, fontsize=12)
+    return fig
+
+
+def friction_overview(analysis) -> tuple[str, Figure]:
+    """Every identified joint's friction curve (linear speed axis) on one page."""
+    fig = _joint_grid(analysis, lambda ax, a: plot_friction_curve(ax, a, "linear", candidates=False),
+                      "Friction of every swept joint: measured symmetric difference and the chosen model")
     return "friction_all_joints", fig
 
 
 def gravity_overview(analysis) -> tuple[str, Figure]:
     """Half-sum gravity check of every swept joint on one page."""
-    joints = list(analysis.joints)
-    cols = 3
-    rows = max(1, (len(joints) + cols - 1) // cols)
-    fig = style.new_figure(style.PAGE_LANDSCAPE)
-    axes = fig.subplots(rows, cols, squeeze=False)
-    for k, joint in enumerate(joints):
-        plot_gravity_check(axes[k // cols, k % cols], analysis.joints[joint])
-    for k in range(len(joints), rows * cols):
-        axes[k // cols, k % cols].axis("off")
-    fig.suptitle("Gravity check: half-sum (tau+ + tau-)/2 of the sweeps against the model's g(q)", fontsize=12)
+    fig = _joint_grid(analysis, plot_gravity_check,
+                      "Gravity check: half-sum (tau+ + tau-)/2 of the sweeps against the model's g(q)")
     return "friction_gravity_check", fig
 
 
