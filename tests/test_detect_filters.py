@@ -202,3 +202,43 @@ def test_observer_and_rate_into_reused_buffers(rough_log):
     assert np.array_equal(r, r_new) and np.array_equal(rate, rate_new)
     with pytest.raises(ValueError):
         filters.observer_and_rate(t, p, u, GAINS, 0.01, out=(bufs[0][:-1], bufs[1]))
+
+
+# ------------------------------------------------------------- presliding
+def reference_presliding(q, distance, s0=0.0):
+    """Per-sample loop of the Dahl state: s -> sign(dx) + (s - sign(dx)) exp(-|dx| / distance)."""
+    n_s, n = q.shape
+    s = np.zeros((n_s, n))
+    s[0] = s0
+    for i in range(n_s - 1):
+        for j in range(n):
+            dx = q[i + 1, j] - q[i, j]
+            sgn = math.copysign(1.0, dx) if dx != 0 else 0.0
+            s[i + 1, j] = sgn + (s[i, j] - sgn) * math.exp(-abs(dx) / distance[j]) if dx != 0 else s[i, j]
+    return s
+
+
+def test_presliding_state_matches_the_per_sample_loop():
+    rng = np.random.default_rng(3)
+    t = np.arange(20_000) * 1e-3
+    # reversals, standstill and encoder-like noise, on three joints
+    q = np.column_stack([0.3 * np.sin(2.0 * t), np.where(t < 10, 0.2 * np.sin(5 * t), 0.0),
+                         0.05 * np.sin(0.7 * t) + 2e-5 * rng.standard_normal(t.size)])
+    distance = np.array([3e-4, 1e-4, 2e-3])
+    got = filters.presliding_state(q, distance, s0=0.25)
+    want = reference_presliding(q, distance, s0=0.25)
+    # the scan runs on cumulative travel: its rounding, ~eps x total travel / distance, is what is left
+    assert np.max(np.abs(got - want)) < 1e-9
+
+
+def test_presliding_state_saturates_when_sliding_and_holds_at_standstill():
+    q = np.concatenate([np.linspace(0.0, 0.01, 101), np.full(50, 0.01), np.linspace(0.01, 0.0, 101)])[:, None]
+    s = filters.presliding_state(q, 1e-4)
+    assert s[100, 0] == pytest.approx(1.0, abs=1e-12)     # 0.01 rad forward = 100 distances
+    assert np.all(s[100:151, 0] == s[100, 0])             # standstill keeps the last direction
+    assert s[-1, 0] == pytest.approx(-1.0, abs=1e-12)
+    # a reversal takes about the presliding distance to turn: 1e-4 rad back is 1 - 2/e
+    back = 151 + 1                                          # 1e-4 rad after the reversal
+    assert s[back, 0] == pytest.approx(1.0 - 2.0 * (1.0 - math.exp(-1.0)), abs=1e-9)
+    with pytest.raises(ValueError):
+        filters.presliding_state(q, 0.0)

@@ -17,9 +17,10 @@ for every joint)::
     [observer]
     gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
     rate_filter_s = 0.01         # T of the rate low-pass 1/(1+sT) [s], 0 = none
-    standstill = "deadband"      # velocity | deadband | target
+    standstill = "deadband"      # velocity | deadband | target | presliding
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
+    presliding = { joint_1 = 3e-4 }  # [rad] presliding distance; needed by "presliding"
 
     [thresholds]
     rate = { joint_1 = 400.0 }   # N m/s
@@ -69,7 +70,7 @@ FORMAT = "arcollide-detector"
 FORMAT_VERSION = 1
 DETECTOR_KINDS = ("torque", "residual", "rate", "rate+residual")
 CRITERIA = ("rate", "residual", "torque")
-STANDSTILL_MODES = ("velocity", "deadband", "target")
+STANDSTILL_MODES = ("velocity", "deadband", "target", "presliding")
 RISE_SOURCES = ("joint", "all")
 
 _KIND_CRITERIA = {
@@ -145,6 +146,7 @@ class DetectorConfig:
     standstill: str = "velocity"
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
+    presliding: PerJoint | None = None
     threshold_rise: dict[str, PerJoint] = field(default_factory=dict)
     rise_source: str = "joint"
     rise_hold_s: float = 0.0
@@ -210,6 +212,11 @@ class DetectorConfig:
                 raise self._fail("[observer] deadband", f"must be a number, a per-joint table or \"auto\", got {self.deadband!r}")
             self._check_per_joint("[observer] deadband", self.deadband)
         self._check_scalar("[observer] deadband_factor", self.deadband_factor, positive=True)
+        if self.presliding is not None:
+            self._check_per_joint("[observer] presliding", self.presliding)
+        elif self.standstill == "presliding":
+            raise self._fail("[observer] presliding", "is missing; standstill \"presliding\" needs the presliding "
+                             "distance per joint [rad] (arcollide tune estimates it)")
         for name, value in self.threshold_rise.items():
             if name not in CRITERIA:
                 raise self._fail(f"[threshold_rise] {name}", f"is not a criterion (expected {', '.join(CRITERIA)})")
@@ -249,6 +256,8 @@ class DetectorConfig:
         items += [(f"[threshold_rise] {k}", v) for k, v in self.threshold_rise.items()]
         if not isinstance(self.deadband, str):
             items.append(("[observer] deadband", self.deadband))
+        if self.presliding is not None:
+            items.append(("[observer] presliding", self.presliding))
         if self.gate.kind == "velocity_error":
             items.append(("[gate] threshold", self.gate.threshold))
         if self.gate.kind == "target":
@@ -378,6 +387,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             standstill=get(obs, "standstill", "velocity"),
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
+            presliding=_per_joint_from_doc(get(obs, "presliding", None)),
             threshold_rise={str(k): _per_joint_from_doc(v) for k, v in rise.items() if k not in ("source", "hold_s")},
             rise_source=get(rise, "source", "joint"),
             rise_hold_s=get(rise, "hold_s", 0.0),
@@ -442,6 +452,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
             "standstill": config.standstill,
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,
+            **({"presliding": config.presliding} if config.presliding is not None else {}),
         },
         "thresholds": dict(config.thresholds),
         "threshold_rise": rise,

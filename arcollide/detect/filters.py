@@ -578,3 +578,54 @@ def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     out[1:] = np.diff(x, axis=0) / h
     out[0] = out[1]
     return out
+
+
+def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray | float = 0.0) -> np.ndarray:
+    """Presliding friction state ``s`` in [-1, 1], driven by joint displacement (Dahl).
+
+    ``ds/dx = (sign(dx) - s) / distance`` over the joint's displacement x:
+    ``s`` runs to ``+1`` over about ``distance`` of forward travel and to
+    ``-1`` backward, and holds while the joint stands still. It is the
+    rate-independent part of the LuGre bristle state (``s = sigma0 z / g(v)``,
+    ``distance = g(0) / sigma0``), so friction turns smoothly through
+    reversals and keeps the sign of the last motion at standstill, instead of
+    following the sign of a velocity that crosses zero in noise.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n)
+        Joint position in rad.
+    distance : float or ndarray, shape (n,)
+        Presliding distance per joint in rad, > 0.
+    s0 : float or ndarray, shape (n,)
+        State at the first sample (0: unknown, between the two directions).
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        The state, dimensionless.
+
+    Notes
+    -----
+    Each step is exact for a monotonic move between samples:
+    ``s_i+1 = sign(dx) + (s_i - sign(dx)) exp(-|dx| / distance)``, the
+    recursion of :func:`linear_recurrence` in travelled distance instead of
+    time.
+    """
+    q, _ = _as_2d(q)
+    n = q.shape[1]
+    distance = np.broadcast_to(np.asarray(distance, dtype=np.float64), (n,))
+    if not np.all(np.isfinite(distance) & (distance > 0)):
+        raise ValueError(f"presliding distance must be positive and finite, got {distance}")
+    s0 = np.broadcast_to(np.asarray(s0, dtype=np.float64), (n,))
+    out = np.empty_like(q)
+    out[0] = s0
+    if q.shape[0] < 2:
+        return out
+    dx = np.diff(q, axis=0)
+    travel = np.abs(dx)
+    for j in range(n):
+        arc = np.concatenate(([0.0], np.cumsum(travel[:, j])))
+        drive = np.sign(dx[:, j]) * -np.expm1(-travel[:, j] / distance[j])
+        out[1:, j] = linear_recurrence(arc, 1.0 / distance[j], drive[:, None], s0[j])[:, 0]
+    return out

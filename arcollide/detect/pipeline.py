@@ -150,7 +150,8 @@ class LogTerms:
             self._cache["vres"] = velocity_resolution(self.dq)
         return self._cache["vres"]
 
-    def friction_torque(self, mode: str, deadband: np.ndarray | None = None) -> np.ndarray:
+    def friction_torque(self, mode: str, deadband: np.ndarray | None = None,
+                        presliding: np.ndarray | None = None) -> np.ndarray:
         """Friction torque (N, n) in N m for a standstill mode, cached.
 
         Parameters
@@ -164,21 +165,34 @@ class LogTerms:
             direction of the *target* velocity when the target moves
             (``|dq_ref| >= deadband``: the arm is breaking away), else the
             deadband line.
+            ``presliding``: the friction model's level times a presliding
+            state driven by the joint's displacement
+            (:func:`arcollide.detect.filters.presliding_state`): smooth
+            through reversals, holding the last direction's friction at
+            standstill.
         deadband : ndarray, shape (n,)
             rad/s; needed by ``deadband`` and ``target``.
+        presliding : ndarray, shape (n,)
+            Presliding distance in rad; needed by ``presliding``.
         """
-        key = ("friction", mode, None if deadband is None else tuple(np.round(deadband, 15)))
+        key = ("friction", mode, None if deadband is None else tuple(np.round(deadband, 15)),
+               None if presliding is None else tuple(np.round(presliding, 15)))
         if key in self._cache:
             return self._cache[key]
         names = list(self.joint_names)
         if mode == "velocity":
             out = self.friction.torque(names, self.dq)
+        elif mode == "presliding":
+            if presliding is None:
+                raise ValueError("presliding distance needed for standstill mode presliding")
+            state = filters.presliding_state(self.q, presliding)
+            out = self.friction.presliding_torque(names, self.dq, state)
         else:
             if deadband is None:
                 raise ValueError("deadband needed for standstill mode " + mode)
             db = np.asarray(deadband, dtype=np.float64)
             edge = self.friction.torque(names, db[None, :])[0]
-            out = self._cache.get(("friction", "velocity", None))
+            out = self._cache.get(("friction", "velocity", None, None))
             if out is None:
                 out = self.friction.torque(names, self.dq)
             slow = np.abs(self.dq) < db
@@ -312,11 +326,18 @@ def resolve_deadband(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
     return config.per_joint("[observer] deadband", config.deadband, terms.joint_names, terms.where)
 
 
+def friction_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
+    """Friction torque (N, n) in N m with the config's standstill setting."""
+    if config.standstill == "presliding":
+        distance = config.per_joint("[observer] presliding", config.presliding, terms.joint_names, terms.where)
+        return terms.friction_torque("presliding", presliding=distance)
+    deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
+    return terms.friction_torque(config.standstill, deadband)
+
+
 def observer_input_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
     """``u = tau_m - tau_F + C^T dq - g`` for the config's standstill mode, N m (N, n)."""
-    deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
-    tau_f = terms.friction_torque(config.standstill, deadband)
-    return filters.observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
+    return filters.observer_input(terms.tau_m, friction_for(terms, config), terms.coriolis_t, terms.gravity)
 
 
 def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
@@ -418,8 +439,7 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         else:
             residual = filters.momentum_observer(terms.t, terms.p, u, gains)
     if "torque" in config.criteria:
-        deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
-        tau_model = terms.rigid_torque(config.torque_accel_filter_s) + terms.friction_torque(config.standstill, deadband)
+        tau_model = terms.rigid_torque(config.torque_accel_filter_s) + friction_for(terms, config)
         torque_error = terms.tau_m - tau_model
     suppressed = gate_mask(terms, config)
     thresholds = {}

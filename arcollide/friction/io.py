@@ -119,6 +119,17 @@ class JointFriction:
         """Friction torque [N m] at joint velocity ``v`` [rad/s] (any shape)."""
         return get_model(self.model).evaluate(self.params, v)
 
+    def presliding_torque(self, v: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Friction torque [N m] with presliding state ``state`` in [-1, 1] at velocity ``v`` [rad/s].
+
+        ``state * sliding_level(|v|) + viscous * v``: equal to :meth:`torque`
+        once the state has settled at ``sign(v)`` (gross sliding), and a
+        smooth, displacement-driven transition through reversals and stops.
+        """
+        model = get_model(self.model)
+        v = np.asarray(v, dtype=np.float64)
+        return np.asarray(state) * model.sliding_level(self.params, v) + self.params[model.viscous] * v
+
     @property
     def static_level(self) -> float:
         """Breakaway friction magnitude [N m], the bound used at standstill."""
@@ -192,6 +203,32 @@ class FrictionSet:
         out = np.empty_like(v)
         for i, jf in enumerate(self._select(names)):
             out[:, i] = jf.torque(v[:, i])
+        return out
+
+    def presliding_torque(self, joint_names: Sequence[str], v: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Friction torque [N m] (N, n) of each named joint from velocity [rad/s] and presliding state.
+
+        Parameters
+        ----------
+        joint_names : sequence of str
+            Names of the n columns.
+        v : ndarray, shape (N, n)
+            Joint velocities in rad/s.
+        state : ndarray, shape (N, n)
+            Presliding state in [-1, 1] (see
+            :func:`arcollide.detect.filters.presliding_state`).
+        """
+        v = np.asarray(v, dtype=np.float64)
+        state = np.asarray(state, dtype=np.float64)
+        names = list(joint_names)
+        if v.ndim != 2 or v.shape[1] != len(names) or state.shape != v.shape:
+            raise FrictionError(
+                f"{self._where()}: velocity {v.shape} and state {state.shape} must both be "
+                f"(N, {len(names)}) for joints {names}"
+            )
+        out = np.empty_like(v)
+        for i, jf in enumerate(self._select(names)):
+            out[:, i] = jf.presliding_torque(v[:, i], state[:, i])
         return out
 
     def static_levels(self, joint_names: Sequence[str]) -> np.ndarray:

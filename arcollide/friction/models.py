@@ -29,6 +29,13 @@ Models
     It has no Stribeck hump: where a joint has one, the information criterion
     prefers ``stribeck`` or ``paper``.
 
+The *sliding level* at speed ``w >= 0`` is the model's friction magnitude
+without the viscous term, ``|tau_F(w)| - viscous w``, taken as ``w -> 0+``
+at ``w = 0``; for ``sigmoid`` it is ``Fc`` at every speed (its ``tanh``
+smoothing stands in for a presliding state, which the presliding friction
+of the detectors supplies itself). It scales the presliding state
+``s in [-1, 1]``: ``tau_F = s * level(|v|) + viscous v``.
+
 The *static level* of a model is the breakaway torque, the friction magnitude
 just after motion starts: ``lim |tau_F(v)|`` as ``v -> 0+`` for the three
 discontinuous models (``a + b``, ``Fc``, ``Fs``), and ``Fc`` for ``sigmoid``
@@ -114,6 +121,16 @@ class FrictionModel:
         flat = v.reshape(-1)
         theta = np.array([float(params[k]) for k in self.linear])
         return (self.basis(params, flat) @ theta).reshape(v.shape)
+
+    def sliding_level(self, params: Mapping[str, float], speed: np.ndarray) -> np.ndarray:
+        """Friction magnitude without the viscous term [N m] at ``speed`` >= 0 [rad/s] (module notes)."""
+        check_params(self.name, params)
+        speed = np.abs(np.asarray(speed, dtype=np.float64))
+        if self.name == "sigmoid":
+            return np.full(speed.shape, float(params["Fc"]))
+        # The discontinuous models are sign(v) times a level; just above 0 is the limit 0+.
+        w = np.maximum(speed, np.finfo(np.float64).tiny)
+        return self.evaluate(params, w) - float(params[self.viscous]) * w
 
     def static_level(self, params: Mapping[str, float]) -> float:
         """Breakaway friction magnitude [N m] (see module notes)."""

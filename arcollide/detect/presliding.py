@@ -1,0 +1,178 @@
+"""Presliding distance per joint, estimated from collision-free logs.
+
+The ``presliding`` standstill setting (:meth:`LogTerms.friction_torque`)
+turns friction through reversals and stops over a joint displacement, the
+presliding distance. The steady friction curve from ``fit-friction`` says
+nothing about it; the observer does: with the wrong distance every
+reversal and stop leaves a torque pulse in the residual, and the pulse is
+what the rate residual sees. So the distance is the one that makes the rate
+residual smallest (RMS over collision-free samples), found per joint (the
+observer is decoupled per joint once its input is known) by a coarse
+log-spaced grid and a golden-section refinement.
+
+The rate residual is used rather than the residual itself because it is
+insensitive to the slowly varying rigid-body model error, which would
+otherwise pull the estimate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from arcollide.detect import filters
+from arcollide.detect.pipeline import LogTerms
+from arcollide.errors import DetectError
+
+GRID_RAD = np.geomspace(1e-5, 1e-2, 11)
+"""Coarse grid of presliding distances searched, rad (a factor 2 apart)."""
+GOLDEN_STEPS = 6
+"""Golden-section steps inside the best grid bracket (bracket 4x -> within ~5 %)."""
+CRITERION_GAIN = 100.0
+"""Observer gain of the criterion, 1/s."""
+CRITERION_FILTER_S = 0.02
+"""Rate filter T of the criterion, s."""
+MAX_SAMPLES = 360_000
+"""Samples used at most (over all logs, in order): six minutes at 1 kHz hold
+hundreds of reversals, more only costs time."""
+
+
+@dataclass
+class PreslidingEstimate:
+    """Estimated presliding distance per joint.
+
+    Attributes
+    ----------
+    joint_names : tuple of str
+    distance : ndarray, shape (n,)
+        Presliding distance in rad.
+    grid : ndarray, shape (m,)
+        Coarse grid searched, rad.
+    rms_rate : ndarray, shape (m, n)
+        RMS rate residual over the quiet samples at each grid distance, N m/s.
+    best_rms_rate : ndarray, shape (n,)
+        The same at :attr:`distance`, N m/s.
+    samples : int
+        Quiet samples the criterion used.
+    """
+
+    joint_names: tuple[str, ...]
+    distance: np.ndarray
+    grid: np.ndarray
+    rms_rate: np.ndarray
+    best_rms_rate: np.ndarray
+    samples: int
+
+    def as_table(self) -> dict[str, float]:
+        """``joint -> distance`` [rad] for a detector file."""
+        return {j: float(d) for j, d in zip(self.joint_names, self.distance)}
+
+    def summary(self) -> dict:
+        """Plain dict (JSON): distances in rad, criterion in N m/s."""
+        return {
+            "distance_rad": self.as_table(),
+            "rms_rate_at_distance": {j: float(v) for j, v in zip(self.joint_names, self.best_rms_rate)},
+            "grid_rad": [float(g) for g in self.grid],
+            "samples": int(self.samples),
+        }
+
+
+def _sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndarray) -> np.ndarray:
+    """Sum over quiet samples of the squared rate residual per joint, (N m/s)^2 (n,)."""
+    n = distance.size
+    total = np.zeros(n)
+    gains = np.full(n, CRITERION_GAIN)
+    for terms, quiet in items:
+        state = filters.presliding_state(terms.q, distance)
+        # Not through terms.friction_torque: its cache would keep one array per trial distance.
+        tau_f = terms.friction.presliding_torque(list(terms.joint_names), terms.dq, state)
+        u = filters.observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
+        _, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, CRITERION_FILTER_S)
+        total += np.sum(np.where(quiet, rate, 0.0) ** 2, axis=0)
+    return total
+
+
+def _budget(items: Sequence[tuple[LogTerms, np.ndarray]], max_samples: int) -> list[tuple[LogTerms, np.ndarray]]:
+    out, used = [], 0
+    for terms, quiet in items:
+        if used >= max_samples:
+            break
+        if used + terms.n_samples > max_samples:
+            keep = max_samples - used
+            quiet = quiet.copy()
+            quiet[keep:] = False
+        out.append((terms, quiet))
+        used += terms.n_samples
+    return out
+
+
+def estimate_presliding(
+    terms_list: Sequence[LogTerms], quiet_list: Sequence[np.ndarray], max_samples: int = MAX_SAMPLES,
+) -> PreslidingEstimate:
+    """Presliding distance per joint that minimizes the quiet-time rate residual.
+
+    Parameters
+    ----------
+    terms_list : sequence of LogTerms
+        Model terms of the logs (same joints, same robot and friction).
+    quiet_list : sequence of ndarray, shape (N,) or (N, n), bool
+        Per log, the samples that count: collision-free and past the
+        observer's start-up.
+    max_samples : int
+        Log samples looked at, over all logs in order.
+
+    Returns
+    -------
+    PreslidingEstimate
+
+    Raises
+    ------
+    DetectError
+        No quiet sample, or no joint moves in them (nothing to estimate from).
+    """
+    if not terms_list:
+        raise DetectError("presliding estimate: no log given")
+    names = tuple(terms_list[0].joint_names)
+    n = len(names)
+    items = []
+    for terms, quiet in zip(terms_list, quiet_list):
+        quiet = np.asarray(quiet, dtype=bool)
+        if quiet.ndim == 1:
+            quiet = np.repeat(quiet[:, None], n, axis=1)
+        items.append((terms, quiet))
+    items = _budget(items, int(max_samples))
+    samples = int(sum(q[:, 0].sum() for _, q in items))
+    if samples == 0:
+        raise DetectError("presliding estimate: the logs have no collision-free sample to estimate from")
+
+    grid = GRID_RAD
+    sums = np.array([_sum_squares(items, np.full(n, d)) for d in grid])
+    best = np.argmin(sums, axis=0)
+    # Golden section in log distance inside the bracket around each joint's best grid point.
+    lo = np.log(grid[np.maximum(best - 1, 0)])
+    hi = np.log(grid[np.minimum(best + 1, grid.size - 1)])
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    a = hi - ratio * (hi - lo)
+    b = lo + ratio * (hi - lo)
+    fa, fb = _sum_squares(items, np.exp(a)), _sum_squares(items, np.exp(b))
+    for _ in range(GOLDEN_STEPS):
+        left = fa < fb  # per joint: the minimum lies in [lo, b]
+        hi = np.where(left, b, hi)
+        lo = np.where(left, lo, a)
+        new_a = np.where(left, hi - ratio * (hi - lo), b)
+        new_b = np.where(left, a, lo + ratio * (hi - lo))
+        f_trial = _sum_squares(items, np.exp(np.where(left, new_a, new_b)))
+        fa, fb = np.where(left, f_trial, fb), np.where(left, fa, f_trial)
+        a, b = new_a, new_b
+    refined = np.exp(np.where(fa < fb, a, b))
+    f_refined = np.minimum(fa, fb)
+    grid_best = grid[best]
+    f_grid = sums[best, np.arange(n)]
+    distance = np.where(f_refined <= f_grid, refined, grid_best)
+    best_sum = np.minimum(f_refined, f_grid)
+    return PreslidingEstimate(
+        joint_names=names, distance=distance, grid=grid.copy(),
+        rms_rate=np.sqrt(sums / samples), best_rms_rate=np.sqrt(best_sum / samples), samples=samples,
+    )
