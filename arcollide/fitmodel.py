@@ -19,7 +19,10 @@ import numpy as np
 from arcollide import __version__
 from arcollide._fileio import sha256_file
 from arcollide._parallel import parallel_map
-from arcollide.errors import IdentificationError
+from arcollide.detect.filters import presliding_state
+from arcollide.detect.presliding import MAX_SAMPLES as PRESLIDING_SAMPLES
+from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
+from arcollide.errors import DetectError, IdentificationError
 from arcollide.friction import FrictionSet, load_friction
 from arcollide.logs import JointLog, read_labels, read_log, validate_labels
 from arcollide.robot import RobotModel, load_robot
@@ -35,6 +38,8 @@ from arcollide.robot.write import write_model
 
 RESIDUAL_GAIN = 25.0
 """Observer gain K_O (1/s) of the before/after residual comparison."""
+MOVING_RAD_S = 0.01
+"""Speed above which a joint counts as moving, rad/s (velocity friction only)."""
 
 
 @dataclass
@@ -60,45 +65,86 @@ def _load_one(args) -> LoadedLog:
     return LoadedLog(log, np.column_stack((labels.start, labels.end)) if len(labels) else None)
 
 
-def free_motion_residual(
+def residual_with_mask(
     model: RobotModel, friction: FrictionSet, item: LoadedLog, gain: float = RESIDUAL_GAIN,
-    settle_s: float = 1.0, margin_s: float = 0.5, moving: float = 0.01,
-) -> np.ndarray:
-    """Momentum-observer residual r (N m, (N, n)) with non-moving samples as NaN.
+    presliding: np.ndarray | None = None, settle_s: float = 1.0, margin_s: float = 0.5,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Momentum-observer residual r of a whole log and the samples fit-model counts.
 
-    Friction is the friction model of the measured velocity. A sample of
-    joint i counts only where that joint moves (``|q'_i| >= moving`` rad/s):
-    at standstill friction can hold anything up to the breakaway level, which
-    no inertial model explains, and that belongs to the detector's standstill
-    setting, not to fit-model. The first ``settle_s`` seconds (observer
-    start-up) and the label windows widened by ``margin_s`` are left out too.
+    Parameters
+    ----------
+    model : RobotModel
+    friction : FrictionSet
+    item : LoadedLog
+    gain : float
+        Observer gain K_O, 1/s.
+    presliding : ndarray, shape (n,), optional
+        Presliding distance per joint in rad: friction is the ``presliding``
+        standstill setting of the detectors (smooth through reversals,
+        holding the last direction's level at standstill), and every
+        collision-free sample counts. Without it friction is the model of
+        the measured velocity and only samples where the joint moves
+        (``|q'| >= 0.01`` rad/s) count: at standstill the velocity model
+        cannot say what friction holds.
+    settle_s : float
+        Observer start-up left out, s.
+    margin_s : float
+        Time left out around label windows, s.
+
+    Returns
+    -------
+    r : ndarray, shape (N, n)
+        Residual in N m.
+    counted : ndarray, shape (N, n), bool
+        Collision-free samples past start-up (and moving, without ``presliding``).
     """
     from arcollide.detect.filters import momentum_observer, observer_input
     from arcollide.detect.pipeline import prepare_log
 
     log = item.log
     terms = prepare_log(log, model, friction)
-    u = observer_input(terms.tau_m, terms.friction_torque("velocity"), terms.coriolis_t, terms.gravity)
+    if presliding is None:
+        tau_f = terms.friction_torque("velocity")
+    else:
+        tau_f = terms.friction_torque("presliding", presliding=np.asarray(presliding, dtype=np.float64))
+    u = observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
     r = momentum_observer(log.t, terms.p, u, gain)
     keep = np.zeros(log.n_samples, dtype=bool)
     for seg in free_segments(log, item.windows, margin_s):
         keep[seg] = True
     keep &= log.t >= log.t[0] + settle_s
-    return np.where(keep[:, None] & (np.abs(log.dq) >= moving), r, np.nan)
+    counted = np.repeat(keep[:, None], log.n_joints, axis=1)
+    if presliding is None:
+        counted &= np.abs(log.dq) >= MOVING_RAD_S
+    return r, counted
+
+
+def free_motion_residual(
+    model: RobotModel, friction: FrictionSet, item: LoadedLog, gain: float = RESIDUAL_GAIN,
+    presliding: np.ndarray | None = None,
+) -> np.ndarray:
+    """Residual r (N m, (N, n)) of :func:`residual_with_mask`, NaN where not counted."""
+    r, counted = residual_with_mask(model, friction, item, gain, presliding)
+    return np.where(counted, r, np.nan)
 
 
 def _equations(args) -> WindowData:
-    model, friction, item, window_s, regressor_step = args
-    tau_f = friction.torque(item.log.joint_names, item.log.dq)
-    return window_equations(model, item.log, tau_f, item.windows, window_s=window_s,
+    model, friction, item, window_s, regressor_step, presliding = args
+    log = item.log
+    names = log.joint_names
+    if presliding is None:
+        tau_f = friction.torque(names, log.dq)
+    else:
+        tau_f = friction.presliding_torque(names, log.dq, presliding_state(log.q, presliding))
+    return window_equations(model, log, tau_f, item.windows, window_s=window_s,
                             regressor_step=regressor_step)
 
 
-def _stats(model, friction, items: Sequence[LoadedLog]) -> dict[str, list[float]] | None:
-    """RMS and maximum |r| per joint (N m) over moving, collision-free samples."""
+def _stats(model, friction, items: Sequence[LoadedLog], presliding=None) -> dict[str, list[float]] | None:
+    """RMS and maximum |r| per joint (N m) over the counted samples (:func:`residual_with_mask`)."""
     if not items:
         return None
-    r = np.concatenate([free_motion_residual(model, friction, it) for it in items])
+    r = np.concatenate([free_motion_residual(model, friction, it, presliding=presliding) for it in items])
     counted = np.isfinite(r)
     if not counted.any():
         return None
@@ -111,10 +157,27 @@ def _stats(model, friction, items: Sequence[LoadedLog]) -> dict[str, list[float]
     }
 
 
-_HINTS = {
-    "payload.m": "move joints 2 and 3 through large angles so the payload's weight changes its lever",
-    "rotor": "accelerate and decelerate {joint} briskly (its rotor inertia shows only in acceleration)",
-}
+def estimate_log_presliding(model: RobotModel, friction: FrictionSet, items: Sequence[LoadedLog],
+                            settle_s: float = 1.0, margin_s: float = 0.5) -> PreslidingEstimate:
+    """Presliding distances (rad) from the collision-free parts of logs (:mod:`arcollide.detect.presliding`)."""
+    from arcollide.detect.pipeline import prepare_log
+
+    terms, quiet, used = [], [], 0
+    for it in items:
+        if used >= PRESLIDING_SAMPLES:
+            break
+        log = it.log
+        keep = np.zeros(log.n_samples, dtype=bool)
+        for seg in free_segments(log, it.windows, margin_s):
+            keep[seg] = True
+        keep &= log.t >= log.t[0] + settle_s
+        terms.append(prepare_log(log, model, friction))
+        quiet.append(keep)
+        used += log.n_samples
+    try:
+        return estimate_presliding(terms, quiet)
+    except DetectError as exc:
+        raise IdentificationError(f"fit-model: {exc}") from None
 
 
 def _unidentified_key_parameters(result: IdentificationResult, model: RobotModel) -> list[str]:
@@ -200,6 +263,7 @@ def fit_model(
     regularization: float = 3.0,
     jobs: int = 1,
     regressor_step: int = 5,
+    use_presliding: bool = True,
 ) -> FitModelReport:
     """Identify payload, rotor inertia and link corrections from logs.
 
@@ -222,6 +286,10 @@ def fit_model(
     regressor_step : int
         Evaluate the regressor on every ``regressor_step``-th sample (see
         :func:`arcollide.robot.identify.window_equations`).
+    use_presliding : bool
+        Estimate presliding distances from the fitting logs and use the
+        ``presliding`` friction setting in the equations and the residual
+        figures (default); else the friction of the measured velocity.
     """
     nominal = load_robot(robot_path)
     friction = load_friction(friction_path)
@@ -231,8 +299,10 @@ def fit_model(
         raise IdentificationError("fit-model: every log is held apart; nothing left to fit on")
     fit_logs = load_logs(fit_paths, nominal, jobs)
     held_logs = load_logs(held_paths, nominal, jobs) if held_paths else []
+    presliding = estimate_log_presliding(nominal, friction, fit_logs) if use_presliding else None
+    distance = presliding.distance if presliding is not None else None
     parts = parallel_map(
-        _equations, [(nominal, friction, it, window_s, regressor_step) for it in fit_logs], jobs=jobs,
+        _equations, [(nominal, friction, it, window_s, regressor_step, distance) for it in fit_logs], jobs=jobs,
         progress="building equations",
     )
     data = WindowData.concatenate(parts)
@@ -245,10 +315,15 @@ def fit_model(
         )
     residual = {
         "gain_per_s": RESIDUAL_GAIN,
-        "fit": {"nominal": _stats(nominal, friction, fit_logs), "identified": _stats(result.model, friction, fit_logs)},
+        "friction": "presliding" if presliding is not None else "velocity",
+        "presliding": presliding.summary() if presliding is not None else None,
+        "counted": ("every collision-free sample after the observer's start-up" if presliding is not None
+                    else f"collision-free samples where the joint moves (|dq| >= {MOVING_RAD_S} rad/s)"),
+        "fit": {"nominal": _stats(nominal, friction, fit_logs, distance),
+                "identified": _stats(result.model, friction, fit_logs, distance)},
         "holdout": {
-            "nominal": _stats(nominal, friction, held_logs),
-            "identified": _stats(result.model, friction, held_logs),
+            "nominal": _stats(nominal, friction, held_logs, distance),
+            "identified": _stats(result.model, friction, held_logs, distance),
         },
     }
     return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified)

@@ -288,13 +288,14 @@ def fit_model_page_for(inputs: ReportInputs, friction, rows: Sequence[MetricRow]
         fit_model_page,
         load_fit_model_summary,
         model_residual,
+        residual_settings,
     )
     from arcollide.robot import load_robot
 
     summary = load_fit_model_summary(inputs.fit_model_summary)
     nominal_path, identified_path, held = fit_model_inputs(summary, Path(inputs.fit_model_summary), inputs.logs)
-    gain = float((summary.get("residual") or {}).get("gain_per_s", RESIDUAL_GAIN))
-    res = model_residual(held, load_robot(nominal_path), load_robot(identified_path), friction, gain)
+    res = model_residual(held, load_robot(nominal_path), load_robot(identified_path), friction,
+                         *residual_settings(summary, RESIDUAL_GAIN))
     comparison = []
     main = next((r for r in rows if r.source.startswith("evaluated here on")), None)
     base = next((r for r in rows if r.name == inputs.baseline_name), None)

@@ -60,42 +60,48 @@ class ModelResidual:
     max_nominal: np.ndarray
     max_identified: np.ndarray
     gain: float
+    presliding: bool = False
+
+
+def residual_settings(summary: dict[str, Any], default_gain: float) -> tuple[float, np.ndarray | None]:
+    """(observer gain 1/s, presliding distances rad or None) of a fit-model summary, in its joint order."""
+    res = summary.get("residual") or {}
+    gain = float(res.get("gain_per_s", default_gain))
+    table = (res.get("presliding") or {}).get("distance_rad")
+    if not table:
+        return gain, None
+    return gain, np.array([float(table[j]) for j in summary["joints"]])
 
 
 def model_residual(log_path: Path, nominal, identified, friction, gain: float,
-                   n_buckets: int = DEFAULT_BUCKETS) -> ModelResidual:
+                   presliding: np.ndarray | None = None, n_buckets: int = DEFAULT_BUCKETS) -> ModelResidual:
     """Momentum-observer residual of one log with the nominal and the identified model.
 
-    The drawn residual is the whole log's r (friction model of the measured
-    velocity, as fit-model). RMS and max come from
-    :func:`arcollide.fitmodel.free_motion_residual`, fit-model's own
-    selection (after the observer settles, outside label windows, where the
-    joint moves), so they equal the summary's before/after figures.
+    The drawn residual is the whole log's r with fit-model's friction
+    setting (``presliding`` distances in rad from its summary, else the
+    friction of the measured velocity). RMS and max are over the samples
+    fit-model counts (:func:`arcollide.fitmodel.residual_with_mask`), so they
+    equal the summary's before/after figures.
     """
-    from arcollide.detect.filters import momentum_observer, observer_input
-    from arcollide.detect.pipeline import prepare_log
-    from arcollide.fitmodel import LoadedLog, free_motion_residual
+    from arcollide.fitmodel import LoadedLog, residual_with_mask
     from arcollide.logs import read_labels, read_log
 
     log = read_log(log_path, robot=nominal)
     labels = read_labels(log_path)
     windows = np.column_stack((labels.start, labels.end)) if labels is not None and len(labels) else None
+    item = LoadedLog(log.reorder(nominal.joint_names), windows)
     out = {}
     for key, model in (("nominal", nominal), ("identified", identified)):
-        terms = prepare_log(log, model, friction)
-        u = observer_input(terms.tau_m, terms.friction_torque("velocity"), terms.coriolis_t, terms.gravity)
-        r = momentum_observer(terms.t, terms.p, u, np.full(model.n, gain))
-        counted = free_motion_residual(model, friction, LoadedLog(log.reorder(model.joint_names), windows), gain)
-        ok = np.isfinite(counted)
-        r0 = np.where(ok, counted, 0.0)
-        rms = np.sqrt((r0**2).sum(axis=0) / np.maximum(ok.sum(axis=0), 1))
-        rms = np.where(ok.any(axis=0), rms, np.nan)
-        peak = np.where(ok.any(axis=0), np.abs(r0).max(axis=0), np.nan)
-        tt, rr = minmax_decimate(terms.t, r, n_buckets)
+        r, counted = residual_with_mask(model, friction, item, gain, presliding)
+        r0 = np.where(counted, r, 0.0)
+        any_counted = counted.any(axis=0)
+        rms = np.where(any_counted, np.sqrt((r0**2).sum(axis=0) / np.maximum(counted.sum(axis=0), 1)), np.nan)
+        peak = np.where(any_counted, np.abs(r0).max(axis=0), np.nan)
+        tt, rr = minmax_decimate(item.log.t, r, n_buckets)
         out[key] = (tt, rr, rms, peak)
     return ModelResidual(Path(log_path), tuple(nominal.joint_names), out["nominal"][0], out["nominal"][1],
                          out["identified"][0], out["identified"][1], out["nominal"][2], out["identified"][2],
-                         out["nominal"][3], out["identified"][3], gain)
+                         out["nominal"][3], out["identified"][3], gain, presliding is not None)
 
 
 def fit_model_inputs(summary: dict[str, Any], summary_path: Path, report_logs: list[Path]):
@@ -162,7 +168,8 @@ def fit_model_page(res: ModelResidual, summary: dict[str, Any], comparison: list
     axes[-1].set_xlabel("time [s]")
     axes[0].set_xlim(float(res.t_nominal[0, 0]), float(res.t_nominal[-1, 0]))
     fig.suptitle(f"fit-model: residual r of held-apart log {res.log_path.name}, nominal vs identified model "
-                 f"(observer gain {res.gain:g} 1/s; RMS and max over the samples fit-model counts: "
-                 "after 1 s, outside labels, joint moving)", fontsize=11, y=0.99)
+                 f"(observer gain {res.gain:g} 1/s, {'presliding' if res.presliding else 'velocity'} friction; "
+                 "RMS and max over the samples fit-model counts: after 1 s, outside labels"
+                 f"{'' if res.presliding else ', joint moving'})", fontsize=11, y=0.99)
     fig.text(0.065, 0.955, "\n".join(text), fontsize=8.5, va="top", ha="left", family="monospace")
     return fig

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,9 @@ from arcollide import __version__
 from arcollide._parallel import parallel_map
 from arcollide.detect.config import DetectorConfig, write_detector
 from arcollide.detect.metrics import LogMetrics
-from arcollide.errors import TuneError
+from arcollide.detect.presliding import MAX_SAMPLES as PRESLIDING_SAMPLES
+from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
+from arcollide.errors import DetectError, TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
 from arcollide.tune.search import (
     CandidateScore,
@@ -44,6 +46,8 @@ from arcollide.tune.space import SearchSpace, enumerate_candidates
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 MAX_FA_FIX_STEPS = 60
+PRESLIDING_SETTLE_S = 1.0
+"""Start of each log left out of the presliding estimate (observer start-up), s."""
 
 
 @dataclass
@@ -139,6 +143,13 @@ class _LogSet:
                                 jobs=1, progress="tune: logs" if progress else None)
         args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s) for p in self.paths]
         return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
+
+    def load(self, i: int) -> TuneLog:
+        """Log ``i`` with its model terms (read from its file when not in memory)."""
+        if self.logs is not None:
+            return self.logs[i]
+        model, friction = _load_models(self.robot_path, self.friction_path)
+        return read_tune_log(Path(self.paths[i]), model, friction)
 
     def subset(self, indices: Sequence[int]) -> "_LogSet":
         """The logs at ``indices``, same loading rules."""
@@ -292,10 +303,40 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
     return out
 
 
+def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
+    """Presliding distances from the training logs' collision-free time (outside label windows)."""
+    terms, quiet = [], []
+    used = 0
+    for i in range(len(train)):
+        if used >= PRESLIDING_SAMPLES:
+            break
+        tlog = train.load(i)
+        t = tlog.terms.t
+        mask = t >= t[0] + max(opts.settle_s, PRESLIDING_SETTLE_S)
+        lab = tlog.labels
+        i0 = np.searchsorted(t, lab.start - opts.tolerance, side="left")
+        i1 = np.searchsorted(t, lab.end + opts.tolerance + opts.refractory_s, side="right")
+        for a, b in zip(i0, i1):
+            mask[a:b] = False
+        terms.append(tlog.terms)
+        quiet.append(mask)
+        used += t.size
+    return estimate_presliding(terms, quiet, max_samples=PRESLIDING_SAMPLES)
+
+
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
          space: SearchSpace, opts: TuneOptions, inputs: dict) -> TuneResult:
     t_start = time.perf_counter()
     candidates = enumerate_candidates(space, opts.max_candidates, opts.seed)
+    presliding = None
+    if any(c.standstill == "presliding" for c in candidates):
+        try:
+            presliding = _presliding(train, opts)
+        except DetectError as exc:
+            raise TuneError(f"standstill 'presliding': {exc}") from None
+        pairs = tuple((j, float(d)) for j, d in zip(presliding.joint_names, presliding.distance))
+        candidates = [replace(c, presliding=pairs) if c.standstill == "presliding" else c for c in candidates]
+    t_presliding = time.perf_counter()
     dropped = 0
     if not has_target:
         kept = [c for c in candidates if not needs_target(c)]
@@ -345,7 +386,9 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "settle_s": opts.settle_s,
             "rise_source": "all",
             "quiet_s": quiet,
-            "time_s": {"statistics": t_search - t_start, "scoring": t_scored - t_search,
+            "presliding": presliding.summary() if presliding is not None else None,
+            "time_s": {"presliding": t_presliding - t_start, "statistics": t_search - t_presliding,
+                       "scoring": t_scored - t_search,
                        "exact_evaluation": t_done - t_scored},
             "ranking": "recall, then median delay, p95 delay, safety margin, detection margin",
         },

@@ -36,9 +36,9 @@ from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
 from arcollide.detect.pipeline import (
     compute_signals,
     detect_events,
+    friction_for,
     gate_mask,
     observer_input_for,
-    resolve_deadband,
     threshold_spec,
 )
 from arcollide.tune.data import TuneLog
@@ -81,6 +81,7 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
         rate_filter_s=float(cand.rate_filter_s) if cand.kind in ("rate", "rate+residual") else 0.01,
         standstill=cand.standstill,
         deadband=float(cand.deadband) if cand.deadband > 0 else "auto",
+        presliding=dict(cand.presliding) if cand.standstill == "presliding" else None,
         threshold_rise=rise,
         rise_source=RISE_SOURCE,
         rise_hold_s=RISE_HOLD_S,
@@ -237,8 +238,7 @@ def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dic
     cfg = _base_config(cand, None, terms.joint_names)
     out: dict[str, np.ndarray] = {}
     if key[0] == "torque":
-        deadband = None if cand.standstill == "velocity" else resolve_deadband(terms, cfg)
-        model = terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + terms.friction_torque(cand.standstill, deadband)
+        model = terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + friction_for(terms, cfg)
         out["torque"] = terms.tau_m - model
         return out
     u = observer_input_for(terms, cfg)

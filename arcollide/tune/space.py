@@ -54,7 +54,8 @@ class Candidate:
     rate_filter_s : float
         T of the rate low-pass in s.
     standstill : str
-        Standstill friction setting (``velocity``, ``deadband``, ``target``).
+        Standstill friction setting (``velocity``, ``deadband``, ``target``,
+        ``presliding``).
     gate : GateChoice
     debounce : int
         Samples over threshold before an event fires.
@@ -70,6 +71,9 @@ class Candidate:
         log's velocity resolution). A wider band smooths the friction model's
         sign change at stops and reversals, where the true (presliding)
         friction changes over milliseconds rather than at once.
+    presliding : tuple of (str, float)
+        ``(joint, distance in rad)`` for the ``presliding`` setting, estimated
+        once per tuning run from the training logs (not searched).
     """
 
     kind: str
@@ -82,6 +86,7 @@ class Candidate:
     margin: float
     gate_residual: bool = False
     deadband: float = 0.0
+    presliding: tuple[tuple[str, float], ...] = ()
 
     @property
     def criteria(self) -> tuple[str, ...]:
@@ -100,8 +105,9 @@ class Candidate:
     def signal_key(self) -> tuple:
         """What the signals depend on: observer (gain, T, standstill) or torque model."""
         if self.kind == "torque":
-            return ("torque", self.standstill, float(self.deadband))
-        return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill, float(self.deadband))
+            return ("torque", self.standstill, float(self.deadband), self.presliding)
+        return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill, float(self.deadband),
+                self.presliding)
 
     def gated(self, criterion: str) -> bool:
         """Whether the gate suppresses ``criterion``."""
@@ -114,6 +120,7 @@ class Candidate:
     def describe(self) -> dict:
         """Plain dict (JSON/TOML)."""
         d = asdict(self)
+        d["presliding"] = {j: v for j, v in self.presliding}
         d["family"] = self.family
         return d
 
@@ -136,7 +143,7 @@ class SearchSpace:
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
     rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02])
-    standstill: list[str] = field(default_factory=lambda: ["deadband", "target"])
+    standstill: list[str] = field(default_factory=lambda: ["presliding", "deadband"])
     deadbands: list[float] = field(default_factory=lambda: [0.0, 0.03])
     gates: list[str] = field(default_factory=lambda: list(GATE_KINDS))
     velocity_error_thresholds: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05])
@@ -206,7 +213,7 @@ def _friction_settings(space: SearchSpace) -> list[tuple[str, float]]:
     """(standstill, deadband) pairs: the deadband matters only where it is used."""
     out = []
     for ss in space.standstill:
-        out += [(ss, 0.0)] if ss == "velocity" else [(ss, float(db)) for db in space.deadbands]
+        out += [(ss, 0.0)] if ss in ("velocity", "presliding") else [(ss, float(db)) for db in space.deadbands]
     return out
 
 

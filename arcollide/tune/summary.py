@@ -50,6 +50,9 @@ def format_summary(summary: dict) -> str:
         f"selected: {c['kind']}  gain {c['gain']:g} 1/s  T {c['rate_filter_s']:g} s  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s  debounce {c['debounce']}  "
         f"rise {c['rise']:g}  safety margin {sel['safety_margin']:g} (x{sel['threshold_factor']:.3g} after check)",
+        *([("presliding distance [mrad]: " + ", ".join(f"{v * 1e3:.3g}" for v in
+                                                          s["presliding"]["distance_rad"].values()))]
+          if s.get("presliding") else []),
         "thresholds: " + "; ".join(f"{k}: " + ", ".join(f"{v:.3g}" for v in t.values()) for k, t in sel["thresholds"].items()),
         "figures:",
         _line("training", sel["training"]),

@@ -113,13 +113,16 @@ def speed(data: Path, jobs: int, n_candidates: int) -> None:
           f" tune's search is {naive / search:.1f}x faster")
 
 
-def bar(data: Path, jobs: int, n_candidates: int) -> None:
-    from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files
+def bar(data: Path, jobs: int, n_candidates: int, robot: Path = ROBOT, save: Path | None = None) -> None:
+    from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files, write_result
 
     train, test = logs_of(data, "train"), logs_of(data, "test")
-    result = tune_files(train, ROBOT, data / "friction.toml", test, SearchSpace(),
+    print(f"bar: robot model {robot}")
+    result = tune_files(train, robot, data / "friction.toml", test, SearchSpace(),
                         TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False))
     s = result.summary
+    if save is not None:
+        print(f"wrote {write_result(result, save)}")
     print(format_summary(s))
     held = s["selected"]["holdout"]
     bins = held["recall_by_peak_tau_ext"]
@@ -151,12 +154,15 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=1000)
     ap.add_argument("--part", default="speed,bar")
     ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
+    ap.add_argument("--save", type=Path, help="Write the bar's tuned detector TOML here (summary JSON beside it).")
+    ap.add_argument("--robot", type=Path, default=ROBOT,
+                    help="Robot model for the bar part (e.g. fit-model's output on the train logs).")
     args = ap.parse_args()
     if not args.no_generate:
         make_data(args.data, args.jobs)
     parts = args.part.split(",")
     if "bar" in parts:
-        bar(args.data, args.jobs, args.candidates)
+        bar(args.data, args.jobs, args.candidates, args.robot, args.save)
     if "speed" in parts:
         speed(args.data, args.jobs, args.candidates)
 
