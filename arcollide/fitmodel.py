@@ -10,7 +10,7 @@ on held-apart logs.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -129,15 +129,18 @@ def free_motion_residual(
 
 
 def _equations(args) -> WindowData:
-    model, friction, item, window_s, regressor_step, presliding = args
+    model, friction, item, window_s, regressor_step, presliding, unloaded = args
     log = item.log
     names = log.joint_names
     if presliding is None:
         tau_f = friction.torque(names, log.dq)
     else:
         tau_f = friction.presliding_torque(names, log.dq, presliding_state(log.q, presliding))
-    return window_equations(model, log, tau_f, item.windows, window_s=window_s,
-                            regressor_step=regressor_step)
+    data = window_equations(model, log, tau_f, item.windows, window_s=window_s, regressor_step=regressor_step)
+    if unloaded:
+        # The arm without its payload: the same link and rotor parameters, no payload term.
+        data.a[:, PARAMS_PER_BODY * model.n : PARAMS_PER_BODY * (model.n + 1)] = 0.0
+    return data
 
 
 def _stats(model, friction, items: Sequence[LoadedLog], presliding=None) -> dict[str, list[float]] | None:
@@ -203,6 +206,7 @@ class FitModelReport:
     holdout_paths: list[Path]
     residual: dict[str, Any]
     unidentified: list[str]
+    unloaded_paths: list[Path] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (the ``--json`` output)."""
@@ -236,7 +240,14 @@ class FitModelReport:
             "equations": res.rows,
             "moving_time_s": res.duration_s,
             "residual": self.residual,
+            "payload_mass_source": (
+                "the difference between the logs with the payload and the --unloaded logs of the same arm"
+                if self.unloaded_paths else
+                "the prior only, in part: without logs of the arm without its payload (--unloaded), joint "
+                "torques cannot tell the payload's mass from the wrist links' (each link's mass enters only "
+                "grouped with its neighbour's first moment), so link mass errors move into the payload"),
             "fit_logs": [str(p) for p in self.fit_paths],
+            "unloaded_logs": [str(p) for p in self.unloaded_paths],
             "holdout_logs": [str(p) for p in self.holdout_paths],
         }
 
@@ -264,6 +275,7 @@ def fit_model(
     jobs: int = 1,
     regressor_step: int = 5,
     use_presliding: bool = True,
+    unloaded: Sequence[Path] = (),
 ) -> FitModelReport:
     """Identify payload, rotor inertia and link corrections from logs.
 
@@ -286,6 +298,10 @@ def fit_model(
     regressor_step : int
         Evaluate the regressor on every ``regressor_step``-th sample (see
         :func:`arcollide.robot.identify.window_equations`).
+    unloaded : sequence of Path
+        Logs of the same arm without its payload (collision-free, or
+        labelled): they share every link and rotor parameter, so the
+        payload is the difference and its mass becomes identifiable.
     use_presliding : bool
         Estimate presliding distances from the fitting logs and use the
         ``presliding`` friction setting in the equations and the residual
@@ -299,12 +315,16 @@ def fit_model(
         raise IdentificationError("fit-model: every log is held apart; nothing left to fit on")
     fit_logs = load_logs(fit_paths, nominal, jobs)
     held_logs = load_logs(held_paths, nominal, jobs) if held_paths else []
+    unloaded_paths = [Path(p) for p in unloaded]
+    overlap = sorted(set(unloaded_paths) & (set(fit_paths) | set(held_paths)))
+    if overlap:
+        raise IdentificationError(f"{overlap[0]}: given both as a log with the payload and as --unloaded")
+    unloaded_logs = load_logs(unloaded_paths, nominal, jobs) if unloaded_paths else []
     presliding = estimate_log_presliding(nominal, friction, fit_logs) if use_presliding else None
     distance = presliding.distance if presliding is not None else None
-    parts = parallel_map(
-        _equations, [(nominal, friction, it, window_s, regressor_step, distance) for it in fit_logs], jobs=jobs,
-        progress="building equations",
-    )
+    jobs_args = [(nominal, friction, it, window_s, regressor_step, distance, False) for it in fit_logs]
+    jobs_args += [(nominal, friction, it, window_s, regressor_step, distance, True) for it in unloaded_logs]
+    parts = parallel_map(_equations, jobs_args, jobs=jobs, progress="building equations")
     data = WindowData.concatenate(parts)
     result = identify(nominal, data, robust=robust, regularization=regularization)
     unidentified = _unidentified_key_parameters(result, nominal)
@@ -326,7 +346,11 @@ def fit_model(
             "identified": _stats(result.model, friction, held_logs, distance),
         },
     }
-    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified)
+    if unloaded_logs:
+        bare = nominal.with_links(result.links).with_rotor_inertia(result.rotor_inertia)
+        residual["unloaded"] = {"nominal": _stats(nominal, friction, unloaded_logs, distance),
+                                "identified": _stats(bare, friction, unloaded_logs, distance)}
+    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified, unloaded_paths)
 
 
 def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -> Path:
@@ -338,6 +362,7 @@ def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -
         "friction": {"path": str(friction_path), "sha256": sha256_file(friction_path)},
         "inputs": [{"path": str(p), "sha256": sha256_file(p)} for p in report.fit_paths],
         "holdout": [{"path": str(p), "sha256": sha256_file(p)} for p in report.holdout_paths],
+        "unloaded": [{"path": str(p), "sha256": sha256_file(p)} for p in report.unloaded_paths],
         "payload_mass_kg": float(res.payload.mass),
         "identified_parameters": int(res.identified().sum()),
     }

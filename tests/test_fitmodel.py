@@ -11,7 +11,8 @@ import pytest
 from arcollide.cli import main
 from arcollide.friction import FrictionSet, JointFriction, write_friction
 from arcollide.robot import load_robot
-from arcollide.sim import read_truth
+from arcollide.sim import Perturbation, make_true_robot, read_truth, simulate_collision_log, write_simulated
+from arcollide.sim.sets import SAMPLE_ROBOT_SEED
 
 from .conftest import CONFIGS, DATA
 
@@ -60,12 +61,15 @@ def test_fit_model_shrinks_residual_on_held_apart_log(sim_set, capsys):
     summary = json.loads(stdout)
     assert summary["holdout_logs"] == [str(held[0])]
     residual = summary["residual"]["holdout"]
+    assert summary["residual"]["friction"] == "presliding"
     for joint in (1, 2):  # shoulder and elbow: joint_2, joint_3
-        before, after = residual["nominal"]["rms"][joint], residual["identified"]["rms"][joint]
-        assert after * 3.0 <= before, (joint, before, after)
-    # Regression guards, looser than issue 8's bar (payload 10 %, rotor 15 %), which
-    # this small set does not meet: payload mass aliases with the wrist links' masses.
+        for stat in ("rms", "max"):
+            before, after = residual["nominal"][stat][joint], residual["identified"][stat][joint]
+            assert after * 3.0 <= before, (joint, stat, before, after)
+    # Without logs of the unloaded arm the payload mass leans on the prior (it
+    # aliases with the wrist links' masses); a loose regression guard only.
     assert summary["payload"]["mass"] == pytest.approx(truth["payload"]["mass"], rel=0.5)
+    assert "--unloaded" in summary["payload_mass_source"]
     true_reflected = np.array(truth["rotor"]["reflected_inertia"])
     fitted = np.array([v["reflected"] for v in summary["rotor_inertia"].values()])
     assert np.all(np.abs(fitted / true_reflected - 1.0) < 0.3), fitted / true_reflected
@@ -75,6 +79,50 @@ def test_fit_model_shrinks_residual_on_held_apart_log(sim_set, capsys):
     doc = tomllib.loads(out.read_text())
     assert doc["payload"]["mass"] == pytest.approx(summary["payload"]["mass"], rel=1e-6)
     assert doc["provenance"]["nominal"]["sha256"]
+
+
+@pytest.fixture(scope="module")
+def unloaded_log(tmp_path_factory):
+    """20 s of collision-free motion of the bundled true arm with its payload taken off."""
+    nominal = load_robot(CONFIGS / "ar10.toml")
+    robot = make_true_robot(nominal, Perturbation(payload_mass=0.0), robot_seed=SAMPLE_ROBOT_SEED)
+    sim = simulate_collision_log(robot, duration=20.0, n_collisions=0, seed=77)
+    return write_simulated(sim, tmp_path_factory.mktemp("unloaded"), "unloaded_01", "mcap", labeled=True)
+
+
+def test_bar_with_unloaded_logs(sim_set, unloaded_log, capsys):
+    """Issue 8's bar on the small set: with logs of the same arm without its payload, the
+    payload mass is within 10 % and every reflected rotor inertia within 15 % of the truth,
+    and the held-apart residual (RMS and max) is at least 3x smaller on shoulder and elbow."""
+    root, nominal_path, paths, friction_path, truth = sim_set
+    held = [p for p in paths if p.name == "free_02.mcap"]
+    code, stdout, err = _run(
+        ["fit-model", *map(str, paths), "--holdout", str(held[0]), "--unloaded", str(unloaded_log),
+         "--robot", str(nominal_path), "--friction", str(friction_path), "--out", str(root / "unl.toml"),
+         "--json"], capsys,
+    )
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["unloaded_logs"] == [str(unloaded_log)]
+    assert summary["payload"]["mass"] == pytest.approx(truth["payload"]["mass"], rel=0.10)
+    true_reflected = np.array(truth["rotor"]["reflected_inertia"])
+    fitted = np.array([v["reflected"] for v in summary["rotor_inertia"].values()])
+    assert np.all(np.abs(fitted / true_reflected - 1.0) < 0.15), fitted / true_reflected
+    residual = summary["residual"]["holdout"]
+    for joint in (1, 2):
+        for stat in ("rms", "max"):
+            before, after = residual["nominal"][stat][joint], residual["identified"][stat][joint]
+            assert after * 3.0 <= before, (joint, stat, before, after)
+    assert summary["residual"]["unloaded"]["identified"]["rms"][1] < summary["residual"]["unloaded"]["nominal"]["rms"][1]
+
+
+def test_unloaded_log_given_twice_is_refused(sim_set, capsys, tmp_path):
+    root, nominal_path, paths, friction_path, truth = sim_set
+    code, _, err = _run(["fit-model", *map(str, paths), "--unloaded", str(paths[0]), "--robot", str(nominal_path),
+                         "--friction", str(friction_path), "--out", str(tmp_path / "m.toml")], capsys)
+    assert code == 2
+    assert err.count("\n") == 1 and str(paths[0]) in err and "--unloaded" in err
+    assert not (tmp_path / "m.toml").exists()
 
 
 def test_too_little_motion_names_the_parameters(sim_set, tmp_path, capsys):

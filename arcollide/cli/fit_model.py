@@ -21,6 +21,9 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS
               help="Identified model to write, in the nominal model's format (.toml or .urdf).")
 @click.option("--holdout", multiple=True,
               help="Logs held apart for validation (repeatable; default: every fourth log).")
+@click.option("--unloaded", multiple=True,
+              help="Logs of the same arm without its payload (repeatable): with them the payload mass is "
+                   "the difference and identifiable; without, it leans on the prior.")
 @click.option("--robust", is_flag=True, help="Huber loss instead of least squares.")
 @click.option("--window", "window_s", type=FINITE_FLOAT, default=0.25, show_default=True,
               help="Integration window of the momentum form, s.")
@@ -30,7 +33,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (the report reads it).")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: one per core).")
-def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window_s, regularization,
+def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robust, window_s, regularization,
               as_json, summary_path, jobs):
     """Identify payload, rotor inertia and link corrections from collision-free LOGS.
 
@@ -38,6 +41,8 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window
     are fitted in momentum form over short windows (no acceleration needed),
     physically consistent and pulled toward the nominal model; the observer
     residual before and after is measured on fitted and held-apart logs.
+    With --unloaded logs of the same arm without its payload, the payload is
+    what differs between the two sets.
     """
     from arcollide._fileio import atomic_path, check_output
     from arcollide.errors import IdentificationError
@@ -53,10 +58,11 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window
     held = expand_log_paths(list(holdout)) if holdout else None
     if held:
         paths = sorted(set(paths) | set(held))
-    check_output(out_path, IdentificationError, "--out", inputs=[*paths, robot_path, friction_path])
+    unloaded_paths = expand_log_paths(list(unloaded)) if unloaded else []
+    check_output(out_path, IdentificationError, "--out", inputs=[*paths, *unloaded_paths, robot_path, friction_path])
     if summary_path:
         check_output(summary_path, IdentificationError, "--summary", inputs=[*paths, out_path])
-    report = run(paths, Path(robot_path), Path(friction_path), holdout=held, robust=robust,
+    report = run(paths, Path(robot_path), Path(friction_path), holdout=held, unloaded=unloaded_paths, robust=robust,
                  window_s=window_s, regularization=regularization, jobs=jobs)
     summary = report.summary()
     summary["model_file"] = str(out_path)
@@ -73,7 +79,9 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window
                f"(+/- {summary['payload']['mass_std']:.3f}); "
                f"{summary['identified_parameters']} of {summary['parameters']} parameters identified")
     names = report.nominal.joint_names
-    for part in ("fit", "holdout"):
+    for part in ("fit", "holdout", "unloaded"):
+        if part not in report.residual:
+            continue
         before, after = report.residual[part]["nominal"], report.residual[part]["identified"]
         if before is None:
             continue
@@ -83,4 +91,6 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, robust, window
                        f"{after['rms'][i]:7.2f} / {after['max'][i]:7.2f}")
     for item in report.unidentified:
         click.echo(f"not identified: {item}")
+    if not unloaded_paths:
+        click.echo("payload mass: " + summary["payload_mass_source"])
     click.echo(f"wrote {out_path}")

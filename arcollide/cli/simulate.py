@@ -42,7 +42,7 @@ def _common(fn):
         click.option("--com-shift", type=FINITE_FLOAT, default=0.02, show_default=True,
                      help="Largest COM shift per axis in m."),
         click.option("--payload-mass", type=FINITE_FLOAT, default=None,
-                     help="Payload at the flange in kg (default: drawn from 1..2 kg; 0: none)."),
+                     help="Payload at the flange in kg (default: drawn from 1..2 kg; 0: the same arm without it)."),
         click.option("--encoder-bits", type=int, default=17, show_default=True,
                      help="Motor-side encoder bits per motor turn."),
         click.option("--torque-noise", type=FINITE_FLOAT, default=0.001, show_default=True,

@@ -126,10 +126,11 @@ def perturb_model(
     true_model = nominal.with_links(links)
 
     # Payload: a compact block some centimetres out from the flange.
-    if p.payload_mass is None:
-        payload_mass = float(rng.uniform(*p.payload_range))
-    else:
-        payload_mass = float(p.payload_mass)
+    # Drawn even when the mass is given, so that the rest of the arm (centre of
+    # mass of the block, rotor inertia) is the same arm: --payload-mass 0 is
+    # this robot seed's arm with its payload taken off.
+    drawn_mass = float(rng.uniform(*p.payload_range))
+    payload_mass = drawn_mass if p.payload_mass is None else float(p.payload_mass)
     payload_com = np.array([rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), rng.uniform(0.03, 0.08)])
     side = 0.08
     payload_inertia = np.eye(3) * payload_mass * side**2 / 6.0

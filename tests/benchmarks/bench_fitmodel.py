@@ -6,8 +6,9 @@ the regressor evaluated on every sample (baseline), then prints the issue-8
 figures: residual RMS and max before/after on the held-apart log, payload
 mass and reflected rotor inertia against the truth file.
 
-Run: python tests/benchmarks/bench_fitmodel.py LOG_DIR --friction FRICTION.toml
-     (make logs with `arcollide simulate collisions --free --n-logs 2 --duration 300 --out LOG_DIR`)
+Run: python tests/benchmarks/bench_fitmodel.py LOG_DIR --friction FRICTION.toml [--unloaded DIR]
+     (make logs with `arcollide simulate collisions --free --n-logs 2 --duration 300 --out LOG_DIR`,
+     and logs of the same arm without its payload with `... --payload-mass 0 --seed 33 --out DIR`)
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ sys.path.insert(0, str(ROOT))
 from arcollide import fitmodel  # noqa: E402
 
 
-def run(paths, robot, friction, step):
+def run(paths, robot, friction, step, unloaded=()):
     t0 = time.perf_counter()
-    report = fitmodel.fit_model(paths, robot, friction, holdout=[paths[-1]], regressor_step=step)
+    report = fitmodel.fit_model(paths, robot, friction, holdout=[paths[-1]], regressor_step=step,
+                                unloaded=unloaded)
     return time.perf_counter() - t0, report
 
 
@@ -37,14 +39,18 @@ def main() -> None:
     parser.add_argument("logs", type=Path)
     parser.add_argument("--friction", type=Path, required=True)
     parser.add_argument("--robot", type=Path, default=ROOT / "configs" / "ar10.toml")
+    parser.add_argument("--unloaded", type=Path, default=None,
+                        help="Directory of logs of the same arm without its payload (--payload-mass 0).")
     args = parser.parse_args()
+    unloaded = sorted(args.unloaded.glob("*.mcap")) if args.unloaded else []
     paths = sorted(args.logs.glob("*.mcap"))
     if len(paths) < 2:
         raise SystemExit("need at least two logs (one is held apart)")
-    base_t, _ = run(paths, args.robot, args.friction, 1)
-    fast_t, report = run(paths, args.robot, args.friction, 5)
+    base_t, _ = run(paths, args.robot, args.friction, 1, unloaded)
+    fast_t, report = run(paths, args.robot, args.friction, 5, unloaded)
     summary = report.summary()
-    print(f"logs: {len(paths)}, moving time used: {summary['moving_time_s']:.0f} s")
+    print(f"logs: {len(paths)} with the payload, {len(unloaded)} without; "
+          f"moving time used: {summary['moving_time_s']:.0f} s")
     print(f"baseline (regressor at every sample): {base_t:7.1f} s")
     print(f"fit-model (regressor every 5th sample): {fast_t:7.1f} s   ratio {base_t / fast_t:.1f}x")
     held = summary["residual"]["holdout"]
