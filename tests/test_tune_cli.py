@@ -18,7 +18,7 @@ from arcollide.sim import make_true_robot, simulate_collision_log, write_simulat
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "configs" / "ar10.toml"
 # small, fast search space: every family, a few values each
-SPACE = ["--gains", "25,50", "--rate-filters", "0.02", "--standstill", "deadband",
+SPACE = ["--gains", "25,50", "--rate-filters", "0.02", "--standstill", "presliding,deadband",
          "--velocity-error-thresholds", "0.01", "--target-accel-thresholds", "0.05",
          "--holds", "0.3", "--debounce", "1,3", "--rises", "0,1", "--max-candidates", "200"]
 
@@ -111,16 +111,10 @@ def test_evaluate_reproduces_recorded_figures(tuned, simset, capsys):
         assert totals["delay_ms"]["median"] == pytest.approx(rec["delay_ms"]["median"])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 7's bar is not met on the simulator's default realism; bench_tune.py (tuned on 16 min, "
-    "held-out 8 x 60 s with 48 collisions + 32 min collision-free, other seeds) measured 17/20 of >= 20 N m "
-    "and 3/6 of 10-20 N m detected with no false alarm in 39.6 min and hard-impact delays 10/15 ms "
-    "(median/p95): friction transitions at stops and model error at starts put the quiet-time rate near the "
-    "peak of 10-50 N m collisions; strict, so it fails once the bar holds"))
 def test_bar_on_small_held_out_set(tuned):
     """The issue's bar as far as a small set can show it, on logs the thresholds were not
-    set on: every collision of at least 20 N m peak external torque found, no false
-    alarm, hard impacts found within 15 ms (median) / 40 ms (p95)."""
+    set on: every collision of at least 20 N m peak external torque found, 90 % of those
+    of 10-20 N m, no false alarm, hard impacts found within 15 ms (median) / 40 ms (p95)."""
     _, summary = tuned
     held = summary["selected"]["holdout"]
     bins = held["recall_by_peak_tau_ext"]
@@ -128,6 +122,8 @@ def test_bar_on_small_held_out_set(tuned):
     assert big, "the set should contain collisions of at least 20 N m"
     assert held["false_alarms"] == 0
     assert sum(b["detected"] for b in big) == sum(b["collisions"] for b in big)
+    mid = bins["10-20"]
+    assert mid["detected"] >= 0.9 * mid["collisions"]
     hard = held["hard_impact_delay_ms"]
     if hard is not None:
         assert hard["median"] <= 15.0 and hard["p95"] <= 40.0

@@ -46,6 +46,8 @@ from arcollide.tune.space import SearchSpace, enumerate_candidates
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 MAX_FA_FIX_STEPS = 60
+NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
+                 "label windows (plus the tolerance); add collision-free logs")
 PRESLIDING_SETTLE_S = 1.0
 """Start of each log left out of the presliding estimate (observer start-up), s."""
 
@@ -321,6 +323,8 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
         terms.append(tlog.terms)
         quiet.append(mask)
         used += t.size
+    if not any(m.any() for m in quiet):
+        raise TuneError(NO_QUIET_TIME)
     return estimate_presliding(terms, quiet, max_samples=PRESLIDING_SAMPLES)
 
 
@@ -348,8 +352,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     stats = train.statistics(candidates, opts.tolerance, opts.settle_s, opts.refractory_s, opts.progress)
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
-        raise TuneError("no collision-free time to set thresholds on: every training log is covered by its "
-                        "label windows (plus the tolerance); add collision-free logs")
+        raise TuneError(NO_QUIET_TIME)
     t_search = time.perf_counter()
     scores = score_candidates(stats, candidates)
     if not scores:
