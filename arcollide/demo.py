@@ -274,7 +274,8 @@ def format_demo(result: DemoResult) -> str:
     """The short summary ``arcollide demo`` prints."""
     lines = ["friction RMS per joint [N m]: " + ", ".join(
         f"{j} {v:.3g} ({result.friction_models[j]})" for j, v in result.friction_rms.items())]
-    lines.append(f"payload found by fit-model: {_fmt(result.payload_kg, '.2f')} kg")
+    lines.append(f"payload found by fit-model: {_fmt(result.payload_kg, '.2f')} kg (the bundled set has no log of "
+                 "the arm without its payload, so the mass leans on the prior; see fit-model --unloaded)")
     hold = result.fit_model_residual.get("holdout") or {}
     if hold.get("nominal") and hold.get("identified"):
         lines.append("collision-free residual RMS on the held-apart log [N m], nominal -> identified: " + ", ".join(
