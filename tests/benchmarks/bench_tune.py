@@ -105,6 +105,7 @@ def speed(data: Path, jobs: int, n_candidates: int) -> None:
     print(f"speed: {n} candidates over {hours * 60:.1f} min of 1 kHz 6-joint logs ({len(paths)} logs), jobs={jobs}")
     print(f"  search (model terms once per log + every candidate's quiet maxima and window detection): {search:.1f} s"
           f"  = {search / hours:.1f} s per hour of log (bar: < 60 s)")
+    print(f"  presliding distances estimated once before the search: {ts.get('presliding', 0.0):.1f} s")
     print(f"  exact check, leave-one-log-out and ablation: {ts['exact_evaluation']:.1f} s; whole run {total:.1f} s")
     cands = enumerate_candidates(SearchSpace(), n_candidates)
     sample = [cands[i] for i in np.linspace(0, len(cands) - 1, 3).astype(int)]
