@@ -130,7 +130,9 @@ def estimate_presliding(
     Raises
     ------
     DetectError
-        No quiet sample, or no joint moves in them (nothing to estimate from).
+        No log, or no quiet sample in them (nothing to estimate from). A
+        joint that never reverses gives a flat criterion; its distance is
+        then the grid point the search ends on and does not matter.
     """
     if not terms_list:
         raise DetectError("presliding estimate: no log given")
