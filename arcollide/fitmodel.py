@@ -20,7 +20,6 @@ from arcollide import __version__
 from arcollide._fileio import sha256_file
 from arcollide._parallel import parallel_map
 from arcollide.detect.filters import presliding_state
-from arcollide.detect.presliding import MAX_SAMPLES as PRESLIDING_SAMPLES
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, IdentificationError
 from arcollide.friction import FrictionSet, load_friction
@@ -165,22 +164,24 @@ def estimate_log_presliding(model: RobotModel, friction: FrictionSet, items: Seq
     """Presliding distances (rad) from the collision-free parts of logs (:mod:`arcollide.detect.presliding`)."""
     from arcollide.detect.pipeline import prepare_log
 
-    terms, quiet, used = [], [], 0
-    for it in items:
-        if used >= PRESLIDING_SAMPLES:
-            break
-        log = it.log
-        keep = np.zeros(log.n_samples, dtype=bool)
-        for seg in free_segments(log, it.windows, margin_s):
-            keep[seg] = True
-        keep &= log.t >= log.t[0] + settle_s
-        terms.append(prepare_log(log, model, friction))
-        quiet.append(keep)
-        used += log.n_samples
+    def pairs():
+        for it in items:  # prepared on demand: the estimate stops at its sample budget
+            log = it.log
+            keep = np.zeros(log.n_samples, dtype=bool)
+            for seg in free_segments(log, it.windows, margin_s):
+                keep[seg] = True
+            yield prepare_log(log, model, friction), keep & (log.t >= log.t[0] + settle_s)
+
     try:
-        return estimate_presliding(terms, quiet)
+        return estimate_presliding(pairs())
     except DetectError as exc:
         raise IdentificationError(f"fit-model: {exc}") from None
+
+
+_HINTS = {
+    "payload.m": "move joints 2 and 3 through large angles so the payload's weight changes its lever",
+    "rotor": "accelerate and decelerate {joint} briskly (its rotor inertia shows only in acceleration)",
+}
 
 
 def _unidentified_key_parameters(result: IdentificationResult, model: RobotModel) -> list[str]:

@@ -163,3 +163,17 @@ def test_inconsistent_nominal_model_is_named(sim_set, capsys, tmp_path):
          "--out", str(tmp_path / "m.toml")], capsys,
     )
     assert code == 2 and "link_4" in err and "physically" in err
+
+
+def test_unidentified_parameters_say_what_motion_would_excite_them():
+    from types import SimpleNamespace
+
+    from arcollide.fitmodel import _unidentified_key_parameters
+    from arcollide.robot.regressor import n_parameters
+
+    model = load_robot(CONFIGS / "ar10.toml")
+    nothing = SimpleNamespace(identified=lambda: np.zeros(n_parameters(model), dtype=bool))
+    missing = _unidentified_key_parameters(nothing, model)
+    assert len(missing) == model.n + 1
+    assert missing[0].startswith("payload mass (move joints 2 and 3")
+    assert all("accelerate and decelerate" in m for m in missing[1:])
