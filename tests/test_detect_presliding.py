@@ -42,7 +42,7 @@ def _plant(distance: float, seed: int = 0) -> LogTerms:
 @pytest.mark.parametrize("distance", [1e-4, 5e-4])
 def test_recovers_the_plant_distance(distance):
     terms = _plant(distance)
-    est = estimate_presliding([terms], [terms.t > 0.5])
+    est = estimate_presliding([(terms, terms.t > 0.5)])
     assert est.distance[0] == pytest.approx(distance, rel=0.1)
     # the criterion at the estimate is well below the grid's ends (noise sets its floor)
     assert est.best_rms_rate[0] < 0.5 * est.rms_rate[[0, -1], 0].min()
@@ -52,4 +52,4 @@ def test_recovers_the_plant_distance(distance):
 def test_no_quiet_sample_is_an_error():
     terms = _plant(3e-4)
     with pytest.raises(DetectError, match="no collision-free sample"):
-        estimate_presliding([terms], [np.zeros(terms.n_samples, dtype=bool)])
+        estimate_presliding([(terms, np.zeros(terms.n_samples, dtype=bool))])

@@ -17,7 +17,7 @@ otherwise pull the estimate.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,32 +94,19 @@ def _sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndar
     return total
 
 
-def _budget(items: Sequence[tuple[LogTerms, np.ndarray]], max_samples: int) -> list[tuple[LogTerms, np.ndarray]]:
-    out, used = [], 0
-    for terms, quiet in items:
-        if used >= max_samples:
-            break
-        if used + terms.n_samples > max_samples:
-            keep = max_samples - used
-            quiet = quiet.copy()
-            quiet[keep:] = False
-        out.append((terms, quiet))
-        used += terms.n_samples
-    return out
-
-
 def estimate_presliding(
-    terms_list: Sequence[LogTerms], quiet_list: Sequence[np.ndarray], max_samples: int = MAX_SAMPLES,
+    logs: Iterable[tuple[LogTerms, np.ndarray]], max_samples: int = MAX_SAMPLES,
 ) -> PreslidingEstimate:
     """Presliding distance per joint that minimizes the quiet-time rate residual.
 
     Parameters
     ----------
-    terms_list : sequence of LogTerms
-        Model terms of the logs (same joints, same robot and friction).
-    quiet_list : sequence of ndarray, shape (N,) or (N, n), bool
-        Per log, the samples that count: collision-free and past the
-        observer's start-up.
+    logs : iterable of (LogTerms, ndarray)
+        Per log, its model terms (same joints, robot and friction for all)
+        and the samples that count, bool (N,) or (N, n): collision-free and
+        past the observer's start-up. Consumed only until ``max_samples``
+        are reached, so a generator that prepares logs on demand prepares
+        no more than needed.
     max_samples : int
         Log samples looked at, over all logs in order.
 
@@ -134,17 +121,22 @@ def estimate_presliding(
         joint that never reverses gives a flat criterion; its distance is
         then the grid point the search ends on and does not matter.
     """
-    if not terms_list:
-        raise DetectError("presliding estimate: no log given")
-    names = tuple(terms_list[0].joint_names)
-    n = len(names)
-    items = []
-    for terms, quiet in zip(terms_list, quiet_list):
+    items: list[tuple[LogTerms, np.ndarray]] = []
+    used = 0
+    for terms, quiet in logs:
         quiet = np.asarray(quiet, dtype=bool)
         if quiet.ndim == 1:
-            quiet = np.repeat(quiet[:, None], n, axis=1)
+            quiet = quiet[:, None]
+        quiet = np.broadcast_to(quiet, terms.tau_m.shape).copy()
+        quiet[max(0, int(max_samples) - used):] = False
         items.append((terms, quiet))
-    items = _budget(items, int(max_samples))
+        used += terms.n_samples
+        if used >= max_samples:
+            break
+    if not items:
+        raise DetectError("presliding estimate: no log given")
+    names = tuple(items[0][0].joint_names)
+    n = len(names)
     samples = int(sum(q[:, 0].sum() for _, q in items))
     if samples == 0:
         raise DetectError("presliding estimate: the logs have no collision-free sample to estimate from")

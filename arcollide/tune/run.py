@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,6 @@ from arcollide import __version__
 from arcollide._parallel import parallel_map
 from arcollide.detect.config import DetectorConfig, write_detector
 from arcollide.detect.metrics import LogMetrics
-from arcollide.detect.presliding import MAX_SAMPLES as PRESLIDING_SAMPLES
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
@@ -307,39 +306,41 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
 
 def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
     """Presliding distances from the training logs' collision-free time (outside label windows)."""
-    terms, quiet = [], []
-    used = 0
-    for i in range(len(train)):
-        if used >= PRESLIDING_SAMPLES:
-            break
-        tlog = train.load(i)
+
+    def quiet(tlog: TuneLog) -> np.ndarray:
         t = tlog.terms.t
         mask = t >= t[0] + max(opts.settle_s, PRESLIDING_SETTLE_S)
-        lab = tlog.labels
-        i0 = np.searchsorted(t, lab.start - opts.tolerance, side="left")
-        i1 = np.searchsorted(t, lab.end + opts.tolerance + opts.refractory_s, side="right")
+        i0 = np.searchsorted(t, tlog.labels.start - opts.tolerance, side="left")
+        i1 = np.searchsorted(t, tlog.labels.end + opts.tolerance + opts.refractory_s, side="right")
         for a, b in zip(i0, i1):
             mask[a:b] = False
-        terms.append(tlog.terms)
-        quiet.append(mask)
-        used += t.size
-    if not any(m.any() for m in quiet):
-        raise TuneError(NO_QUIET_TIME)
-    return estimate_presliding(terms, quiet, max_samples=PRESLIDING_SAMPLES)
+        return mask
+
+    any_quiet = False
+
+    def pairs():
+        nonlocal any_quiet
+        # Logs are read on demand (files with --jobs): the estimate stops at its sample budget.
+        for i in range(len(train)):
+            tlog = train.load(i)
+            mask = quiet(tlog)
+            any_quiet |= bool(mask.any())
+            yield tlog.terms, mask
+
+    try:
+        return estimate_presliding(pairs())
+    except DetectError as exc:
+        raise TuneError(NO_QUIET_TIME if not any_quiet else f"standstill 'presliding': {exc}") from None
 
 
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
          space: SearchSpace, opts: TuneOptions, inputs: dict) -> TuneResult:
     t_start = time.perf_counter()
-    candidates = enumerate_candidates(space, opts.max_candidates, opts.seed)
     presliding = None
-    if any(c.standstill == "presliding" for c in candidates):
-        try:
-            presliding = _presliding(train, opts)
-        except DetectError as exc:
-            raise TuneError(f"standstill 'presliding': {exc}") from None
-        pairs = tuple((j, float(d)) for j, d in zip(presliding.joint_names, presliding.distance))
-        candidates = [replace(c, presliding=pairs) if c.standstill == "presliding" else c for c in candidates]
+    if "presliding" in space.standstill:
+        presliding = _presliding(train, opts)
+    candidates = enumerate_candidates(space, opts.max_candidates, opts.seed,
+                                      presliding.as_table().items() if presliding is not None else ())
     t_presliding = time.perf_counter()
     dropped = 0
     if not has_target:

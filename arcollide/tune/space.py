@@ -217,11 +217,15 @@ def _friction_settings(space: SearchSpace) -> list[tuple[str, float]]:
     return out
 
 
-def _grid(space: SearchSpace, kind: str) -> list[Candidate]:
+def _grid(space: SearchSpace, kind: str, presliding: tuple[tuple[str, float], ...] = ()) -> list[Candidate]:
     gates = space.gate_choices()
     friction = _friction_settings(space)
+
+    def distances(ss: str) -> tuple[tuple[str, float], ...]:
+        return presliding if ss == "presliding" else ()
+
     if kind == "torque":
-        return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m, deadband=db)
+        return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m, deadband=db, presliding=distances(ss))
                 for (ss, db), g, d, c, m in itertools.product(friction, gates, space.debounce, space.rise,
                                                               space.margins)]
     filters = space.rate_filters_s if kind in ("rate", "rate+residual") else [0.0]
@@ -229,15 +233,20 @@ def _grid(space: SearchSpace, kind: str) -> list[Candidate]:
     for gain, tf, (ss, db), g, d, c, m in itertools.product(space.gains, filters, friction, gates,
                                                             space.debounce, space.rise, space.margins):
         if kind == "rate+residual" and g.kind != "none":
-            out += [Candidate(kind, gain, tf, ss, g, d, c, m, False, db),
-                    Candidate(kind, gain, tf, ss, g, d, c, m, True, db)]
+            out += [Candidate(kind, gain, tf, ss, g, d, c, m, False, db, distances(ss)),
+                    Candidate(kind, gain, tf, ss, g, d, c, m, True, db, distances(ss))]
         else:
-            out.append(Candidate(kind, gain, tf, ss, g, d, c, m, deadband=db))
+            out.append(Candidate(kind, gain, tf, ss, g, d, c, m, deadband=db, presliding=distances(ss)))
     return out
 
 
-def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, seed: int = 0) -> list[Candidate]:
+def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, seed: int = 0,
+                         presliding: Sequence[tuple[str, float]] = ()) -> list[Candidate]:
     """Candidates of the space, at most ``max_candidates``, every family represented.
+
+    ``presliding`` gives the ``(joint, distance in rad)`` pairs of the
+    ``presliding`` standstill setting (estimated by the caller from the
+    training logs); without them those candidates cannot become detectors.
 
     When the grid is larger than the budget, each family gets an equal share
     (a family smaller than its share is taken whole and the rest is shared
@@ -248,7 +257,7 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     space.validate()
     by_family: dict[str, list[Candidate]] = {f: [] for f in FAMILIES}
     for kind in space.detectors:
-        for c in _grid(space, kind):
+        for c in _grid(space, kind, tuple((str(j), float(d)) for j, d in presliding)):
             by_family[c.family].append(c)
     families = [f for f in FAMILIES if by_family[f]]
     total = sum(len(by_family[f]) for f in families)

@@ -31,7 +31,6 @@ import argparse
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -108,10 +107,9 @@ def speed(data: Path, jobs: int, n_candidates: int) -> None:
           f"  = {search / hours:.1f} s per hour of log (bar: < 60 s)")
     print(f"  presliding distances estimated once before the search: {ts.get('presliding', 0.0):.1f} s")
     print(f"  exact check, leave-one-log-out and ablation: {ts['exact_evaluation']:.1f} s; whole run {total:.1f} s")
-    cands = enumerate_candidates(SearchSpace(), n_candidates)
     # the presliding distances tune estimated, as the search used them
-    pairs = tuple(result.summary["search"]["presliding"]["distance_rad"].items())
-    cands = [replace(c, presliding=pairs) if c.standstill == "presliding" else c for c in cands]
+    cands = enumerate_candidates(SearchSpace(), n_candidates,
+                                 presliding=result.summary["search"]["presliding"]["distance_rad"].items())
     sample = [cands[i] for i in np.linspace(0, len(cands) - 1, 3).astype(int)]
     naive = naive_per_candidate(paths, data / "friction.toml", sample) * n
     print(f"  baseline naive (arcollide.detect per candidate, whole logs, 3 measured, x{n}): {naive:.1f} s;"
