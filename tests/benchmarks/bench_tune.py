@@ -6,8 +6,10 @@ Run as a script (not collected by pytest)::
 
 Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0):
 
-* ``train``: 6 x 60 s logs with 6 collisions each (seed 11) and 5 x 120 s
-  collision-free logs (seed 11);
+* ``train``: 6 x 60 s logs with 6 collisions each (seed 11) and 10 x 120 s
+  collision-free logs (seed 11; 26 min in all, about 25 min of quiet time:
+  thresholds meant to hold for 30 min without a false alarm need quiet time
+  of that order to be set on);
 * ``test``: 8 x 60 s logs with 6 collisions each and 16 x 120 s collision-free
   logs (32 min; seed 22);
 * friction: ``fit-friction`` on the bundled ``data/`` sweeps (same true arm).
@@ -44,7 +46,7 @@ def make_data(data: Path, jobs: int) -> None:
     from arcollide.sim import make_true_robot, simulate_collisions
 
     robot = make_true_robot(load_robot(ROBOT), robot_seed=0)
-    plan = [("train", 11, 6, 5), ("test", 22, 8, 16)]
+    plan = [("train", 11, 6, 10), ("test", 22, 8, 16)]
     for split, seed, n_coll, n_free in plan:
         out = data / split
         if len(list(out.glob("collisions_*.mcap"))) < n_coll:
