@@ -35,7 +35,7 @@ CRITERION_GAIN = 100.0
 CRITERION_FILTER_S = 0.02
 """Rate filter T of the criterion, s."""
 MAX_SAMPLES = 360_000
-"""Samples used at most (over all logs, in order): six minutes at 1 kHz hold
+"""Quiet samples used at most (over all logs, in order): six minutes at 1 kHz hold
 hundreds of reversals, more only costs time."""
 
 
@@ -105,10 +105,10 @@ def estimate_presliding(
         Per log, its model terms (same joints, robot and friction for all)
         and the samples that count, bool (N,) or (N, n): collision-free and
         past the observer's start-up. Consumed only until ``max_samples``
-        are reached, so a generator that prepares logs on demand prepares
+        quiet samples are reached, so a generator that prepares logs on demand prepares
         no more than needed.
     max_samples : int
-        Log samples looked at, over all logs in order.
+        Quiet samples looked at, over all logs in order.
 
     Returns
     -------
@@ -128,9 +128,10 @@ def estimate_presliding(
         if quiet.ndim == 1:
             quiet = quiet[:, None]
         quiet = np.broadcast_to(quiet, terms.tau_m.shape).copy()
-        quiet[max(0, int(max_samples) - used):] = False
+        # the budget counts quiet samples: logs mostly inside label windows do not use it up
+        quiet[np.cumsum(quiet[:, 0]) > int(max_samples) - used] = False
         items.append((terms, quiet))
-        used += terms.n_samples
+        used += int(quiet[:, 0].sum())
         if used >= max_samples:
             break
     if not items:
