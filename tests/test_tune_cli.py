@@ -159,8 +159,19 @@ def test_json_summary_and_text(simset, tmp_path, capsys):
     assert doc["search"]["candidates"] == 1
     assert doc["selected"]["candidate"]["kind"] == "rate"
     assert doc["selected"]["cross_validation"] is not None  # two logs: leave-one-log-out possible
+    # joints no training collision reaches are switched off: null in the summary, inf in the file
+    off = doc["selected"]["switched_off"]["rate"]
+    assert off and doc["search"]["switch_off_unreached"] is True
+    assert all(doc["selected"]["thresholds"]["rate"][j] is None for j in off)
+    assert all(load_detector(out).thresholds["rate"][j] == float("inf") for j in off)
     code, text, err = _run(base, capsys)
     assert code == 0 and "recall by peak external joint torque" in text and "ablation" in text
+    assert "off" in next(l for l in text.splitlines() if l.startswith("thresholds:"))
+    code, text, err = _run([*base, "--json", "--watch-all-joints"], capsys)
+    assert code == 0, err
+    watched = json.loads(text)
+    assert watched["selected"]["switched_off"]["rate"] == []
+    assert all(v is not None for v in watched["selected"]["thresholds"]["rate"].values())
 
 
 # -- bad input: exit 2, one line ------------------------------------------------

@@ -1,5 +1,6 @@
 """Search internals on synthetic arrays: window detection against detect's event rules,
-candidate sampling, search-space validation."""
+label peaks against a per-sample loop, switching off unreached joints, candidate sampling,
+search-space validation."""
 
 from __future__ import annotations
 
@@ -8,8 +9,21 @@ import pytest
 
 from arcollide.detect.events import find_events
 from arcollide.errors import TuneError
-from arcollide.tune import Candidate, GateChoice, SearchSpace, enumerate_candidates, window_detection
-from arcollide.tune.search import LogStatistics, _block_max_rows, _block_split, _runmin
+from arcollide.tune import (
+    Candidate,
+    GateChoice,
+    SearchSpace,
+    enumerate_candidates,
+    window_detection,
+)
+from arcollide.tune.search import (
+    LogStatistics,
+    _block_max_rows,
+    _block_split,
+    _runmin,
+    label_peaks,
+    prune_unreached,
+)
 
 
 def _stats(signal, starts, ends, t, tolerance=0.1, gate=None, lead=5):
@@ -60,6 +74,49 @@ def test_window_detection_matches_detect_event_rules(debounce):
             assert delay[k] == pytest.approx(hits[0] - s)
     assert detected[0] and not detected[3]
     assert peak[3] < 1.0 < peak[0]
+
+
+@pytest.mark.parametrize("debounce", [1, 3])
+def test_label_peaks_match_a_per_sample_loop(debounce):
+    rng = np.random.default_rng(10 + debounce)
+    t = np.arange(8000) * 1e-3
+    sig = rng.normal(0.0, 1.0, (t.size, 2))
+    starts, ends = [1.0, 1.06, 5.0], [1.05, 1.3, 5.2]  # the second window starts right after the first
+    gate = np.zeros(t.size, bool)
+    gate[(t > 5.0) & (t < 5.1)] = True
+    st, cand = _stats(sig, starts, ends, t, gate=gate)
+    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, cand.gate, debounce, 0.0, 1.2)
+    got = label_peaks(st, 0, cand)["residual"]
+    # plain loop: per window sample, the smallest |signal| of the d samples ending there,
+    # all in the same window and ungated; the largest such value over the window proper
+    x = np.abs(st.window_signals[cand.signal_key]["residual"])
+    g = st.window_gates[cand.gate.key]
+    want = np.zeros((3, 2))
+    for k in range(x.shape[0]):
+        if not st.in_window[k]:
+            continue
+        for j in range(2):
+            run = []
+            for back in range(debounce):
+                i = k - back
+                same = i >= 0 and st.seg[i] == st.seg[k]
+                run.append(0.0 if not same or g[i] else x[i, j])
+            want[st.seg[k], j] = max(want[st.seg[k], j], min(run))
+    assert np.array_equal(got, want)
+    assert label_peaks(st, 0, cand)["residual"] is got  # cached per candidate
+
+
+def test_prune_switches_off_only_joints_no_label_reaches():
+    thr = {"rate": np.array([10.0, 10.0, 10.0]), "residual": np.array([2.0, 2.0, 2.0])}
+    peaks = [{"rate": np.array([[12.0, 3.0, 0.0]]), "residual": np.array([[1.0, 2.5, 0.0]])},
+             {"rate": np.zeros((0, 3)), "residual": np.zeros((0, 3))},  # a collision-free log
+             {"rate": np.array([[9.0, 0.5, 10.0]]), "residual": np.array([[0.1, 0.2, 0.3]])}]
+    out = prune_unreached(thr, peaks)
+    assert np.array_equal(out["rate"], [10.0, np.inf, np.inf])  # reaching the threshold is not crossing it
+    assert np.array_equal(out["residual"], [np.inf, 2.0, np.inf])
+    # no label at all, or no joint reached: no evidence, nothing switched off
+    assert prune_unreached(thr, peaks[1:2]) is thr
+    assert prune_unreached(thr, [{"rate": np.zeros((1, 3)), "residual": np.zeros((1, 3))}]) is thr
 
 
 def test_block_quiet_max_is_exact():

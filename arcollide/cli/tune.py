@@ -45,6 +45,9 @@ DEFAULT_ROBOT = "configs/ar10.toml"
               help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
 @click.option("--margin", default="1.2,1.5,2", show_default=True,
               help="Safety margin(s) >= 1 on the largest quiet-time signal (comma-separated to search).")
+@click.option("--watch-all-joints", is_flag=True,
+              help="Keep a threshold on every joint; by default a joint's criterion that no training collision "
+                   "reaches is switched off (inf): it could only raise false alarms.")
 @click.option("--max-candidates", type=int, default=1000, show_default=True,
               help="Candidate budget (families share it equally).")
 @click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
@@ -60,7 +63,8 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
-         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, max_candidates,
+         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, watch_all_joints,
+         max_candidates,
          tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
@@ -68,7 +72,9 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     gain, rate filter, standstill friction, gate, debounce, threshold rise)
     gets per-joint thresholds = margin x its largest quiet-time signal
     (outside label windows and the gate), so no training log has a false
-    alarm. Candidates are ranked by recall, then delay, then margin; the
+    alarm; a joint no training collision reaches is switched off (see
+    --watch-all-joints). Candidates are ranked by leave-one-log-out alarms,
+    then recall, then delay, then margin; the
     best is written to --out with provenance, training, leave-one-log-out
     and --holdout figures and the ablation (torque, residual, rate without
     gate).
@@ -124,7 +130,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         raise TuneError(f"--holdout: {overlap[0]} is also a training log; held-out logs must be others")
     command = "arcollide tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else None
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
-                       jobs=jobs, progress=True)
+                       jobs=jobs, progress=True, prune=not watch_all_joints)
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note

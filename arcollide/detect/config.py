@@ -25,7 +25,7 @@ for every joint)::
     [thresholds]
     rate = { joint_1 = 400.0 }   # N m/s
     residual = { joint_1 = 8.0 } # N m
-    torque = { joint_1 = 12.0 }  # N m
+    torque = { joint_1 = 12.0 }  # N m; inf = the criterion does not watch that joint
 
     [threshold_rise]             # threshold_j(t) = base_j + slope_j |a(t)|
     source = "joint"             # a = the joint's own target accel, or "all": max over joints
@@ -201,7 +201,8 @@ class DetectorConfig:
             if name not in self.thresholds:
                 raise self._fail(f"[thresholds] {name}", f"is missing; detector kind {self.kind!r} needs it")
         for name, value in self.thresholds.items():
-            self._check_per_joint(f"[thresholds] {name}", value)
+            # inf: the criterion does not watch that joint (tune switches off joints no collision reached)
+            self._check_per_joint(f"[thresholds] {name}", value, allow_inf=True)
         if self.uses_observer:
             self._check_per_joint("[observer] gain", self.gain)
         self._check_scalar("[observer] rate_filter_s", self.rate_filter_s)

@@ -236,8 +236,9 @@ def isolate_links(
         A joint counts when its residual change from the sample before the
         event exceeds ``fraction * scale_j``.
     scale : ndarray, shape (n,), optional
-        Per-joint reference in N m (the residual thresholds); default: the
-        largest change over the joints of that event.
+        Per-joint reference in N m (the residual thresholds); default (and
+        for joints whose threshold is inf): the largest change over the
+        joints of that event.
 
     Returns
     -------
@@ -250,6 +251,8 @@ def isolate_links(
         baseline = residual[max(start - 1, 0)]
         change = np.abs(residual[start : max(stop, start) + 1] - baseline).max(axis=0)
         ref = change.max() if scale is None else np.asarray(scale, dtype=np.float64)
+        # a joint whose threshold is off (inf) is judged against the largest change instead
+        ref = np.where(np.isfinite(ref), ref, change.max())
         moved = np.flatnonzero((change > fraction * ref) & (change > 0))
         out.append(int(moved[-1]) if moved.size else None)
     return out

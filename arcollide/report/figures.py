@@ -43,8 +43,17 @@ def _threshold_line(ax: Axes, thr, j: int, t_span: tuple[float, float], label: s
         if arr.ndim == 2:  # full-resolution time-varying threshold (zoom windows)
             return
         v = float(arr[j])
+        if not np.isfinite(v):
+            _unwatched(ax)
+            return
         ax.axhline(v, color=style.THRESHOLD_COLOR, ls="--", lw=0.9, label=label)
         ax.axhline(-v, color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
+
+
+def _unwatched(ax: Axes) -> None:
+    """Say so on the axes of a joint whose threshold is off (inf: no training collision reached it)."""
+    ax.text(0.99, 0.95, "threshold off", transform=ax.transAxes, ha="right", va="top", fontsize=7,
+            color=style.THRESHOLD_COLOR)
 
 
 def _fit_ylim(ax: Axes, y: np.ndarray, thr) -> None:
@@ -192,7 +201,9 @@ def _window_axes(ax: Axes, w: Window, col: str, j: int, events: Sequence[dict], 
     ax.plot(t, w.signals[col][:, j], color=style.joint_color(j), lw=1.0)
     thr = w.thresholds.get(col)
     if thr is not None:
-        if thr.ndim == 1:
+        if thr.ndim == 1 and not np.isfinite(thr[j]):
+            _unwatched(ax)
+        elif thr.ndim == 1:
             ax.axhline(thr[j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
             ax.axhline(-thr[j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
         else:

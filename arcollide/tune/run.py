@@ -72,6 +72,10 @@ class TuneOptions:
         Worker processes over logs (0: one per core).
     progress : bool
         Progress bars on stderr.
+    prune : bool
+        Switch off each joint's criterion that no training collision reaches
+        (threshold ``inf``): it can only raise false alarms. False watches
+        every joint.
     """
 
     tolerance: float = 0.1
@@ -81,6 +85,7 @@ class TuneOptions:
     seed: int = 0
     jobs: int = 1
     progress: bool = True
+    prune: bool = True
 
 
 @dataclass
@@ -213,7 +218,12 @@ def _difference(train: dict, other: dict | None) -> dict | None:
 
 
 def _thresholds_doc(cfg: DetectorConfig) -> dict:
-    return {k: dict(v) if isinstance(v, dict) else v for k, v in cfg.thresholds.items()}
+    """Thresholds per criterion and joint for the summary; None (JSON null) = joint switched off."""
+    def value(v):
+        return float(v) if np.isfinite(v) else None
+
+    return {k: {j: value(x) for j, x in v.items()} if isinstance(v, dict) else value(v)
+            for k, v in cfg.thresholds.items()}
 
 
 # -- the run ------------------------------------------------------------------
@@ -255,7 +265,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
     loo_same: dict[tuple[int, int], LogMetrics] = {}
     if loo_ok:
         for i, (_, s) in enumerate(picked):
-            per = loo_thresholds(stats, 0, s.index, s.candidate)
+            per = loo_thresholds(stats, s.index, s.candidate, opts.prune)
             for li, thr in enumerate(per):
                 if thr is None:
                     continue
@@ -355,7 +365,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
     t_search = time.perf_counter()
-    scores = score_candidates(stats, candidates)
+    scores = score_candidates(stats, candidates, opts.prune)
     if not scores:
         raise TuneError("no candidate has quiet (ungated, collision-free) samples to set thresholds on; "
                         "use shorter gate hold times or add collision-free logs")
@@ -394,13 +404,17 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "time_s": {"presliding": t_presliding - t_start, "statistics": t_search - t_presliding,
                        "scoring": t_scored - t_search,
                        "exact_evaluation": t_done - t_scored},
-            "ranking": "recall, then median delay, p95 delay, safety margin, detection margin",
+            "ranking": "leave-one-log-out alarm logs, then recall, median delay, p95 delay, safety margin, "
+                       "detection margin",
+            "switch_off_unreached": opts.prune,
         },
         "selected": {
             "candidate": sel["candidate"],
             "safety_margin": sel["candidate"]["margin"],
             "threshold_factor": sel["threshold_factor"],
             "thresholds": _thresholds_doc(sel["config"]),
+            "switched_off": {c: [j for j, v in t.items() if v is None]
+                             for c, t in _thresholds_doc(sel["config"]).items()},
             "detection_margin_median": sel["detection_margin_median"],
             "training": sel["training"],
             "training_per_log": sel["training_per_log"],

@@ -15,11 +15,13 @@ rise factors once per rise):
 * the signals, gate and rise factor inside each label window (small), so
   detection of every candidate can be re-run cheaply for any thresholds.
 
-Thresholds are ``margin * max over logs of the quiet maximum``: no training
-log has a false alarm by construction (verified exactly for the chosen
-detectors by :func:`exact_metrics`, which runs :mod:`arcollide.detect`
-itself, and raised where the run-coupling across joints would still let
-one through). Leave-one-log-out thresholds are the same maximum over the
+Thresholds are ``margin * max over logs of the quiet maximum``, and a
+joint's threshold that no training collision reaches is switched off
+(``inf``, :func:`prune_unreached`): it protects against nothing and can
+only raise false alarms. No training log has a false alarm by
+construction (verified exactly for the chosen detectors by
+:func:`exact_metrics`, which runs :mod:`arcollide.detect` itself, and
+raised where the run-coupling across joints would still let one through). Leave-one-log-out thresholds are the same maximum over the
 other logs.
 """
 
@@ -73,7 +75,9 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
     if thresholds is not None:
         thr = {c: {j: float(v) for j, v in zip(names, thresholds[c])} for c in cand.criteria}
         if cand.rise > 0:
-            rise = {c: {j: float(v) * cand.rise for j, v in zip(names, thresholds[c])} for c in cand.criteria}
+            # an unwatched joint (inf) has no rise: inf * 0 acceleration would be nan
+            rise = {c: {j: float(v) * cand.rise if np.isfinite(v) else 0.0 for j, v in zip(names, thresholds[c])}
+                    for c in cand.criteria}
     return DetectorConfig(
         kind=cand.kind,
         gain=float(cand.gain) if cand.kind != "torque" else 50.0,
@@ -215,6 +219,8 @@ class LogStatistics:
         Sample lies in ``[start, end + tolerance]`` (before: debounce lead-in).
     wt : ndarray, (M,)
         Sample times, s.
+    label_peaks : dict
+        Candidate index -> :func:`label_peaks` (filled on use).
     """
 
     name: str
@@ -231,6 +237,7 @@ class LogStatistics:
     wt: np.ndarray = field(default_factory=lambda: np.zeros(0))
     duration_s: float = 0.0
     settle_until: float = -np.inf
+    label_peaks: dict = field(default_factory=dict, repr=False)
 
 
 def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dict[str, np.ndarray]:
@@ -440,6 +447,85 @@ def thresholds_from(quiet: Sequence[dict[str, np.ndarray]], cand: Candidate) -> 
     return out
 
 
+def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate) -> dict[str, np.ndarray]:
+    """Per label and joint, the largest value a criterion holds for a debounce run in the label's window.
+
+    ``max over the window of min over the last d samples of |signal| / (1 + c a(t))``
+    (ungated, after the start-up time; runs do not reach across windows):
+    a joint's criterion detects the label on its own exactly when this
+    exceeds its base threshold. Cached on ``stats``.
+
+    Returns
+    -------
+    dict
+        Criterion -> (L, n), signal unit (0 where nothing is ungated).
+    """
+    if cand_index in stats.label_peaks:
+        return stats.label_peaks[cand_index]
+    out = {}
+    L = stats.n_labels
+    sig = stats.window_signals.get(cand.signal_key, {}) if L else {}
+    rise = stats.window_rise.get(cand.rise, 1.0) if L else 1.0
+    gmask = stats.window_gates.get(cand.gate.key)
+    live = stats.wt >= stats.settle_until
+    for crit in cand.criteria:
+        if not L or crit not in sig:
+            out[crit] = np.zeros((L, 0 if crit not in sig else sig[crit].shape[1]))
+            continue
+        x = np.abs(sig[crit]) / rise
+        off = ~live if not (cand.gated(crit) and gmask is not None) else (~live | gmask)
+        x = np.where(off[:, None], 0.0, x)
+        run = x.copy()
+        for j in range(1, cand.debounce):
+            same = stats.seg[j:] == stats.seg[:-j]
+            np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
+        peaks = np.zeros((L, x.shape[1]))
+        inw = stats.in_window
+        np.maximum.at(peaks, stats.seg[inw], run[inw])
+        out[crit] = peaks
+    stats.label_peaks[cand_index] = out
+    return out
+
+
+def prune_unreached(thresholds: dict[str, np.ndarray], peaks: Sequence[dict[str, np.ndarray]]
+                    ) -> dict[str, np.ndarray]:
+    """Switch off (``inf``) each joint's criterion that no training label reaches.
+
+    Every watched joint adds false-alarm risk; one whose threshold no
+    training collision crosses adds no detection. Nothing is switched off
+    when the logs have no label, or when no joint of any criterion is
+    reached (no evidence either way).
+
+    Parameters
+    ----------
+    thresholds : dict
+        Criterion -> (n,) thresholds (signal unit).
+    peaks : sequence of dict
+        :func:`label_peaks` of the logs the thresholds were set on.
+    """
+    reached = {}
+    for crit, thr in thresholds.items():
+        rows = [p[crit] for p in peaks if crit in p and p[crit].shape[0]]
+        if not rows:
+            return thresholds
+        reached[crit] = np.any(np.concatenate(rows) > thr, axis=0)
+    if not any(r.any() for r in reached.values()):
+        return thresholds
+    return {c: np.where(reached[c], thr, np.inf) for c, thr in thresholds.items()}
+
+
+def candidate_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate, prune: bool = True
+                         ) -> dict[str, np.ndarray] | None:
+    """Thresholds of one candidate set on ``stats``: margin x quiet maximum, unreached joints off.
+
+    None without quiet samples.
+    """
+    thr = thresholds_from([s.quiet_max[cand_index] for s in stats if s.quiet_s > 0], cand)
+    if thr is None or not prune:
+        return thr
+    return prune_unreached(thr, [label_peaks(s, cand_index, cand) for s in stats])
+
+
 @dataclass
 class CandidateScore:
     """Training figures of one candidate (from window detection)."""
@@ -451,7 +537,6 @@ class CandidateScore:
     detected: int
     delays_s: np.ndarray
     peak_ratio: np.ndarray
-    per_label: list = field(default_factory=list)
     loo_alarm_logs: int = 0
 
     @property
@@ -478,13 +563,13 @@ class CandidateScore:
                 -(float(np.median(det)) if det.size else 0.0))
 
 
-def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate) -> int:
+def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate, prune: bool = True) -> int:
     """Logs whose own quiet-time maximum exceeds the thresholds the other logs give.
 
     Such a log would have had a false alarm had it not been among the
     training logs: a cheap leave-one-log-out estimate (no detection rerun)."""
     count = 0
-    for i, thr in enumerate(loo_thresholds(stats, 0, cand_index, cand)):
+    for i, thr in enumerate(loo_thresholds(stats, cand_index, cand, prune)):
         own = stats[i].quiet_max.get(cand_index) if stats[i].quiet_s > 0 else None
         if thr is None or own is None:
             continue
@@ -493,11 +578,16 @@ def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
     return count
 
 
-def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate]) -> list[CandidateScore]:
-    """Thresholds and training figures of every candidate, best first."""
+def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate], prune: bool = True
+                     ) -> list[CandidateScore]:
+    """Thresholds and training figures of every candidate, best first (see :meth:`CandidateScore.rank_key`).
+
+    ``prune``: switch off the joints no training collision reaches
+    (:func:`prune_unreached`).
+    """
     scores = []
     for k, cand in enumerate(candidates):
-        thr = thresholds_from([s.quiet_max[k] for s in stats if s.quiet_s > 0], cand)
+        thr = candidate_thresholds(stats, k, cand, prune)
         if thr is None:
             continue
         det_all, delay_all, peak_all = [], [], []
@@ -511,20 +601,19 @@ def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candid
             k, cand, thr, int(det.size), int(det.sum()),
             np.concatenate(delay_all) if delay_all else np.zeros(0),
             np.concatenate(peak_all) if peak_all else np.zeros(0),
-            loo_alarm_logs=loo_alarm_logs(stats, k, cand),
+            loo_alarm_logs=loo_alarm_logs(stats, k, cand, prune),
         ))
     scores.sort(key=lambda s: s.rank_key())
     return scores
 
 
-def loo_thresholds(stats: Sequence[LogStatistics], k: int, cand_index: int, cand: Candidate
+def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate, prune: bool = True
                    ) -> list[dict[str, np.ndarray] | None]:
-    """Leave-one-log-out thresholds: for each log, from the quiet time of the others."""
-    out = []
-    for i in range(len(stats)):
-        others = [s.quiet_max[cand_index] for j, s in enumerate(stats) if j != i and s.quiet_s > 0]
-        out.append(thresholds_from(others, cand) if others else None)
-    return out
+    """Leave-one-log-out thresholds: for each log, set on the others (quiet time and labels)."""
+    if len(stats) < 2:
+        return [None] * len(stats)
+    return [candidate_thresholds([s for j, s in enumerate(stats) if j != i], cand_index, cand, prune)
+            for i in range(len(stats))]
 
 
 # -- exact figures (arcollide.detect itself) ---------------------------------

@@ -53,7 +53,8 @@ def format_summary(summary: dict) -> str:
         *([("presliding distance [mrad]: " + ", ".join(f"{v * 1e3:.3g}" for v in
                                                           s["presliding"]["distance_rad"].values()))]
           if s.get("presliding") else []),
-        "thresholds: " + "; ".join(f"{k}: " + ", ".join(f"{v:.3g}" for v in t.values()) for k, t in sel["thresholds"].items()),
+        "thresholds: " + "; ".join(f"{k}: " + ", ".join("off" if v is None else f"{v:.3g}" for v in t.values())
+                                   for k, t in sel["thresholds"].items()),
         "figures:",
         _line("training", sel["training"]),
         _line("leave-one-log-out", sel["cross_validation"]),
