@@ -213,3 +213,20 @@ def test_cli_bad_inputs_exit_2_with_one_line(inputs, tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert needle in err and len(err.splitlines()) == 1, err
     assert not (tmp_path / "o" / "report.pdf").exists()
+
+
+def test_a_switched_off_threshold_is_labelled_not_drawn():
+    # tune writes inf for a joint no training collision reaches: no line, a note instead
+    import matplotlib.pyplot as plt
+
+    from arcollide.report.figures import _threshold_line
+
+    fig, axes = plt.subplots(1, 3)
+    _threshold_line(axes[0], np.array([2.0, np.inf]), 1, (0.0, 1.0), None)
+    times = np.linspace(0.0, 1.0, 5)
+    _threshold_line(axes[1], (times, np.column_stack([np.full(5, 2.0), np.full(5, np.inf)])), 1, (0.0, 1.0), None)
+    _threshold_line(axes[2], np.array([2.0, np.inf]), 0, (0.0, 1.0), None)
+    for ax in axes[:2]:
+        assert [t.get_text() for t in ax.texts] == ["threshold off"] and not ax.lines
+    assert not axes[2].texts and len(axes[2].lines) == 2
+    plt.close(fig)

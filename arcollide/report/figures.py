@@ -35,6 +35,9 @@ def _threshold_line(ax: Axes, thr, j: int, t_span: tuple[float, float], label: s
     """Draw +/- threshold of joint j: constant (n,) or decimated (times, values)."""
     if isinstance(thr, tuple):
         tt, vv = thr
+        if not np.isfinite(vv[:, j]).any():
+            _unwatched(ax)
+            return
         tt = tt[:, j] if tt.ndim == 2 else tt
         ax.plot(tt, vv[:, j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9, label=label)
         ax.plot(tt, -vv[:, j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9)
@@ -130,7 +133,7 @@ def _column_title(col: str, criteria: Sequence[str], applies_to: Sequence[str]) 
     if col in criteria:
         extra = " (detector criterion, gated)" if col in applies_to else " (detector criterion)"
     elif col == "velocity_error":
-        extra = " (gate input)"
+        extra = " (gate input)" if applies_to else " (shown for context, no gate)"
     else:
         extra = " (shown for context, not thresholded)"
     return name + extra
@@ -201,7 +204,7 @@ def _window_axes(ax: Axes, w: Window, col: str, j: int, events: Sequence[dict], 
     ax.plot(t, w.signals[col][:, j], color=style.joint_color(j), lw=1.0)
     thr = w.thresholds.get(col)
     if thr is not None:
-        if thr.ndim == 1 and not np.isfinite(thr[j]):
+        if not np.isfinite(thr[j] if thr.ndim == 1 else thr[:, j]).any():
             _unwatched(ax)
         elif thr.ndim == 1:
             ax.axhline(thr[j], color=style.THRESHOLD_COLOR, ls="--", lw=0.9)

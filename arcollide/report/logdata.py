@@ -87,6 +87,7 @@ class LogData:
     gate_spans : list of (float, float)
         Spans where the gate suppresses (any joint), s.
     gate_applies_to : tuple of str
+        Criteria the gate suppresses (empty without a gate).
     labels : list of dict
         Label rows (``start``, ``end``, ``detected``, ``delay_ms``, extras);
         empty for a collision-free log; None for an unlabeled log.
@@ -419,7 +420,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     return LogData(
         path=path, joint_names=terms.joint_names, t_first=float(t[0]), t_last=float(t[-1]),
         detector_kind=config.kind, criteria=tuple(config.criteria), overview_t=overview_t, overview=overview,
-        thresholds=thresholds, gate_spans=gate_spans, gate_applies_to=tuple(config.gate.applies_to),
+        thresholds=thresholds, gate_spans=gate_spans, gate_applies_to=tuple(config.gated_criteria),
         labels=rows, events=events, metrics=metrics, windows=windows, zoom_counts=counts,
         phase_windows=phase_windows, has_target=terms.dq_ref is not None, quiet_peak=quiet_peak,
         link_windows=link_windows,
