@@ -4,6 +4,8 @@ search-space validation."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -38,16 +40,17 @@ def _stats(signal, starts, ends, t, tolerance=0.1, gate=None, lead=5):
     widx = np.concatenate(idx)
     st = LogStatistics("synthetic", {}, 0.0, len(starts), np.asarray(starts, float), np.asarray(ends, float),
                        seg=np.concatenate(seg), in_window=np.concatenate(inw), wt=t[widx])
-    cand = Candidate("residual", 50.0, 0.0, "deadband", GateChoice("none") if gate is None else GateChoice("target", 1.0, 0.1),
-                     1, 0.0, 1.2)
+    choice = GateChoice("none") if gate is None else GateChoice("target", 1.0, 0.1, per_joint=gate.ndim == 2)
+    cand = Candidate("residual", 50.0, 0.0, "deadband", choice, 1, 0.0, 1.2)
     st.window_signals[cand.signal_key] = {"residual": signal[widx]}
     if gate is not None:
         st.window_gates[cand.gate.key] = gate[widx]
     return st, cand
 
 
+@pytest.mark.parametrize("per_joint", [False, True])
 @pytest.mark.parametrize("debounce", [1, 3, 5])
-def test_window_detection_matches_detect_event_rules(debounce):
+def test_window_detection_matches_detect_event_rules(debounce, per_joint):
     rng = np.random.default_rng(debounce)
     t = np.cumsum(rng.uniform(0.0009, 0.0011, 20_000))
     sig = rng.normal(0.0, 0.2, (t.size, 3))
@@ -59,12 +62,14 @@ def test_window_detection_matches_detect_event_rules(debounce):
         sig[w, 1] += a * np.sin(np.linspace(0, np.pi, w.sum()))
     gate = np.zeros(t.size, bool)
     gate[(t > 6.0) & (t < 6.2)] = True  # hides the start of the second window
+    if per_joint:  # the same on joint 1, where the collision shows; joint 0 gated elsewhere
+        gate = np.column_stack([(t > 11.0) & (t < 11.01), gate, np.zeros(t.size, bool)])
     st, cand = _stats(sig, starts, ends, t, gate=gate)
     cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, cand.gate, debounce, 0.0, 1.2)
     thr = {"residual": np.array([3.5, 1.8, 3.5])}
     detected, delay, peak = window_detection(st, cand, thr)
     # reference: detect's own run rules on the whole log, events matched to windows
-    alarm = ((np.abs(sig) > thr["residual"]) & ~gate[:, None]).any(axis=1)
+    alarm = ((np.abs(sig) > thr["residual"]) & ~(gate if per_joint else gate[:, None])).any(axis=1)
     spans = find_events(t, alarm, debounce, refractory_s=0.0)
     ev = t[spans.fire]
     for k, (s, e) in enumerate(zip(starts, ends)):
@@ -76,14 +81,17 @@ def test_window_detection_matches_detect_event_rules(debounce):
     assert peak[3] < 1.0 < peak[0]
 
 
+@pytest.mark.parametrize("per_joint", [False, True])
 @pytest.mark.parametrize("debounce", [1, 3])
-def test_label_peaks_match_a_per_sample_loop(debounce):
+def test_label_peaks_match_a_per_sample_loop(debounce, per_joint):
     rng = np.random.default_rng(10 + debounce)
     t = np.arange(8000) * 1e-3
     sig = rng.normal(0.0, 1.0, (t.size, 2))
     starts, ends = [1.0, 1.06, 5.0], [1.05, 1.3, 5.2]  # the second window starts right after the first
     gate = np.zeros(t.size, bool)
     gate[(t > 5.0) & (t < 5.1)] = True
+    if per_joint:
+        gate = np.column_stack([gate, (t > 1.1) & (t < 1.2)])
     st, cand = _stats(sig, starts, ends, t, gate=gate)
     cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, cand.gate, debounce, 0.0, 1.2)
     got = label_peaks(st, 0, cand)["residual"]
@@ -100,7 +108,8 @@ def test_label_peaks_match_a_per_sample_loop(debounce):
             for back in range(debounce):
                 i = k - back
                 same = i >= 0 and st.seg[i] == st.seg[k]
-                run.append(0.0 if not same or g[i] else x[i, j])
+                gated = g[i, j] if g.ndim == 2 else g[i]
+                run.append(0.0 if not same or gated else x[i, j])
             want[st.seg[k], j] = max(want[st.seg[k], j], min(run))
     assert np.array_equal(got, want)
     assert label_peaks(st, 0, cand)["residual"] is got  # cached per candidate
@@ -156,3 +165,56 @@ def test_search_space_validation(change, word):
     space = SearchSpace(**change)
     with pytest.raises(TuneError, match=word):
         space.validate()
+
+
+def test_quiet_maxima_match_detect_signals_sample_by_sample():
+    """log_statistics' fast path (float32, blocks, cached gates) against detect's own signals
+    and plain masks, for arm-wide and per-joint gates, debounce and threshold rise."""
+    import pandas as pd
+
+    from arcollide.detect.pipeline import compute_signals, gate_mask
+    from arcollide.friction import FrictionSet, JointFriction
+    from arcollide.robot import load_robot
+    from arcollide.sim import make_true_robot, simulate_collision_log
+    from arcollide.tune.data import make_tune_log
+    from arcollide.tune.search import candidate_config, log_statistics
+
+    nominal = load_robot(Path(__file__).resolve().parents[1] / "configs" / "ar10.toml")
+    robot = make_true_robot(nominal, robot_seed=0)
+    fr = robot.friction
+    friction = FrictionSet({name: JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
+                                                                   "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
+                            for j, name in enumerate(nominal.joint_names)})
+    sim = simulate_collision_log(robot, duration=10.0, n_collisions=2, seed=5, force_range=(20.0, 100.0))
+    tlog = make_tune_log(sim.log, pd.DataFrame(sim.labels), nominal, friction)
+    cands = [Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice(kind, thr, 0.1, per_joint), d, rise, 1.2)
+             for kind, thr in (("none", 0.0), ("target", 0.5), ("velocity_error", 0.02))
+             for per_joint in ((False,) if kind == "none" else (False, True))
+             for d, rise in ((1, 0.0), (3, 1.0))]
+    tolerance, settle, after = 0.1, 0.5, 0.2
+    stats = log_statistics(tlog, cands, tolerance, settle, after)
+    t = tlog.terms.t
+    n = len(nominal.joint_names)
+    excluded = np.zeros(t.size, bool)
+    for s, e in zip(tlog.labels.start, tlog.labels.end):
+        excluded[np.searchsorted(t, s, side="left"): np.searchsorted(t, e + tolerance + after, side="right")] = True
+    n_settle = int(np.searchsorted(t, t[0] + settle, side="left"))
+    checked = 0
+    for k, cand in enumerate(cands):
+        cfg = candidate_config(cand, {c: np.ones(n) for c in cand.criteria}, nominal.joint_names)
+        sig = compute_signals(tlog.terms, cfg)
+        gate = gate_mask(tlog.terms, cfg)
+        for crit in cand.criteria:
+            x = np.abs(sig.signal(crit)) / sig.threshold_values(crit)  # base 1: the rise factor
+            x[excluded] = np.inf  # a run reaching into a label window is not a quiet run
+            run = np.array([x[max(0, i - cand.debounce + 1): i + 1].min(axis=0) for i in range(t.size)])
+            valid = np.broadcast_to(~excluded[:, None], x.shape).copy()
+            valid[: n_settle + cand.debounce - 1] = False
+            if cand.gated(crit):
+                g = gate if gate.ndim == 2 else gate[:, None]
+                blocked = np.array([g[max(0, i - cand.debounce + 1): i + 1].any(axis=0) for i in range(t.size)])
+                valid &= ~blocked
+            want = np.where(valid, run, -np.inf).max(axis=0)
+            np.testing.assert_allclose(stats.quiet_max[k][crit], want, rtol=1e-6)
+            checked += 1
+    assert checked == 2 * len(cands)

@@ -40,6 +40,9 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--target-accel-thresholds", default="0.05,0.5", show_default=True,
               help="Target gate acceleration thresholds [rad/s^2].")
 @click.option("--holds", default="0.05,0.15,0.3", show_default=True, help="Gate hold times [s].")
+@click.option("--gate-scopes", default="arm,joint", show_default=True,
+              help="Gate scopes searched: arm (any joint's condition suppresses every joint) and/or joint "
+                   "(each joint's own condition suppresses that joint only).")
 @click.option("--debounce", default="1,3", show_default=True, help="Debounce values [samples].")
 @click.option("--rises", default="0,1", show_default=True,
               help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
@@ -63,8 +66,8 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
-         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, debounce, rises, margin, watch_all_joints,
-         max_candidates,
+         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, debounce, rises, margin,
+         watch_all_joints, max_candidates,
          tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
@@ -74,7 +77,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     (outside label windows and the gate), so no training log has a false
     alarm; a joint no training collision reaches is switched off (see
     --watch-all-joints). Candidates are ranked by leave-one-log-out alarms,
-    then recall, then delay, then margin; the
+    then recall, then fewer watched joints, then delay, then margin; the
     best is written to --out with provenance, training, leave-one-log-out
     and --holdout figures and the ablation (torque, residual, rate without
     gate).
@@ -106,6 +109,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         velocity_error_thresholds=parse_list(velocity_error_thresholds, float, "--velocity-error-thresholds"),
         target_accel_thresholds=parse_list(target_accel_thresholds, float, "--target-accel-thresholds"),
         hold_s=parse_list(holds, float, "--holds"),
+        gate_scopes=words(gate_scopes, "--gate-scopes"),
         debounce=parse_list(debounce, float, "--debounce"),
         rise=parse_list(rises, float, "--rises"),
         margins=parse_list(margin, float, "--margin"),

@@ -404,8 +404,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "time_s": {"presliding": t_presliding - t_start, "statistics": t_search - t_presliding,
                        "scoring": t_scored - t_search,
                        "exact_evaluation": t_done - t_scored},
-            "ranking": "leave-one-log-out alarm logs, then recall, median delay, p95 delay, safety margin, "
-                       "detection margin",
+            "ranking": "leave-one-log-out alarm logs, then recall, watched joint criteria, median delay, "
+                       "p95 delay, safety margin, detection margin",
             "switch_off_unreached": opts.prune,
         },
         "selected": {

@@ -67,7 +67,7 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
         accel_threshold=g.threshold if g.kind == "target" else float("inf"),
         sign_change=True,
         hold_s=g.hold_s,
-        per_joint=False,
+        per_joint=g.per_joint,
         applies_to=applies,
     )
     thr = {c: {j: 1.0 for j in names} for c in cand.criteria}
@@ -193,6 +193,16 @@ def _block_split(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(full), rows
 
 
+def _split_max(x: np.ndarray, bmax: np.ndarray, full: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Per row (joint) maximum over the valid samples given by :func:`_block_split`; -inf when none."""
+    parts = []
+    if full.size:
+        parts.append(bmax[:, full].max(axis=1))
+    if rows.size:
+        parts.append(x[:, rows].max(axis=1))
+    return np.max(parts, axis=0).astype(np.float64) if parts else np.full(x.shape[0], -np.inf)
+
+
 @dataclass
 class LogStatistics:
     """What the search needs of one log for every candidate.
@@ -210,7 +220,7 @@ class LogStatistics:
     window_signals : dict
         Signal key -> {criterion: (M, n)} samples of all windows, concatenated.
     window_gates : dict
-        Gate key -> (M,) bool.
+        Gate key -> (M,) bool, or (M, n) for a per-joint gate.
     window_rise : dict
         Rise c -> (M, 1) factor ``1 + c a(t)``.
     seg : ndarray of int, (M,)
@@ -316,10 +326,10 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     rise_cache: dict[float, np.ndarray] = {}
 
     def gate(cand: Candidate) -> np.ndarray:
+        """(N,) for an arm-wide gate, (N, n) for a per-joint one."""
         key = cand.gate.key
         if key not in gate_cache:
-            m = gate_mask(terms, _base_config(cand, None, terms.joint_names))
-            gate_cache[key] = m if m.ndim == 1 else m.any(axis=1)
+            gate_cache[key] = gate_mask(terms, _base_config(cand, None, terms.joint_names))
             stats.window_gates[key] = gate_cache[key][widx]
         return gate_cache[key]
 
@@ -368,17 +378,20 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                     if n_settle:
                         # no alarm during start-up: runs start after it
                         valid[: n_settle + cand.debounce - 1] = False
-                    if gkey is not None:
+                    if gkey is None:
+                        valid_cache[vk] = _block_split(valid)
+                    else:
                         # a run of d samples needs every one of them ungated
-                        valid &= ~_runany(gate(cand), cand.debounce)
-                    valid_cache[vk] = _block_split(valid)
-                full, rows = valid_cache[vk]
-                parts = []
-                if full.size:
-                    parts.append(bmax[:, full].max(axis=1))
-                if rows.size:
-                    parts.append(x[:, rows].max(axis=1))
-                result[crit] = np.max(parts, axis=0).astype(np.float64) if parts else np.full(n, -np.inf)
+                        gated = _runany(gate(cand), cand.debounce)
+                        if gated.ndim == 1:
+                            valid_cache[vk] = _block_split(valid & ~gated)
+                        else:
+                            valid_cache[vk] = [_block_split(valid & ~gated[:, j]) for j in range(n)]
+                split = valid_cache[vk]
+                if isinstance(split, list):  # per-joint gate: each joint its own quiet samples
+                    result[crit] = np.array([_split_max(x[j:j + 1], bmax[j:j + 1], *split[j])[0] for j in range(n)])
+                else:
+                    result[crit] = _split_max(x, bmax, *split)
             stats.quiet_max[k] = result
         i = j
     return stats
@@ -407,10 +420,10 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
     rise = stats.window_rise.get(cand.rise, 1.0)
     ratio = np.zeros(stats.wt.size)
     for crit in cand.criteria:
-        r = (np.abs(sig[crit]) / (thresholds[crit] * rise)).max(axis=1)
+        r = np.abs(sig[crit]) / (thresholds[crit] * rise)
         if cand.gated(crit) and gmask is not None:
-            r = np.where(gmask, 0.0, r)
-        np.maximum(ratio, r, out=ratio)
+            r = np.where(gmask if gmask.ndim == 2 else gmask[:, None], 0.0, r)
+        np.maximum(ratio, r.max(axis=1), out=ratio)
     over = (ratio > 1.0) & (stats.wt >= stats.settle_until)
     # run lengths of consecutive over-threshold samples, reset at each window
     idx = np.arange(over.size)
@@ -473,8 +486,10 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate) -> dict[
             out[crit] = np.zeros((L, 0 if crit not in sig else sig[crit].shape[1]))
             continue
         x = np.abs(sig[crit]) / rise
-        off = ~live if not (cand.gated(crit) and gmask is not None) else (~live | gmask)
-        x = np.where(off[:, None], 0.0, x)
+        off = ~live[:, None]
+        if cand.gated(crit) and gmask is not None:
+            off = off | (gmask if gmask.ndim == 2 else gmask[:, None])
+        x = np.where(off, 0.0, x)
         run = x.copy()
         for j in range(1, cand.debounce):
             same = stats.seg[j:] == stats.seg[:-j]
@@ -549,17 +564,27 @@ class CandidateScore:
         d = self.delays_s * 1000.0
         return (float(np.median(d)), float(np.percentile(d, 95)))
 
+    @property
+    def watched(self) -> int:
+        """Joint criteria with a finite threshold (the ways the detector can fire)."""
+        return int(sum(np.isfinite(np.asarray(v)).sum() for v in self.thresholds.values()))
+
     def rank_key(self) -> tuple:
         """Logs that would alarm under leave-one-log-out thresholds (fewer first), then recall
-        (higher first), median then p95 delay, safety margin, detection margin.
+        (higher first), watched joint criteria (fewer first), median then p95 delay, safety
+        margin, detection margin.
 
         Training logs have no false alarm by construction, so without the
         first key the smallest safety margin always wins and the thresholds
-        sit exactly on the training maxima; held-out logs then alarm.
+        sit exactly on the training maxima; held-out logs then alarm. Of two
+        detectors that find the same collisions, the one watching fewer
+        joint criteria has fewer ways to raise a false alarm on new logs: a
+        second criterion that finds nothing more does not win on a
+        millisecond of delay.
         """
         med, p95 = self.delay_ms()
         det = self.peak_ratio[self.peak_ratio > 1.0]
-        return (self.loo_alarm_logs, -self.recall, med, p95, -self.candidate.margin,
+        return (self.loo_alarm_logs, -self.recall, self.watched, med, p95, -self.candidate.margin,
                 -(float(np.median(det)) if det.size else 0.0))
 
 

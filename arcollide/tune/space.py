@@ -27,18 +27,24 @@ FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 """Candidate families, in the order the ablation reports them."""
 
 
+GATE_SCOPES = ("arm", "joint")
+"""``arm``: any joint's condition suppresses every joint; ``joint``: each joint's own condition
+suppresses that joint only (a start of the wrist leaves the shoulder watched)."""
+
+
 @dataclass(frozen=True)
 class GateChoice:
-    """One gate setting: kind, its threshold (rad/s or rad/s^2) and hold time (s)."""
+    """One gate setting: kind, its threshold (rad/s or rad/s^2), hold time (s) and scope."""
 
     kind: str = "none"
     threshold: float = 0.0
     hold_s: float = 0.0
+    per_joint: bool = False
 
     @property
     def key(self) -> tuple:
         """Hashable identity (cache key)."""
-        return (self.kind, float(self.threshold), float(self.hold_s))
+        return (self.kind, float(self.threshold), float(self.hold_s), bool(self.per_joint))
 
 
 @dataclass(frozen=True)
@@ -137,7 +143,8 @@ class SearchSpace:
 
     Attributes are lists; see the module docstring for units. ``gates`` names
     the gate kinds; their thresholds come from ``velocity_error_thresholds``
-    and ``target_accel_thresholds``, hold times from ``hold_s``.
+    and ``target_accel_thresholds``, hold times from ``hold_s``, scopes
+    (:data:`GATE_SCOPES`) from ``gate_scopes``.
     """
 
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
@@ -149,6 +156,7 @@ class SearchSpace:
     velocity_error_thresholds: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05])
     target_accel_thresholds: list[float] = field(default_factory=lambda: [0.05, 0.5])
     hold_s: list[float] = field(default_factory=lambda: [0.05, 0.15, 0.3])
+    gate_scopes: list[str] = field(default_factory=lambda: list(GATE_SCOPES))
     debounce: list[int] = field(default_factory=lambda: [1, 3])
     rise: list[float] = field(default_factory=lambda: [0.0, 1.0])
     margins: list[float] = field(default_factory=lambda: [1.2, 1.5, 2.0])
@@ -161,6 +169,9 @@ class SearchSpace:
         for name in self.gates:
             if name not in GATE_KINDS:
                 raise TuneError(f"--gates: unknown gate {name!r} (expected {', '.join(GATE_KINDS)})")
+        for name in self.gate_scopes:
+            if name not in GATE_SCOPES:
+                raise TuneError(f"--gate-scopes: unknown scope {name!r} (expected {', '.join(GATE_SCOPES)})")
         for name in self.standstill:
             if name not in STANDSTILL_MODES:
                 raise TuneError(f"--standstill: unknown setting {name!r} (expected {', '.join(STANDSTILL_MODES)})")
@@ -191,6 +202,8 @@ class SearchSpace:
                 raise TuneError(f"{opt}: empty list")
         if any(g != "none" for g in self.gates) and not self.hold_s:
             raise TuneError("--holds: empty list")
+        if any(g != "none" for g in self.gates) and not self.gate_scopes:
+            raise TuneError("--gate-scopes: empty list")
 
     def as_dict(self) -> dict:
         """Plain dict for provenance."""
@@ -199,13 +212,13 @@ class SearchSpace:
     def gate_choices(self) -> list[GateChoice]:
         """Every gate setting of the space."""
         out = []
+        scopes = [scope == "joint" for scope in self.gate_scopes]
         for kind in self.gates:
             if kind == "none":
                 out.append(GateChoice())
-            elif kind == "velocity_error":
-                out += [GateChoice(kind, thr, h) for thr in self.velocity_error_thresholds for h in self.hold_s]
-            else:
-                out += [GateChoice(kind, thr, h) for thr in self.target_accel_thresholds for h in self.hold_s]
+                continue
+            thresholds = self.velocity_error_thresholds if kind == "velocity_error" else self.target_accel_thresholds
+            out += [GateChoice(kind, thr, h, pj) for thr in thresholds for h in self.hold_s for pj in scopes]
         return out
 
 
