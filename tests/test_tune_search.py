@@ -218,3 +218,31 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
             np.testing.assert_allclose(stats.quiet_max[k][crit], want, rtol=1e-6)
             checked += 1
     assert checked == 2 * len(cands)
+
+
+@pytest.mark.parametrize("prune", [False, True])
+def test_leave_one_out_thresholds_match_thresholds_set_on_the_others(prune):
+    from arcollide.tune.search import candidate_thresholds, loo_thresholds
+
+    rng = np.random.default_rng(3)
+    cand = Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice("none"), 1, 0.0, 1.5)
+    stats = []
+    for i in range(7):
+        n_labels = 0 if i in (1, 4) else int(rng.integers(1, 4))
+        st = LogStatistics(f"log{i}", {}, 0.0 if i == 5 else 60.0, n_labels, np.zeros(n_labels), np.zeros(n_labels))
+        st.quiet_max[0] = {c: rng.uniform(0.5, 2.0, 3) for c in cand.criteria}
+        st.label_peaks[0] = {c: rng.uniform(0.0, 3.5, (n_labels, 3)) for c in cand.criteria}
+        stats.append(st)
+    stats[2].quiet_max[0]["rate"][1] = 9.0  # one log holds a maximum
+    stats[3].quiet_max[0]["residual"][0] = -np.inf  # fully gated there
+    got = loo_thresholds(stats, 0, cand, prune)
+    for i in range(len(stats)):
+        want = candidate_thresholds([s for j, s in enumerate(stats) if j != i], 0, cand, prune)
+        assert (got[i] is None) == (want is None)
+        for c in cand.criteria:
+            assert np.array_equal(got[i][c], want[c]), (i, c)
+    assert any(np.isinf(g[c]).any() for g in got for c in cand.criteria) == prune
+    # a single log, or only one log with quiet time: nothing to set thresholds on for it
+    assert loo_thresholds(stats[:1], 0, cand, prune) == [None]
+    quiet_once = [stats[5], stats[0]]
+    assert loo_thresholds(quiet_once, 0, cand, prune)[1] is None

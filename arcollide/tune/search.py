@@ -193,6 +193,22 @@ def _block_split(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(full), rows
 
 
+def _segment_max(values: np.ndarray, seg: np.ndarray, n_segments: int) -> np.ndarray:
+    """Maximum of ``values`` per segment (``seg`` sorted, as the label windows are); 0 for an empty one.
+
+    ``np.maximum.reduceat`` over the segment starts: ``np.maximum.at`` does the
+    same an order of magnitude slower.
+    """
+    out = np.zeros((n_segments,) + values.shape[1:])
+    if values.shape[0] == 0:
+        return out
+    starts = np.searchsorted(seg, np.arange(n_segments), side="left")
+    present = np.flatnonzero(starts < np.searchsorted(seg, np.arange(n_segments), side="right"))
+    if present.size:
+        out[present] = np.maximum(np.maximum.reduceat(values, starts[present], axis=0), 0.0)
+    return out
+
+
 def _split_max(x: np.ndarray, bmax: np.ndarray, full: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """Per row (joint) maximum over the valid samples given by :func:`_block_split`; -inf when none."""
     parts = []
@@ -439,9 +455,8 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
         segs, first = np.unique(stats.seg[fi], return_index=True)
         detected[segs] = True
         delay[segs] = stats.wt[fi[first]] - stats.starts[segs]
-    peak = np.zeros(L)
     inw = stats.in_window
-    np.maximum.at(peak, stats.seg[inw], ratio[inw])
+    peak = _segment_max(ratio[inw], stats.seg[inw], L)
     return detected, delay, peak
 
 
@@ -494,10 +509,8 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate) -> dict[
         for j in range(1, cand.debounce):
             same = stats.seg[j:] == stats.seg[:-j]
             np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
-        peaks = np.zeros((L, x.shape[1]))
         inw = stats.in_window
-        np.maximum.at(peaks, stats.seg[inw], run[inw])
-        out[crit] = peaks
+        out[crit] = _segment_max(run[inw], stats.seg[inw], L)
     stats.label_peaks[cand_index] = out
     return out
 
@@ -634,11 +647,46 @@ def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candid
 
 def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate, prune: bool = True
                    ) -> list[dict[str, np.ndarray] | None]:
-    """Leave-one-log-out thresholds: for each log, set on the others (quiet time and labels)."""
-    if len(stats) < 2:
-        return [None] * len(stats)
-    return [candidate_thresholds([s for j, s in enumerate(stats) if j != i], cand_index, cand, prune)
-            for i in range(len(stats))]
+    """Leave-one-log-out thresholds: for each log, set on the others (quiet time and labels).
+
+    The same as :func:`candidate_thresholds` on every log set with one log
+    left out, computed for all of them at once: the maximum over the others
+    is the overall maximum, or the second largest where the log left out
+    holds it, and a joint is reached when some other log's label peak
+    crosses that fold's threshold.
+    """
+    L = len(stats)
+    if L < 2:
+        return [None] * L
+    has_quiet = np.array([s.quiet_s > 0 for s in stats])
+    folds: dict[str, np.ndarray] = {}
+    ok = np.ones(L, dtype=bool)
+    for crit in cand.criteria:
+        q = np.stack([np.asarray(s.quiet_max[cand_index][crit], dtype=np.float64) if s.quiet_s > 0
+                      else np.full(len(stats[0].quiet_max[cand_index][crit]), -np.inf) for s in stats])
+        order = np.argsort(-q, axis=0, kind="stable")
+        top = np.take_along_axis(q, order[:1], axis=0)[0]
+        second = np.take_along_axis(q, order[1:2], axis=0)[0]
+        m = np.where(np.arange(L)[:, None] == order[0][None, :], second[None, :], top[None, :])
+        others_quiet = has_quiet.sum() - has_quiet  # logs with quiet time among the others
+        ok &= (others_quiet > 0) & np.all(np.isfinite(m), axis=1)
+        folds[crit] = cand.margin * np.maximum(m, 1e-9)
+    if prune:
+        peaks = [label_peaks(s, cand_index, cand) for s in stats]
+        labelled = np.array([p[cand.criteria[0]].shape[0] > 0 for p in peaks])
+        reached = {}
+        for crit in cand.criteria:
+            n = folds[crit].shape[1]
+            pmax = np.stack([p[crit].max(axis=0) if p[crit].shape[0] else np.full(n, -np.inf) for p in peaks])
+            # (fold, other log, joint): the other log's largest label peak over the fold's threshold
+            over = (pmax[None, :, :] > folds[crit][:, None, :]) & ~np.eye(L, dtype=bool)[:, :, None]
+            reached[crit] = over.any(axis=1)
+        other_labels = (labelled.sum() - labelled) > 0
+        any_reached = np.any(np.stack([r.any(axis=1) for r in reached.values()]), axis=0)
+        switch = other_labels & any_reached
+        for crit in cand.criteria:
+            folds[crit] = np.where(switch[:, None] & ~reached[crit], np.inf, folds[crit])
+    return [{c: folds[c][i] for c in cand.criteria} if ok[i] else None for i in range(L)]
 
 
 # -- exact figures (arcollide.detect itself) ---------------------------------
