@@ -211,6 +211,7 @@ def test_label_window_longer_than_log(simset, tmp_path, capsys):
 
 @pytest.mark.parametrize("option,value,word", [("--detectors", "rate,magic", "unknown detector 'magic'"),
                                                ("--gates", "none,psychic", "unknown gate 'psychic'"),
+                                               ("--gate-scopes", "arm,wrist", "unknown scope 'wrist'"),
                                                ("--margin", "0.9", "margin"),
                                                ("--gains", "50,abc", "--gains")])
 def test_unknown_search_space_values(simset, tmp_path, capsys, option, value, word):
