@@ -173,10 +173,13 @@ def text_pages(title: str, lines: Sequence[str], lines_per_page: int = LINES_PER
     return pages
 
 
-def _per_joint_text(value, names) -> str:
+def _per_joint_text(value, names, infinite: str = "inf") -> str:
+    def number(v) -> str:
+        return f"{float(v):.4g}" if np.isfinite(float(v)) else infinite
+
     if isinstance(value, Mapping):
-        return ", ".join(f"{j} {float(value[j]):.4g}" for j in names if j in value)
-    return f"{float(value):.4g} (every joint)" if not isinstance(value, str) else value
+        return ", ".join(f"{j} {number(value[j])}" for j in names if j in value)
+    return f"{number(value)} (every joint)" if not isinstance(value, str) else value
 
 
 def robot_lines(model) -> list[str]:
@@ -216,7 +219,8 @@ def detector_lines(config, names) -> list[str]:
                      + (f", deadband {_per_joint_text(config.deadband, names)}" if config.standstill != "velocity" else ""))
     units = {"rate": "N m/s", "residual": "N m", "torque": "N m"}
     for crit, value in config.thresholds.items():
-        lines.append(f"threshold {crit} [{units[crit]}]: {_per_joint_text(value, names)}")
+        # an inf threshold: that joint is not watched by this criterion
+        lines.append(f"threshold {crit} [{units[crit]}]: {_per_joint_text(value, names, infinite='off')}")
     for crit, value in config.threshold_rise.items():
         lines.append(f"threshold rise {crit} [{units[crit]} per rad/s^2]: {_per_joint_text(value, names)} "
                      f"(source {config.rise_source}, hold {config.rise_hold_s} s)")

@@ -21,8 +21,8 @@ joint's threshold that no training collision reaches is switched off
 only raise false alarms. No training log has a false alarm by
 construction (verified exactly for the chosen detectors by
 :func:`exact_metrics`, which runs :mod:`arcollide.detect` itself, and
-raised where the run-coupling across joints would still let one through). Leave-one-log-out thresholds are the same maximum over the
-other logs.
+raised where the run-coupling across joints would still let one through).
+Leave-one-log-out thresholds are the same rule applied to the other logs.
 """
 
 from __future__ import annotations
@@ -659,8 +659,9 @@ def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
     if L < 2:
         return [None] * L
     has_quiet = np.array([s.quiet_s > 0 for s in stats])
+    others_quiet = has_quiet.sum() - has_quiet  # logs with quiet time among the others
     folds: dict[str, np.ndarray] = {}
-    ok = np.ones(L, dtype=bool)
+    ok = others_quiet > 0
     for crit in cand.criteria:
         q = np.stack([np.asarray(s.quiet_max[cand_index][crit], dtype=np.float64) if s.quiet_s > 0
                       else np.full(len(stats[0].quiet_max[cand_index][crit]), -np.inf) for s in stats])
@@ -668,8 +669,7 @@ def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
         top = np.take_along_axis(q, order[:1], axis=0)[0]
         second = np.take_along_axis(q, order[1:2], axis=0)[0]
         m = np.where(np.arange(L)[:, None] == order[0][None, :], second[None, :], top[None, :])
-        others_quiet = has_quiet.sum() - has_quiet  # logs with quiet time among the others
-        ok &= (others_quiet > 0) & np.all(np.isfinite(m), axis=1)
+        ok &= np.all(np.isfinite(m), axis=1)
         folds[crit] = cand.margin * np.maximum(m, 1e-9)
     if prune:
         peaks = [label_peaks(s, cand_index, cand) for s in stats]
