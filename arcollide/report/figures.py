@@ -72,7 +72,7 @@ def _fit_ylim(ax: Axes, y: np.ndarray, thr) -> None:
     if thr is None:
         return
     col = np.asarray(thr[1] if isinstance(thr, tuple) else thr, dtype=np.float64)
-    if col.size == 0:
+    if not np.isfinite(col).any():  # empty, or a joint whose threshold is off
         return
     low = float(np.nanmin(col))
     peak = float(np.nanmax(np.abs(y))) if y.size else 0.0
