@@ -230,3 +230,28 @@ def test_a_switched_off_threshold_is_labelled_not_drawn():
         assert [t.get_text() for t in ax.texts] == ["threshold off"] and not ax.lines
     assert not axes[2].texts and len(axes[2].lines) == 2
     plt.close(fig)
+
+
+def test_a_per_joint_gate_shades_each_joint_with_its_own_spans():
+    from dataclasses import replace
+
+    from arcollide.detect import load_detector
+    from arcollide.friction import FrictionSet, JointFriction
+    from arcollide.report.logdata import analyse_log
+    from arcollide.robot import load_robot
+
+    root = Path(__file__).resolve().parents[1]
+    model = load_robot(root / "configs" / "ar10.toml")
+    friction = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 1.0, "sigma2": 1.0}) for j in model.joint_names})
+    cfg = load_detector(root / "configs" / "ar10-detector.toml")
+    gate = replace(cfg.gate, kind="velocity_error", threshold=0.01, hold_s=0.1, applies_to=("rate",))
+    data = {per_joint: analyse_log(root / "data" / "collisions_03.mcap", model, friction,
+                                   cfg.with_changes(gate=replace(gate, per_joint=per_joint)))
+            for per_joint in (False, True)}
+    assert data[False].joint_gate_spans is None and data[False].gate_spans
+    per = data[True].joint_gate_spans
+    assert len(per) == model.n and all(isinstance(s, list) for s in per)
+    # each joint is suppressed less often than the arm as a whole, and some joints differ
+    total = [sum(b - a for a, b in s) for s in per]
+    assert max(total) <= sum(b - a for a, b in data[True].gate_spans) + 1e-9
+    assert len({round(x, 3) for x in total}) > 1

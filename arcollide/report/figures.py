@@ -157,7 +157,8 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
             style.shade_spans(ax, labels, style.LABEL_COLOR, 0.5, min_width=min_w)
             style.shade_spans(ax, missed, style.MISSED_COLOR, 0.5, min_width=min_w, zorder=0.6)
             if col == "velocity_error" or col in data.gate_applies_to:
-                style.shade_spans(ax, data.gate_spans, style.GATE_COLOR, 0.35 if col == "velocity_error" else 0.18,
+                spans = data.gate_spans if data.joint_gate_spans is None else data.joint_gate_spans[j]
+                style.shade_spans(ax, spans, style.GATE_COLOR, 0.35 if col == "velocity_error" else 0.18,
                                   min_width=min_w)
             if col not in data.overview:
                 ax.text(0.5, 0.5, "no target velocity in the log", transform=ax.transAxes, ha="center",
@@ -282,7 +283,8 @@ def fig_single_joint(logs: Sequence[LogData], signal: str, figure: str, joint_nu
     style.shade_spans(ax, missed, style.MISSED_COLOR, 0.5, label="labelled collision, missed", min_width=min_w,
                       zorder=0.6)
     if signal in data.gate_applies_to and signal in data.criteria:
-        style.shade_spans(ax, data.gate_spans, style.GATE_COLOR, 0.2, label="gate: suppressed", min_width=min_w)
+        spans = data.gate_spans if data.joint_gate_spans is None else data.joint_gate_spans[j]
+        style.shade_spans(ax, spans, style.GATE_COLOR, 0.2, label="gate: suppressed", min_width=min_w)
     name, unit = style.SIGNAL_LABELS[signal]
     ax.plot(data.overview_t[signal][:, j], data.overview[signal][:, j], color=style.joint_color(j), lw=0.9,
             label=f"{name} of {joint}")

@@ -86,6 +86,8 @@ class LogData:
         Criterion -> (n,) constant threshold, or decimated (times, values).
     gate_spans : list of (float, float)
         Spans where the gate suppresses (any joint), s.
+    joint_gate_spans : list of list of (float, float) or None
+        Per joint, its own suppressed spans (per-joint gates only), s.
     gate_applies_to : tuple of str
         Criteria the gate suppresses (empty without a gate).
     labels : list of dict
@@ -122,6 +124,7 @@ class LogData:
     overview: dict[str, np.ndarray]
     thresholds: dict[str, Any]
     gate_spans: list[tuple[float, float]]
+    joint_gate_spans: list[list[tuple[float, float]]] | None
     gate_applies_to: tuple[str, ...]
     labels: list[dict] | None
     events: list[dict]
@@ -355,6 +358,9 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         thresholds[k] = full if full.ndim == 1 else minmax_decimate(t, full, n_buckets)
     pixel = (t[-1] - t[0]) / max(n_buckets, 1)
     gate_spans = mask_spans(t, sup_any, min_gap_s=pixel) if config.gate.kind != "none" else []
+    # a per-joint gate suppresses each joint on its own: its rows show their own spans
+    joint_gate_spans = ([mask_spans(t, suppressed[:, j], min_gap_s=pixel) for j in range(suppressed.shape[1])]
+                        if config.gate.kind != "none" and suppressed.ndim == 2 else None)
 
     events = sorted(result.events, key=lambda e: e["t"])
     metrics = None
@@ -420,7 +426,8 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     return LogData(
         path=path, joint_names=terms.joint_names, t_first=float(t[0]), t_last=float(t[-1]),
         detector_kind=config.kind, criteria=tuple(config.criteria), overview_t=overview_t, overview=overview,
-        thresholds=thresholds, gate_spans=gate_spans, gate_applies_to=tuple(config.gated_criteria),
+        thresholds=thresholds, gate_spans=gate_spans, joint_gate_spans=joint_gate_spans,
+        gate_applies_to=tuple(config.gated_criteria),
         labels=rows, events=events, metrics=metrics, windows=windows, zoom_counts=counts,
         phase_windows=phase_windows, has_target=terms.dq_ref is not None, quiet_peak=quiet_peak,
         link_windows=link_windows,
