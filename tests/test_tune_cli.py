@@ -167,6 +167,12 @@ def test_json_summary_and_text(simset, tmp_path, capsys):
     code, text, err = _run(base, capsys)
     assert code == 0 and "recall by peak external joint torque" in text and "ablation" in text
     assert "off" in next(l for l in text.splitlines() if l.startswith("thresholds:"))
+    assert "warning" not in text
+    # the threshold-raising check ran out of steps: the text says so
+    from arcollide.tune import format_summary
+
+    doc["selected"]["training"]["false_alarms"] = 2
+    assert "warning: 2 false alarm(s) remain on the training logs" in format_summary(doc)
     code, text, err = _run([*base, "--json", "--watch-all-joints"], capsys)
     assert code == 0, err
     watched = json.loads(text)
