@@ -22,7 +22,7 @@ from arcollide.tune.search import (
     LogStatistics,
     _block_max_rows,
     _block_split,
-    _runmin,
+    _runmin_rows,
     label_peaks,
     prune_unreached,
 )
@@ -141,7 +141,7 @@ def test_block_quiet_max_is_exact():
     assert np.array_equal(got, x[:, valid].max(axis=1))
     y = rng.normal(size=(50, 2))
     ref = np.array([[y[max(0, i - 2): i + 1, j].min() for j in range(2)] for i in range(50)])
-    assert np.array_equal(_runmin(y, 3), ref)
+    assert np.array_equal(_runmin_rows(y.T, 3).T, ref)
 
 
 def test_candidate_budget_keeps_every_family():

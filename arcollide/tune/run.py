@@ -385,6 +385,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         top.append({"candidate": s.candidate.describe(), "recall": s.recall,
                     "delay_ms_median": med if np.isfinite(med) else None,
                     "delay_ms_p95": p95 if np.isfinite(p95) else None})
+    thresholds = _thresholds_doc(sel["config"])
     summary = {
         "toolkit_version": __version__,
         "inputs": inputs,
@@ -412,9 +413,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "candidate": sel["candidate"],
             "safety_margin": sel["candidate"]["margin"],
             "threshold_factor": sel["threshold_factor"],
-            "thresholds": _thresholds_doc(sel["config"]),
-            "switched_off": {c: [j for j, v in t.items() if v is None]
-                             for c, t in _thresholds_doc(sel["config"]).items()},
+            "thresholds": thresholds,
+            "switched_off": {c: [j for j, v in t.items() if v is None] for c, t in thresholds.items()},
             "detection_margin_median": sel["detection_margin_median"],
             "training": sel["training"],
             "training_per_log": sel["training_per_log"],

@@ -123,16 +123,6 @@ def needs_target(cand: Candidate) -> bool:
 # -- per log ----------------------------------------------------------------
 
 
-def _runmin(x: np.ndarray, d: int) -> np.ndarray:
-    """Minimum over the trailing d samples ``[k - d + 1, k]`` (first rows: what exists)."""
-    if d <= 1:
-        return x
-    out = x.copy()
-    for j in range(1, d):
-        np.minimum(out[j:], x[:-j], out=out[j:])
-    return out
-
-
 def _runany(mask: np.ndarray, d: int) -> np.ndarray:
     """Any over the trailing d samples (bool)."""
     if d <= 1:
@@ -149,17 +139,9 @@ use their precomputed maximum, only blocks cut by a gate or label edge are
 looked at row by row (exact either way)."""
 
 
-def _block_max(x: np.ndarray) -> np.ndarray:
-    """Maximum of each block of ``_BLOCK`` rows, (ceil(N/B), n)."""
-    nb = -(-x.shape[0] // _BLOCK)
-    pad = nb * _BLOCK - x.shape[0]
-    if pad:
-        x = np.concatenate([x, np.full((pad, x.shape[1]), -np.inf)])
-    return x.reshape(nb, _BLOCK, x.shape[1]).max(axis=1)
-
-
 def _runmin_rows(x: np.ndarray, d: int) -> np.ndarray:
-    """:func:`_runmin` along axis 1 (joints as rows)."""
+    """Minimum over the trailing d samples ``[k - d + 1, k]`` along axis 1 (joints as rows;
+    first samples: what exists)."""
     if d <= 1:
         return x
     out = x.copy()
@@ -207,6 +189,11 @@ def _segment_max(values: np.ndarray, seg: np.ndarray, n_segments: int) -> np.nda
     if present.size:
         out[present] = np.maximum(np.maximum.reduceat(values, starts[present], axis=0), 0.0)
     return out
+
+
+def _joint_mask(mask: np.ndarray) -> np.ndarray:
+    """A gate mask as (M, n) or (M, 1): per joint, or one column for the whole arm."""
+    return mask if mask.ndim == 2 else mask[:, None]
 
 
 def _split_max(x: np.ndarray, bmax: np.ndarray, full: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -438,7 +425,7 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
     for crit in cand.criteria:
         r = np.abs(sig[crit]) / (thresholds[crit] * rise)
         if cand.gated(crit) and gmask is not None:
-            r = np.where(gmask if gmask.ndim == 2 else gmask[:, None], 0.0, r)
+            r = np.where(_joint_mask(gmask), 0.0, r)
         np.maximum(ratio, r.max(axis=1), out=ratio)
     over = (ratio > 1.0) & (stats.wt >= stats.settle_until)
     # run lengths of consecutive over-threshold samples, reset at each window
@@ -503,7 +490,7 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate) -> dict[
         x = np.abs(sig[crit]) / rise
         off = ~live[:, None]
         if cand.gated(crit) and gmask is not None:
-            off = off | (gmask if gmask.ndim == 2 else gmask[:, None])
+            off = off | _joint_mask(gmask)
         x = np.where(off, 0.0, x)
         run = x.copy()
         for j in range(1, cand.debounce):
