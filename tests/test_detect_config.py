@@ -36,6 +36,16 @@ def test_round_trip_keeps_every_setting(tmp_path):
     assert back.per_joint("[observer] gain", back.gain, ("j2", "j1")).tolist() == [60.0, 40.0]
 
 
+def test_round_trip_of_stiction_settings(tmp_path):
+    cfg = DetectorConfig(kind="residual", thresholds={"residual": 5.0}, standstill="stiction",
+                         presliding={"j1": 2e-4, "j2": 3e-4}, stick_s=0.05)
+    back = load_detector(write_detector(tmp_path / "d.toml", cfg))
+    assert (back.standstill, back.presliding, back.stick_s) == ("stiction", cfg.presliding, 0.05)
+    # stick_s is written only where it is used
+    plain = DetectorConfig(kind="residual", thresholds={"residual": 5.0}, standstill="presliding", presliding=2e-4)
+    assert "stick_s" not in write_detector(tmp_path / "p.toml", plain).read_text()
+
+
 @pytest.mark.parametrize("text, needle", [
     ('[detector]\nkind = "psychic"\n', "[detector] kind 'psychic' is unknown"),
     ('[detector]\nkind = "rate"\n', "[thresholds] rate is missing"),
@@ -49,6 +59,10 @@ def test_round_trip_keeps_every_setting(tmp_path):
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = { j1 = 1.0 }\n[observer]\ngain = { j1 = 5.0, j2 = 5.0 }\n',
      "names joints"),
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\napplies_to = ["smell"]\n', "[gate] applies_to names 'smell'"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstandstill = "stiction"\n',
+     '[observer] presliding is missing; standstill "stiction" needs the presliding distance'),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstandstill = "stiction"\npresliding = 2e-4\n'
+     'stick_s = -1.0\n', "[observer] stick_s"),
     ("not toml = = 1", "not a valid TOML file"),
     ("[observer]\ngain = 1.0\n", "[detector] kind is missing"),
 ])

@@ -205,13 +205,17 @@ def test_observer_and_rate_into_reused_buffers(rough_log):
 
 
 # ------------------------------------------------------------- presliding
-def reference_presliding(q, distance, s0=0.0):
-    """Per-sample loop of the Dahl state: s -> sign(dx) + (s - sign(dx)) exp(-|dx| / distance)."""
+def reference_presliding(q, distance, s0=0.0, stuck=None, stuck_step=None):
+    """Per-sample loop of the Dahl state: s -> sign(dx) + (s - sign(dx)) exp(-|dx| / distance),
+    and into a stuck sample s -> s + step."""
     n_s, n = q.shape
     s = np.zeros((n_s, n))
     s[0] = s0
     for i in range(n_s - 1):
         for j in range(n):
+            if stuck is not None and stuck[i + 1, j]:
+                s[i + 1, j] = s[i, j] + stuck_step[i + 1, j]
+                continue
             dx = q[i + 1, j] - q[i, j]
             sgn = math.copysign(1.0, dx) if dx != 0 else 0.0
             s[i + 1, j] = sgn + (s[i, j] - sgn) * math.exp(-abs(dx) / distance[j]) if dx != 0 else s[i, j]
@@ -229,6 +233,31 @@ def test_presliding_state_matches_the_per_sample_loop():
     want = reference_presliding(q, distance, s0=0.25)
     # the scan runs on cumulative travel: its rounding, ~eps x total travel / distance, is what is left
     assert np.max(np.abs(got - want)) < 1e-9
+
+
+def test_presliding_state_with_stuck_runs_matches_the_per_sample_loop():
+    rng = np.random.default_rng(4)
+    t = np.arange(20_000) * 1e-3
+    q = np.column_stack([0.3 * np.sin(2.0 * t), np.where(t < 10, 0.2 * np.sin(5 * t), 0.0),
+                         0.05 * np.sin(0.7 * t) + 2e-5 * rng.standard_normal(t.size)])
+    distance = np.array([3e-4, 1e-4, 2e-3])
+    # stuck runs of random length, one starting at the first sample, one reaching the end
+    stuck = np.zeros(q.shape, dtype=bool)
+    for j in range(3):
+        for start in rng.integers(0, t.size, 12):
+            stuck[start:start + rng.integers(1, 400), j] = True
+    stuck[:50, 0] = True
+    stuck[-30:, 2] = True
+    step = 1e-3 * rng.standard_normal(q.shape)
+    got = filters.presliding_state(q, distance, 0.25, stuck, step)
+    want = reference_presliding(q, distance, 0.25, stuck, step)
+    assert np.max(np.abs(got - want)) < 1e-9
+    # no stuck sample: the plain state
+    none = np.zeros(q.shape, dtype=bool)
+    assert np.array_equal(filters.presliding_state(q, distance, stuck=none, stuck_step=step),
+                          filters.presliding_state(q, distance))
+    with pytest.raises(ValueError):
+        filters.presliding_state(q, distance, stuck=stuck)
 
 
 def test_presliding_state_saturates_when_sliding_and_holds_at_standstill():

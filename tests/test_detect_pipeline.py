@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from arcollide.detect.pipeline import LogTerms, velocity_resolution
 from arcollide.friction import FrictionSet, JointFriction
@@ -39,3 +42,97 @@ def test_velocity_resolution_quantum_and_noise():
     assert np.isclose(velocity_resolution(quantized)[0], 1e-3, rtol=0.2)
     noisy = 0.1 + 2e-3 * rng.standard_normal((20000, 1))
     assert np.isclose(velocity_resolution(noisy)[0], 2e-3, rtol=0.1)
+
+
+def _stick_plant():
+    """One joint (inertia 0.5 kg m^2): forward, stuck while the applied torque winds up, backward.
+
+    While stuck the plant's friction is whatever balances the applied torque;
+    once it moves, friction is the Dahl state (from that value) times the
+    Stribeck level, computed in a per-sample loop. Returns the terms, the
+    stuck phase (s) and the friction parameters.
+    """
+    import math
+
+    params = {"Fc": 5.0, "Fs": 7.0, "vs": 0.05, "delta": 2.0, "sigma2": 2.0}
+    distance = 3e-4
+    t = np.arange(6000) * 1e-3
+    dq = np.where(t < 1.0, 0.2 * np.sin(np.pi * t) ** 2, 0.0) - np.where((t >= 4.0) & (t < 5.0), 0.2 * np.sin(np.pi * (t - 4.0)) ** 2, 0.0)
+    q = np.concatenate([[0.0], np.cumsum(dq[1:] * 1e-3)])
+    ddq = np.gradient(dq, t)
+    speed = np.abs(dq)
+    level = params["Fc"] + (params["Fs"] - params["Fc"]) * np.exp(-((speed / params["vs"]) ** params["delta"]))
+    stuck = (t >= 1.2) & (t < 4.0)
+    # applied torque while stuck: winds from the forward friction level to -0.8 Fs (a controller
+    # pulling back before the backward move)
+    wind = np.interp(t, [1.2, 4.0], [params["Fs"], -0.8 * params["Fs"]])
+    s = np.zeros_like(t)
+    tau_f = np.zeros_like(t)
+    for i in range(1, t.size):
+        if stuck[i]:
+            s[i] = wind[i] / level[i]
+        else:
+            dx = q[i] - q[i - 1]
+            sgn = math.copysign(1.0, dx) if dx != 0 else 0.0
+            s[i] = sgn + (s[i - 1] - sgn) * math.exp(-abs(dx) / distance) if dx != 0 else s[i - 1]
+        tau_f[i] = s[i] * level[i] + params["sigma2"] * dq[i]
+    inertia = 0.5
+    tau_m = inertia * ddq + tau_f
+    col = lambda x: x[:, None]
+    terms = LogTerms(
+        t=t, q=col(q), dq=col(dq), tau_m=col(tau_m), dq_ref=None, p=col(inertia * dq),
+        gravity=np.zeros((t.size, 1)), coriolis_t=np.zeros((t.size, 1)), joint_names=("j",), source=None,
+        metadata={}, model=None, friction=FrictionSet({"j": JointFriction("j", "stribeck", params)}),
+    )
+    return terms, distance, params
+
+
+def test_stiction_friction_balances_a_stuck_joint():
+    from arcollide.detect import filters
+    from arcollide.detect.pipeline import STICK_BALANCE_FILTER_S, sticking
+
+    terms, distance, params = _stick_plant()
+    d = np.array([distance])
+
+    def residual(friction):
+        u = filters.observer_input(terms.tau_m, friction, terms.coriolis_t, terms.gravity)
+        return filters.momentum_observer(terms.t, terms.p, u, np.array([50.0]))[:, 0]
+
+    held = residual(terms.friction_torque("presliding", presliding=d))
+    stiction = residual(terms.friction_torque("stiction", presliding=d, stick_s=0.03))
+    t = terms.t
+    # the presliding state holds the forward friction at standstill: the wind-up looks like 12.6 N m
+    # of external torque, and is released at breakaway
+    assert np.abs(held[(t > 3.5) & (t < 4.0)]).max() > 10.0
+    # with stiction the stuck joint's friction takes up the wind-up, and the backward move starts
+    # from there; what is left is the 20 ms low-pass on the taken-up torque lagging a wind-up of
+    # 12.6 N m in 2.8 s
+    assert np.abs(stiction).max() < 1.2 * STICK_BALANCE_FILTER_S * 12.6 / 2.8
+    # 3 N m applied beyond the breakaway level, and the joint still stuck: something holds it,
+    # -3 N m of external torque
+    push = (t >= 2.0) & (t < 2.5)
+    over = terms.tau_m.copy()
+    over[push, 0] = params["Fs"] + 3.0
+    pushed = dataclasses.replace(terms, tau_m=over, _cache={})
+    u = filters.observer_input(over, pushed.friction_torque("stiction", presliding=d, stick_s=0.03),
+                               pushed.coriolis_t, pushed.gravity)
+    r = filters.momentum_observer(t, pushed.p, u, np.array([50.0]))[:, 0]
+    assert r[(t > 2.2) & (t < 2.5)].mean() == pytest.approx(-3.0, abs=0.05)
+    # stuck = less than a tenth of the presliding distance travelled over the trailing 30 ms
+    st = sticking(t, terms.q, d, 0.03)[:, 0]
+    q = terms.q[:, 0]
+    span = np.array([np.ptp(q[max(0, k - 30):k + 1]) for k in range(t.size)])
+    assert np.array_equal(st[30:], span[30:] < 0.1 * distance)
+    assert not st[:30].any()
+
+
+def test_friction_for_a_stiction_config():
+    from arcollide.detect import DetectorConfig
+    from arcollide.detect.pipeline import friction_for
+
+    terms, distance, _ = _stick_plant()
+    cfg = DetectorConfig(kind="residual", thresholds={"residual": 1.0}, standstill="stiction",
+                         presliding={"j": distance}, stick_s=0.05)
+    want = terms.friction_torque("stiction", presliding=np.array([distance]), stick_s=0.05)
+    assert friction_for(terms, cfg) is want  # the same cached array
+    assert not np.array_equal(want, terms.friction_torque("stiction", presliding=np.array([distance]), stick_s=0.03))

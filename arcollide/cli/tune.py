@@ -30,8 +30,9 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--rate-filters", default="0.01,0.02", show_default=True,
               help="Rate low-pass time constants T searched [s].")
 @click.option("--standstill", default="presliding,deadband", show_default=True,
-              help="Standstill friction settings searched (velocity, deadband, target, presliding; "
-                   "presliding distances are estimated from the training logs).")
+              help="Standstill friction settings searched (velocity, deadband, target, presliding, stiction; "
+                   "presliding distances are estimated from the training logs; stiction is presliding whose "
+                   "friction takes up the applied torque while the joint sticks).")
 @click.option("--deadbands", default="auto,0.03", show_default=True,
               help="Friction deadbands searched for the deadband/target settings [rad/s]; "
                    "'auto' = 3 x the log's velocity resolution.")

@@ -17,10 +17,11 @@ for every joint)::
     [observer]
     gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
     rate_filter_s = 0.01         # T of the rate low-pass 1/(1+sT) [s], 0 = none
-    standstill = "deadband"      # velocity | deadband | target | presliding
+    standstill = "deadband"      # velocity | deadband | target | presliding | stiction
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
-    presliding = { joint_1 = 3e-4 }  # [rad] presliding distance; needed by "presliding"
+    presliding = { joint_1 = 3e-4 }  # [rad] presliding distance; needed by "presliding", "stiction"
+    stick_s = 0.03               # "stiction": < 0.1 presliding distance of travel this long = stuck [s]
 
     [thresholds]
     rate = { joint_1 = 400.0 }   # N m/s
@@ -70,7 +71,9 @@ FORMAT = "arcollide-detector"
 FORMAT_VERSION = 1
 DETECTOR_KINDS = ("torque", "residual", "rate", "rate+residual")
 CRITERIA = ("rate", "residual", "torque")
-STANDSTILL_MODES = ("velocity", "deadband", "target", "presliding")
+STANDSTILL_MODES = ("velocity", "deadband", "target", "presliding", "stiction")
+PRESLIDING_MODES = ("presliding", "stiction")
+"""Standstill modes that need the presliding distance per joint."""
 RISE_SOURCES = ("joint", "all")
 
 _KIND_CRITERIA = {
@@ -147,6 +150,7 @@ class DetectorConfig:
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
     presliding: PerJoint | None = None
+    stick_s: float = 0.03
     threshold_rise: dict[str, PerJoint] = field(default_factory=dict)
     rise_source: str = "joint"
     rise_hold_s: float = 0.0
@@ -206,6 +210,7 @@ class DetectorConfig:
         if self.uses_observer:
             self._check_per_joint("[observer] gain", self.gain)
         self._check_scalar("[observer] rate_filter_s", self.rate_filter_s)
+        self._check_scalar("[observer] stick_s", self.stick_s)
         if self.standstill not in STANDSTILL_MODES:
             raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
         if not (isinstance(self.deadband, str) and self.deadband == "auto"):
@@ -215,8 +220,8 @@ class DetectorConfig:
         self._check_scalar("[observer] deadband_factor", self.deadband_factor, positive=True)
         if self.presliding is not None:
             self._check_per_joint("[observer] presliding", self.presliding)
-        elif self.standstill == "presliding":
-            raise self._fail("[observer] presliding", "is missing; standstill \"presliding\" needs the presliding "
+        elif self.standstill in PRESLIDING_MODES:
+            raise self._fail("[observer] presliding", f"is missing; standstill \"{self.standstill}\" needs the presliding "
                              "distance per joint [rad] (arcollide tune estimates it)")
         for name, value in self.threshold_rise.items():
             if name not in CRITERIA:
@@ -389,6 +394,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
             presliding=_per_joint_from_doc(get(obs, "presliding", None)),
+            stick_s=get(obs, "stick_s", 0.03),
             threshold_rise={str(k): _per_joint_from_doc(v) for k, v in rise.items() if k not in ("source", "hold_s")},
             rise_source=get(rise, "source", "joint"),
             rise_hold_s=get(rise, "hold_s", 0.0),
@@ -454,6 +460,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,
             **({"presliding": config.presliding} if config.presliding is not None else {}),
+            **({"stick_s": config.stick_s} if config.standstill == "stiction" else {}),
         },
         "thresholds": dict(config.thresholds),
         "threshold_rise": rise,

@@ -580,7 +580,8 @@ def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray | float = 0.0) -> np.ndarray:
+def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray | float = 0.0,
+                     stuck: np.ndarray | None = None, stuck_step: np.ndarray | None = None) -> np.ndarray:
     """Presliding friction state ``s`` in [-1, 1], driven by joint displacement (Dahl).
 
     ``ds/dx = (sign(dx) - s) / distance`` over the joint's displacement x:
@@ -599,6 +600,15 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
         Presliding distance per joint in rad, > 0.
     s0 : float or ndarray, shape (n,)
         State at the first sample (0: unknown, between the two directions).
+    stuck : ndarray of bool, shape (N, n), optional
+        Samples where the joint sticks: there displacement does not drive the
+        state; it moves by ``stuck_step`` instead (a stuck joint's friction
+        takes up whatever the applied torque changes by), and displacement
+        drives it on from there.
+    stuck_step : ndarray, shape (N, n), optional
+        Change of the state into each sample, used where ``stuck``; needed
+        with ``stuck``. The state may leave [-1, 1] on it: clipping is the
+        caller's (what exceeds the breakaway level is not friction).
 
     Returns
     -------
@@ -610,22 +620,28 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
     Each step is exact for a monotonic move between samples:
     ``s_i+1 = sign(dx) + (s_i - sign(dx)) exp(-|dx| / distance)``, the
     recursion of :func:`linear_recurrence` in travelled distance instead of
-    time.
+    time; a stuck step adds to the state without decay (no travel).
     """
     q, _ = _as_2d(q)
     n = q.shape[1]
     distance = np.broadcast_to(np.asarray(distance, dtype=np.float64), (n,))
     if not np.all(np.isfinite(distance) & (distance > 0)):
         raise ValueError(f"presliding distance must be positive and finite, got {distance}")
+    if stuck is not None and stuck_step is None:
+        raise ValueError("stuck_step is needed with stuck")
     s0 = np.broadcast_to(np.asarray(s0, dtype=np.float64), (n,))
     out = np.empty_like(q)
     out[0] = s0
     if q.shape[0] < 2:
         return out
     dx = np.diff(q, axis=0)
-    travel = np.abs(dx)
     for j in range(n):
-        arc = np.concatenate(([0.0], np.cumsum(travel[:, j])))
-        drive = np.sign(dx[:, j]) * -np.expm1(-travel[:, j] / distance[j])
+        travel = np.abs(dx[:, j])
+        drive = np.sign(dx[:, j]) * -np.expm1(-travel / distance[j])
+        if stuck is not None and stuck[1:, j].any():
+            at = stuck[1:, j]
+            travel = np.where(at, 0.0, travel)
+            drive = np.where(at, stuck_step[1:, j], drive)
+        arc = np.concatenate(([0.0], np.cumsum(travel)))
         out[1:, j] = linear_recurrence(arc, 1.0 / distance[j], drive[:, None], s0[j])[:, 0]
     return out

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from arcollide.detect import filters, gates
-from arcollide.detect.config import DetectorConfig
+from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig
 from arcollide.detect.events import (
     Criterion,
     EventSpans,
@@ -151,7 +151,7 @@ class LogTerms:
         return self._cache["vres"]
 
     def friction_torque(self, mode: str, deadband: np.ndarray | None = None,
-                        presliding: np.ndarray | None = None) -> np.ndarray:
+                        presliding: np.ndarray | None = None, stick_s: float = 0.03) -> np.ndarray:
         """Friction torque (N, n) in N m for a standstill mode, cached.
 
         Parameters
@@ -170,13 +170,26 @@ class LogTerms:
             (:func:`arcollide.detect.filters.presliding_state`): smooth
             through reversals, holding the last direction's friction at
             standstill.
+            ``stiction``: ``presliding``, except where the joint sticks
+            (:func:`sticking`: hardly any travel over ``stick_s``): there
+            friction takes up every change of ``tau_m + C^T dq - g - dp/dt``
+            (what the model needs from friction with no external torque), up
+            to the breakaway level, and the presliding state goes on from
+            there once the joint moves. A stuck joint's friction is whatever
+            holds it, so the controller winding up against it is not taken
+            for an external torque, nor released as one at breakaway; the
+            residual keeps the value it had when the joint stuck.
         deadband : ndarray, shape (n,)
             rad/s; needed by ``deadband`` and ``target``.
         presliding : ndarray, shape (n,)
-            Presliding distance in rad; needed by ``presliding``.
+            Presliding distance in rad; needed by ``presliding`` and ``stiction``.
+        stick_s : float
+            s; the window over which a stuck joint hardly travels
+            (``stiction``), longer than a reversal takes to turn.
         """
         key = ("friction", mode, None if deadband is None else tuple(np.round(deadband, 15)),
-               None if presliding is None else tuple(np.round(presliding, 15)))
+               None if presliding is None else tuple(np.round(presliding, 15)),
+               float(stick_s) if mode == "stiction" else None)
         if key in self._cache:
             return self._cache[key]
         names = list(self.joint_names)
@@ -187,6 +200,20 @@ class LogTerms:
                 raise ValueError("presliding distance needed for standstill mode presliding")
             state = filters.presliding_state(self.q, presliding)
             out = self.friction.presliding_torque(names, self.dq, state)
+        elif mode == "stiction":
+            if presliding is None:
+                raise ValueError("presliding distance needed for standstill mode stiction")
+            stuck = sticking(self.t, self.q, np.asarray(presliding, dtype=np.float64), stick_s)
+            level = self.friction.presliding_torque(names, np.zeros((1, len(names))), np.ones((1, len(names))))[0]
+            # what friction must be for the model to hold with no external torque; dp/dt, not 0:
+            # the arm's other joints accelerate through the stuck one's inertia coupling
+            balance = self.tau_m + self.coriolis_t - self.gravity - filters.derivative(self.t, self.p)
+            # low-passed, or the residual would settle on one sample's differentiated-momentum noise
+            balance = filters.first_order_lowpass(self.t, balance, STICK_BALANCE_FILTER_S)
+            step = np.zeros_like(balance)
+            step[1:] = np.diff(balance, axis=0) / np.where(level > 0, level, np.inf)
+            state = filters.presliding_state(self.q, presliding, stuck=stuck, stuck_step=step)
+            out = self.friction.presliding_torque(names, self.dq, np.clip(state, -1.0, 1.0))
         else:
             if deadband is None:
                 raise ValueError("deadband needed for standstill mode " + mode)
@@ -223,6 +250,51 @@ class LogTerms:
     def clear_cache(self) -> None:
         """Drop cached friction/inverse-dynamics arrays (memory)."""
         self._cache.clear()
+
+
+STICK_TRAVEL = 0.1
+"""A joint sticks while it travels less than this fraction of its presliding distance in ``stick_s``."""
+STICK_BALANCE_FILTER_S = 0.02
+"""Time constant in s of the low-pass on the torque a stuck joint's friction takes up."""
+
+
+def sticking(t: np.ndarray, q: np.ndarray, distance: np.ndarray, stick_s: float,
+             travel: float = STICK_TRAVEL) -> np.ndarray:
+    """Samples where a joint sticks: its position spans less than ``travel x distance`` over the trailing ``stick_s``.
+
+    Judged from the position, not the velocity: a joint dragged along by a
+    target creeping at a few encoder steps per second toggles in and out of
+    any velocity deadband, but its presliding state hardly moves.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    q : ndarray, shape (N, n)
+        Joint position, rad.
+    distance : ndarray, shape (n,)
+        Presliding distance per joint, rad.
+    stick_s : float
+        Window in s, >= 0 (in samples of the median step).
+    travel : float
+        Fraction of the presliding distance.
+
+    Returns
+    -------
+    ndarray of bool, shape (N, n)
+        True from the end of the first full window on.
+    """
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    n_rows = q.shape[0]
+    dt = float(np.median(np.diff(t[: min(t.size, 100_000)]))) if t.size > 1 else 1.0
+    size = max(1, round(stick_s / dt) + 1)
+    origin = (size - 1) // 2  # trailing window [k - size + 1, k]
+    span = maximum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
+    span -= minimum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
+    out = span < travel * np.asarray(distance, dtype=np.float64)
+    out[: min(size - 1, n_rows)] = False  # the window reaches back before the log
+    return out
 
 
 def prepare_log(log, model, friction) -> LogTerms:
@@ -328,8 +400,10 @@ def resolve_deadband(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
 
 def friction_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
     """Friction torque (N, n) in N m with the config's standstill setting."""
-    if config.standstill == "presliding":
+    if config.standstill in PRESLIDING_MODES:
         distance = config.per_joint("[observer] presliding", config.presliding, terms.joint_names, terms.where)
+        if config.standstill == "stiction":
+            return terms.friction_torque("stiction", presliding=distance, stick_s=config.stick_s)
         return terms.friction_torque("presliding", presliding=distance)
     deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
     return terms.friction_torque(config.standstill, deadband)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from arcollide.detect.pipeline import STICK_TRAVEL
 from arcollide.report import style
 
 LINES_PER_PAGE = 68
@@ -215,8 +216,15 @@ def detector_lines(config, names) -> list[str]:
              f"refractory {config.refractory_s} s"]
     if config.uses_observer:
         lines.append(f"observer gain K_O [1/s]: {_per_joint_text(config.gain, names)}")
-        lines.append(f"rate filter T {config.rate_filter_s} s; standstill friction '{config.standstill}'"
-                     + (f", deadband {_per_joint_text(config.deadband, names)}" if config.standstill != "velocity" else ""))
+        friction = f"rate filter T {config.rate_filter_s} s; standstill friction '{config.standstill}'"
+        if config.standstill in ("deadband", "target"):
+            friction += f", deadband {_per_joint_text(config.deadband, names)}"
+        elif config.presliding is not None:
+            friction += f", presliding distance [rad] {_per_joint_text(config.presliding, names)}"
+        if config.standstill == "stiction":
+            friction += (f"; stuck (friction takes up the applied torque) below {STICK_TRAVEL:g} x that "
+                         f"travel in {config.stick_s} s")
+        lines.append(friction)
     units = {"rate": "N m/s", "residual": "N m", "torque": "N m"}
     for crit, value in config.thresholds.items():
         # an inf threshold: that joint is not watched by this criterion

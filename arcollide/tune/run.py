@@ -25,7 +25,7 @@ import numpy as np
 
 from arcollide import __version__
 from arcollide._parallel import parallel_map
-from arcollide.detect.config import DetectorConfig, write_detector
+from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, write_detector
 from arcollide.detect.metrics import LogMetrics
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
@@ -347,7 +347,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
          space: SearchSpace, opts: TuneOptions, inputs: dict) -> TuneResult:
     t_start = time.perf_counter()
     presliding = None
-    if "presliding" in space.standstill:
+    if any(ss in PRESLIDING_MODES for ss in space.standstill):
         presliding = _presliding(train, opts)
     candidates = enumerate_candidates(space, opts.max_candidates, opts.seed,
                                       presliding.as_table().items() if presliding is not None else ())

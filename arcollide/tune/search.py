@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from arcollide.detect import filters
-from arcollide.detect.config import DetectorConfig, GateSettings
+from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, GateSettings
 from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
 from arcollide.detect.pipeline import (
     compute_signals,
@@ -85,7 +85,7 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
         rate_filter_s=float(cand.rate_filter_s) if cand.kind in ("rate", "rate+residual") else 0.01,
         standstill=cand.standstill,
         deadband=float(cand.deadband) if cand.deadband > 0 else "auto",
-        presliding=dict(cand.presliding) if cand.standstill == "presliding" and cand.presliding else None,
+        presliding=dict(cand.presliding) if cand.standstill in PRESLIDING_MODES and cand.presliding else None,
         threshold_rise=rise,
         rise_source=RISE_SOURCE,
         rise_hold_s=RISE_HOLD_S,

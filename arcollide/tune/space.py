@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from arcollide.detect.config import DETECTOR_KINDS, STANDSTILL_MODES
+from arcollide.detect.config import DETECTOR_KINDS, PRESLIDING_MODES, STANDSTILL_MODES
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import TuneError
 
@@ -223,10 +223,14 @@ class SearchSpace:
 
 
 def _friction_settings(space: SearchSpace) -> list[tuple[str, float]]:
-    """(standstill, deadband) pairs: the deadband matters only where it is used."""
+    """(standstill, deadband) pairs: the deadband matters only where it is used.
+
+    ``stiction`` uses only the automatic deadband: it tells a stuck joint
+    from a moving one, which is what "auto" (a few velocity steps) is for.
+    """
     out = []
     for ss in space.standstill:
-        out += [(ss, 0.0)] if ss in ("velocity", "presliding") else [(ss, float(db)) for db in space.deadbands]
+        out += [(ss, 0.0)] if ss in ("velocity", *PRESLIDING_MODES) else [(ss, float(db)) for db in space.deadbands]
     return out
 
 
@@ -235,7 +239,7 @@ def _grid(space: SearchSpace, kind: str, presliding: tuple[tuple[str, float], ..
     friction = _friction_settings(space)
 
     def distances(ss: str) -> tuple[tuple[str, float], ...]:
-        return presliding if ss == "presliding" else ()
+        return presliding if ss in PRESLIDING_MODES else ()
 
     if kind == "torque":
         return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m, deadband=db, presliding=distances(ss))
