@@ -410,8 +410,18 @@ def friction_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
 
 
 def observer_input_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
-    """``u = tau_m - tau_F + C^T dq - g`` for the config's standstill mode, N m (N, n)."""
-    return filters.observer_input(terms.tau_m, friction_for(terms, config), terms.coriolis_t, terms.gravity)
+    """``u = tau_m - tau_F + C^T dq - g`` for the config's standstill mode, N m (N, n), cached.
+
+    Cached with the friction array it was made from: tune runs one observer
+    per gain and rate filter on the same few friction settings.
+    """
+    friction = friction_for(terms, config)
+    key = ("observer_input", id(friction))
+    hit = terms._cache.get(key)
+    if hit is None or hit[0] is not friction:  # the friction array is kept, so its id is not reused
+        hit = (friction, filters.observer_input(terms.tau_m, friction, terms.coriolis_t, terms.gravity))
+        terms._cache[key] = hit
+    return hit[1]
 
 
 def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
