@@ -29,7 +29,7 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--gains", default="25,50,100", show_default=True, help="Observer gains K_O searched [1/s].")
 @click.option("--rate-filters", default="0.01,0.02", show_default=True,
               help="Rate low-pass time constants T searched [s].")
-@click.option("--standstill", default="stiction,presliding,deadband", show_default=True,
+@click.option("--standstill", default="presliding,deadband", show_default=True,
               help="Standstill friction settings searched (velocity, deadband, target, presliding, stiction; "
                    "presliding distances are estimated from the training logs; stiction is presliding whose "
                    "friction takes up the applied torque while the joint sticks).")

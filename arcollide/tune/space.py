@@ -150,7 +150,7 @@ class SearchSpace:
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
     rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02])
-    standstill: list[str] = field(default_factory=lambda: ["stiction", "presliding", "deadband"])
+    standstill: list[str] = field(default_factory=lambda: ["presliding", "deadband"])
     deadbands: list[float] = field(default_factory=lambda: [0.0, 0.03])
     gates: list[str] = field(default_factory=lambda: list(GATE_KINDS))
     velocity_error_thresholds: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05])
