@@ -89,7 +89,7 @@ def _stick_plant():
 
 def test_stiction_friction_balances_a_stuck_joint():
     from arcollide.detect import filters
-    from arcollide.detect.pipeline import STICK_BALANCE_FILTER_S, sticking
+    from arcollide.detect.pipeline import STICK_BALANCE_FILTER_S, STICK_TRAVEL, sticking
 
     terms, distance, params = _stick_plant()
     d = np.array([distance])
@@ -118,11 +118,12 @@ def test_stiction_friction_balances_a_stuck_joint():
                                pushed.coriolis_t, pushed.gravity)
     r = filters.momentum_observer(t, pushed.p, u, np.array([50.0]))[:, 0]
     assert r[(t > 2.2) & (t < 2.5)].mean() == pytest.approx(-3.0, abs=0.05)
-    # stuck = less than a tenth of the presliding distance travelled over the trailing 30 ms
+    # stuck = less than STICK_TRAVEL of the presliding distance travelled over the trailing 30 ms
     st = sticking(t, terms.q, d, 0.03)[:, 0]
     q = terms.q[:, 0]
     span = np.array([np.ptp(q[max(0, k - 30):k + 1]) for k in range(t.size)])
-    assert np.array_equal(st[30:], span[30:] < 0.1 * distance)
+    assert np.array_equal(st[30:], span[30:] < STICK_TRAVEL * distance)
+    assert st.any() and not st.all()
     assert not st[:30].any()
 
 

@@ -21,7 +21,7 @@ for every joint)::
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
     presliding = { joint_1 = 3e-4 }  # [rad] presliding distance; needed by "presliding", "stiction"
-    stick_s = 0.03               # "stiction": < 0.1 presliding distance of travel this long = stuck [s]
+    stick_s = 0.03               # "stiction": < 0.02 presliding distance of travel this long = stuck [s]
 
     [thresholds]
     rate = { joint_1 = 400.0 }   # N m/s

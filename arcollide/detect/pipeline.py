@@ -252,8 +252,10 @@ class LogTerms:
         self._cache.clear()
 
 
-STICK_TRAVEL = 0.1
-"""A joint sticks while it travels less than this fraction of its presliding distance in ``stick_s``."""
+STICK_TRAVEL = 0.02
+"""A joint sticks while it travels less than this fraction of its presliding distance in ``stick_s``:
+a few encoder counts. A joint crawling under a push travels more, and its friction is not taken to
+balance the push (which would freeze the residual at the push's value when it ends)."""
 STICK_BALANCE_FILTER_S = 0.02
 """Time constant in s of the low-pass on the torque a stuck joint's friction takes up."""
 
