@@ -57,7 +57,8 @@ def _stick_plant():
     params = {"Fc": 5.0, "Fs": 7.0, "vs": 0.05, "delta": 2.0, "sigma2": 2.0}
     distance = 3e-4
     t = np.arange(6000) * 1e-3
-    dq = np.where(t < 1.0, 0.2 * np.sin(np.pi * t) ** 2, 0.0) - np.where((t >= 4.0) & (t < 5.0), 0.2 * np.sin(np.pi * (t - 4.0)) ** 2, 0.0)
+    forward = np.where(t < 1.0, 0.2 * np.sin(np.pi * t) ** 2, 0.0)
+    dq = forward - np.where((t >= 4.0) & (t < 5.0), 0.2 * np.sin(np.pi * (t - 4.0)) ** 2, 0.0)
     q = np.concatenate([[0.0], np.cumsum(dq[1:] * 1e-3)])
     ddq = np.gradient(dq, t)
     speed = np.abs(dq)
