@@ -44,7 +44,7 @@ def sim_signals():
     t = terms.t
     ext = np.stack([np.interp(t, sim.run.t, sim.run.tau_ext[:, j]) for j in range(model.n)], axis=1)
     ref = sim.reference
-    phase = motion_phases(ref)[np.clip(np.searchsorted(ref.t, t - 1e-4), 0, ref.t.size - 1)]
+    phase = motion_phases(ref.t, ref.dq, ref.ddq)[np.clip(np.searchsorted(ref.t, t - 1e-4), 0, ref.t.size - 1)]
     in_collision = np.zeros(t.size, dtype=bool)
     for lab in sim.labels:
         in_collision |= (t >= lab["start"] - 0.05) & (t <= lab["end"] + 0.5)

@@ -246,10 +246,10 @@ def _label_title(i: int, row: dict, joint_names) -> str:
     return ", ".join(parts)
 
 
-def motion_events(t: np.ndarray, q_ref: np.ndarray | None, dq_ref: np.ndarray) -> dict[str, float]:
+def motion_events(t: np.ndarray, dq_ref: np.ndarray) -> dict[str, float]:
     """First time of a start, stop, acceleration and reversal of the target motion, s.
 
-    Phases come from :func:`arcollide.sim.trajectory.motion_phases` on the
+    Phases come from :func:`arcollide.logs.phases.motion_phases` on the
     target velocity (target acceleration by backward difference). ``start``
     is a standstill -> moving change, ``stop`` moving -> standstill,
     ``acceleration`` the middle of an accelerating stretch that does not
@@ -264,13 +264,11 @@ def motion_events(t: np.ndarray, q_ref: np.ndarray | None, dq_ref: np.ndarray) -
         Phase name -> time in s; phases the log does not contain are absent.
     """
     from arcollide.detect.filters import derivative
-    from arcollide.sim.trajectory import PHASES, Reference, motion_phases
+    from arcollide.logs.phases import PHASES, motion_phases
 
     if t.size < 3:
         return {}
-    ddq = derivative(t, dq_ref)
-    ref = Reference(t, q_ref if q_ref is not None else np.zeros_like(dq_ref), dq_ref, ddq)
-    phase = motion_phases(ref)
+    phase = motion_phases(t, dq_ref, derivative(t, dq_ref))
     still = phase == PHASES.index("standstill")
     out: dict[str, float] = {}
     ch = np.flatnonzero(still[1:] != still[:-1]) + 1
@@ -416,7 +414,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
 
     phase_windows: dict[str, Window] = {}
     if terms.dq_ref is not None:
-        for name, tc in motion_events(t, log.q_ref, terms.dq_ref).items():
+        for name, tc in motion_events(t, terms.dq_ref).items():
             phase_windows[name] = _slice_window(
                 t, shown, signals.thresholds, suppressed, tc - PHASE_WINDOW_S, tc + PHASE_WINDOW_S,
                 f"{name} at {tc:.2f} s", name, center=tc, extra=extra)

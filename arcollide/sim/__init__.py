@@ -39,7 +39,8 @@ from arcollide.sim.sets import (
     simulate_collisions,
     simulate_sweeps,
 )
-from arcollide.sim.trajectory import PHASES, Reference, motion_phases, sample_moves
+from arcollide.logs.phases import PHASES, motion_phases
+from arcollide.sim.trajectory import Reference, sample_moves
 
 __all__ = [
     "PHASES", "Collision", "ControllerConfig", "LuGreParams", "Perturbation", "Reference",

@@ -21,7 +21,7 @@ import numpy as np
 
 from arcollide.errors import SimError
 from arcollide.robot.model import RobotModel
-from arcollide.sim.trajectory import PHASES
+from arcollide.logs.phases import PHASES
 
 KINDS = ("impact", "push")
 

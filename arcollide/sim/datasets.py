@@ -24,6 +24,7 @@ import numpy as np
 from arcollide import __version__
 from arcollide.errors import SimError
 from arcollide.logs.jointlog import JointLog
+from arcollide.logs.phases import PHASES, motion_phases
 from arcollide.robot.model import RobotModel
 from arcollide.sim.collisions import Collision, schedule_collisions
 from arcollide.sim.engine import ControllerConfig, SimRun, run_closed_loop
@@ -32,10 +33,8 @@ from arcollide.sim.perturb import Perturbation, perturb_model
 from arcollide.sim.plant import RigidBodyKernel
 from arcollide.sim.sensors import SensorConfig, measured_torque, stamps_and_keep
 from arcollide.sim.trajectory import (
-    PHASES,
     Reference,
     default_sweep_speeds,
-    motion_phases,
     random_point_to_point,
     sample_moves,
     sweep_moves,
@@ -372,7 +371,7 @@ def simulate_collision_log(
         )
     else:
         ref = Reference(ref.t[:n_target], ref.q[:n_target], ref.dq[:n_target], ref.ddq[:n_target])
-    phases = motion_phases(ref)
+    phases = motion_phases(ref.t, ref.dq, ref.ddq)
     events = schedule_collisions(
         _rng(seed, kind, index, 1), model, ref, phases, n_collisions, force_range=force_range
     )

@@ -61,7 +61,7 @@ def write_label_rows(rows: list[dict], log_path: str | Path) -> Path:
 
     Columns ``start,end,kind,link,peak_force,peak_tau_ext,site,phase``: s, s,
     impact or push, 0-based link index, N, N m (largest over joints), where on
-    the arm, motion phase at onset (:data:`arcollide.sim.trajectory.PHASES`).
+    the arm, motion phase at onset (:data:`arcollide.logs.phases.PHASES`).
     """
     import pandas as pd
 

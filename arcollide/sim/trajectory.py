@@ -1,4 +1,4 @@
-"""Reference trajectories: speed sweeps, random point-to-point motion, motion phases.
+"""Reference trajectories: speed sweeps, random point-to-point motion.
 
 Every trajectory is a sum of smooth moves: a move of displacement ``delta``
 (rad, per joint) follows a unit profile with raised-cosine velocity ramps of
@@ -15,9 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from arcollide.errors import SimError
-
-PHASES = ("standstill", "accelerating", "decelerating", "constant", "reversal")
-"""Motion phase names, as written in truth files (index = phase code)."""
 
 
 @dataclass(frozen=True)
@@ -242,39 +239,3 @@ def random_point_to_point(
         else:
             t += move_time - rng.uniform(0.2, 0.9) * ramp
     return moves
-
-
-def motion_phases(
-    ref: Reference, still_speed: float = 1e-3, accel_threshold: float = 0.05, reversal_window: float = 0.1
-) -> np.ndarray:
-    """Motion phase code per sample (index into :data:`PHASES`).
-
-    * standstill: every joint's target speed below ``still_speed`` rad/s;
-    * reversal: within ``reversal_window`` s of a moving joint's target
-      velocity changing sign (it exceeds 10 ``still_speed`` on both sides);
-    * accelerating / decelerating: the target joint speed vector's norm
-      changes faster than ``accel_threshold`` rad/s^2 up or down;
-    * constant: moving otherwise.
-    """
-    dq, ddq = ref.dq, ref.ddq
-    # Median step: a recorded log's first step may be a gap (the report applies this to real logs).
-    dt = float(np.median(np.diff(ref.t))) if ref.t.size > 1 else 1e-3
-    speed = np.linalg.norm(dq, axis=1)
-    rate = np.einsum("ij,ij->i", dq, ddq) / np.maximum(speed, 1e-12)
-    phase = np.full(speed.size, PHASES.index("constant"))
-    phase[rate > accel_threshold] = PHASES.index("accelerating")
-    phase[rate < -accel_threshold] = PHASES.index("decelerating")
-    reversal = np.zeros(speed.size, dtype=bool)
-    half = max(1, int(round(reversal_window / dt)))
-    moving = 10 * still_speed
-    for j in range(dq.shape[1]):
-        sign = np.sign(np.where(np.abs(dq[:, j]) > moving, dq[:, j], 0.0))
-        idx = np.flatnonzero(sign != 0)
-        if idx.size < 2:
-            continue
-        flips = idx[1:][(sign[idx[1:]] != sign[idx[:-1]]) & (idx[1:] - idx[:-1] < 2 * half)]
-        for k in flips:
-            reversal[max(0, k - half) : k + half] = True
-    phase[reversal] = PHASES.index("reversal")
-    phase[np.all(np.abs(dq) < still_speed, axis=1) & ~reversal] = PHASES.index("standstill")
-    return phase
