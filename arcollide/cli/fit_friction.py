@@ -55,53 +55,24 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
     others are held; friction per speed is the symmetric torque difference
     (tau+ - tau-)/2 over the common position range, gravity the half-sum.
     """
-    from arcollide._fileio import check_output, sha256_file
-    from arcollide._parallel import parallel_map
+    from arcollide._fileio import check_output
     from arcollide.errors import FrictionError
-    from arcollide.friction.analysis import FitSettings, robot_gravity
-    from arcollide.friction.analysis import fit_friction as run
+    from arcollide.friction.analysis import FitSettings, fit_friction_files
     from arcollide.friction.io import write_friction
-    from arcollide.friction.segment import SegmentOptions, read_segments_csv
-    from arcollide.logs import expand_log_paths, read_log
-    from arcollide.robot import load_robot
+    from arcollide.friction.plots import save_figures
+    from arcollide.friction.segment import SegmentOptions
+    from arcollide.logs import expand_log_paths
 
     paths = expand_log_paths(list(logs))
     check_output(out_path, FrictionError, "--out", inputs=paths)
     if plots_dir is not None:
         check_output(plots_dir, FrictionError, "--plots", directory=True)
-    robot = load_robot(robot_path)
-    joint_list = _split_joints(joints)
-    if joint_list is not None:
-        unknown = [j for j in joint_list if j not in robot.joint_names]
-        if unknown:
-            raise FrictionError(
-                f"--joints: {unknown} are not joints of {robot_path} (it has {list(robot.joint_names)})"
-            )
-    if len(paths) > 1 and jobs != 1:
-        loaded = parallel_map(_read_one, [(p, robot_path) for p in paths], jobs=jobs,
-                              progress="reading logs")
-    else:
-        loaded = [read_log(p, robot=robot) for p in paths]
-    segments = read_segments_csv(segments_path) if segments_path else None
     settings = FitSettings(segment=SegmentOptions(settle=settle, min_duration=min_plateau),
                            normalize_positions=position_normalization)
-    result = run(
-        loaded, joints=joint_list, model=model, robust=robust, criterion=criterion,
-        segments=segments, gravity=robot_gravity(robot), settings=settings,
-        provenance={"robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)}},
-        jobs=jobs,
-    )
-    if joint_list is None:
-        outside = [j for j in result.joints if j not in robot.joint_names]
-        if outside:
-            raise FrictionError(
-                f"{paths[0]}: swept joints {outside} are not joints of {robot_path}"
-            )
-    figures = []
-    if plots_dir is not None:  # before the friction file, so a failed plot leaves no friction file
-        tasks = [(a, plots_dir) for a in result.joints.values()]
-        for paths in parallel_map(_plot_one, tasks, jobs=jobs, progress="plots"):
-            figures += paths
+    result = fit_friction_files(paths, robot_path, joints=_split_joints(joints), model=model, robust=robust,
+                                criterion=criterion, segments_path=segments_path, settings=settings, jobs=jobs)
+    # figures before the friction file, so a failed plot leaves no friction file
+    figures = save_figures(result, plots_dir, jobs=jobs) if plots_dir is not None else []
     write_friction(out_path, result.friction_set)
     if as_json:
         doc = result.summary()
@@ -129,17 +100,3 @@ def _json_default(value):
         return value.item()
     raise TypeError(f"not JSON serializable: {type(value).__name__}")
 
-
-def _plot_one(args):
-    from arcollide.friction.plots import save_joint_figures
-
-    analysis, directory = args
-    return save_joint_figures(analysis, directory)
-
-
-def _read_one(args):
-    from arcollide.logs import read_log
-    from arcollide.robot import load_robot
-
-    path, robot_path = args
-    return read_log(path, robot=load_robot(robot_path))

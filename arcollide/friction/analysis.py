@@ -31,6 +31,7 @@ from arcollide.friction.segment import (
     SegmentOptions,
     SegmentReport,
     find_plateaus,
+    read_segments_csv,
 )
 from arcollide.friction.symmetric import SpeedLevel, normalize_positions, pair_levels
 from arcollide.logs.jointlog import JointLog
@@ -577,3 +578,68 @@ def fit_friction(
         provenance=_provenance(logs, provenance),
     )
     return FrictionAnalysis(joints=analyses, friction_set=fs)
+
+
+def fit_friction_files(
+    paths: Sequence[str | Path],
+    robot_path: str | Path,
+    joints: Sequence[str] | None = None,
+    model: str | None = None,
+    robust: bool = False,
+    criterion: str = "bic",
+    segments_path: str | Path | None = None,
+    settings: FitSettings | None = None,
+    jobs: int = 1,
+) -> FrictionAnalysis:
+    """:func:`fit_friction` on log files: read the robot and the logs, check the joints, fit.
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Sweep log files (already expanded).
+    robot_path : path
+        Robot model (URDF or DH TOML): joint names and gravity for the half-sum check.
+    joints, model, robust, criterion, settings, jobs
+        As for :func:`fit_friction`; logs are read in ``jobs`` processes.
+    segments_path : path, optional
+        CSV of manual plateau spans
+        (:func:`arcollide.friction.segment.read_segments_csv`).
+
+    Raises
+    ------
+    FrictionError
+        A requested joint, or a swept joint, that the robot does not have (one
+        line naming the robot file), and everything :func:`fit_friction` raises.
+    """
+    from arcollide.logs import read_log
+    from arcollide.robot import load_robot
+
+    robot = load_robot(robot_path)
+    if joints is not None:
+        unknown = [j for j in joints if j not in robot.joint_names]
+        if unknown:
+            raise FrictionError(f"--joints: {unknown} are not joints of {robot_path} (it has {list(robot.joint_names)})")
+    if len(paths) > 1 and jobs != 1:
+        logs = parallel_map(_read_one, [(p, robot_path) for p in paths], jobs=jobs, progress="reading logs")
+    else:
+        logs = [read_log(p, robot=robot) for p in paths]
+    segments = read_segments_csv(segments_path) if segments_path else None
+    result = fit_friction(
+        logs, joints=joints, model=model, robust=robust, criterion=criterion, segments=segments,
+        gravity=robot_gravity(robot), settings=settings,
+        provenance={"robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)}}, jobs=jobs,
+    )
+    if joints is None:
+        outside = [j for j in result.joints if j not in robot.joint_names]
+        if outside:
+            raise FrictionError(f"{paths[0]}: swept joints {outside} are not joints of {robot_path}")
+    return result
+
+
+def _read_one(args):
+    from arcollide.logs import read_log
+    from arcollide.robot import load_robot
+
+    path, robot_path = args
+    return read_log(path, robot=load_robot(robot_path))
+

@@ -202,3 +202,23 @@ def save_joint_figures(analysis: JointAnalysis, directory: str | os.PathLike, dp
         for fig in figures.values():
             plt.close(fig)
     return paths
+
+
+def save_figures(analysis, directory: str | os.PathLike, jobs: int = 1) -> list[Path]:
+    """:func:`save_joint_figures` for every joint of a :class:`FrictionAnalysis`, in ``jobs`` processes.
+
+    Returns the paths written, joint by joint.
+    """
+    from arcollide._parallel import parallel_map
+
+    out: list[Path] = []
+    for paths in parallel_map(_save_one, [(a, directory) for a in analysis.joints.values()], jobs=jobs,
+                              progress="plots"):
+        out += paths
+    return out
+
+
+def _save_one(args):
+    analysis, directory = args
+    return save_joint_figures(analysis, directory)
+
