@@ -222,13 +222,17 @@ def reference_presliding(q, distance, s0=0.0, stuck=None, stuck_step=None):
     return s
 
 
-def test_presliding_state_matches_the_per_sample_loop():
-    rng = np.random.default_rng(3)
+def _three_joint_motion(rng):
+    """20 s at 1 kHz: reversals, standstill and encoder-like noise on three joints (rad),
+    and a presliding distance per joint (rad)."""
     t = np.arange(20_000) * 1e-3
-    # reversals, standstill and encoder-like noise, on three joints
     q = np.column_stack([0.3 * np.sin(2.0 * t), np.where(t < 10, 0.2 * np.sin(5 * t), 0.0),
                          0.05 * np.sin(0.7 * t) + 2e-5 * rng.standard_normal(t.size)])
-    distance = np.array([3e-4, 1e-4, 2e-3])
+    return t, q, np.array([3e-4, 1e-4, 2e-3])
+
+
+def test_presliding_state_matches_the_per_sample_loop():
+    _, q, distance = _three_joint_motion(np.random.default_rng(3))
     got = filters.presliding_state(q, distance, s0=0.25)
     want = reference_presliding(q, distance, s0=0.25)
     # the scan runs on cumulative travel: its rounding, ~eps x total travel / distance, is what is left
@@ -237,10 +241,7 @@ def test_presliding_state_matches_the_per_sample_loop():
 
 def test_presliding_state_with_stuck_runs_matches_the_per_sample_loop():
     rng = np.random.default_rng(4)
-    t = np.arange(20_000) * 1e-3
-    q = np.column_stack([0.3 * np.sin(2.0 * t), np.where(t < 10, 0.2 * np.sin(5 * t), 0.0),
-                         0.05 * np.sin(0.7 * t) + 2e-5 * rng.standard_normal(t.size)])
-    distance = np.array([3e-4, 1e-4, 2e-3])
+    t, q, distance = _three_joint_motion(rng)
     # stuck runs of random length, one starting at the first sample, one reaching the end
     stuck = np.zeros(q.shape, dtype=bool)
     for j in range(3):
