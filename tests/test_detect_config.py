@@ -63,6 +63,12 @@ def test_round_trip_of_stiction_settings(tmp_path):
      '[observer] presliding is missing; standstill "stiction" needs the presliding distance'),
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstandstill = "stiction"\npresliding = 2e-4\n'
      'stick_s = -1.0\n', "[observer] stick_s"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstick_s = 0.0\n',
+     "[observer] stick_s must be positive"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstick_s = { j1 = 0.03 }\n',
+     "[observer] stick_s must be a number"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nrate_filter_s = { j1 = 0.01 }\n',
+     "[observer] rate_filter_s must be a number"),
     ("not toml = = 1", "not a valid TOML file"),
     ("[observer]\ngain = 1.0\n", "[detector] kind is missing"),
 ])

@@ -125,6 +125,9 @@ def test_stiction_friction_balances_a_stuck_joint():
     span = np.array([np.ptp(q[max(0, k - 30):k + 1]) for k in range(t.size)])
     assert np.array_equal(st[30:], span[30:] < STICK_TRAVEL * distance)
     assert st.any() and not st.all()
+    # a window of one sample has no travel to judge by, one longer than the log is never full
+    assert not sticking(t, terms.q, d, 0.0004).any()
+    assert not sticking(t, terms.q, d, 1e9).any()
     assert not st[:30].any()
 
 

@@ -192,6 +192,8 @@ class DetectorConfig:
                 raise self._fail(name, f"must not be negative, got {v}")
 
     def _check_scalar(self, key: str, v: Any, positive: bool = False) -> None:
+        if isinstance(v, Mapping):  # a per-joint table where one number is meant
+            raise self._fail(key, f"must be a number, got {dict(v)!r}")
         self._check_per_joint(key, v, positive=positive)
 
     def validate(self) -> None:
@@ -210,7 +212,7 @@ class DetectorConfig:
         if self.uses_observer:
             self._check_per_joint("[observer] gain", self.gain)
         self._check_scalar("[observer] rate_filter_s", self.rate_filter_s)
-        self._check_scalar("[observer] stick_s", self.stick_s)
+        self._check_scalar("[observer] stick_s", self.stick_s, positive=True)
         if self.standstill not in STANDSTILL_MODES:
             raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
         if not (isinstance(self.deadband, str) and self.deadband == "auto"):

@@ -78,10 +78,13 @@ def _carry_scan(a: np.ndarray, b: np.ndarray, y0: np.ndarray) -> np.ndarray:
 
 
 def _block_length(h: np.ndarray, k_max: float) -> int:
-    # A strided sample of the steps is enough for a typical step length. A high quantile, not the
-    # median: on a travel clock (presliding) most steps are ~0 at standstill, and blocks sized on
-    # them overflow wherever the joint moves fast, falling back to the per-sample loop.
-    per_step = float(np.quantile(h[:: max(1, h.size // 4096)], 0.95)) * k_max if h.size else 0.0
+    # A strided sample of the steps is enough for a typical step length. A high quantile of the
+    # nonzero steps, not the median: on a travel clock (presliding) most steps are ~0 at
+    # standstill, and blocks sized on them overflow wherever the joint moves fast, falling back to
+    # the per-sample loop.
+    sample = h[:: max(1, h.size // 4096)]
+    sample = sample[sample > 0]
+    per_step = float(np.quantile(sample, 0.95)) * k_max if sample.size else 0.0
     if per_step <= 0.0:
         return _MAX_BLOCK
     return int(min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_SPAN / per_step)))

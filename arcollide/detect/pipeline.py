@@ -277,7 +277,8 @@ def sticking(t: np.ndarray, q: np.ndarray, distance: np.ndarray, stick_s: float,
     distance : ndarray, shape (n,)
         Presliding distance per joint, rad.
     stick_s : float
-        Window in s, >= 0 (in samples of the median step).
+        Window in s, > 0 (in samples of the median step; at least two
+        samples, or no sample is stuck).
     travel : float
         Fraction of the presliding distance.
 
@@ -290,12 +291,14 @@ def sticking(t: np.ndarray, q: np.ndarray, distance: np.ndarray, stick_s: float,
 
     n_rows = q.shape[0]
     dt = float(np.median(np.diff(t[: min(t.size, 100_000)]))) if t.size > 1 else 1.0
-    size = max(1, round(stick_s / dt) + 1)
+    size = round(stick_s / dt) + 1
+    if size < 2 or size > n_rows:  # a one-sample window has no travel; a window longer than the log is never full
+        return np.zeros(q.shape, dtype=bool)
     origin = (size - 1) // 2  # trailing window [k - size + 1, k]
     span = maximum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
     span -= minimum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
     out = span < travel * np.asarray(distance, dtype=np.float64)
-    out[: min(size - 1, n_rows)] = False  # the window reaches back before the log
+    out[: size - 1] = False  # the window reaches back before the log
     return out
 
 

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from arcollide.detect.config import PRESLIDING_MODES
 from arcollide.detect.pipeline import STICK_TRAVEL
 from arcollide.report import style
 
@@ -219,7 +220,7 @@ def detector_lines(config, names) -> list[str]:
         friction = f"rate filter T {config.rate_filter_s} s; standstill friction '{config.standstill}'"
         if config.standstill in ("deadband", "target"):
             friction += f", deadband {_per_joint_text(config.deadband, names)}"
-        elif config.presliding is not None:
+        elif config.standstill in PRESLIDING_MODES:
             friction += f", presliding distance [rad] {_per_joint_text(config.presliding, names)}"
         if config.standstill == "stiction":
             friction += (f"; stuck (friction takes up the applied torque) below {STICK_TRAVEL:g} x that "

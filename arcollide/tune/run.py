@@ -340,7 +340,7 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
     try:
         return estimate_presliding(pairs())
     except DetectError as exc:
-        raise TuneError(NO_QUIET_TIME if not any_quiet else f"standstill 'presliding': {exc}") from None
+        raise TuneError(NO_QUIET_TIME if not any_quiet else f"presliding distance estimate: {exc}") from None
 
 
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,

@@ -225,8 +225,8 @@ class SearchSpace:
 def _friction_settings(space: SearchSpace) -> list[tuple[str, float]]:
     """(standstill, deadband) pairs: the deadband matters only where it is used.
 
-    ``stiction`` uses only the automatic deadband: it tells a stuck joint
-    from a moving one, which is what "auto" (a few velocity steps) is for.
+    ``presliding`` and ``stiction`` use no deadband (``stiction`` tells a
+    stuck joint from its travel).
     """
     out = []
     for ss in space.standstill:
