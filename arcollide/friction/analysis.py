@@ -642,4 +642,3 @@ def _read_one(args):
 
     path, robot_path = args
     return read_log(path, robot=load_robot(robot_path))
-

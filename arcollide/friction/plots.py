@@ -221,4 +221,3 @@ def save_figures(analysis, directory: str | os.PathLike, jobs: int = 1) -> list[
 def _save_one(args):
     analysis, directory = args
     return save_joint_figures(analysis, directory)
-
