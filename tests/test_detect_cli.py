@@ -223,3 +223,22 @@ def test_log_without_target_and_labels_outside_log(setup, capsys, tmp_path):
     write_labels(outside, Labels(np.array([3.0]), np.array([DURATION + 5.0])))
     code, _, err = run_cli(["evaluate", outside, *common, "--detector", root / "rate.toml"], capsys)
     assert code == 2 and "falls outside the log" in err and "outside.labels.csv" in err
+
+
+def test_evaluate_reports_the_time_the_gate_is_closed(setup, tmp_path, capsys):
+    """A target 0.1 rad/s off the measured velocity for 1 s of 10 s: the velocity-error gate
+    (0.05 rad/s, hold 0.1 s, whole arm) is closed 1.1 s."""
+    root, _ = setup
+    model = load_robot(ROBOT)
+    log = _make_log(model, _friction(model.joint_names), seed=5)
+    off = (log.t >= 3.0) & (log.t < 4.0)
+    dq_ref = log.dq.copy()
+    dq_ref[off, 2] += 0.1
+    path = tmp_path / "offset.csv"
+    write_log(JointLog(t=log.t, q=log.q, dq=log.dq, tau=log.tau, joint_names=log.joint_names, dq_ref=dq_ref), path)
+    write_labels(path, Labels(np.zeros(0), np.zeros(0)))
+    code, out, _ = run_cli(["evaluate", path, "--robot", ROBOT, "--friction", root / "friction.toml",
+                            "--detector", root / "rate.toml", "--json"], capsys)
+    assert code == 0
+    tot = json.loads(out)["totals"]
+    assert tot["gated_fraction"] == pytest.approx(1.1 / (log.t[-1] - log.t[0]), rel=0.01)

@@ -121,3 +121,19 @@ def test_false_alarm_flags_follow_the_input_order():
     detected, _, false_alarm = match_events(np.array([5.0, 1.0]), np.array([0.9]), np.array([1.1]), 0.1)
     assert detected.tolist() == [True]
     assert false_alarm.tolist() == [True, False]
+
+
+
+def test_gated_time_is_the_mean_gate_mask_over_joints_times_duration():
+    empty = LabelTable(np.zeros(0), np.zeros(0))
+    arm = np.zeros(1001, dtype=bool)
+    arm[100:350] = True                                  # a quarter of a 10 s log
+    m = evaluate_log([], empty, 0.0, 10.0, suppressed=arm)
+    assert m.gated_s == pytest.approx(2.5, rel=1e-2) and m.gated_fraction == pytest.approx(0.25, rel=1e-2)
+    per_joint = np.zeros((1001, 4), dtype=bool)
+    per_joint[:, 0] = True                               # one joint of four, always
+    m2 = evaluate_log([], empty, 0.0, 10.0, suppressed=per_joint)
+    assert m2.gated_fraction == pytest.approx(0.25)
+    tot = total_metrics([m, m2])
+    assert tot.gated_fraction == pytest.approx((m.gated_s + 2.5) / 20.0)
+    assert evaluate_log([], empty, 0.0, 10.0).gated_s == 0.0 and "gated_fraction" in m.as_dict()

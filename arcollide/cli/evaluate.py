@@ -18,7 +18,8 @@ def _row(name: str, m) -> str:
     d = m.delay_ms()
     return (f"{name[:40]:<40} {m.collisions:>5} {m.detected:>5} {_fmt(m.recall, '.3f'):>7} "
             f"{m.false_alarms:>4} {m.free_motion_s / 60.0:>8.2f} {_fmt(m.false_alarms_per_hour, '.2f'):>7} "
-            f"{_fmt(d['median'], '.1f'):>7} {_fmt(d['p95'], '.1f'):>7} {_fmt(d['max'], '.1f'):>7}")
+            f"{_fmt(d['median'], '.1f'):>7} {_fmt(d['p95'], '.1f'):>7} {_fmt(d['max'], '.1f'):>7} "
+            f"{_fmt(None if m.gated_fraction is None else 100 * m.gated_fraction, '.1f'):>7}")
 
 @click.command("evaluate")
 @click.argument("logs", nargs=-1, required=True)
@@ -51,7 +52,7 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, mi
         click.echo(json.dumps(ev.as_dict(), indent=2, allow_nan=False, default=json_default))
     else:
         click.echo(f"{'log':<40} {'coll':>5} {'det':>5} {'recall':>7} {'FA':>4} {'free min':>8} "
-                   f"{'FA/h':>7} {'med ms':>7} {'p95 ms':>7} {'max ms':>7}")
+                   f"{'FA/h':>7} {'med ms':>7} {'p95 ms':>7} {'max ms':>7} {'gated %':>7}")
         for o in outcomes:
             if o.metrics is not None:
                 click.echo(_row(o.path.name, o.metrics))

@@ -151,6 +151,10 @@ class LogMetrics:
         extra label columns.
     duration_s : float
         Log duration in s.
+    gated_s : float
+        Time the gate suppresses the criteria it applies to, in s, averaged
+        over joints (a per-joint gate closing on one of six joints for 6 s
+        counts 1 s): how long the detector is partly blind.
     """
 
     collisions: int
@@ -160,6 +164,12 @@ class LogMetrics:
     delays_s: np.ndarray
     labels: list[dict[str, Any]] = field(default_factory=list)
     duration_s: float = 0.0
+    gated_s: float = 0.0
+
+    @property
+    def gated_fraction(self) -> float | None:
+        """gated_s / duration_s, None for an empty log."""
+        return self.gated_s / self.duration_s if self.duration_s > 0 else None
 
     @property
     def recall(self) -> float | None:
@@ -188,6 +198,7 @@ class LogMetrics:
             "free_motion_s": float(self.free_motion_s),
             "false_alarms_per_hour": self.false_alarms_per_hour,
             "delay_ms": self.delay_ms(),
+            "gated_fraction": self.gated_fraction,
         }
         if with_labels:
             out["labels"] = self.labels
@@ -250,6 +261,7 @@ def evaluate_log(
     t_last: float,
     tolerance: float = 0.1,
     events: Sequence[Mapping[str, Any]] | None = None,
+    suppressed: np.ndarray | None = None,
 ) -> LogMetrics:
     """Figures of one log from its event times and labels (rules: module docstring).
 
@@ -267,6 +279,9 @@ def evaluate_log(
         The events behind ``event_t`` (same order, event format); when given,
         each label row also says which criterion caught it (``signal``) and
         the isolation estimate of that event (``link_estimate``, 0-based).
+    suppressed : ndarray of bool, shape (N,) or (N, n), optional
+        The detector's gate mask on the log's samples (True = suppressed),
+        for :attr:`LogMetrics.gated_s`; taken as evenly spaced samples.
     """
     event_t = np.asarray(event_t, dtype=np.float64)
     detected, delay, fa, first_index = _match(event_t, labels.start, labels.end, tolerance)
@@ -282,6 +297,8 @@ def evaluate_log(
             row["link_estimate"] = first["link"] if first else None
         row.update(labels.extra[i] if i < len(labels.extra) else {})
         rows.append(row)
+    duration = float(t_last - t_first)
+    gated = float(np.mean(suppressed)) * duration if suppressed is not None and np.size(suppressed) else 0.0
     return LogMetrics(
         collisions=len(labels),
         detected=int(detected.sum()),
@@ -289,7 +306,8 @@ def evaluate_log(
         free_motion_s=float(max(free, 0.0)),
         delays_s=delay[detected],
         labels=rows,
-        duration_s=float(t_last - t_first),
+        duration_s=duration,
+        gated_s=gated,
     )
 
 
@@ -304,4 +322,5 @@ def total_metrics(per_log: Sequence[LogMetrics]) -> LogMetrics:
         delays_s=np.concatenate(delays) if delays else np.zeros(0),
         labels=[],
         duration_s=float(sum(m.duration_s for m in per_log)),
+        gated_s=float(sum(m.gated_s for m in per_log)),
     )

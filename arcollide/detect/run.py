@@ -80,7 +80,7 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     if table is not None:
         times = [e["t"] for e in result.events]
         outcome.metrics = evaluate_log(times, table, float(log.t[0]), float(log.t[-1]), tolerance,
-                                       events=result.events)
+                                       events=result.events, suppressed=result.signals.suppressed)
     return outcome
 
 

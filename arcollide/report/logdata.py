@@ -365,7 +365,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     rows: list[dict] | None = None
     if table is not None:
         times = np.array([e["t"] for e in events])
-        metrics = evaluate_log(times, table, float(t[0]), float(t[-1]), tolerance)
+        metrics = evaluate_log(times, table, float(t[0]), float(t[-1]), tolerance, suppressed=suppressed)
         rows = metrics.labels
         _, _, fa = match_events(times, table.start, table.end, tolerance)
         for e, f in zip(events, fa):

@@ -684,7 +684,8 @@ def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1)
     signals = compute_signals(tlog.terms, config)
     events = detect_events(signals, config)
     t = tlog.terms.t
-    metrics = evaluate_log([e["t"] for e in events], tlog.labels, float(t[0]), float(t[-1]), tolerance)
+    metrics = evaluate_log([e["t"] for e in events], tlog.labels, float(t[0]), float(t[-1]), tolerance,
+                           suppressed=signals.suppressed)
     for row, peak, phase, kind in zip(metrics.labels, tlog.peak_tau_ext, tlog.phase, tlog.kind):
         row["peak_tau_ext"] = None if not np.isfinite(peak) else float(peak)
         row["phase"] = phase

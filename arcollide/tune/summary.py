@@ -15,7 +15,8 @@ def _line(name: str, fig: dict | None) -> str:
     d = fig["delay_ms"]
     return (f"  {name:<22} recall {_f(fig['recall'], '.3f'):>5} ({fig['detected']}/{fig['collisions']})  "
             f"FA {fig['false_alarms']:>3} in {fig['free_motion_s'] / 60:.1f} min ({_f(fig['false_alarms_per_hour'], '.2f')}/h)  "
-            f"delay ms median {_f(d['median'], '.1f')} p95 {_f(d['p95'], '.1f')}")
+            f"delay ms median {_f(d['median'], '.1f')} p95 {_f(d['p95'], '.1f')}"
+            + (f"  gate closed {100 * fig['gated_fraction']:.0f} %" if fig.get("gated_fraction") else ""))
 
 
 def _bins(name: str, fig: dict | None) -> str:
