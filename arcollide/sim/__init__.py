@@ -11,6 +11,7 @@ Public API:
   :func:`make_sample_data`; truth files: :func:`write_truth`, :func:`read_truth`.
 """
 
+from arcollide.logs.phases import PHASES, motion_phases
 from arcollide.sim.collisions import Collision, contact_sites, schedule_collisions
 from arcollide.sim.datasets import (
     SimSettings,
@@ -39,7 +40,6 @@ from arcollide.sim.sets import (
     simulate_collisions,
     simulate_sweeps,
 )
-from arcollide.logs.phases import PHASES, motion_phases
 from arcollide.sim.trajectory import Reference, sample_moves
 
 __all__ = [

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from arcollide.errors import SimError
-from arcollide.robot.model import RobotModel
 from arcollide.logs.phases import PHASES
+from arcollide.robot.model import RobotModel
 
 KINDS = ("impact", "push")
 
