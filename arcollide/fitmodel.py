@@ -20,6 +20,7 @@ from arcollide import __version__
 from arcollide._fileio import sha256_file
 from arcollide._parallel import parallel_map
 from arcollide.detect.filters import presliding_state
+from arcollide.detect.pipeline import presliding_travel
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, IdentificationError
 from arcollide.friction import FrictionSet, load_friction
@@ -134,7 +135,7 @@ def _equations(args) -> WindowData:
     if presliding is None:
         tau_f = friction.torque(names, log.dq)
     else:
-        tau_f = friction.presliding_torque(names, log.dq, presliding_state(log.q, presliding))
+        tau_f = friction.presliding_torque(names, log.dq, presliding_state(presliding_travel(log.q), presliding))
     data = window_equations(model, log, tau_f, item.windows, window_s=window_s, regressor_step=regressor_step)
     if unloaded:
         # The arm without its payload: the same link and rotor parameters, no payload term.

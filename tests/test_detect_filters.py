@@ -272,3 +272,37 @@ def test_presliding_state_saturates_when_sliding_and_holds_at_standstill():
     assert s[back, 0] == pytest.approx(1.0 - 2.0 * (1.0 - math.exp(-1.0)), abs=1e-9)
     with pytest.raises(ValueError):
         filters.presliding_state(q, 0.0)
+
+
+def reference_play(x, w):
+    """Per-sample loop of the play operator: y_i = clip(y_i-1, x_i - w, x_i + w), y_0 = x_0."""
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for i in range(1, x.shape[0]):
+        y[i] = np.minimum(np.maximum(y[i - 1], x[i] - w), x[i] + w)
+    return y
+
+
+def test_play_matches_the_per_sample_loop():
+    rng = np.random.default_rng(5)
+    # random walks on 4 columns, 5001 rows (not a power of two), band 0 to wider than most steps
+    x = np.cumsum(rng.standard_normal((5001, 4)), axis=0) * 1e-3
+    w = np.array([0.0, 1e-4, 1e-3, 5e-3])
+    got = filters.play(x, w)
+    assert np.array_equal(got, reference_play(x, w))
+    assert np.array_equal(got[:, 0], x[:, 0])                # zero band: the input itself
+    assert np.array_equal(filters.play(x[:, 2], 1e-3), got[:, 2])   # 1-D in, 1-D out
+    with pytest.raises(ValueError):
+        filters.play(x, -1e-3)
+
+
+def test_play_holds_through_dither_and_passes_motion():
+    count = 5e-7
+    # forward 40 counts, then dithering between two adjacent counts, then back 40 counts
+    ramp = np.arange(41) * count
+    dither = ramp[-1] - count * (np.arange(200) % 2)
+    x = np.concatenate([ramp, dither, ramp[-1] - ramp])
+    y = filters.play(x, count)
+    assert np.all(y[41:241] == y[40])                        # the dither is not motion
+    assert np.max(np.abs(y - x)) <= count * (1 + 1e-9)       # real motion passes, at most a count late
+    assert y[-1] == pytest.approx(x[-1] + count)

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from arcollide.detect.pipeline import LogTerms, velocity_resolution
+from arcollide.detect import filters
+from arcollide.detect.pipeline import LogTerms, position_resolution, presliding_travel, velocity_resolution
 from arcollide.friction import FrictionSet, JointFriction
 
 
@@ -42,6 +43,32 @@ def test_velocity_resolution_quantum_and_noise():
     assert np.isclose(velocity_resolution(quantized)[0], 1e-3, rtol=0.2)
     noisy = 0.1 + 2e-3 * rng.standard_normal((20000, 1))
     assert np.isclose(velocity_resolution(noisy)[0], 2e-3, rtol=0.1)
+
+
+def test_position_resolution_is_one_encoder_count():
+    rng = np.random.default_rng(1)
+    count = 2.0 * np.pi / (2**17 * 100)
+    t = np.arange(60_000) * 1e-3
+    # moving, then resting with sub-count noise (toggling); creeping with noise
+    moving = np.where(t < 30, 0.5 * np.sin(0.2 * np.pi * t), 0.0) + 2e-7 * rng.standard_normal(t.size)
+    creep = 0.01 * np.sin(0.1 * t) + 1e-6 * rng.standard_normal(t.size)
+    q = np.round(np.column_stack([moving, creep]) / count) * count
+    assert np.allclose(position_resolution(q), count, rtol=1e-6)
+    assert position_resolution(np.zeros((100, 1)))[0] == 0.0   # never moves
+
+
+def test_encoder_dither_does_not_ratchet_presliding_friction():
+    """A joint at rest between two counts: the raw reading walks the state to 0, its travel does not."""
+    count = 5e-7
+    distance = 5e-5
+    forward = np.arange(1001) * count                     # 100 presliding distances forward
+    dither = forward[-1] - count * (np.arange(3000) % 2)   # then 1.5 s of toggling at 2 kHz
+    q = np.concatenate([forward, dither])[:, None]
+    raw = filters.presliding_state(q, distance)
+    held = filters.presliding_state(presliding_travel(q), distance)
+    assert raw[1000, 0] > 0.99 and held[1000, 0] > 0.99
+    assert raw[-1, 0] < 0.01                               # friction ratcheted away at rest
+    assert held[-1, 0] == pytest.approx(held[1000, 0])     # friction holds its direction
 
 
 def _stick_plant():

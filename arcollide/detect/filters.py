@@ -650,3 +650,48 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
         arc = np.concatenate(([0.0], np.cumsum(travel)))
         out[1:, j] = linear_recurrence(arc, 1.0 / distance[j], drive[:, None], s0[j])[:, 0]
     return out
+
+
+def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
+    """Play (backlash) operator: ``y_i = clip(y_i-1, x_i - w, x_i + w)``, ``y_0 = x_0``.
+
+    The output follows the input only once it has moved more than ``w``
+    away, so a position that dithers between adjacent encoder counts at
+    standstill reads as standing still, while any motion beyond the band
+    passes through, lagging by at most ``w``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, n) or (N,)
+        Input, unit U (e.g. joint position in rad).
+    half_width : float or ndarray, shape (n,)
+        Half-width ``w`` of the band per column, U, >= 0 (0 passes ``x`` through).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        U.
+
+    Notes
+    -----
+    Each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
+    clamps is again a clamp, ``clip(clip(y, l1, h1), l2, h2) = clip(y,
+    clip(l1, l2, h2), clip(h1, l2, h2))``, so the steps are composed by a
+    prefix scan in ``log2 N`` vectorized passes instead of a loop over samples.
+    """
+    x2, was_1d = _as_2d(x)
+    w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))
+    if not np.all(np.isfinite(w) & (w >= 0)):
+        raise ValueError(f"play half-width must be finite and >= 0, got {w}")
+    lo = x2 - w
+    hi = x2 + w
+    shift = 1
+    while shift < x2.shape[0]:
+        # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
+        lo_new = np.clip(lo[:-shift], lo[shift:], hi[shift:])
+        hi_new = np.clip(hi[:-shift], lo[shift:], hi[shift:])
+        lo[shift:] = lo_new
+        hi[shift:] = hi_new
+        shift *= 2
+    y = np.clip(x2[:1], lo, hi)
+    return y[:, 0] if was_1d else y

@@ -80,6 +80,50 @@ def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarra
     return out
 
 
+def position_resolution(q: np.ndarray, max_samples: int = 200_000) -> np.ndarray:
+    """Position resolution per joint in rad: the encoder step seen in the log.
+
+    The 0.1th percentile of the nonzero sample-to-sample position changes:
+    at standstill and creep a quantized position moves by single counts (2-5
+    % of the steps of a log of ordinary motion), so that is one count, and a
+    few odd smaller steps do not decide it; steps below 1e-12 rad (float
+    rounding) do not count.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n)
+        Joint position in rad.
+    max_samples : int
+        Only the first samples are looked at.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        rad; 0 for a joint that never moves.
+    """
+    steps = np.abs(np.diff(np.asarray(q[:max_samples], dtype=np.float64), axis=0))
+    out = np.zeros(steps.shape[1])
+    for j in range(steps.shape[1]):
+        moved = steps[:, j][steps[:, j] > 1e-12]
+        out[j] = float(np.percentile(moved, 0.1, method="lower")) if moved.size else 0.0
+    return out
+
+
+def presliding_travel(q: np.ndarray) -> np.ndarray:
+    """Joint position as presliding friction sees it (rad, (N, n)): dither of one count removed.
+
+    A joint resting between two encoder counts reads as toggling between
+    them. Taken as travel, every toggle would move the presliding state, and
+    since a step against the state's sign moves it more than a step with it
+    (``ds/dx = (sign(dx) - s) / distance``), the toggling ratchets a resting
+    joint's friction toward zero: on the wrist (0.05 mrad presliding
+    distance, 0.5 urad per count) from 0.7 to 0.15 N m in 1.5 s. The play
+    operator (:func:`arcollide.detect.filters.play`) with a half-width of one
+    count passes real motion (one count late) and holds through the dither.
+    """
+    return filters.play(q, position_resolution(q))
+
+
 @dataclass(eq=False)
 class LogTerms:
     """Everything a detector needs from one log, computed once.
@@ -144,6 +188,12 @@ class LogTerms:
             self._cache["target_acc"] = gates.target_acceleration(self.t, self.require_target("target acceleration"))
         return self._cache["target_acc"]
 
+    def presliding_travel(self) -> np.ndarray:
+        """See :func:`presliding_travel`; cached, rad (N, n)."""
+        if "travel" not in self._cache:
+            self._cache["travel"] = presliding_travel(self.q)
+        return self._cache["travel"]
+
     def velocity_resolution(self) -> np.ndarray:
         """See :func:`velocity_resolution`; cached, rad/s (n,)."""
         if "vres" not in self._cache:
@@ -198,7 +248,7 @@ class LogTerms:
         elif mode == "presliding":
             if presliding is None:
                 raise ValueError("presliding distance needed for standstill mode presliding")
-            state = filters.presliding_state(self.q, presliding)
+            state = filters.presliding_state(self.presliding_travel(), presliding)
             out = self.friction.presliding_torque(names, self.dq, state)
         elif mode == "stiction":
             if presliding is None:
@@ -212,7 +262,7 @@ class LogTerms:
             balance = filters.first_order_lowpass(self.t, balance, STICK_BALANCE_FILTER_S)
             step = np.zeros_like(balance)
             step[1:] = np.diff(balance, axis=0) / np.where(level > 0, level, np.inf)
-            state = filters.presliding_state(self.q, presliding, stuck=stuck, stuck_step=step)
+            state = filters.presliding_state(self.presliding_travel(), presliding, stuck=stuck, stuck_step=step)
             out = self.friction.presliding_torque(names, self.dq, np.clip(state, -1.0, 1.0))
         else:
             if deadband is None:

@@ -85,7 +85,7 @@ def _sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndar
     total = np.zeros(n)
     gains = np.full(n, CRITERION_GAIN)
     for terms, quiet in items:
-        state = filters.presliding_state(terms.q, distance)
+        state = filters.presliding_state(terms.presliding_travel(), distance)
         # Not through terms.friction_torque: its cache would keep one array per trial distance.
         tau_f = terms.friction.presliding_torque(list(terms.joint_names), terms.dq, state)
         u = filters.observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
