@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from arcollide.detect import filters
-from arcollide.detect.pipeline import LogTerms, position_resolution, presliding_travel, velocity_resolution
+from arcollide.detect.pipeline import (
+    LogTerms,
+    position_resolution,
+    presliding_travel,
+    velocity_resolution,
+)
 from arcollide.friction import FrictionSet, JointFriction
 
 
