@@ -59,7 +59,14 @@ def test_position_resolution_is_one_encoder_count():
     creep = 0.01 * np.sin(0.1 * t) + 1e-6 * rng.standard_normal(t.size)
     q = np.round(np.column_stack([moving, creep]) / count) * count
     assert np.allclose(position_resolution(q), count, rtol=1e-6)
+    assert np.allclose(position_resolution(q[:, 0]), count, rtol=1e-6)   # one joint, 1-D
     assert position_resolution(np.zeros((100, 1)))[0] == 0.0   # never moves
+    # only ever moving fast (0.5-1.5 rad/s, no rest): the smallest steps are ~1000 counts and
+    # the others no whole multiples of them, so no count is claimed (a play that wide would
+    # swallow real motion); nor for unquantized noisy positions
+    fast = np.round((t + 0.5 * np.sin(t)) / count) * count
+    assert position_resolution(fast)[0] == 0.0
+    assert position_resolution(np.cumsum(1e-6 * rng.standard_normal(5000)))[0] == 0.0
 
 
 def test_encoder_dither_does_not_ratchet_presliding_friction():

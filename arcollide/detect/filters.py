@@ -672,12 +672,18 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
     ndarray, same shape as ``x``
         U.
 
+    Raises
+    ------
+    ValueError
+        A half-width that is negative, not finite or not one per column.
+
     Notes
     -----
     Each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
     clamps is again a clamp, ``clip(clip(y, l1, h1), l2, h2) = clip(y,
     clip(l1, l2, h2), clip(h1, l2, h2))``, so the steps are composed by a
-    prefix scan in ``log2 N`` vectorized passes instead of a loop over samples.
+    prefix scan in ``log2 N`` vectorized passes instead of a loop over samples
+    (temporaries: about four times the input's size).
     """
     x2, was_1d = _as_2d(x)
     w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))

@@ -80,46 +80,76 @@ def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarra
     return out
 
 
-def position_resolution(q: np.ndarray, max_samples: int = 200_000) -> np.ndarray:
-    """Position resolution per joint in rad: the encoder step seen in the log.
+QUANTUM_PERCENTILE = 0.1
+"""Percentile of the nonzero position steps taken for the encoder count, %."""
+QUANTUM_MULTIPLES = 0.9
+"""Share of the nonzero steps that must be whole multiples of that value (within 0.1) for it to be a count."""
 
-    The 0.1th percentile of the nonzero sample-to-sample position changes:
-    at standstill and creep a quantized position moves by single counts (2-5
-    % of the steps of a log of ordinary motion), so that is one count, and a
-    few odd smaller steps do not decide it; steps below 1e-12 rad (float
-    rounding) do not count.
+
+def position_resolution(q: np.ndarray) -> np.ndarray:
+    """Encoder step per joint in rad, as seen in the log; 0 where the log shows none.
+
+    At standstill and creep a quantized position moves by single counts (1-20
+    % of the nonzero steps on the simulated arm's logs), so the count is
+    taken as the 0.1th percentile of the nonzero sample-to-sample changes,
+    and kept only if 90 % of all changes are whole multiples of it. A log
+    that only ever moves fast has no single-count steps: its smallest steps
+    are many counts, the other steps are no whole multiples of those, and 0
+    is returned rather than a multiple of the count (a play that wide would
+    swallow real motion). Unquantized (noisy) positions give 0 the same way.
+    Changes below 1e-12 rad (float rounding) are not steps.
 
     Parameters
     ----------
-    q : ndarray, shape (N, n)
+    q : ndarray, shape (N, n) or (N,)
         Joint position in rad.
-    max_samples : int
-        Only the first samples are looked at.
 
     Returns
     -------
     ndarray, shape (n,)
-        rad; 0 for a joint that never moves.
+        rad; 0 for a joint that never moves, a log of fewer than 2 samples, or
+        steps that are no whole multiples of the smallest.
     """
-    steps = np.abs(np.diff(np.asarray(q[:max_samples], dtype=np.float64), axis=0))
-    out = np.zeros(steps.shape[1])
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 1:
+        q = q[:, None]
+    out = np.zeros(q.shape[1])
+    if q.shape[0] < 2:
+        return out
+    steps = np.abs(np.diff(q, axis=0))
     for j in range(steps.shape[1]):
         moved = steps[:, j][steps[:, j] > 1e-12]
-        out[j] = float(np.percentile(moved, 0.1, method="lower")) if moved.size else 0.0
+        if not moved.size:
+            continue
+        quantum = float(np.percentile(moved, QUANTUM_PERCENTILE, method="lower"))
+        ratio = moved / quantum
+        if np.mean(np.abs(ratio - np.round(ratio)) <= 0.1) >= QUANTUM_MULTIPLES:
+            out[j] = quantum
     return out
 
 
 def presliding_travel(q: np.ndarray) -> np.ndarray:
-    """Joint position as presliding friction sees it (rad, (N, n)): dither of one count removed.
+    """Joint position as presliding friction sees it: encoder dither removed.
 
     A joint resting between two encoder counts reads as toggling between
     them. Taken as travel, every toggle would move the presliding state, and
     since a step against the state's sign moves it more than a step with it
     (``ds/dx = (sign(dx) - s) / distance``), the toggling ratchets a resting
-    joint's friction toward zero: on the wrist (0.05 mrad presliding
-    distance, 0.5 urad per count) from 0.7 to 0.15 N m in 1.5 s. The play
-    operator (:func:`arcollide.detect.filters.play`) with a half-width of one
-    count passes real motion (one count late) and holds through the dither.
+    joint's friction toward zero: on the simulated wrist (presliding distance
+    about 0.05 mrad, 0.5 urad per count) from 0.7 to 0.15 N m in 1.5 s. The
+    play operator (:func:`arcollide.detect.filters.play`) with a half-width
+    of one count (:func:`position_resolution`) holds through toggling that
+    spans up to two counts and passes real motion, at most a count late.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n)
+        Joint position in rad.
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        rad.
     """
     return filters.play(q, position_resolution(q))
 
@@ -217,7 +247,8 @@ class LogTerms:
             deadband line.
             ``presliding``: the friction model's level times a presliding
             state driven by the joint's displacement
-            (:func:`arcollide.detect.filters.presliding_state`): smooth
+            (:func:`arcollide.detect.filters.presliding_state` of
+            :func:`presliding_travel`, encoder dither removed): smooth
             through reversals, holding the last direction's friction at
             standstill.
             ``stiction``: ``presliding``, except where the joint sticks
