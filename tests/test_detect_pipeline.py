@@ -74,7 +74,7 @@ def test_encoder_dither_does_not_ratchet_presliding_friction():
     count = 5e-7
     distance = 5e-5
     forward = np.arange(1001) * count                     # 100 presliding distances forward
-    dither = forward[-1] - count * (np.arange(3000) % 2)   # then 1.5 s of toggling at 2 kHz
+    dither = forward[-1] - count * (np.arange(3000) % 2)   # then 3000 samples toggling between two counts
     q = np.concatenate([forward, dither])[:, None]
     raw = filters.presliding_state(q, distance)
     held = filters.presliding_state(presliding_travel(q), distance)
