@@ -8,13 +8,9 @@ import numpy as np
 import pytest
 
 from arcollide.detect import filters
-from arcollide.detect.pipeline import (
-    LogTerms,
-    position_resolution,
-    presliding_travel,
-    velocity_resolution,
-)
+from arcollide.detect.pipeline import LogTerms, presliding_travel, velocity_resolution
 from arcollide.friction import FrictionSet, JointFriction
+from arcollide.logs.resolution import position_resolution
 
 
 def _terms(dq, dq_ref):

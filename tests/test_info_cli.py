@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import shutil
@@ -199,3 +200,22 @@ def test_info_table_and_json(tmp_path, capsys):
     mcap_info = logs[1]
     assert {t["topic"]: t["messages"] for t in mcap_info["topics"]} == {"/joint_states": 990,
                                                                       "/joint_commands": 990}
+
+
+def test_info_reports_the_encoder_step(tmp_path, capsys):
+    """Quantized positions: info names the count per joint; random (unquantized) ones: none."""
+    log = make_log(n=2000)
+    count = 2.0 * np.pi / (2**17 * 100)
+    creep = np.cumsum(np.random.default_rng(2).standard_normal(log.q.shape) * 0.7 * count, axis=0)
+    q = np.round(creep / count) * count
+    q[:, 5] = log.q[:, 5]                                # one joint left unquantized
+    path = write_log(dataclasses.replace(log, q=q), tmp_path / "enc.mcap")
+    code, out, err = run(["info", path, "--json"], capsys)
+    assert code == 0, err
+    steps = json.loads(out)["logs"][0]["position_step_rad"]
+    assert list(steps) == list(AR10_NAMES)
+    assert all(steps[n] == pytest.approx(count, rel=1e-6) for n in AR10_NAMES[:5])
+    assert steps[AR10_NAMES[5]] == 0.0
+    code, out, err = run(["info", path], capsys)
+    assert code == 0, err
+    assert f"{AR10_NAMES[0]} 0.479 urad" in out and f"{AR10_NAMES[5]} -" in out and "Encoder:" in out

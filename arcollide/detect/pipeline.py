@@ -34,6 +34,7 @@ from arcollide.detect.events import (
     isolate_links,
 )
 from arcollide.errors import DetectError
+from arcollide.logs.resolution import position_resolution
 
 
 def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
@@ -77,54 +78,6 @@ def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarra
         if col.size > 2:
             noise = 1.4826 * float(np.median(np.abs(np.diff(col, n=2)))) / np.sqrt(6.0)
         out[j] = max(quantum, noise)
-    return out
-
-
-QUANTUM_PERCENTILE = 0.1
-"""Percentile of the nonzero position steps taken for the encoder count, %."""
-QUANTUM_MULTIPLES = 0.9
-"""Share of the nonzero steps that must be whole multiples of that value (within 0.1) for it to be a count."""
-
-
-def position_resolution(q: np.ndarray) -> np.ndarray:
-    """Encoder step per joint in rad, as seen in the log; 0 where the log shows none.
-
-    At standstill and creep a quantized position moves by single counts (1-20
-    % of the nonzero steps on the simulated arm's logs), so the count is
-    taken as the 0.1th percentile of the nonzero sample-to-sample changes,
-    and kept only if 90 % of all changes are whole multiples of it. A log
-    that only ever moves fast has no single-count steps: its smallest steps
-    are many counts, the other steps are no whole multiples of those, and 0
-    is returned rather than a multiple of the count (a play that wide would
-    swallow real motion). Unquantized (noisy) positions give 0 the same way.
-    Changes below 1e-12 rad (float rounding) are not steps.
-
-    Parameters
-    ----------
-    q : ndarray, shape (N, n) or (N,)
-        Joint position in rad.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        rad; 0 for a joint that never moves, a log of fewer than 2 samples, or
-        steps that are no whole multiples of the smallest.
-    """
-    q = np.asarray(q, dtype=np.float64)
-    if q.ndim == 1:
-        q = q[:, None]
-    out = np.zeros(q.shape[1])
-    if q.shape[0] < 2:
-        return out
-    steps = np.abs(np.diff(q, axis=0))
-    for j in range(steps.shape[1]):
-        moved = steps[:, j][steps[:, j] > 1e-12]
-        if not moved.size:
-            continue
-        quantum = float(np.percentile(moved, QUANTUM_PERCENTILE, method="lower"))
-        ratio = moved / quantum
-        if np.mean(np.abs(ratio - np.round(ratio)) <= 0.1) >= QUANTUM_MULTIPLES:
-            out[j] = quantum
     return out
 
 

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from arcollide.logs.readwrite import read_log
+from arcollide.logs.resolution import position_resolution
 
 # A step longer than this many median steps counts as a gap (dropped samples).
 GAP_FACTOR = 1.5
@@ -68,7 +69,9 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
         -> model joint and column, when ``robot``), ``samples``,
         ``start_s``/``end_s``/``duration_s``, the :func:`timing` figures,
         ``duplicate_stamps``, ``target`` (topic, type, velocity, position,
-        alignment), ``velocity_source``, ``effort_source``.
+        alignment), ``velocity_source``, ``effort_source``,
+        ``position_step_rad`` (joint -> encoder count seen in the log, rad; 0
+        when none shows, see :func:`arcollide.logs.resolution.position_resolution`).
 
     Raises
     ------
@@ -122,6 +125,8 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
     if "velocity_filter" in meta:
         info["velocity_filter"] = meta["velocity_filter"]
     info["effort_source"] = meta.get("effort_source", "torque")
+    # the dither presliding friction ignores (arcollide.detect.pipeline.presliding_travel)
+    info["position_step_rad"] = dict(zip(log.joint_names, position_resolution(log.q).tolist()))
     return info
 
 
@@ -182,5 +187,9 @@ def format_info(info: dict[str, Any]) -> str:
         vel += f" ({info['velocity_filter']})"
     rows.append(("Velocity", vel))
     rows.append(("Effort", info["effort_source"]))
+    steps = info.get("position_step_rad") or {}
+    if steps:
+        rows.append(("Encoder", ", ".join(f"{j} {v * 1e6:.3g} urad" if v > 0 else f"{j} -"
+                                          for j, v in steps.items()) + "  (one count; -: none seen)"))
     width = max(len(k) for k, _ in rows) + 1
     return "\n".join(f"{(k + ':') if k else '':<{width}} {v}" for k, v in rows)
