@@ -34,6 +34,11 @@ def test_round_trip_keeps_every_setting(tmp_path):
         assert getattr(back, key) == getattr(cfg, key), key
     assert back.gate == cfg.gate
     assert back.per_joint("[observer] gain", back.gain, ("j2", "j1")).tolist() == [60.0, 40.0]
+    assert "closed_factor" not in path.read_text()  # a hard gate's file is as before
+    soft = DetectorConfig(kind="rate", thresholds={"rate": 2.0},
+                          gate=GateSettings(kind="velocity_error", threshold=0.02, hold_s=0.1,
+                                            closed_factor={"j1": 4.0, "j2": 1.0}))
+    assert load_detector(write_detector(tmp_path / "s.toml", soft)).gate.closed_factor == {"j1": 4.0, "j2": 1.0}
 
 
 def test_round_trip_of_stiction_settings(tmp_path):
@@ -69,6 +74,12 @@ def test_round_trip_of_stiction_settings(tmp_path):
      "[observer] stick_s must be a number"),
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nrate_filter_s = { j1 = 0.01 }\n',
      "[observer] rate_filter_s must be a number"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\nclosed_factor = 0.5\n',
+     "[gate] closed_factor must be a number >= 1 or inf"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\nclosed_factor = "big"\n',
+     "[gate] closed_factor must be a number >= 1 or inf"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\nkind = "velocity_error"\n'
+     'closed_factor = { j1 = 2.0, j2 = 0.9 }\n', "[gate] closed_factor.j2 must be a number >= 1 or inf"),
     ("not toml = = 1", "not a valid TOML file"),
     ("[observer]\ngain = 1.0\n", "[detector] kind is missing"),
 ])

@@ -105,6 +105,12 @@ def test_criteria_gate_and_event_description():
     assert events == [{"t": t[51], "joints": ["b"], "signal": "rate", "peak": 5.0, "link": 1, "t_end": t[59]}]
     # without a per-joint scale: relative to the largest change of that event
     assert isolate_links(residual, spans, spans.end + 30, fraction=0.5) == [1]
+    # a soft gate (closed factor 5) raises the threshold to 5 instead of hiding the 9 at 120
+    soft = [Criterion("rate", rate, np.full(3, 1.0), gate, closed_factor=5.0), crit[1]]
+    spans = find_events(t, alarm_mask(soft), debounce=2, refractory_s=0.01)
+    assert spans.fire.tolist() == [51, 121]
+    tenfold = [Criterion("rate", rate, np.full(3, 1.0), gate, closed_factor=10.0), crit[1]]
+    assert find_events(t, alarm_mask(tenfold), debounce=2, refractory_s=0.01).fire.tolist() == [51]
 
 
 def test_gates_across_chunk_boundaries():
@@ -132,3 +138,6 @@ def test_exceedance_equals_alarm_and_scales_with_margin():
     assert np.array_equal(z > 1.0, alarm_mask(crit))
     scaled = [Criterion(c.name, c.signal, c.threshold * 1.3, c.suppressed) for c in crit]
     assert np.array_equal(z > 1.3, alarm_mask(scaled))
+    soft = [Criterion(c.name, c.signal, c.threshold, c.suppressed, closed_factor=2.0) for c in crit]
+    assert np.array_equal(exceedance(soft) > 1.0, alarm_mask(soft))
+    assert np.all(exceedance(soft) >= z)  # closed samples count again, against doubled thresholds

@@ -44,6 +44,7 @@ for every joint)::
     hold_s = 0.2                 # after the condition ends [s]
     per_joint = false            # gate each joint on its own condition
     applies_to = ["rate"]        # criteria the gate suppresses
+    closed_factor = inf          # while closed, thresholds x this (inf: suppressed)
 
     [provenance]                 # free-form: toolkit_version, created, inputs
     [training]                   # optional metrics recorded by tune
@@ -114,6 +115,12 @@ class GateSettings:
         Gate each joint separately instead of the whole arm.
     applies_to : tuple of str
         Criteria suppressed by the gate.
+    closed_factor : float or dict
+        While the gate is closed, the thresholds of the criteria it applies
+        to are this many times higher, >= 1 (common or per joint); ``inf``
+        (the default) suppresses them (a hard gate). A finite factor (a soft
+        gate) keeps a collision far larger than anything a start or stop
+        shows from hiding in the gate.
     """
 
     kind: str = "none"
@@ -123,6 +130,7 @@ class GateSettings:
     hold_s: float = 0.0
     per_joint: bool = False
     applies_to: tuple[str, ...] = ("rate",)
+    closed_factor: PerJoint = float("inf")
 
     @property
     def needs_target(self) -> bool:
@@ -241,6 +249,10 @@ class DetectorConfig:
         if g.kind == "target":
             self._check_per_joint("[gate] accel_threshold", g.accel_threshold, allow_inf=True)
         self._check_scalar("[gate] hold_s", g.hold_s)
+        for joint, cf in (g.closed_factor.items() if isinstance(g.closed_factor, Mapping) else [(None, g.closed_factor)]):
+            if isinstance(cf, bool) or not isinstance(cf, (int, float, np.integer, np.floating)) or not cf >= 1:
+                key = "[gate] closed_factor" + ("" if joint is None else f".{joint}")
+                raise self._fail(key, f"must be a number >= 1 or inf, got {cf!r}")
         for name in g.applies_to:
             if name not in CRITERIA:
                 raise self._fail("[gate] applies_to", f"names {name!r}, not a criterion (expected {', '.join(CRITERIA)})")
@@ -270,6 +282,8 @@ class DetectorConfig:
             items.append(("[gate] threshold", self.gate.threshold))
         if self.gate.kind == "target":
             items.append(("[gate] accel_threshold", self.gate.accel_threshold))
+        if self.gate.kind != "none" and isinstance(self.gate.closed_factor, Mapping):
+            items.append(("[gate] closed_factor", self.gate.closed_factor))
         return items
 
     def named_joints(self) -> list[str]:
@@ -386,6 +400,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             hold_s=get(gate, "hold_s", 0.0),
             per_joint=bool(get(gate, "per_joint", False)),
             applies_to=tuple(str(a) for a in applies),
+            closed_factor=_per_joint_from_doc(get(gate, "closed_factor", float("inf"))),
         )
         return DetectorConfig(
             kind=det["kind"],
@@ -435,6 +450,9 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
     """The TOML document of ``config`` (module docstring layout)."""
     g = config.gate
     gate: dict[str, Any] = {"kind": g.kind, "hold_s": g.hold_s, "per_joint": g.per_joint, "applies_to": list(g.applies_to)}
+    cf = g.closed_factor
+    if np.any(np.isfinite(list(cf.values()) if isinstance(cf, Mapping) else cf)):
+        gate["closed_factor"] = dict(cf) if isinstance(cf, Mapping) else float(cf)
     if g.kind == "velocity_error":
         gate["threshold"] = g.threshold
     if g.kind == "target":

@@ -84,13 +84,28 @@ class Criterion:
     threshold : ndarray (n,) or (N, n), or ThresholdSeries
         Positive threshold in the signal's unit (time-varying when 2-D).
     suppressed : ndarray of bool, shape (N,) or (N, n), optional
-        Gate mask; ``True`` samples never count as over threshold.
+        Gate mask (``True`` = gate closed).
+    closed_factor : float or ndarray, shape (n,)
+        Threshold factor where the gate is closed, >= 1 (per joint);
+        ``inf``: closed samples never count as over threshold.
     """
 
     name: str
     signal: np.ndarray
     threshold: np.ndarray | ThresholdSeries
     suppressed: np.ndarray | None = None
+    closed_factor: float | np.ndarray = float("inf")
+
+    def closed_scale(self, sl: slice, shape: tuple[int, int]) -> np.ndarray | None:
+        """Divisor of ``|signal| / threshold`` on the samples ``sl``: the factor where closed, 1 elsewhere.
+
+        None without a gate. With ``inf`` the quotient is 0 where closed.
+        """
+        if self.suppressed is None:
+            return None
+        sup = self.suppressed[sl]
+        sup = sup if sup.ndim == 2 else sup[:, None]
+        return np.broadcast_to(np.where(sup, self.closed_factor, 1.0), shape)
 
     def over(self, sl: slice = slice(None), threshold_block: np.ndarray | None = None) -> np.ndarray:
         """(rows, n) bool for the samples ``sl``: ``|signal| > threshold`` and not suppressed.
@@ -103,11 +118,13 @@ class Criterion:
             thr = threshold_block[: sig.shape[0]]
         else:
             thr = threshold_rows(self.threshold, sl)
-        over = sig > thr
-        if self.suppressed is not None:
-            sup = self.suppressed[sl]
-            over &= ~(sup if sup.ndim == 2 else sup[:, None])
-        return over
+        if self.suppressed is None:
+            return sig > thr
+        sup = self.suppressed[sl]
+        sup = sup if sup.ndim == 2 else sup[:, None]
+        if np.all(np.isinf(self.closed_factor)):
+            return (sig > thr) & ~sup
+        return sig > thr * np.where(sup, self.closed_factor, 1.0)
 
 
 @dataclass(frozen=True)
@@ -194,7 +211,8 @@ def _constant_block(c: Criterion, n_rows: int) -> np.ndarray | None:
 
 
 def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
-    """(N,) largest ``|signal| / threshold`` over joints and criteria; 0 where gated.
+    """(N,) largest ``|signal| / threshold`` over joints and criteria (threshold x the
+    closed factor where the gate is closed: 0 there for a hard gate).
 
     ``exceedance(c) > 1`` is :func:`alarm_mask` ``(c)``, and ``> m`` is the alarm
     with every threshold multiplied by ``m``: tuning can scan safety margins
@@ -207,9 +225,9 @@ def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
         part = out[sl]
         for c in criteria:
             ratio = np.abs(c.signal[sl]) / threshold_rows(c.threshold, sl)
-            if c.suppressed is not None:
-                sup = c.suppressed[sl]
-                ratio[sup if sup.ndim == 2 else np.broadcast_to(sup[:, None], ratio.shape)] = 0.0
+            scale = c.closed_scale(sl, ratio.shape)
+            if scale is not None:
+                ratio = ratio / scale
             np.maximum(part, max_columns(ratio), out=part)
     return out
 
