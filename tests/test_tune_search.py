@@ -23,6 +23,7 @@ from arcollide.tune.search import (
     _block_max_rows,
     _block_split,
     _runmin_rows,
+    closed_key,
     label_peaks,
     prune_unreached,
 )
@@ -48,9 +49,10 @@ def _stats(signal, starts, ends, t, tolerance=0.1, gate=None, lead=5):
     return st, cand
 
 
+@pytest.mark.parametrize("closed_factor", [np.inf, 1.5])
 @pytest.mark.parametrize("per_joint", [False, True])
 @pytest.mark.parametrize("debounce", [1, 3, 5])
-def test_window_detection_matches_detect_event_rules(debounce, per_joint):
+def test_window_detection_matches_detect_event_rules(debounce, per_joint, closed_factor):
     rng = np.random.default_rng(debounce)
     t = np.cumsum(rng.uniform(0.0009, 0.0011, 20_000))
     sig = rng.normal(0.0, 0.2, (t.size, 3))
@@ -65,11 +67,17 @@ def test_window_detection_matches_detect_event_rules(debounce, per_joint):
     if per_joint:  # the same on joint 1, where the collision shows; joint 0 gated elsewhere
         gate = np.column_stack([(t > 11.0) & (t < 11.01), gate, np.zeros(t.size, bool)])
     st, cand = _stats(sig, starts, ends, t, gate=gate)
-    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, cand.gate, debounce, 0.0, 1.2)
+    soft = bool(np.isfinite(closed_factor))
+    choice = GateChoice(cand.gate.kind, cand.gate.threshold, cand.gate.hold_s, cand.gate.per_joint, soft)
+    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, choice, debounce, 0.0, 1.2)
     thr = {"residual": np.array([3.5, 1.8, 3.5])}
+    if soft:  # closed thresholds closed_factor times the open ones
+        thr[closed_key("residual")] = thr["residual"] * closed_factor
     detected, delay, peak = window_detection(st, cand, thr)
-    # reference: detect's own run rules on the whole log, events matched to windows
-    alarm = ((np.abs(sig) > thr["residual"]) & ~(gate if per_joint else gate[:, None])).any(axis=1)
+    # reference: detect's own run rules on the whole log, events matched to windows; where the
+    # gate is closed the thresholds are closed_factor times higher (inf: suppressed)
+    closed = gate if per_joint else gate[:, None]
+    alarm = (np.abs(sig) > thr["residual"] * np.where(closed, closed_factor, 1.0)).any(axis=1)
     spans = find_events(t, alarm, debounce, refractory_s=0.0)
     ev = t[spans.fire]
     for k, (s, e) in enumerate(zip(starts, ends)):
@@ -81,9 +89,10 @@ def test_window_detection_matches_detect_event_rules(debounce, per_joint):
     assert peak[3] < 1.0 < peak[0]
 
 
+@pytest.mark.parametrize("closed_factor", [np.inf, 2.0])
 @pytest.mark.parametrize("per_joint", [False, True])
 @pytest.mark.parametrize("debounce", [1, 3])
-def test_label_peaks_match_a_per_sample_loop(debounce, per_joint):
+def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor):
     rng = np.random.default_rng(10 + debounce)
     t = np.arange(8000) * 1e-3
     sig = rng.normal(0.0, 1.0, (t.size, 2))
@@ -93,10 +102,13 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint):
     if per_joint:
         gate = np.column_stack([gate, (t > 1.1) & (t < 1.2)])
     st, cand = _stats(sig, starts, ends, t, gate=gate)
-    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, cand.gate, debounce, 0.0, 1.2)
-    got = label_peaks(st, 0, cand)["residual"]
+    soft = bool(np.isfinite(closed_factor))
+    choice = GateChoice(cand.gate.kind, cand.gate.threshold, cand.gate.hold_s, cand.gate.per_joint, soft)
+    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, choice, debounce, 0.0, 1.2)
+    got = label_peaks(st, 0, cand, np.full(2, closed_factor) if soft else None)["residual"]
     # plain loop: per window sample, the smallest |signal| of the d samples ending there,
-    # all in the same window and ungated; the largest such value over the window proper
+    # all in the same window (divided by the closed factor where gated); the largest such
+    # value over the window proper
     x = np.abs(st.window_signals[cand.signal_key]["residual"])
     g = st.window_gates[cand.gate.key]
     want = np.zeros((3, 2))
@@ -109,7 +121,8 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint):
                 i = k - back
                 same = i >= 0 and st.seg[i] == st.seg[k]
                 gated = g[i, j] if g.ndim == 2 else g[i]
-                run.append(0.0 if not same or gated else x[i, j])
+                # a closed gate divides by its factor (inf: 0)
+                run.append(0.0 if not same else x[i, j] / closed_factor if gated else x[i, j])
             want[st.seg[k], j] = max(want[st.seg[k], j], min(run))
     assert np.array_equal(got, want)
     assert label_peaks(st, 0, cand)["residual"] is got  # cached per candidate
@@ -160,7 +173,8 @@ def test_candidate_budget_keeps_every_family():
                                          ({"standstill": ["z"]}, "--standstill"),
                                          ({"margins": [0.5]}, "margin"),
                                          ({"debounce": [0]}, "--debounce"),
-                                         ({"gains": [-1.0]}, "--gains")])
+                                         ({"gains": [-1.0]}, "--gains"),
+                                         ({"gate_modes": ["hard", "squishy"]}, "--gate-modes: unknown mode")])
 def test_search_space_validation(change, word):
     space = SearchSpace(**change)
     with pytest.raises(TuneError, match=word):
@@ -187,9 +201,11 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
                             for j, name in enumerate(nominal.joint_names)})
     sim = simulate_collision_log(robot, duration=10.0, n_collisions=2, seed=5, force_range=(20.0, 100.0))
     tlog = make_tune_log(sim.log, pd.DataFrame(sim.labels), nominal, friction)
-    cands = [Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice(kind, thr, 0.1, per_joint), d, rise, 1.2)
+    cands = [Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice(kind, thr, 0.1, per_joint, soft), d,
+                       rise, 1.2, gate_residual=soft)
              for kind, thr in (("none", 0.0), ("target", 0.5), ("velocity_error", 0.02))
              for per_joint in ((False,) if kind == "none" else (False, True))
+             for soft in ((False,) if kind == "none" else (False, True))
              for d, rise in ((1, 0.0), (3, 1.0))]
     tolerance, settle, after = 0.1, 0.5, 0.2
     stats = log_statistics(tlog, cands, tolerance, settle, after)
@@ -206,6 +222,13 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
         gate = gate_mask(tlog.terms, cfg)
         for crit in cand.criteria:
             x = np.abs(sig.signal(crit)) / sig.threshold_values(crit)  # base 1: the rise factor
+            if cand.gated(crit) and cand.gate.soft:
+                # the largest single closed sample after start-up, outside label windows
+                closed = (gate if gate.ndim == 2 else gate[:, None]) & ~excluded[:, None]
+                closed[:n_settle] = False
+                want_closed = np.where(closed, x, -np.inf).max(axis=0)
+                np.testing.assert_allclose(stats.quiet_max[k][closed_key(crit)], want_closed, rtol=1e-6)
+                checked += 1
             x[excluded] = np.inf  # a run reaching into a label window is not a quiet run
             run = np.array([x[max(0, i - cand.debounce + 1): i + 1].min(axis=0) for i in range(t.size)])
             valid = np.broadcast_to(~excluded[:, None], x.shape).copy()
@@ -217,7 +240,8 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
             want = np.where(valid, run, -np.inf).max(axis=0)
             np.testing.assert_allclose(stats.quiet_max[k][crit], want, rtol=1e-6)
             checked += 1
-    assert checked == 2 * len(cands)
+    n_soft = sum(2 for c in cands if c.gate.soft)  # both criteria gated (gate_residual)
+    assert checked == 2 * len(cands) + n_soft
 
 
 @pytest.mark.parametrize("prune", [False, True])

@@ -44,6 +44,10 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--gate-scopes", default="arm,joint", show_default=True,
               help="Gate scopes searched: arm (any joint's condition suppresses every joint) and/or joint "
                    "(each joint's own condition suppresses that joint only).")
+@click.option("--gate-modes", default="hard,soft", show_default=True,
+              help="Gate modes searched: hard (a closed gate suppresses its criteria) and/or soft (while closed, "
+                   "their thresholds rise to cover the closed quiet time instead, so a collision far above "
+                   "anything a start or stop shows still fires).")
 @click.option("--debounce", default="1,3", show_default=True, help="Debounce values [samples].")
 @click.option("--rises", default="0,1", show_default=True,
               help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
@@ -67,15 +71,16 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
-         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, debounce, rises, margin,
-         watch_all_joints, max_candidates,
+         deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
+         rises, margin, watch_all_joints, max_candidates,
          tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
     gain, rate filter, standstill friction, gate, debounce, threshold rise)
     gets per-joint thresholds = margin x its largest quiet-time signal
-    (outside label windows and the gate), so no training log has a false
+    (outside label windows and a hard gate; a soft gate gets its own
+    thresholds for the time it is closed), so no training log has a false
     alarm; a joint no training collision reaches is switched off (see
     --watch-all-joints). Candidates are ranked by leave-one-log-out alarms,
     then recall, then fewer watched joints, then delay, then margin; the
@@ -111,6 +116,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         target_accel_thresholds=parse_list(target_accel_thresholds, float, "--target-accel-thresholds"),
         hold_s=parse_list(holds, float, "--holds"),
         gate_scopes=words(gate_scopes, "--gate-scopes"),
+        gate_modes=words(gate_modes, "--gate-modes"),
         debounce=parse_list(debounce, float, "--debounce"),
         rise=parse_list(rises, float, "--rises"),
         margins=parse_list(margin, float, "--margin"),

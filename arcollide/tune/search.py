@@ -12,6 +12,9 @@ rise factors once per rise):
   run of d samples over threshold is what is bounded, exactly as the
   detector fires; samples of a label window inside those d count as over,
   which is conservative);
+* for a soft gate, also the largest single sample where the gate is closed
+  (the *closed maximum*): the closed thresholds are ``margin`` times it,
+  and the gate's factor per joint is their ratio to the open thresholds;
 * the signals, gate and rise factor inside each label window (small), so
   detection of every candidate can be re-run cheaply for any thresholds.
 
@@ -27,6 +30,7 @@ Leave-one-log-out thresholds are the same rule applied to the other logs.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -55,6 +59,32 @@ TORQUE_ACCEL_FILTER_S = 0.01
 """Low-pass of the differentiated velocity for the torque detector, s."""
 
 
+def closed_key(criterion: str) -> tuple[str, str]:
+    """Key of a criterion's closed-gate maximum or threshold, beside the criterion's own."""
+    return ("closed", criterion)
+
+
+def closed_factor(cand: Candidate, thresholds: dict) -> np.ndarray | None:
+    """A soft gate's threshold factor per joint, (n,) >= 1; None for a hard gate (or none).
+
+    The largest ratio of closed to open threshold over the gated criteria
+    (the detector file has one factor per joint for every gated criterion);
+    1 where a joint is switched off or the gate never closed in quiet time.
+    """
+    if not cand.gate.soft:
+        return None
+    out = None
+    for crit in cand.criteria:
+        key = closed_key(crit)
+        if not cand.gated(crit) or key not in thresholds:
+            continue
+        open_ = np.asarray(thresholds[crit], dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            ratio = np.where(np.isfinite(open_), np.asarray(thresholds[key]) / open_, 1.0)
+        out = ratio if out is None else np.maximum(out, ratio)
+    return None if out is None else np.maximum(out, 1.0)
+
+
 def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, joint_names: Sequence[str],
                  refractory_s: float = 0.2, settle_s: float = 0.0) -> DetectorConfig:
     """The detector file of a candidate (thresholds per joint, N m or N m/s)."""
@@ -70,6 +100,9 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
         per_joint=g.per_joint,
         applies_to=applies,
     )
+    closed = closed_factor(cand, thresholds) if thresholds is not None else None
+    if closed is not None:
+        gate = dataclasses.replace(gate, closed_factor={j: float(v) for j, v in zip(names, closed)})
     thr = {c: {j: 1.0 for j in names} for c in cand.criteria}
     rise: dict[str, dict[str, float]] = {}
     if thresholds is not None:
@@ -326,6 +359,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
     gate_cache: dict[tuple, np.ndarray] = {}
     valid_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+    closed_cache: dict[tuple, np.ndarray] = {}
     rise_cache: dict[float, np.ndarray] = {}
 
     def gate(cand: Candidate) -> np.ndarray:
@@ -395,6 +429,23 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                     result[crit] = np.array([_split_max(x[j:j + 1], bmax[j:j + 1], *split[j])[0] for j in range(n)])
                 else:
                     result[crit] = _split_max(x, bmax, *split)
+                if gkey is not None and cand.gate.soft:
+                    # the largest single closed sample: a closed threshold above it lets no run
+                    # with a closed sample fire (the open samples are covered by the open maximum)
+                    ck = (key, crit, cand.rise, gkey)
+                    if ck not in closed_cache:
+                        x1 = sig_t[crit] / rise(cand.rise)[:, 0].astype(np.float32) if cand.rise > 0 else sig_t[crit]
+                        closed = gate(cand)
+                        live = ~excluded
+                        live[:n_settle] = False
+                        if closed.ndim == 1:
+                            closed_cache[ck] = _split_max(x1, _block_max_rows(x1), *_block_split(live & closed))
+                        else:
+                            bm = _block_max_rows(x1)
+                            closed_cache[ck] = np.array([_split_max(x1[j:j + 1], bm[j:j + 1],
+                                                                    *_block_split(live & closed[:, j]))[0]
+                                                         for j in range(n)])
+                    result[closed_key(crit)] = closed_cache[ck]
             stats.quiet_max[k] = result
         i = j
     return stats
@@ -422,10 +473,12 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
     gmask = stats.window_gates.get(cand.gate.key)
     rise = stats.window_rise.get(cand.rise, 1.0)
     ratio = np.zeros(stats.wt.size)
+    closed = closed_factor(cand, thresholds)
     for crit in cand.criteria:
         r = np.abs(sig[crit]) / (thresholds[crit] * rise)
         if cand.gated(crit) and gmask is not None:
-            r = np.where(_joint_mask(gmask), 0.0, r)
+            # a hard gate: 0; a soft one: against the raised thresholds
+            r = np.where(_joint_mask(gmask), 0.0 if closed is None else r / closed, r)
         np.maximum(ratio, r.max(axis=1), out=ratio)
     over = (ratio > 1.0) & (stats.wt >= stats.settle_until)
     # run lengths of consecutive over-threshold samples, reset at each window
@@ -459,10 +512,15 @@ def thresholds_from(quiet: Sequence[dict[str, np.ndarray]], cand: Candidate) -> 
             return None
         # a signal identically zero in quiet time still needs a positive threshold
         out[crit] = cand.margin * np.maximum(m, 1e-9)
+        key = closed_key(crit)
+        closed = [q[key] for q in quiet if key in q]
+        if closed:  # a soft gate (-inf: never closed in quiet time)
+            out[key] = cand.margin * np.maximum(np.max(np.stack(closed), axis=0), 1e-9)
     return out
 
 
-def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate) -> dict[str, np.ndarray]:
+def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
+                closed: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Per label and joint, the largest value a criterion holds for a debounce run in the label's window.
 
     ``max over the window of min over the last d samples of |signal| / (1 + c a(t))``
@@ -490,7 +548,10 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate) -> dict[
         x = np.abs(sig[crit]) / rise
         off = ~live[:, None]
         if cand.gated(crit) and gmask is not None:
-            off = off | _joint_mask(gmask)
+            if closed is not None:  # a soft gate: relative to the raised thresholds
+                x = np.where(_joint_mask(gmask), x / closed, x)
+            else:
+                off = off | _joint_mask(gmask)
         x = np.where(off, 0.0, x)
         run = x.copy()
         for j in range(1, cand.debounce):
@@ -520,13 +581,15 @@ def prune_unreached(thresholds: dict[str, np.ndarray], peaks: Sequence[dict[str,
     """
     reached = {}
     for crit, thr in thresholds.items():
+        if not isinstance(crit, str):  # a soft gate's closed thresholds follow their criterion
+            continue
         rows = [p[crit] for p in peaks if crit in p and p[crit].shape[0]]
         if not rows:
             return thresholds
         reached[crit] = np.any(np.concatenate(rows) > thr, axis=0)
     if not any(r.any() for r in reached.values()):
         return thresholds
-    return {c: np.where(reached[c], thr, np.inf) for c, thr in thresholds.items()}
+    return {c: np.where(reached[c], thr, np.inf) if c in reached else thr for c, thr in thresholds.items()}
 
 
 def candidate_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candidate, prune: bool = True
@@ -538,7 +601,8 @@ def candidate_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: 
     thr = thresholds_from([s.quiet_max[cand_index] for s in stats if s.quiet_s > 0], cand)
     if thr is None or not prune:
         return thr
-    return prune_unreached(thr, [label_peaks(s, cand_index, cand) for s in stats])
+    closed = closed_factor(cand, thr)
+    return prune_unreached(thr, [label_peaks(s, cand_index, cand, closed) for s in stats])
 
 
 @dataclass
@@ -567,7 +631,7 @@ class CandidateScore:
     @property
     def watched(self) -> int:
         """Joint criteria with a finite threshold (the ways the detector can fire)."""
-        return int(sum(np.isfinite(np.asarray(v)).sum() for v in self.thresholds.values()))
+        return int(sum(np.isfinite(np.asarray(v)).sum() for c, v in self.thresholds.items() if isinstance(c, str)))
 
     def rank_key(self) -> tuple:
         """Logs that would alarm under leave-one-log-out thresholds (fewer first), then recall
@@ -598,7 +662,11 @@ def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
         own = stats[i].quiet_max.get(cand_index) if stats[i].quiet_s > 0 else None
         if thr is None or own is None:
             continue
+        closed = closed_factor(cand, thr)
         if any(np.any(np.asarray(own[c]) > thr[c]) for c in cand.criteria):
+            count += 1
+        elif closed is not None and any(np.any(np.asarray(own[closed_key(c)]) > closed * thr[c])
+                                        for c in cand.criteria if closed_key(c) in own):
             count += 1
     return count
 
@@ -658,6 +726,15 @@ def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
         m = np.where(np.arange(L)[:, None] == order[0][None, :], second[None, :], top[None, :])
         ok &= np.all(np.isfinite(m), axis=1)
         folds[crit] = cand.margin * np.maximum(m, 1e-9)
+        key = closed_key(crit)
+        if key in stats[0].quiet_max[cand_index]:  # a soft gate: the closed maxima of the others
+            qc = np.stack([np.asarray(s.quiet_max[cand_index][key], dtype=np.float64) if s.quiet_s > 0
+                           else np.full(q.shape[1], -np.inf) for s in stats])
+            oc = np.argsort(-qc, axis=0, kind="stable")
+            top_c = np.take_along_axis(qc, oc[:1], axis=0)[0]
+            second_c = np.take_along_axis(qc, oc[1:2], axis=0)[0]
+            mc = np.where(np.arange(L)[:, None] == oc[0][None, :], second_c[None, :], top_c[None, :])
+            folds[key] = cand.margin * np.maximum(mc, 1e-9)
     if prune:
         peaks = [label_peaks(s, cand_index, cand) for s in stats]
         labelled = np.array([p[cand.criteria[0]].shape[0] > 0 for p in peaks])
@@ -673,7 +750,7 @@ def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
         switch = other_labels & any_reached
         for crit in cand.criteria:
             folds[crit] = np.where(switch[:, None] & ~reached[crit], np.inf, folds[crit])
-    return [{c: folds[c][i] for c in cand.criteria} if ok[i] else None for i in range(L)]
+    return [{c: f[i] for c, f in folds.items()} if ok[i] else None for i in range(L)]
 
 
 # -- exact figures (arcollide.detect itself) ---------------------------------

@@ -27,6 +27,11 @@ FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 """Candidate families, in the order the ablation reports them."""
 
 
+GATE_MODES = ("hard", "soft")
+"""``hard``: a closed gate suppresses its criteria; ``soft``: while closed their thresholds are
+raised to cover the closed quiet time instead (a collision far above any start or stop still fires)."""
+
+
 GATE_SCOPES = ("arm", "joint")
 """``arm``: any joint's condition suppresses every joint; ``joint``: each joint's own condition
 suppresses that joint only (a start of the wrist leaves the shoulder watched)."""
@@ -34,16 +39,19 @@ suppresses that joint only (a start of the wrist leaves the shoulder watched).""
 
 @dataclass(frozen=True)
 class GateChoice:
-    """One gate setting: kind, its threshold (rad/s or rad/s^2), hold time (s) and scope."""
+    """One gate setting: kind, its threshold (rad/s or rad/s^2), hold time (s), scope, and
+    whether it is soft (while closed, thresholds rise to what the closed quiet time
+    needs, instead of the criteria being suppressed)."""
 
     kind: str = "none"
     threshold: float = 0.0
     hold_s: float = 0.0
     per_joint: bool = False
+    soft: bool = False
 
     @property
     def key(self) -> tuple:
-        """Hashable identity (cache key)."""
+        """Hashable identity of the gate mask (cache key; hard and soft share the mask)."""
         return (self.kind, float(self.threshold), float(self.hold_s), bool(self.per_joint))
 
 
@@ -126,6 +134,8 @@ class Candidate:
     def describe(self) -> dict:
         """Plain dict (JSON/TOML)."""
         d = asdict(self)
+        if not self.gate.soft:
+            del d["gate"]["soft"]  # a hard gate: as before there were soft ones
         d["presliding"] = {j: v for j, v in self.presliding}
         d["family"] = self.family
         return d
@@ -160,6 +170,7 @@ class SearchSpace:
     debounce: list[int] = field(default_factory=lambda: [1, 3])
     rise: list[float] = field(default_factory=lambda: [0.0, 1.0])
     margins: list[float] = field(default_factory=lambda: [1.2, 1.5, 2.0])
+    gate_modes: list[str] = field(default_factory=lambda: ["hard", "soft"])
 
     def validate(self) -> None:
         """Raise :class:`TuneError` (one line naming the option) for a bad value."""
@@ -194,6 +205,9 @@ class SearchSpace:
         for v in self.margins:
             if not (np.isfinite(v) and v >= 1.0):
                 raise TuneError(f"--margin: the safety margin must be >= 1, got {v}")
+        for name in self.gate_modes:
+            if name not in GATE_MODES:
+                raise TuneError(f"--gate-modes: unknown mode {name!r} (expected {', '.join(GATE_MODES)})")
         for opt, values in {"--detectors": self.detectors, "--gates": self.gates, "--gains": self.gains,
                             "--rate-filters": self.rate_filters_s, "--standstill": self.standstill,
                             "--debounce": self.debounce, "--rises": self.rise, "--margin": self.margins,
@@ -204,6 +218,8 @@ class SearchSpace:
             raise TuneError("--holds: empty list")
         if any(g != "none" for g in self.gates) and not self.gate_scopes:
             raise TuneError("--gate-scopes: empty list")
+        if any(g != "none" for g in self.gates) and not self.gate_modes:
+            raise TuneError("--gate-modes: empty list")
 
     def as_dict(self) -> dict:
         """Plain dict for provenance."""
@@ -218,7 +234,8 @@ class SearchSpace:
                 out.append(GateChoice())
                 continue
             thresholds = self.velocity_error_thresholds if kind == "velocity_error" else self.target_accel_thresholds
-            out += [GateChoice(kind, thr, h, pj) for thr in thresholds for h in self.hold_s for pj in scopes]
+            out += [GateChoice(kind, thr, h, pj, mode == "soft") for thr in thresholds for h in self.hold_s
+                    for pj in scopes for mode in self.gate_modes]
         return out
 
 

@@ -50,7 +50,9 @@ def format_summary(summary: dict) -> str:
         f"{sum(s['time_s'].values()):.1f} s",
         f"selected: {c['kind']}  gain {c['gain']:g} 1/s  T {c['rate_filter_s']:g} s  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s"
-        f"{' per joint' if c['gate'].get('per_joint') else ''}  debounce {c['debounce']}  "
+        f"{' per joint' if c['gate'].get('per_joint') else ''}"
+        f"{' soft' if c['gate'].get('soft') else ''}"
+        f"  debounce {c['debounce']}  "
         f"rise {c['rise']:g}  safety margin {sel['safety_margin']:g} (x{sel['threshold_factor']:.3g} after check)",
         *([("presliding distance [mrad]: " + ", ".join(f"{v * 1e3:.3g}" for v in
                                                           s["presliding"]["distance_rad"].values()))]
