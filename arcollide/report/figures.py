@@ -113,14 +113,16 @@ def _label_spans(labels, min_gap_s: float = 0.0) -> list[tuple[float, float]]:
     return [(a, b) for a, b in out]
 
 
-def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool) -> list:
+def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool, closed_factor=np.inf) -> list:
     handles = [Line2D([], [], color=style.THRESHOLD_COLOR, ls="--",
                       label="threshold (+/-; where it rises with target acceleration it may leave the axis)")]
     if labeled:
         handles.append(Patch(color=style.LABEL_COLOR, alpha=0.5, label="labelled collision"))
         handles.append(Patch(color=style.MISSED_COLOR, alpha=0.5, label="labelled collision, missed"))
     if has_gate:
-        handles.append(Patch(color=style.GATE_COLOR, alpha=0.35, label="gate: detection suppressed"))
+        handles.append(Patch(color=style.GATE_COLOR, alpha=0.35,
+                             label="gate: detection suppressed" if np.all(np.isinf(closed_factor))
+                             else "gate closed: thresholds raised (soft gate)"))
     handles.append(Line2D([], [], color=style.HIT_COLOR, lw=1.4, label="detection (matches a label)"))
     if has_fa or not labeled:
         handles.append(Line2D([], [], color=style.FALSE_ALARM_COLOR if labeled else "tab:blue", lw=1.4,
@@ -182,7 +184,7 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
                 ax.set_xlabel("time [s]")
     axes[0, 0].set_xlim(*span)
     fa = sum(1 for e in data.events if e.get("false_alarm"))
-    fig.legend(handles=_legend_handles(has_gate, data.labeled, fa > 0), loc="lower center",
+    fig.legend(handles=_legend_handles(has_gate, data.labeled, fa > 0, data.gate_closed_factor), loc="lower center",
                ncol=6, frameon=False)
     fig.suptitle(f"{title_prefix}{data.name}: {data.duration_s:.1f} s, {len(data.events)} detections"
                  + (f", {data.metrics.detected}/{data.metrics.collisions} collisions found, {fa} false alarms"
@@ -241,7 +243,7 @@ def zoom_page(data: LogData, w: Window, note: str = "") -> Figure:
     axes[0, 0].set_xlim(float(w.t[0]), float(w.t[-1]))
     has_gate = bool(w.suppressed.any())
     fa = any(e.get("false_alarm") for e in data.events if w.t[0] <= e["t"] <= w.t[-1])
-    fig.legend(handles=_legend_handles(has_gate, data.labeled, fa), loc="lower center", ncol=6,
+    fig.legend(handles=_legend_handles(has_gate, data.labeled, fa, data.gate_closed_factor), loc="lower center", ncol=6,
                frameon=False)
     fig.suptitle(f"{data.name}: {w.title}" + (f"\n{note}" if note else ""), fontsize=12)
     return fig

@@ -90,6 +90,9 @@ class LogData:
         Per joint, its own suppressed spans (per-joint gates only), s.
     gate_applies_to : tuple of str
         Criteria the gate suppresses (empty without a gate).
+    gate_closed_factor : ndarray, shape (n,)
+        Threshold factor per joint of those criteria while the gate is
+        closed (``inf``: suppressed); the thresholds above include it.
     labels : list of dict
         Label rows (``start``, ``end``, ``detected``, ``delay_ms``, extras);
         empty for a collision-free log; None for an unlabeled log.
@@ -133,6 +136,7 @@ class LogData:
     zoom_counts: dict[str, tuple[int, int]] = field(default_factory=dict)
     phase_windows: dict[str, Window] = field(default_factory=dict)
     has_target: bool = False
+    gate_closed_factor: np.ndarray = field(default_factory=lambda: np.array([np.inf]))
     quiet_peak: dict[str, np.ndarray] = field(default_factory=dict)
     link_windows: list[Window] = field(default_factory=list)
 
@@ -350,8 +354,15 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     overview_t, overview = {}, {}
     for k, v in shown.items():
         overview_t[k], overview[k] = minmax_decimate(t, v, n_buckets)
+    # a soft gate raises the gated criteria's thresholds where it is closed: show them so
+    effective = dict(signals.thresholds)
+    closed = config.per_joint("[gate] closed_factor", config.gate.closed_factor, terms.joint_names)
+    if config.gated_criteria and np.any(np.isfinite(closed)):
+        factor = np.where(suppressed if suppressed.ndim == 2 else suppressed[:, None], closed, 1.0)
+        for k in config.gated_criteria:
+            effective[k] = _threshold_rows(effective[k], slice(None)) * factor
     thresholds: dict[str, Any] = {}
-    for k, v in signals.thresholds.items():
+    for k, v in effective.items():
         full = _threshold_rows(v, slice(None))
         thresholds[k] = full if full.ndim == 1 else minmax_decimate(t, full, n_buckets)
     pixel = (t[-1] - t[0]) / max(n_buckets, 1)
@@ -386,7 +397,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     if rows:
         for i, row in enumerate(rows[:max_zooms]):
             windows.append(_slice_window(
-                t, shown, signals.thresholds, suppressed, row["start"] - ZOOM_BEFORE_S,
+                t, shown, effective, suppressed, row["start"] - ZOOM_BEFORE_S,
                 row["end"] + ZOOM_AFTER_S, _label_title(i, row, terms.joint_names), "collision",
                 label=dict(row, index=i), center=row["start"], extra=extra))
         counts["collision"] = (min(len(rows), max_zooms), len(rows))
@@ -399,7 +410,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
             for i in picked[:MAX_LINK_WINDOWS]:
                 row = rows[i]
                 w = by_index.get(i) or _slice_window(
-                    t, shown, signals.thresholds, suppressed, row["start"] - ZOOM_BEFORE_S,
+                    t, shown, effective, suppressed, row["start"] - ZOOM_BEFORE_S,
                     row["end"] + ZOOM_AFTER_S, _label_title(i, row, terms.joint_names), "collision",
                     label=dict(row, index=i), center=row["start"], extra=extra)
                 link_windows.append(w)
@@ -407,7 +418,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     for i, e in enumerate(fas[:max_zooms]):
         title = (f"false alarm {i + 1} at {e['t']:.3f} s: {e['signal']} on {', '.join(e['joints'])}, "
                  f"peak {e['peak']:.3g}")
-        windows.append(_slice_window(t, shown, signals.thresholds, suppressed, e["t"] - 2 * ZOOM_BEFORE_S,
+        windows.append(_slice_window(t, shown, effective, suppressed, e["t"] - 2 * ZOOM_BEFORE_S,
                                      e["t"] + ZOOM_AFTER_S, title, "false_alarm", center=e["t"], extra=extra))
     if table is not None:
         counts["false_alarm"] = (min(len(fas), max_zooms), len(fas))
@@ -416,7 +427,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     if terms.dq_ref is not None:
         for name, tc in motion_events(t, terms.dq_ref).items():
             phase_windows[name] = _slice_window(
-                t, shown, signals.thresholds, suppressed, tc - PHASE_WINDOW_S, tc + PHASE_WINDOW_S,
+                t, shown, effective, suppressed, tc - PHASE_WINDOW_S, tc + PHASE_WINDOW_S,
                 f"{name} at {tc:.2f} s", name, center=tc, extra=extra)
             inside = bool(rows) and any(r["start"] - 0.5 <= tc <= r["end"] + 0.5 for r in rows)
             phase_windows[name].label = {"near_collision": bool(inside)}
@@ -425,7 +436,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         path=path, joint_names=terms.joint_names, t_first=float(t[0]), t_last=float(t[-1]),
         detector_kind=config.kind, criteria=tuple(config.criteria), overview_t=overview_t, overview=overview,
         thresholds=thresholds, gate_spans=gate_spans, joint_gate_spans=joint_gate_spans,
-        gate_applies_to=tuple(config.gated_criteria),
+        gate_applies_to=tuple(config.gated_criteria), gate_closed_factor=closed,
         labels=rows, events=events, metrics=metrics, windows=windows, zoom_counts=counts,
         phase_windows=phase_windows, has_target=terms.dq_ref is not None, quiet_peak=quiet_peak,
         link_windows=link_windows,
