@@ -360,6 +360,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     gate_cache: dict[tuple, np.ndarray] = {}
     valid_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     closed_cache: dict[tuple, np.ndarray] = {}
+    closed_split: dict[tuple, object] = {}
     rise_cache: dict[float, np.ndarray] = {}
 
     def gate(cand: Candidate) -> np.ndarray:
@@ -392,6 +393,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         sig = _signals(tlog, key, candidates[order[i]], crits)
         stats.window_signals[key] = {c: s[widx] for c, s in sig.items()}
         x_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        x1_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         sig_t: dict[str, np.ndarray] = {}
         for k in order[i:j]:
             cand = candidates[k]
@@ -434,17 +436,24 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                     # with a closed sample fire (the open samples are covered by the open maximum)
                     ck = (key, crit, cand.rise, gkey)
                     if ck not in closed_cache:
-                        x1 = sig_t[crit] / rise(cand.rise)[:, 0].astype(np.float32) if cand.rise > 0 else sig_t[crit]
-                        closed = gate(cand)
-                        live = ~excluded
-                        live[:n_settle] = False
-                        if closed.ndim == 1:
-                            closed_cache[ck] = _split_max(x1, _block_max_rows(x1), *_block_split(live & closed))
-                        else:
-                            bm = _block_max_rows(x1)
-                            closed_cache[ck] = np.array([_split_max(x1[j:j + 1], bm[j:j + 1],
-                                                                    *_block_split(live & closed[:, j]))[0]
+                        xk1 = (crit, cand.rise)
+                        if xk1 not in x1_cache:
+                            x1 = (sig_t[crit] / rise(cand.rise)[:, 0].astype(np.float32) if cand.rise > 0
+                                  else sig_t[crit])
+                            x1_cache[xk1] = (x1, _block_max_rows(x1))
+                        x1, bm1 = x1_cache[xk1]
+                        if gkey not in closed_split:
+                            closed = gate(cand)
+                            live = ~excluded
+                            live[:n_settle] = False
+                            closed_split[gkey] = (_block_split(live & closed) if closed.ndim == 1 else
+                                                  [_block_split(live & closed[:, j]) for j in range(n)])
+                        split = closed_split[gkey]
+                        if isinstance(split, list):
+                            closed_cache[ck] = np.array([_split_max(x1[j:j + 1], bm1[j:j + 1], *split[j])[0]
                                                          for j in range(n)])
+                        else:
+                            closed_cache[ck] = _split_max(x1, bm1, *split)
                     result[closed_key(crit)] = closed_cache[ck]
             stats.quiet_max[k] = result
         i = j
