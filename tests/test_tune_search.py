@@ -105,7 +105,8 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
     soft = bool(np.isfinite(closed_factor))
     choice = GateChoice(cand.gate.kind, cand.gate.threshold, cand.gate.hold_s, cand.gate.per_joint, soft)
     cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, choice, debounce, 0.0, 1.2)
-    got = label_peaks(st, 0, cand, np.full(2, closed_factor) if soft else None)["residual"]
+    closed = np.full(2, closed_factor) if soft else None
+    got = label_peaks(st, 0, cand, closed)["residual"]
     # plain loop: per window sample, the smallest |signal| of the d samples ending there,
     # all in the same window (divided by the closed factor where gated); the largest such
     # value over the window proper
@@ -125,7 +126,7 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
                 run.append(0.0 if not same else x[i, j] / closed_factor if gated else x[i, j])
             want[st.seg[k], j] = max(want[st.seg[k], j], min(run))
     assert np.array_equal(got, want)
-    assert label_peaks(st, 0, cand)["residual"] is got  # cached per candidate
+    assert label_peaks(st, 0, cand, closed)["residual"] is got  # cached per candidate and factor
 
 
 def test_prune_switches_off_only_joints_no_label_reaches():
@@ -255,7 +256,7 @@ def test_leave_one_out_thresholds_match_thresholds_set_on_the_others(prune):
         n_labels = 0 if i in (1, 4) else int(rng.integers(1, 4))
         st = LogStatistics(f"log{i}", {}, 0.0 if i == 5 else 60.0, n_labels, np.zeros(n_labels), np.zeros(n_labels))
         st.quiet_max[0] = {c: rng.uniform(0.5, 2.0, 3) for c in cand.criteria}
-        st.label_peaks[0] = {c: rng.uniform(0.0, 3.5, (n_labels, 3)) for c in cand.criteria}
+        st.label_peaks[(0, None)] = {c: rng.uniform(0.0, 3.5, (n_labels, 3)) for c in cand.criteria}
         stats.append(st)
     stats[2].quiet_max[0]["rate"][1] = 9.0  # one log holds a maximum
     stats[3].quiet_max[0]["residual"][0] = -np.inf  # fully gated there

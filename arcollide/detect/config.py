@@ -451,7 +451,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
     g = config.gate
     gate: dict[str, Any] = {"kind": g.kind, "hold_s": g.hold_s, "per_joint": g.per_joint, "applies_to": list(g.applies_to)}
     cf = g.closed_factor
-    if np.any(np.isfinite(list(cf.values()) if isinstance(cf, Mapping) else cf)):
+    if g.kind != "none" and np.any(np.isfinite(list(cf.values()) if isinstance(cf, Mapping) else cf)):
         gate["closed_factor"] = dict(cf) if isinstance(cf, Mapping) else float(cf)
     if g.kind == "velocity_error":
         gate["threshold"] = g.threshold

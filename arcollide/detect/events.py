@@ -227,7 +227,7 @@ def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
             ratio = np.abs(c.signal[sl]) / threshold_rows(c.threshold, sl)
             scale = c.closed_scale(sl, ratio.shape)
             if scale is not None:
-                ratio = ratio / scale
+                ratio = np.where(np.isinf(scale), 0.0, ratio / scale)
             np.maximum(part, max_columns(ratio), out=part)
     return out
 

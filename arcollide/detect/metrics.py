@@ -152,9 +152,10 @@ class LogMetrics:
     duration_s : float
         Log duration in s.
     gated_s : float
-        Time the gate suppresses the criteria it applies to, in s, averaged
+        Time the gate is closed for the criteria it applies to, in s, averaged
         over joints (a per-joint gate closing on one of six joints for 6 s
-        counts 1 s): how long the detector is partly blind.
+        counts 1 s): how long a hard gate keeps the detector partly blind, or
+        a soft one holds its thresholds up.
     """
 
     collisions: int

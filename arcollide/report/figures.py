@@ -113,6 +113,12 @@ def _label_spans(labels, min_gap_s: float = 0.0) -> list[tuple[float, float]]:
     return [(a, b) for a, b in out]
 
 
+def _gate_label(closed_factor) -> str:
+    """Legend text of a gate span: suppressed (hard gate) or thresholds raised (soft gate)."""
+    return ("gate: detection suppressed" if np.all(np.isinf(closed_factor))
+            else "gate closed: thresholds raised (soft gate)")
+
+
 def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool, closed_factor=np.inf) -> list:
     handles = [Line2D([], [], color=style.THRESHOLD_COLOR, ls="--",
                       label="threshold (+/-; where it rises with target acceleration it may leave the axis)")]
@@ -120,9 +126,7 @@ def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool, closed_factor=n
         handles.append(Patch(color=style.LABEL_COLOR, alpha=0.5, label="labelled collision"))
         handles.append(Patch(color=style.MISSED_COLOR, alpha=0.5, label="labelled collision, missed"))
     if has_gate:
-        handles.append(Patch(color=style.GATE_COLOR, alpha=0.35,
-                             label="gate: detection suppressed" if np.all(np.isinf(closed_factor))
-                             else "gate closed: thresholds raised (soft gate)"))
+        handles.append(Patch(color=style.GATE_COLOR, alpha=0.35, label=_gate_label(closed_factor)))
     handles.append(Line2D([], [], color=style.HIT_COLOR, lw=1.4, label="detection (matches a label)"))
     if has_fa or not labeled:
         handles.append(Line2D([], [], color=style.FALSE_ALARM_COLOR if labeled else "tab:blue", lw=1.4,
@@ -286,7 +290,8 @@ def fig_single_joint(logs: Sequence[LogData], signal: str, figure: str, joint_nu
                       zorder=0.6)
     if signal in data.gate_applies_to and signal in data.criteria:
         spans = data.gate_spans if data.joint_gate_spans is None else data.joint_gate_spans[j]
-        style.shade_spans(ax, spans, style.GATE_COLOR, 0.2, label="gate: suppressed", min_width=min_w)
+        style.shade_spans(ax, spans, style.GATE_COLOR, 0.2, label=_gate_label(data.gate_closed_factor),
+                          min_width=min_w)
     name, unit = style.SIGNAL_LABELS[signal]
     ax.plot(data.overview_t[signal][:, j], data.overview[signal][:, j], color=style.joint_color(j), lw=0.9,
             label=f"{name} of {joint}")
@@ -458,7 +463,7 @@ def fig09(logs: Sequence[LogData], gate_threshold=None) -> Figure:
     handles = [Line2D([], [], color=style.joint_color(j), label=name)
                for j, name in enumerate(logs[0].joint_names)]
     handles += [Line2D([], [], color="0.3", ls="--", label="target velocity"),
-                Patch(color=style.GATE_COLOR, alpha=0.3, label="gate: detection suppressed")]
+                Patch(color=style.GATE_COLOR, alpha=0.3, label=_gate_label(logs[0].gate_closed_factor))]
     if gate_threshold is not None:
         handles.append(Line2D([], [], color=style.THRESHOLD_COLOR, ls="--", label="gate threshold"))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)

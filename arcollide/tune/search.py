@@ -266,7 +266,8 @@ class LogStatistics:
     wt : ndarray, (M,)
         Sample times, s.
     label_peaks : dict
-        Candidate index -> :func:`label_peaks` (filled on use).
+        (candidate index, soft gate factor bytes or None) -> :func:`label_peaks`
+        (filled on use).
     """
 
     name: str
@@ -473,7 +474,8 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
     delay_s : ndarray, (L,)
         First firing time minus label start, s (NaN when missed).
     peak_ratio : ndarray, (L,)
-        Largest ungated ``|signal| / threshold`` inside the window.
+        Largest ``|signal| / threshold`` inside the window (0 where a hard
+        gate is closed, against the raised thresholds where a soft one is).
     """
     L = stats.n_labels
     if L == 0:
@@ -533,17 +535,19 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
     """Per label and joint, the largest value a criterion holds for a debounce run in the label's window.
 
     ``max over the window of min over the last d samples of |signal| / (1 + c a(t))``
-    (ungated, after the start-up time; runs do not reach across windows):
+    (0 where a hard gate is closed, divided by ``closed`` where a soft one is;
+    after the start-up time; runs do not reach across windows):
     a joint's criterion detects the label on its own exactly when this
     exceeds its base threshold. Cached on ``stats``.
 
     Returns
     -------
     dict
-        Criterion -> (L, n), signal unit (0 where nothing is ungated).
+        Criterion -> (L, n), signal unit (0 where nothing counts).
     """
-    if cand_index in stats.label_peaks:
-        return stats.label_peaks[cand_index]
+    cache_key = (cand_index, None if closed is None else np.asarray(closed, dtype=np.float64).tobytes())
+    if cache_key in stats.label_peaks:
+        return stats.label_peaks[cache_key]
     out = {}
     L = stats.n_labels
     sig = stats.window_signals.get(cand.signal_key, {}) if L else {}
@@ -568,7 +572,7 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
             np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
         inw = stats.in_window
         out[crit] = _segment_max(run[inw], stats.seg[inw], L)
-    stats.label_peaks[cand_index] = out
+    stats.label_peaks[cache_key] = out
     return out
 
 
@@ -745,7 +749,11 @@ def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
             mc = np.where(np.arange(L)[:, None] == oc[0][None, :], second_c[None, :], top_c[None, :])
             folds[key] = cand.margin * np.maximum(mc, 1e-9)
     if prune:
-        peaks = [label_peaks(s, cand_index, cand) for s in stats]
+        # a soft gate's label peaks with the factor of the thresholds set on every log (an
+        # approximation: each fold's own factor differs where the log left out set a maximum)
+        full = thresholds_from([s.quiet_max[cand_index] for s in stats if s.quiet_s > 0], cand)
+        closed = closed_factor(cand, full) if full is not None else None
+        peaks = [label_peaks(s, cand_index, cand, closed) for s in stats]
         labelled = np.array([p[cand.criteria[0]].shape[0] > 0 for p in peaks])
         reached = {}
         for crit in cand.criteria:
