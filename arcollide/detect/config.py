@@ -306,6 +306,15 @@ class DetectorConfig:
             return ()
         return tuple(c for c in self.criteria if c in self.gate.applies_to)
 
+    def closed_factors(self, joint_names: Sequence[str], log_where: str = "the log") -> np.ndarray:
+        """Threshold factor per joint of the gated criteria while the gate is closed, (n,).
+
+        ``inf`` (suppressed) for a hard gate, and where nothing is gated.
+        """
+        if not self.gated_criteria:
+            return np.full(len(joint_names), np.inf)
+        return self.per_joint("[gate] closed_factor", self.gate.closed_factor, joint_names, log_where)
+
     @property
     def uses_observer(self) -> bool:
         """Whether the momentum observer runs (every kind but ``torque``)."""

@@ -96,6 +96,11 @@ class Criterion:
     suppressed: np.ndarray | None = None
     closed_factor: float | np.ndarray = float("inf")
 
+    def _closed(self, sl: slice) -> np.ndarray:
+        """Gate mask rows ``sl`` as (rows, n) or (rows, 1); needs ``suppressed``."""
+        sup = self.suppressed[sl]
+        return sup if sup.ndim == 2 else sup[:, None]
+
     def closed_scale(self, sl: slice, shape: tuple[int, int]) -> np.ndarray | None:
         """Divisor of ``|signal| / threshold`` on the samples ``sl``: the factor where closed, 1 elsewhere.
 
@@ -103,9 +108,7 @@ class Criterion:
         """
         if self.suppressed is None:
             return None
-        sup = self.suppressed[sl]
-        sup = sup if sup.ndim == 2 else sup[:, None]
-        return np.broadcast_to(np.where(sup, self.closed_factor, 1.0), shape)
+        return np.broadcast_to(np.where(self._closed(sl), self.closed_factor, 1.0), shape)
 
     def over(self, sl: slice = slice(None), threshold_block: np.ndarray | None = None) -> np.ndarray:
         """(rows, n) bool for the samples ``sl``: ``|signal| > threshold`` and not suppressed.
@@ -120,11 +123,9 @@ class Criterion:
             thr = threshold_rows(self.threshold, sl)
         if self.suppressed is None:
             return sig > thr
-        sup = self.suppressed[sl]
-        sup = sup if sup.ndim == 2 else sup[:, None]
-        if np.all(np.isinf(self.closed_factor)):
-            return (sig > thr) & ~sup
-        return sig > thr * np.where(sup, self.closed_factor, 1.0)
+        if np.all(np.isinf(self.closed_factor)):  # a hard gate: a mask, no arithmetic
+            return (sig > thr) & ~self._closed(sl)
+        return sig > thr * self.closed_scale(sl, sig.shape)
 
 
 @dataclass(frozen=True)

@@ -578,8 +578,7 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
     """The config's criteria on these signals (gate applied where configured)."""
     out = []
-    closed = (config.per_joint("[gate] closed_factor", config.gate.closed_factor, signals.joint_names)
-              if config.gated_criteria else np.inf)
+    closed = config.closed_factors(signals.joint_names)
     for name in config.criteria:
         sup = signals.suppressed if name in config.gated_criteria else None
         out.append(Criterion(name, signals.signal(name), signals.thresholds[name], sup, closed))

@@ -356,8 +356,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         overview_t[k], overview[k] = minmax_decimate(t, v, n_buckets)
     # a soft gate raises the gated criteria's thresholds where it is closed: show them so
     effective = dict(signals.thresholds)
-    closed = (config.per_joint("[gate] closed_factor", config.gate.closed_factor, terms.joint_names)
-              if config.gated_criteria else np.full(len(terms.joint_names), np.inf))
+    closed = config.closed_factors(terms.joint_names)
     if np.any(np.isfinite(closed)):
         factor = np.where(suppressed if suppressed.ndim == 2 else suppressed[:, None], closed, 1.0)
         for k in config.gated_criteria:

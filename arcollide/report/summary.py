@@ -248,7 +248,7 @@ def detector_lines(config, names) -> list[str]:
                      f"{' or target sign change' if g.sign_change else ''}, hold {g.hold_s} s, "
                      f"{'per joint' if g.per_joint else 'whole arm'}, on {', '.join(g.applies_to)}")
     if g.kind != "none":
-        closed = config.per_joint("[gate] closed_factor", g.closed_factor, names)
+        closed = config.closed_factors(names)
         lines.append("  while closed: " + ("the criteria are suppressed" if not np.any(np.isfinite(closed))
                                            else f"thresholds x {_per_joint_text(g.closed_factor, names)}"))
     return lines

@@ -239,6 +239,20 @@ def _split_max(x: np.ndarray, bmax: np.ndarray, full: np.ndarray, rows: np.ndarr
     return np.max(parts, axis=0).astype(np.float64) if parts else np.full(x.shape[0], -np.inf)
 
 
+def _masked_split(valid: np.ndarray, mask: np.ndarray):
+    """:func:`_block_split` of ``valid & mask``; per joint (a list) for a per-joint (N, n) mask."""
+    if mask.ndim == 1:
+        return _block_split(valid & mask)
+    return [_block_split(valid & mask[:, j]) for j in range(mask.shape[1])]
+
+
+def _max_over(x: np.ndarray, bmax: np.ndarray, split) -> np.ndarray:
+    """:func:`_split_max` over a :func:`_block_split`, or per joint over a list of them."""
+    if isinstance(split, list):  # per-joint gate: each joint its own samples
+        return np.array([_split_max(x[j:j + 1], bmax[j:j + 1], *sp)[0] for j, sp in enumerate(split)])
+    return _split_max(x, bmax, *split)
+
+
 @dataclass
 class LogStatistics:
     """What the search needs of one log for every candidate.
@@ -360,7 +374,6 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
     gate_cache: dict[tuple, np.ndarray] = {}
     valid_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-    closed_cache: dict[tuple, np.ndarray] = {}
     closed_split: dict[tuple, object] = {}
     rise_cache: dict[float, np.ndarray] = {}
 
@@ -395,18 +408,23 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         stats.window_signals[key] = {c: s[widx] for c, s in sig.items()}
         x_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         x1_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        closed_cache: dict[tuple, np.ndarray] = {}
         sig_t: dict[str, np.ndarray] = {}
+
+        def normalized(crit: str, c: float) -> np.ndarray:
+            """|signal| / (1 + c a(t)), joints as rows, float32: every pass below is contiguous
+            (the margin >= 1 and the exact check cover the rounding)."""
+            if crit not in sig_t:
+                sig_t[crit] = np.abs(sig[crit]).T.astype(np.float32)
+            return sig_t[crit] / rise(c)[:, 0].astype(np.float32) if c > 0 else sig_t[crit].copy()
+
         for k in order[i:j]:
             cand = candidates[k]
             result = {}
             for crit in cand.criteria:
                 xk = (crit, cand.rise, cand.debounce)
                 if xk not in x_cache:
-                    # joints as rows, float32: every pass below is contiguous
-                    # (the margin >= 1 and the exact check cover the rounding)
-                    if crit not in sig_t:
-                        sig_t[crit] = np.abs(sig[crit]).T.astype(np.float32)
-                    x = sig_t[crit] / rise(cand.rise)[:, 0].astype(np.float32) if cand.rise > 0 else sig_t[crit].copy()
+                    x = normalized(crit, cand.rise)
                     x[:, excluded] = np.inf
                     x = _runmin_rows(x, cand.debounce)
                     x_cache[xk] = (x, _block_max_rows(x))
@@ -418,43 +436,23 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                     if n_settle:
                         # no alarm during start-up: runs start after it
                         valid[: n_settle + cand.debounce - 1] = False
-                    if gkey is None:
-                        valid_cache[vk] = _block_split(valid)
-                    else:
-                        # a run of d samples needs every one of them ungated
-                        gated = _runany(gate(cand), cand.debounce)
-                        if gated.ndim == 1:
-                            valid_cache[vk] = _block_split(valid & ~gated)
-                        else:
-                            valid_cache[vk] = [_block_split(valid & ~gated[:, j]) for j in range(n)]
-                split = valid_cache[vk]
-                if isinstance(split, list):  # per-joint gate: each joint its own quiet samples
-                    result[crit] = np.array([_split_max(x[j:j + 1], bmax[j:j + 1], *split[j])[0] for j in range(n)])
-                else:
-                    result[crit] = _split_max(x, bmax, *split)
+                    # a run of d samples needs every one of them ungated
+                    valid_cache[vk] = (_block_split(valid) if gkey is None
+                                       else _masked_split(valid, ~_runany(gate(cand), cand.debounce)))
+                result[crit] = _max_over(x, bmax, valid_cache[vk])
                 if gkey is not None and cand.gate.soft:
                     # the largest single closed sample: a closed threshold above it lets no run
                     # with a closed sample fire (the open samples are covered by the open maximum)
-                    ck = (key, crit, cand.rise, gkey)
+                    ck = (crit, cand.rise, gkey)
                     if ck not in closed_cache:
-                        xk1 = (crit, cand.rise)
-                        if xk1 not in x1_cache:
-                            x1 = (sig_t[crit] / rise(cand.rise)[:, 0].astype(np.float32) if cand.rise > 0
-                                  else sig_t[crit])
-                            x1_cache[xk1] = (x1, _block_max_rows(x1))
-                        x1, bm1 = x1_cache[xk1]
+                        if (crit, cand.rise) not in x1_cache:
+                            x1 = normalized(crit, cand.rise)
+                            x1_cache[(crit, cand.rise)] = (x1, _block_max_rows(x1))
                         if gkey not in closed_split:
-                            closed = gate(cand)
                             live = ~excluded
                             live[:n_settle] = False
-                            closed_split[gkey] = (_block_split(live & closed) if closed.ndim == 1 else
-                                                  [_block_split(live & closed[:, j]) for j in range(n)])
-                        split = closed_split[gkey]
-                        if isinstance(split, list):
-                            closed_cache[ck] = np.array([_split_max(x1[j:j + 1], bm1[j:j + 1], *split[j])[0]
-                                                         for j in range(n)])
-                        else:
-                            closed_cache[ck] = _split_max(x1, bm1, *split)
+                            closed_split[gkey] = _masked_split(live, gate(cand))
+                        closed_cache[ck] = _max_over(*x1_cache[(crit, cand.rise)], closed_split[gkey])
                     result[closed_key(crit)] = closed_cache[ck]
             stats.quiet_max[k] = result
         i = j
