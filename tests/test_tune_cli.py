@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from arcollide.cli import main
@@ -87,6 +88,13 @@ def test_output_file_has_provenance_metrics_and_ablation(tuned, simset):
     # every threshold positive and per joint
     for crit, thr in cfg.thresholds.items():
         assert set(thr) == set(load_robot(ROBOT).joint_names) and min(thr.values()) > 0
+    # the summary states a soft gate's factor as the detector file has it (null: hard or no gate)
+    factors = cfg.closed_factors(load_robot(ROBOT).joint_names)
+    doc = summary["selected"]["closed_factor"]
+    if cfg.gate.kind == "none" or np.all(np.isinf(factors)):
+        assert doc is None
+    else:
+        assert list(doc.values()) == factors.tolist() and min(doc.values()) >= 1
 
 
 def test_no_training_false_alarm_by_construction(tuned):

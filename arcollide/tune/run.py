@@ -226,6 +226,16 @@ def _thresholds_doc(cfg: DetectorConfig) -> dict:
             for k, v in cfg.thresholds.items()}
 
 
+def _closed_factor_doc(cfg: DetectorConfig, names: Sequence[str]) -> dict | None:
+    """A soft gate's threshold factor per joint while closed; None for a hard gate or none."""
+    if cfg.gate.kind == "none":
+        return None
+    factors = cfg.closed_factors(names)
+    if np.all(np.isinf(factors)):
+        return None
+    return dict(zip(names, (float(f) for f in factors)))
+
+
 # -- the run ------------------------------------------------------------------
 
 
@@ -415,6 +425,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "threshold_factor": sel["threshold_factor"],
             "thresholds": thresholds,
             "switched_off": {c: [j for j, v in t.items() if v is None] for c, t in thresholds.items()},
+            "closed_factor": _closed_factor_doc(sel["config"], names),
             "detection_margin_median": sel["detection_margin_median"],
             "training": sel["training"],
             "training_per_log": sel["training_per_log"],
