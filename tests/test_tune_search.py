@@ -169,6 +169,27 @@ def test_candidate_budget_keeps_every_family():
     assert len({k for k in keys}) == sum(1 for i, k in enumerate(keys) if i == 0 or keys[i - 1] != k)
 
 
+def test_rate_residual_candidates_are_the_drawn_rate_ones_with_a_backstop():
+    import dataclasses
+
+    from arcollide.tune.search import candidate_config
+
+    cands = enumerate_candidates(SearchSpace(), 300, seed=2)
+    rate = {c for c in cands if c.kind == "rate"}
+    both = [c for c in cands if c.kind == "rate+residual"]
+    assert len(cands) <= 300 and len(both) == len(rate)
+    assert {dataclasses.replace(c, kind="rate") for c in both} == rate
+    cand = next(c for c in both if c.gate.kind != "none" and c.rise > 0)
+    names = ("a", "b")
+    cfg = candidate_config(cand, {"rate": np.array([10.0, 20.0]), "residual": np.array([3.0, 4.0])}, names)
+    # the rate is gated and rises; the residual backstop is neither
+    assert cfg.gate.applies_to == ("rate",) and set(cfg.threshold_rise) == {"rate"}
+    assert cfg.thresholds["residual"] == {"a": 3.0, "b": 4.0}
+    # with the rate detector alone not searched, rate+residual is drawn from its own grid
+    alone = enumerate_candidates(SearchSpace(detectors=["rate+residual"]), 50, seed=2)
+    assert len(alone) == 50 and {c.kind for c in alone} == {"rate+residual"}
+
+
 @pytest.mark.parametrize("change,word", [({"detectors": ["rate", "x"]}, "unknown detector"),
                                          ({"gates": ["none", "y"]}, "unknown gate"),
                                          ({"standstill": ["z"]}, "--standstill"),
@@ -203,7 +224,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
     sim = simulate_collision_log(robot, duration=10.0, n_collisions=2, seed=5, force_range=(20.0, 100.0))
     tlog = make_tune_log(sim.log, pd.DataFrame(sim.labels), nominal, friction)
     cands = [Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice(kind, thr, 0.1, per_joint, soft), d,
-                       rise, 1.2, gate_residual=soft)
+                       rise, 1.2)
              for kind, thr in (("none", 0.0), ("target", 0.5), ("velocity_error", 0.02))
              for per_joint in ((False,) if kind == "none" else (False, True))
              for soft in ((False,) if kind == "none" else (False, True))
@@ -241,7 +262,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
             want = np.where(valid, run, -np.inf).max(axis=0)
             np.testing.assert_allclose(stats.quiet_max[k][crit], want, rtol=1e-6)
             checked += 1
-    n_soft = sum(2 for c in cands if c.gate.soft)  # both criteria gated (gate_residual)
+    n_soft = sum(1 for c in cands if c.gate.soft)  # the rate is gated, the residual backstop never
     assert checked == 2 * len(cands) + n_soft
 
 

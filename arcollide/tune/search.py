@@ -107,10 +107,9 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
     rise: dict[str, dict[str, float]] = {}
     if thresholds is not None:
         thr = {c: {j: float(v) for j, v in zip(names, thresholds[c])} for c in cand.criteria}
-        if cand.rise > 0:
-            # an unwatched joint (inf) has no rise: inf * 0 acceleration would be nan
-            rise = {c: {j: float(v) * cand.rise if np.isfinite(v) else 0.0 for j, v in zip(names, thresholds[c])}
-                    for c in cand.criteria}
+        # an unwatched joint (inf) has no rise: inf * 0 acceleration would be nan
+        rise = {c: {j: float(v) * cand.rise_of(c) if np.isfinite(v) else 0.0 for j, v in zip(names, thresholds[c])}
+                for c in cand.criteria if cand.rise_of(c) > 0}
     return DetectorConfig(
         kind=cand.kind,
         gain=float(cand.gain) if cand.kind != "torque" else 50.0,
@@ -422,9 +421,10 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
             cand = candidates[k]
             result = {}
             for crit in cand.criteria:
-                xk = (crit, cand.rise, cand.debounce)
+                c_rise = cand.rise_of(crit)
+                xk = (crit, c_rise, cand.debounce)
                 if xk not in x_cache:
-                    x = normalized(crit, cand.rise)
+                    x = normalized(crit, c_rise)
                     x[:, excluded] = np.inf
                     x = _runmin_rows(x, cand.debounce)
                     x_cache[xk] = (x, _block_max_rows(x))
@@ -443,16 +443,16 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                 if gkey is not None and cand.gate.soft:
                     # the largest single closed sample: a closed threshold above it lets no run
                     # with a closed sample fire (the open samples are covered by the open maximum)
-                    ck = (crit, cand.rise, gkey)
+                    ck = (crit, c_rise, gkey)
                     if ck not in closed_cache:
-                        if (crit, cand.rise) not in x1_cache:
-                            x1 = normalized(crit, cand.rise)
-                            x1_cache[(crit, cand.rise)] = (x1, _block_max_rows(x1))
+                        if (crit, c_rise) not in x1_cache:
+                            x1 = normalized(crit, c_rise)
+                            x1_cache[(crit, c_rise)] = (x1, _block_max_rows(x1))
                         if gkey not in closed_split:
                             live = ~excluded
                             live[:n_settle] = False
                             closed_split[gkey] = _masked_split(live, gate(cand))
-                        closed_cache[ck] = _max_over(*x1_cache[(crit, cand.rise)], closed_split[gkey])
+                        closed_cache[ck] = _max_over(*x1_cache[(crit, c_rise)], closed_split[gkey])
                     result[closed_key(crit)] = closed_cache[ck]
             stats.quiet_max[k] = result
         i = j
@@ -480,11 +480,10 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
         return np.zeros(0, bool), np.zeros(0), np.zeros(0)
     sig = stats.window_signals[cand.signal_key]
     gmask = stats.window_gates.get(cand.gate.key)
-    rise = stats.window_rise.get(cand.rise, 1.0)
     ratio = np.zeros(stats.wt.size)
     closed = closed_factor(cand, thresholds)
     for crit in cand.criteria:
-        r = np.abs(sig[crit]) / (thresholds[crit] * rise)
+        r = np.abs(sig[crit]) / (thresholds[crit] * stats.window_rise.get(cand.rise_of(crit), 1.0))
         if cand.gated(crit) and gmask is not None:
             # a hard gate: 0; a soft one: against the raised thresholds
             r = np.where(_joint_mask(gmask), 0.0 if closed is None else r / closed, r)
@@ -549,14 +548,13 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
     out = {}
     L = stats.n_labels
     sig = stats.window_signals.get(cand.signal_key, {}) if L else {}
-    rise = stats.window_rise.get(cand.rise, 1.0) if L else 1.0
     gmask = stats.window_gates.get(cand.gate.key)
     live = stats.wt >= stats.settle_until
     for crit in cand.criteria:
         if not L or crit not in sig:
             out[crit] = np.zeros((L, 0 if crit not in sig else sig[crit].shape[1]))
             continue
-        x = np.abs(sig[crit]) / rise
+        x = np.abs(sig[crit]) / stats.window_rise.get(cand.rise_of(crit), 1.0)
         off = ~live[:, None]
         if cand.gated(crit) and gmask is not None:
             if closed is not None:  # a soft gate: relative to the raised thresholds

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -77,8 +77,6 @@ class Candidate:
         Threshold rise c in 1/(rad/s^2); 0 = constant thresholds.
     margin : float
         Safety factor >= 1 on the largest quiet-time signal.
-    gate_residual : bool
-        ``rate+residual`` only: the gate also suppresses the residual criterion.
     deadband : float
         Friction deadband in rad/s for the ``deadband`` and ``target``
         standstill settings; 0 means detect's ``"auto"`` (a multiple of the
@@ -98,7 +96,6 @@ class Candidate:
     debounce: int
     rise: float
     margin: float
-    gate_residual: bool = False
     deadband: float = 0.0
     presliding: tuple[tuple[str, float], ...] = ()
 
@@ -123,13 +120,25 @@ class Candidate:
         return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill, float(self.deadband),
                 self.presliding)
 
+    def is_backstop(self, criterion: str) -> bool:
+        """Whether ``criterion`` is ``rate+residual``'s residual: a backstop for slow pushes.
+
+        The rate criterion carries the gate and the threshold rise; the
+        residual's threshold is constant and never gated, so it is set on all
+        quiet time and ends up larger (DESIGN: a slow push can pass under a
+        rate threshold, so a larger threshold on r itself is kept). A push
+        that the rate sees too weakly, under a threshold risen because another
+        joint accelerates or raised by a gate, still crosses it.
+        """
+        return self.kind == "rate+residual" and criterion == "residual"
+
+    def rise_of(self, criterion: str) -> float:
+        """Threshold rise c of ``criterion``, 1/(rad/s^2)."""
+        return 0.0 if self.is_backstop(criterion) else self.rise
+
     def gated(self, criterion: str) -> bool:
         """Whether the gate suppresses ``criterion``."""
-        if self.gate.kind == "none":
-            return False
-        if self.kind == "rate+residual" and criterion == "residual":
-            return self.gate_residual
-        return True
+        return self.gate.kind != "none" and not self.is_backstop(criterion)
 
     def describe(self) -> dict:
         """Plain dict (JSON/TOML)."""
@@ -266,11 +275,7 @@ def _grid(space: SearchSpace, kind: str, presliding: tuple[tuple[str, float], ..
     out = []
     for gain, tf, (ss, db), g, d, c, m in itertools.product(space.gains, filters, friction, gates,
                                                             space.debounce, space.rise, space.margins):
-        if kind == "rate+residual" and g.kind != "none":
-            out += [Candidate(kind, gain, tf, ss, g, d, c, m, False, db, distances(ss)),
-                    Candidate(kind, gain, tf, ss, g, d, c, m, True, db, distances(ss))]
-        else:
-            out.append(Candidate(kind, gain, tf, ss, g, d, c, m, deadband=db, presliding=distances(ss)))
+        out.append(Candidate(kind, gain, tf, ss, g, d, c, m, deadband=db, presliding=distances(ss)))
     return out
 
 
@@ -285,16 +290,24 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     When the grid is larger than the budget, each family gets an equal share
     (a family smaller than its share is taken whole and the rest is shared
     out among the others), drawn at random with ``seed`` (deterministic).
-    Candidates sharing signals are kept together in the returned order so
-    the search computes each filter setting once.
+    When ``rate`` and ``rate+residual`` are both searched, the
+    ``rate+residual`` candidates are the drawn ``rate`` candidates with the
+    residual backstop added (:meth:`Candidate.is_backstop`), so each
+    drawn ``rate`` setting is scored with and without it (each rate family's
+    share counts twice). Candidates sharing signals are kept together in the
+    returned order so the search computes each filter setting once.
     """
     space.validate()
     by_family: dict[str, list[Candidate]] = {f: [] for f in FAMILIES}
     for kind in space.detectors:
         for c in _grid(space, kind, tuple((str(j), float(d)) for j, d in presliding)):
             by_family[c.family].append(c)
-    families = [f for f in FAMILIES if by_family[f]]
-    total = sum(len(by_family[f]) for f in families)
+    with_backstop = "rate" in space.detectors and "rate+residual" in space.detectors
+    if with_backstop:
+        del by_family["rate+residual"]  # made from the drawn rate candidates below
+    families = [f for f in FAMILIES if by_family.get(f)]
+    weight = {f: 2 if with_backstop and f.startswith("rate-") else 1 for f in families}
+    total = sum(weight[f] * len(by_family[f]) for f in families)
     if max_candidates is not None and max_candidates < 1:
         raise TuneError(f"--max-candidates must be at least 1, got {max_candidates}")
     chosen: list[Candidate] = []
@@ -304,15 +317,17 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     else:
         rng = np.random.default_rng(seed)
         budget = max_candidates
-        remaining = sorted(families, key=lambda f: len(by_family[f]))
+        remaining = sorted(families, key=lambda f: len(by_family[f]) * weight[f])
         while remaining:
-            share = budget // len(remaining)
+            share = budget // sum(weight[f] for f in remaining)
             f = remaining.pop(0)
             pool = by_family[f]
-            take = min(len(pool), max(share, 1 if budget > 0 else 0))
+            take = min(len(pool), max(share, 1 if budget >= weight[f] else 0))
             idx = np.sort(rng.choice(len(pool), size=take, replace=False)) if take < len(pool) else np.arange(len(pool))
             chosen += [pool[i] for i in idx]
-            budget -= take
+            budget -= take * weight[f]
+    if with_backstop:
+        chosen += [replace(c, kind="rate+residual") for c in chosen if c.kind == "rate"]
     chosen.sort(key=lambda c: (str(c.signal_key), c.kind))
     return chosen
 

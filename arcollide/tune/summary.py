@@ -53,7 +53,8 @@ def format_summary(summary: dict) -> str:
         f"{' per joint' if c['gate'].get('per_joint') else ''}"
         f"{' soft' if c['gate'].get('soft') else ''}"
         f"  debounce {c['debounce']}  "
-        f"rise {c['rise']:g}  safety margin {sel['safety_margin']:g} (x{sel['threshold_factor']:.3g} after check)",
+        f"rise {c['rise']:g}{'  residual: constant backstop, ungated' if c['kind'] == 'rate+residual' else ''}"
+        f"  safety margin {sel['safety_margin']:g} (x{sel['threshold_factor']:.3g} after check)",
         *([("presliding distance [mrad]: " + ", ".join(f"{v * 1e3:.3g}" for v in
                                                           s["presliding"]["distance_rad"].values()))]
           if s.get("presliding") else []),
