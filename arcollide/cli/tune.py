@@ -24,7 +24,9 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 @click.option("--holdout", "holdout", multiple=True,
               help="Held-out labeled logs (files, directories or globs; repeatable): scored, never tuned on.")
 @click.option("--detectors", default="torque,residual,rate,rate+residual", show_default=True,
-              help="Detector kinds searched.")
+              help="Detector kinds searched. rate+residual is the rate (gated, rising) plus the residual "
+                   "as an ungated constant backstop for slow pushes; with rate also searched, each drawn "
+                   "rate candidate is scored with and without it.")
 @click.option("--gates", default="none,velocity_error,target", show_default=True, help="Gate kinds searched.")
 @click.option("--gains", default="25,50,100", show_default=True, help="Observer gains K_O searched [1/s].")
 @click.option("--rate-filters", default="0.01,0.02", show_default=True,

@@ -6,16 +6,19 @@ Run as a script (not collected by pytest)::
 
 Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0):
 
-* ``train``: 6 x 60 s logs with 6 collisions each (seed 11) and 10 x 120 s
-  collision-free logs (seed 11; 26 min in all, about 25 min of quiet time:
-  thresholds meant to hold for 30 min without a false alarm need quiet time
-  of that order to be set on);
+* ``train``: 12 x 60 s logs with 6 collisions each (seed 11) and 30 x 120 s
+  collision-free logs (seed 11; 72 min in all, 71 min of quiet time). The
+  26 min this set had before missed rare quiet-time peaks (the elbow
+  creeping to rest after a stop): the detector tuned on them alarmed 4 times
+  in the 40 held-out minutes, and 9 of 84 held-out logs of four seeds held a
+  peak over its elbow threshold. An hour of ordinary motion is what
+  commissioning records anyway;
 * ``test``: 8 x 60 s logs with 6 collisions each and 16 x 120 s collision-free
   logs (32 min; seed 22);
 * friction: ``fit-friction`` on the bundled ``data/`` sweeps (same true arm).
 
-Speed: ``tune`` with ``--candidates`` candidates over every log of both sets
-(about an hour at 1 kHz, 6 joints), ``--jobs`` workers; printed with the
+Speed: ``tune`` with ``--candidates`` candidates over the ``train`` logs
+(72 min at 1 kHz, 6 joints), ``--jobs`` workers; printed with the
 search time per hour of log and against the named baseline *naive*: every
 candidate run through ``arcollide.detect`` (observer, rate, gate, events) on
 the whole log, measured on 3 candidates in the same run (median per
@@ -46,7 +49,7 @@ def make_data(data: Path, jobs: int) -> None:
     from arcollide.sim import make_true_robot, simulate_collisions
 
     robot = make_true_robot(load_robot(ROBOT), robot_seed=0)
-    plan = [("train", 11, 6, 10), ("test", 22, 8, 16)]
+    plan = [("train", 11, 12, 30), ("test", 22, 8, 16)]
     for split, seed, n_coll, n_free in plan:
         out = data / split
         if len(list(out.glob("collisions_*.mcap"))) < n_coll:
@@ -95,7 +98,7 @@ def naive_per_candidate(paths, friction_path, candidates) -> float:
 def speed(data: Path, jobs: int, n_candidates: int) -> None:
     from arcollide.tune import SearchSpace, TuneOptions, enumerate_candidates, tune_files
 
-    paths = logs_of(data, "train") + logs_of(data, "test")
+    paths = logs_of(data, "train")
     hours = duration_of(paths) / 3600.0
     t0 = time.perf_counter()
     result = tune_files(paths, ROBOT, data / "friction.toml", (), SearchSpace(),
