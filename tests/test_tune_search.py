@@ -292,3 +292,27 @@ def test_leave_one_out_thresholds_match_thresholds_set_on_the_others(prune):
     assert loo_thresholds(stats[:1], 0, cand, prune) == [None]
     quiet_once = [stats[5], stats[0]]
     assert loo_thresholds(quiet_once, 0, cand, prune)[1] is None
+
+
+def test_the_backstop_does_not_lose_a_recall_tie_to_the_rate_alone():
+    import dataclasses
+
+    from arcollide.tune.search import CandidateScore
+
+    rate = Candidate("rate", 50.0, 0.01, "deadband", GateChoice("velocity_error", 0.02, 0.1), 3, 1.0, 1.2)
+    both = dataclasses.replace(rate, kind="rate+residual")
+    thr = {"rate": np.array([10.0, 20.0, np.inf]), ("closed", "rate"): np.array([30.0, 40.0, np.inf])}
+    delays = np.array([0.01, 0.02])
+    alone = CandidateScore(0, rate, thr, 2, 2, delays, np.array([2.0, 3.0]))
+    # same collisions and delays; the backstop only adds detection margin
+    with_backstop = CandidateScore(1, both, {**thr, "residual": np.array([5.0, 6.0, 7.0])}, 2, 2, delays,
+                                   np.array([2.0, 3.5]))
+    assert alone.watched == with_backstop.watched == 2  # the residual backstop is not counted
+    assert sorted([alone, with_backstop], key=lambda s: s.rank_key())[0] is with_backstop
+    # a residual detector's residual is a criterion like any other
+    res = CandidateScore(2, dataclasses.replace(rate, kind="residual"), {"residual": np.array([5.0, 6.0, 7.0])},
+                         2, 2, delays, np.array([2.0, 3.0]))
+    assert res.watched == 3
+    # more leave-one-log-out alarms still rank the backstop below the rate alone
+    worse = dataclasses.replace(with_backstop, loo_alarm_logs=1)
+    assert sorted([worse, alone], key=lambda s: s.rank_key())[0] is alone
