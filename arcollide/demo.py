@@ -109,6 +109,7 @@ class DemoResult:
     report_pages: int
     files: dict[str, Path]
     seconds: dict[str, float] = field(default_factory=dict)
+    tune_warnings: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON summary (``demo --json`` and ``demo.json``)."""
@@ -125,6 +126,7 @@ class DemoResult:
             "report_pages": self.report_pages,
             "files": {k: str(v) for k, v in self.files.items()},
             "seconds": {k: round(v, 2) for k, v in self.seconds.items()},
+            "tune_warnings": self.tune_warnings,
         }
 
 
@@ -224,7 +226,7 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path = "data"
         return Path(det), summ, result.summary
 
     t = time.perf_counter()
-    files["detector"], files["tune_summary"], _ = tune_with(files["model"], "identified")
+    files["detector"], files["tune_summary"], tune_summary = tune_with(files["model"], "identified")
     if compare_nominal:
         files["detector_nominal"], files["tune_nominal_summary"], _ = tune_with(robot_path, "nominal")
     seconds["tune"] = time.perf_counter() - t
@@ -261,6 +263,7 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path = "data"
         heldout=ev.totals.as_dict(with_labels=False),
         heldout_nominal=ev_nominal.totals.as_dict(with_labels=False) if ev_nominal else None,
         report_pdf=rep.pdf, report_pages=len(rep.pages), files=files, seconds=seconds,
+        tune_warnings=list(tune_summary.get("warnings", [])),
     )
     _write_json(out / "demo.json", result.as_dict())
     return result
@@ -292,6 +295,7 @@ def format_demo(result: DemoResult) -> str:
     lines.append(metrics(f"held-out ({names}), tuned with the identified model", result.heldout))
     if result.heldout_nominal:
         lines.append(metrics("held-out, tuned with the nominal model", result.heldout_nominal))
+    lines += [f"tune warned: {w}" for w in result.tune_warnings]
     s = result.seconds
     lines.append(f"time: {s.get('total', 0):.0f} s (fit-friction {s.get('fit_friction', 0):.0f}, fit-model "
                  f"{s.get('fit_model', 0):.0f}, tune {s.get('tune', 0):.0f}, evaluate {s.get('evaluate', 0):.0f}, "

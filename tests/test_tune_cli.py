@@ -175,7 +175,7 @@ def test_json_summary_and_text(simset, tmp_path, capsys):
     code, text, err = _run(base, capsys)
     assert code == 0 and "recall by peak external joint torque" in text and "ablation" in text
     assert "off" in next(l for l in text.splitlines() if l.startswith("thresholds:"))
-    assert "warning" not in text
+    assert "remain on the training logs" not in text  # no training false alarm left
     # the threshold-raising check ran out of steps: the text says so
     from arcollide.tune import format_summary
 
@@ -246,3 +246,14 @@ def test_jobs_give_the_same_detector(simset, tmp_path, capsys):
     assert docs[0]["candidate"] == docs[1]["candidate"]
     assert docs[0]["thresholds"] == docs[1]["thresholds"]
     assert docs[0]["training"]["detected"] == docs[1]["training"]["detected"]
+
+
+def test_summary_warns_when_the_quiet_time_is_short(tuned):
+    from arcollide.tune.run import QUIET_TIME_ADVISED_S, quiet_time_warnings
+
+    _, summary = tuned
+    quiet = summary["search"]["quiet_s"]
+    assert quiet < QUIET_TIME_ADVISED_S  # the test set is a few seconds long
+    assert summary["warnings"] == quiet_time_warnings(quiet)
+    assert f"{quiet / 60:.1f} min of quiet time" in summary["warnings"][0]
+    assert quiet_time_warnings(QUIET_TIME_ADVISED_S) == []

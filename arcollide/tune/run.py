@@ -226,6 +226,23 @@ def _thresholds_doc(cfg: DetectorConfig) -> dict:
             for k, v in cfg.thresholds.items()}
 
 
+QUIET_TIME_ADVISED_S = 1800.0
+"""Quiet (collision-free, outside label windows) training time below which tune warns, s.
+
+Thresholds meant to hold for 30 min without a false alarm need quiet time of
+that order: on the benchmark arm, 26 min of training missed peaks (an elbow
+creeping to rest after a stop, the wrist in stick-slip) that 72 min held."""
+
+
+def quiet_time_warnings(quiet_s: float) -> list[str]:
+    """Warnings about the amount of quiet time the thresholds are set on (quiet_s in s)."""
+    if quiet_s >= QUIET_TIME_ADVISED_S:
+        return []
+    return [f"the thresholds are set on {quiet_s / 60:.1f} min of quiet time; rare collision-free peaks "
+            f"(creep after stops, stick-slip) need longer recordings to show, so expect false alarms on new "
+            f"logs: record at least {QUIET_TIME_ADVISED_S / 60:.0f} min, better an hour"]
+
+
 def _closed_factor_doc(cfg: DetectorConfig, names: Sequence[str]) -> dict | None:
     """A soft gate's threshold factor per joint while closed; None for a hard gate or none."""
     if cfg.gate.kind == "none":
@@ -398,6 +415,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     thresholds = _thresholds_doc(sel["config"])
     summary = {
         "toolkit_version": __version__,
+        "warnings": quiet_time_warnings(quiet),
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),

@@ -60,6 +60,7 @@ def format_summary(summary: dict) -> str:
           if s.get("presliding") else []),
         "thresholds: " + "; ".join(f"{k}: " + ", ".join("off" if v is None else f"{v:.3g}" for v in t.values())
                                    for k, t in sel["thresholds"].items()),
+        *(f"warning: {w}" for w in summary.get("warnings", [])),
         *([f"warning: {sel['training']['false_alarms']} false alarm(s) remain on the training logs after raising "
            f"the thresholds x{sel['threshold_factor']:.3g}; add collision-free logs or widen the margin"]
           if sel["training"]["false_alarms"] else []),
