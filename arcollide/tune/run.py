@@ -230,8 +230,8 @@ QUIET_TIME_ADVISED_S = 1800.0
 """Quiet (collision-free, outside label windows) training time below which tune warns, s.
 
 Thresholds meant to hold for 30 min without a false alarm need quiet time of
-that order: on the benchmark arm, 26 min of training missed peaks (an elbow
-creeping to rest after a stop, the wrist in stick-slip) that 72 min held."""
+that order: on the benchmark arm, 26 min of training missed the peaks of an
+elbow creeping to rest after a stop, which 72 min held."""
 
 
 def quiet_time_warnings(quiet_s: float) -> list[str]:
