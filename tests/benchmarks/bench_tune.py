@@ -24,7 +24,8 @@ candidate run through ``arcollide.detect`` (observer, rate, gate, events) on
 the whole log, measured on 3 candidates in the same run (median per
 candidate) and scaled to the candidate count.
 
-Bar: ``tune`` on ``train`` and the selected detector scored on ``test``
+Bar: ``fit-model`` on ``train`` (unless ``--robot`` names a model), ``tune``
+on ``train`` with that model and the selected detector scored on ``test``
 exactly as ``arcollide evaluate`` scores it; prints recall per peak
 external torque bin and motion phase, false alarms in the collision-free
 minutes, hard-impact delays, the ablation, and PASS/FAIL per bar item.
@@ -121,11 +122,26 @@ def speed(data: Path, jobs: int, n_candidates: int) -> None:
           f" tune's search is {naive / search:.1f}x faster")
 
 
-def bar(data: Path, jobs: int, n_candidates: int, robot: Path = ROBOT, save: Path | None = None) -> None:
+def identified_model(data: Path, jobs: int) -> Path:
+    """``fit-model`` on the train logs (every fourth held apart), made once into DATA."""
+    out = data / "identified.toml"
+    if not out.is_file():
+        exe = Path(sys.executable).parent / "arcollide"
+        subprocess.run([str(exe), "fit-model", *map(str, logs_of(data, "train")), "--robot", str(ROBOT),
+                        "--friction", str(data / "friction.toml"), "--out", str(out), "--jobs", str(jobs)],
+                       check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    return out
+
+
+def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, save: Path | None = None) -> None:
     from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files, write_result
 
     train, test = logs_of(data, "train"), logs_of(data, "test")
-    print(f"bar: robot model {robot}")
+    if robot is None:
+        robot = identified_model(data, jobs)
+        print(f"bar: robot model {robot} (fit-model on the train logs)", flush=True)
+    else:
+        print(f"bar: robot model {robot}", flush=True)
     result = tune_files(train, robot, data / "friction.toml", test, SearchSpace(),
                         TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False))
     s = result.summary
@@ -163,8 +179,9 @@ def main() -> None:
     ap.add_argument("--part", default="speed,bar")
     ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
     ap.add_argument("--save", type=Path, help="Write the bar's tuned detector TOML here (summary JSON beside it).")
-    ap.add_argument("--robot", type=Path, default=ROBOT,
-                    help="Robot model for the bar part (e.g. fit-model's output on the train logs).")
+    ap.add_argument("--robot", type=Path, default=None,
+                    help="Robot model for the bar part (default: fit-model on the train logs, made once into "
+                         "--data; configs/ar10.toml for the nominal model).")
     args = ap.parse_args()
     if not args.no_generate:
         make_data(args.data, args.jobs)
