@@ -47,6 +47,7 @@ applies_to = ["rate"]
 
 # tune's summary layout (arcollide.tune.run): selected and ablation rows per set
 TUNE_SUMMARY = {
+    "warnings": ["the thresholds are set on 0.7 min of quiet time"],
     "selected": {"training": {"recall": 0.5, "false_alarms_per_hour": 0.0, "collisions": 8, "detected": 4,
                               "false_alarms": 0, "delay_ms": {"median": 14.0, "p95": 90.0}},
                  "holdout": {"recall": 1.0, "false_alarms_per_hour": 0.0, "collisions": 4, "detected": 4,
@@ -141,6 +142,14 @@ def test_metrics_rows_match_evaluate_and_carry_the_ablation(inputs, report):
     assert ("tune: selected", "training") in names
     row = next(r for r in result.rows if r.name == "ablation: rate-ungated")
     assert row.false_alarms_per_hour == 12.5 and row.delay_p95_ms == 45.0
+
+
+def test_metrics_page_repeats_tune_warnings(report):
+    from pypdf import PdfReader
+
+    result, out = report
+    page = PdfReader(out / "report.pdf").pages[result.pages.index("summary_metrics")]
+    assert "tune warned: the thresholds are set on 0.7 min of quiet time" in " ".join(page.extract_text().split())
 
 
 def test_fig8_picks_collisions_by_the_link_column(report):

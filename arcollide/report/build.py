@@ -242,6 +242,7 @@ def _pages(inputs: ReportInputs, logs: list[LogData], model, friction, config, r
                "delay = first matching detection minus label start (median and 95th percentile over detected collisions)."]
     if tune_doc is None and not any(r.name.startswith("ablation") for r in rows):
         mlines.append("no tune summary given (--tune-summary) and no ablation in the detector TOML: no ablation rows")
+    mlines += [f"tune warned: {w}" for w in (tune_doc or {}).get("warnings", [])]
     labels = label_lines(logs)
     if len(labels) > 2:
         mlines += ["", "labelled collisions"] + labels
