@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from arcollide.detect import filters
-from arcollide.detect.pipeline import LogTerms, presliding_travel, velocity_resolution
+from arcollide.detect.pipeline import LogTerms, presliding_travel
+from arcollide.logs.resolution import velocity_resolution
 from arcollide.friction import FrictionSet, JointFriction
 from arcollide.logs.resolution import position_resolution
 

@@ -34,7 +34,7 @@ from arcollide.detect.events import (
     isolate_links,
 )
 from arcollide.errors import DetectError
-from arcollide.logs.resolution import position_resolution
+from arcollide.logs.resolution import position_resolution, velocity_resolution
 
 
 def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
@@ -45,40 +45,6 @@ def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
         return "columns dq_ref_<joint>"
     return ("topic /joint_commands or a single control_msgs/JointTrajectoryControllerState topic; "
             "none in the bag")
-
-
-def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarray:
-    """Velocity resolution per joint in rad/s: quantization step or noise level.
-
-    Parameters
-    ----------
-    dq : ndarray, shape (N, n)
-        Measured joint velocity in rad/s.
-    max_samples : int
-        Only the first samples are looked at (enough for both estimates).
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        The larger of (a) the smallest positive step between distinct
-        velocity values (the encoder/velocity quantum) and (b) the noise
-        standard deviation from second differences,
-        ``1.4826 * median(|d2 dq|) / sqrt(6)`` (white noise: var(d2) = 6 sigma^2;
-        smooth motion contributes little at kHz rates). rad/s.
-    """
-    x = np.asarray(dq[:max_samples], dtype=np.float64)
-    out = np.zeros(x.shape[1])
-    for j in range(x.shape[1]):
-        col = x[:, j]
-        values = np.unique(col)
-        steps = np.diff(values)
-        steps = steps[steps > 0]
-        quantum = float(steps.min()) if steps.size else 0.0
-        noise = 0.0
-        if col.size > 2:
-            noise = 1.4826 * float(np.median(np.abs(np.diff(col, n=2)))) / np.sqrt(6.0)
-        out[j] = max(quantum, noise)
-    return out
 
 
 def presliding_travel(q: np.ndarray) -> np.ndarray:

@@ -50,3 +50,37 @@ def position_resolution(q: np.ndarray) -> np.ndarray:
         if np.mean(np.abs(ratio - np.round(ratio)) <= 0.1) >= QUANTUM_MULTIPLES:
             out[j] = quantum
     return out
+
+
+def velocity_resolution(dq: np.ndarray, max_samples: int = 200_000) -> np.ndarray:
+    """Velocity resolution per joint in rad/s: quantization step or noise level.
+
+    Parameters
+    ----------
+    dq : ndarray, shape (N, n)
+        Measured joint velocity in rad/s.
+    max_samples : int
+        Only the first samples are looked at (enough for both estimates).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The larger of (a) the smallest positive step between distinct
+        velocity values (the encoder/velocity quantum) and (b) the noise
+        standard deviation from second differences,
+        ``1.4826 * median(|d2 dq|) / sqrt(6)`` (white noise: var(d2) = 6 sigma^2;
+        smooth motion contributes little at kHz rates). rad/s.
+    """
+    x = np.asarray(dq[:max_samples], dtype=np.float64)
+    out = np.zeros(x.shape[1])
+    for j in range(x.shape[1]):
+        col = x[:, j]
+        values = np.unique(col)
+        steps = np.diff(values)
+        steps = steps[steps > 0]
+        quantum = float(steps.min()) if steps.size else 0.0
+        noise = 0.0
+        if col.size > 2:
+            noise = 1.4826 * float(np.median(np.abs(np.diff(col, n=2)))) / np.sqrt(6.0)
+        out[j] = max(quantum, noise)
+    return out
