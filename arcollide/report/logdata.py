@@ -334,7 +334,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         log cannot serve (as ``arcollide detect``).
     """
     from arcollide.detect.metrics import evaluate_log, label_table, match_events
-    from arcollide.detect.pipeline import detect_log
+    from arcollide.detect.pipeline import criteria_of, detect_log
     from arcollide.logs import read_labels, read_log
 
     path = Path(path)
@@ -358,9 +358,10 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     effective = dict(signals.thresholds)
     closed = config.closed_factors(terms.joint_names)
     if np.any(np.isfinite(closed)):
-        factor = np.where(suppressed if suppressed.ndim == 2 else suppressed[:, None], closed, 1.0)
-        for k in config.gated_criteria:
-            effective[k] = _threshold_rows(effective[k], slice(None)) * factor
+        for c in criteria_of(signals, config):
+            if c.suppressed is not None:
+                full = _threshold_rows(c.threshold, slice(None))
+                effective[c.name] = full * c.closed_scale(slice(None), (t.size, full.shape[-1]))
     thresholds: dict[str, Any] = {}
     for k, v in effective.items():
         full = _threshold_rows(v, slice(None))

@@ -245,8 +245,6 @@ def quiet_time_warnings(quiet_s: float) -> list[str]:
 
 def _closed_factor_doc(cfg: DetectorConfig, names: Sequence[str]) -> dict | None:
     """A soft gate's threshold factor per joint while closed; None for a hard gate or none."""
-    if cfg.gate.kind == "none":
-        return None
     factors = cfg.closed_factors(names)
     if np.all(np.isinf(factors)):
         return None

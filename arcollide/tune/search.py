@@ -737,24 +737,23 @@ def loo_thresholds(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
     others_quiet = has_quiet.sum() - has_quiet  # logs with quiet time among the others
     folds: dict[str, np.ndarray] = {}
     ok = others_quiet > 0
-    for crit in cand.criteria:
-        q = np.stack([np.asarray(s.quiet_max[cand_index][crit], dtype=np.float64) if s.quiet_s > 0
-                      else np.full(len(stats[0].quiet_max[cand_index][crit]), -np.inf) for s in stats])
+
+    def others_max(key) -> np.ndarray:
+        """(fold, joint): the largest quiet maximum of ``key`` over the logs other than the fold's."""
+        q = np.stack([np.asarray(s.quiet_max[cand_index][key], dtype=np.float64) if s.quiet_s > 0
+                      else np.full(len(stats[0].quiet_max[cand_index][key]), -np.inf) for s in stats])
         order = np.argsort(-q, axis=0, kind="stable")
         top = np.take_along_axis(q, order[:1], axis=0)[0]
         second = np.take_along_axis(q, order[1:2], axis=0)[0]
-        m = np.where(np.arange(L)[:, None] == order[0][None, :], second[None, :], top[None, :])
+        return np.where(np.arange(L)[:, None] == order[0][None, :], second[None, :], top[None, :])
+
+    for crit in cand.criteria:
+        m = others_max(crit)
         ok &= np.all(np.isfinite(m), axis=1)
         folds[crit] = cand.margin * np.maximum(m, 1e-9)
         key = closed_key(crit)
         if key in stats[0].quiet_max[cand_index]:  # a soft gate: the closed maxima of the others
-            qc = np.stack([np.asarray(s.quiet_max[cand_index][key], dtype=np.float64) if s.quiet_s > 0
-                           else np.full(q.shape[1], -np.inf) for s in stats])
-            oc = np.argsort(-qc, axis=0, kind="stable")
-            top_c = np.take_along_axis(qc, oc[:1], axis=0)[0]
-            second_c = np.take_along_axis(qc, oc[1:2], axis=0)[0]
-            mc = np.where(np.arange(L)[:, None] == oc[0][None, :], second_c[None, :], top_c[None, :])
-            folds[key] = cand.margin * np.maximum(mc, 1e-9)
+            folds[key] = cand.margin * np.maximum(others_max(key), 1e-9)
     if prune:
         # a soft gate's label peaks with the factor of the thresholds set on every log (an
         # approximation: each fold's own factor differs where the log left out set a maximum)

@@ -298,14 +298,14 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     returned order so the search computes each filter setting once.
     """
     space.validate()
+    with_backstop = "rate" in space.detectors and "rate+residual" in space.detectors
     by_family: dict[str, list[Candidate]] = {f: [] for f in FAMILIES}
     for kind in space.detectors:
+        if with_backstop and kind == "rate+residual":
+            continue  # made from the drawn rate candidates below
         for c in _grid(space, kind, tuple((str(j), float(d)) for j, d in presliding)):
             by_family[c.family].append(c)
-    with_backstop = "rate" in space.detectors and "rate+residual" in space.detectors
-    if with_backstop:
-        del by_family["rate+residual"]  # made from the drawn rate candidates below
-    families = [f for f in FAMILIES if by_family.get(f)]
+    families = [f for f in FAMILIES if by_family[f]]
     weight = {f: 2 if with_backstop and f.startswith("rate-") else 1 for f in families}
     total = sum(weight[f] * len(by_family[f]) for f in families)
     if max_candidates is not None and max_candidates < 1:
