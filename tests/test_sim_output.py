@@ -110,13 +110,70 @@ def test_cli_free_logs_as_csv_and_bad_input(tmp_path):
         assert exc.value.code == 2
 
 
-def test_bundled_data_regenerates_bit_for_bit(nominal, tmp_path):
-    """Regenerating the shortest bundled log gives the committed bytes (MANIFEST)."""
+def test_bundled_files_match_their_manifest():
+    """MANIFEST is the integrity check of the committed files (no computation, so no CPU dependence)."""
     manifest = read_manifest(DATA)
-    assert "free_02.mcap" in manifest
-    make_sample_data(nominal, tmp_path, only="free_02", progress=False)
-    for name in ("free_02.mcap", "free_02.labels.csv", "free_02.truth.toml"):
-        assert _sha(tmp_path / name) == manifest[name], name
-        assert _sha(DATA / name) == manifest[name], name
+    on_disk = {p.name for p in DATA.iterdir() if p.is_file() and p.name not in ("MANIFEST", "README.md")}
+    assert set(manifest) == on_disk
+    for name, digest in manifest.items():
+        assert _sha(DATA / name) == digest, name
     total = sum(p.stat().st_size for p in DATA.iterdir() if p.is_file())
     assert total < 20e6
+
+
+# Regeneration on another CPU (or with other numpy/scipy builds) is not bit for bit: vectorized exp/sin
+# kernels differ in the last bit, and the closed loop (controller, plant, LuGre) carries that along. On
+# this machine, disabling numpy's AVX-512 kernels moves positions by up to 13 encoder counts, velocities by
+# 3e-4 rad/s and torques by up to 0.30 N m (0.9 of the shoulder's noise sigma, 0.33 N m) over 62 s. What
+# must not move at all is what is drawn from the seed: sample times, dropped samples, the trajectory, the
+# collisions. The tolerances are physical, from the log's own truth file:
+POSITION_COUNTS = 50  # encoder steps: 15 urad on the shoulder, 1.5 % of a typical tracking error
+VELOCITY_COUNTS = 20  # position steps per velocity-filter time constant (the velocity's resolution)
+TORQUE_SIGMAS = 4.0   # torque noise sigmas (plus two current steps) for one sample, 0.5 sigma in RMS
+
+
+def _assert_close_tree(a, b, where):
+    """Truth documents: structure, strings, integers equal; floats to 1e-4 relative (closed-loop peaks)."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), where
+        for k in a:
+            _assert_close_tree(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_close_tree(x, y, f"{where}[{i}]")
+    elif isinstance(a, float):
+        assert b == pytest.approx(a, rel=1e-4, abs=1e-9), where
+    else:
+        assert a == b, where
+
+
+@pytest.mark.parametrize("stem", ["free_02", "collisions_01"])
+def test_bundled_data_regenerates_within_physical_tolerances(nominal, tmp_path, stem):
+    """Regenerating a bundled log gives the same samples, labels and truth, up to the closed loop's last bits."""
+    make_sample_data(nominal, tmp_path, only=stem, progress=False)
+    truth = read_truth(DATA / f"{stem}.truth.toml")
+    _assert_close_tree(truth, read_truth(tmp_path / f"{stem}.truth.toml"), stem)
+
+    ref, new = read_labels(DATA / f"{stem}.mcap"), read_labels(tmp_path / f"{stem}.mcap")
+    assert len(ref) == len(new)
+    np.testing.assert_array_equal(ref.start, new.start)  # collision times come from the seed alone
+    np.testing.assert_array_equal(ref.end, new.end)
+    for col in ("kind", "link", "site", "phase", "peak_force"):
+        np.testing.assert_array_equal(ref.column(col), new.column(col), err_msg=col)
+    if len(ref):
+        np.testing.assert_allclose(new.column("peak_tau_ext"), ref.column("peak_tau_ext"), rtol=1e-4, atol=2e-3)
+
+    a, b = read_log(DATA / f"{stem}.mcap"), read_log(tmp_path / f"{stem}.mcap")
+    assert a.n_samples == b.n_samples and a.joint_names == b.joint_names  # dropped samples: seed
+    np.testing.assert_allclose(b.t, a.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.q_ref, a.q_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.dq_ref, a.dq_ref, rtol=0, atol=1e-9)
+    sensors = truth["sensors"]
+    step = np.asarray(sensors["position_step"])
+    sigma = np.asarray(sensors["torque_noise"])
+    assert np.all(np.abs(b.q - a.q) <= POSITION_COUNTS * step), "q"
+    assert np.all(np.abs(b.dq - a.dq) <= VELOCITY_COUNTS * step / sensors["velocity_tau"]), "dq"
+    dtau = np.abs(b.tau - a.tau)
+    assert np.all(dtau <= TORQUE_SIGMAS * sigma + 2 * np.asarray(sensors["torque_step"])), "tau"
+    assert np.all(np.sqrt(np.mean(dtau**2, axis=0)) <= 0.5 * sigma), "tau rms"
