@@ -132,7 +132,8 @@ def test_time_going_backwards(tmp_path, capsys):
     stamps = [1.0, 1.001, 1.002, 1.0015, 1.003]
     p = write_raw(tmp_path / "back.mcap",
                   [(i + 1, js(int(s * 1e9), [0.0, 0.0])) for i, s in enumerate(stamps)])
-    assert_user_error(["info", p], capsys, p, "time goes backwards", "between messages 3 and 4")
+    assert_user_error(["info", p], capsys, p, "time goes backwards at message 4", "after message 3",
+                      "1.001500000 s", "1.002000000 s")
 
 
 def test_empty_logs(tmp_path, capsys):

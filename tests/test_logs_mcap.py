@@ -37,7 +37,8 @@ def reference(path, topic):
     out = []
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        for _s, _c, message, msg in reader.iter_decoded_messages(topics=[topic]):
+        # recording order, as arcollide reads (the reader's default sorts by log time)
+        for _s, _c, message, msg in reader.iter_decoded_messages(topics=[topic], log_time_order=False):
             out.append((message.log_time, msg))
     return out
 
@@ -184,19 +185,45 @@ def test_target_on_its_own_clock_is_interpolated_and_held(tmp_path):
     assert "interpolation" in log.metadata["target_alignment"]
 
 
-def test_duplicate_stamps_dropped_and_counted(tmp_path):
-    path = tmp_path / "dup.mcap"
-    fh, w, schema = _raw_writer(path)
-    for i in range(100):
-        k = i if i < 50 else i - 1  # message 50 repeats the stamp of 49
-        w.write_message("/joint_states", schema, _js(1, k * 1000000, ["a"], [i], [0.0], [0.0]),
-                        log_time=10**9 + i)
-    w.finish()
-    fh.close()
-    log = read_log(path)
+def test_repeated_message_dropped_and_counted_other_data_on_one_stamp_is_an_error(tmp_path):
+    def write(path, data_of):
+        fh, w, schema = _raw_writer(path)
+        for i in range(100):
+            k = i if i < 50 else i - 1  # message 51 repeats the stamp of message 50
+            w.write_message("/joint_states", schema, _js(1, k * 1000000, ["a"], [data_of(i)], [0.0], [0.0]),
+                            log_time=10**9 + i)
+        w.finish()
+        fh.close()
+        return path
+
+    log = read_log(write(tmp_path / "dup.mcap", lambda i: float(i if i != 50 else 49)))
     assert log.n_samples == 99
     assert log.metadata["duplicate_stamps_dropped"] == 1
-    assert log.q[50, 0] == 51.0  # the first of the two equal stamps was kept
+    assert log.q[49, 0] == 49.0 and log.q[50, 0] == 51.0
+    path = write(tmp_path / "clash.mcap", float)
+    with pytest.raises(LogError) as exc:
+        read_log(path)
+    msg = str(exc.value)
+    assert str(path) in msg and "message 51 has the stamp of message 50" in msg and "1.049000000 s" in msg
+
+
+@pytest.mark.parametrize("log_time_is_stamp", [True, False])
+def test_clock_jumping_back_is_an_error_whatever_the_log_time(tmp_path, log_time_is_stamp):
+    """Stamps jump back 0.5 s at message 1001 and run on: not sorted, not de-duplicated away."""
+    path = tmp_path / "jump.mcap"
+    fh, w, schema = _raw_writer(path)
+    for k in range(2000):
+        stamp = k * 1_000_000 if k < 1000 else (k - 500) * 1_000_000
+        w.write_message("/joint_states", schema, _js(0, stamp, ["a"], [k * 1e-3], [1.0], [0.1 * k]),
+                        log_time=stamp if log_time_is_stamp else k * 1_000_000)
+    w.finish()
+    fh.close()
+    with pytest.raises(LogError) as exc:
+        read_log(path)
+    msg = str(exc.value)
+    assert str(path) in msg and "\n" not in msg
+    assert "time goes backwards at message 1001" in msg and "after message 1000" in msg
+    assert "0.500000000 s" in msg and "0.999000000 s" in msg
 
 
 def test_effort_as_current_converts_with_model(bag):

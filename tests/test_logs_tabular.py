@@ -116,10 +116,42 @@ def test_parquet_not_parquet_and_duplicates(tmp_path):
     t[3] = t[2]
     dup = JointLog(t=np.arange(5.0), q=log.q, dq=log.dq, tau=log.tau, joint_names=log.joint_names)
     path = write_log(dup, tmp_path / "d.csv")
-    text = path.read_text().replace("\n3,", "\n2,")  # row with t=3 now repeats t=2
-    path.write_text(text)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:4] + [lines[3]] + lines[4:]) + "\n")  # line 5 repeats line 4
     back = read_log(path)
-    assert back.n_samples == 4 and back.metadata["duplicate_stamps_dropped"] == 1
+    assert back.n_samples == 5 and back.metadata["duplicate_stamps_dropped"] == 1
+    assert np.array_equal(back.q, dup.q)
+    text = path.read_text().replace("\n3,", "\n2,")  # the row with t=3 now claims t=2 with other data
+    path.write_text(text)
+    with pytest.raises(LogError, match="line 6 has the stamp of line 5 .* but other data"):
+        read_log(path)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_clock_jumping_back_is_an_error(tmp_path, suffix):
+    log = make_log(target=False, n_samples=2000)
+    t = np.arange(2000) * 1e-3
+    t[1000:] -= 0.5  # back 0.5 s at sample 1001, then on
+    path = tmp_path / f"jump{suffix}"
+    if suffix == ".csv":
+        write_log(JointLog(t=np.arange(2000.0), q=log.q, dq=log.dq, tau=log.tau, joint_names=log.joint_names), path)
+        lines = path.read_text().splitlines()
+        path.write_text("\n".join([lines[0]] + [f"{float(t[i])!r}," + line.split(",", 1)[1]
+                                                 for i, line in enumerate(lines[1:])]) + "\n")
+        where = "line 1002"
+    else:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        cols = {"t": t}
+        for j, name in enumerate(log.joint_names):
+            cols.update({f"q_{name}": log.q[:, j], f"dq_{name}": log.dq[:, j], f"tau_{name}": log.tau[:, j]})
+        pq.write_table(pa.table(cols), path)
+        where = "row 1001"
+    with pytest.raises(LogError) as exc:
+        read_log(path)
+    msg = str(exc.value)
+    assert str(path) in msg and f"time goes backwards at {where}, stamped 0.500000 s" in msg and "0.999000 s" in msg
 
 
 def test_unknown_suffix_and_missing(tmp_path):

@@ -291,7 +291,7 @@ def _extract(group: _Group, rows: np.ndarray, sel_log, sel_chunk, sel_rec) -> No
 
 @dataclass
 class DecodedTopic:
-    """All messages of one topic, in the order ``mcap`` yields them (log time).
+    """All messages of one topic, in recording order (their order in the file).
 
     Attributes
     ----------
@@ -345,7 +345,7 @@ class TopicDecoder:
         _decode_chunk(raw, self.plan, self._groups, self._singles)
 
     def finish(self) -> DecodedTopic:
-        """All messages decoded so far, in log-time order.
+        """All messages decoded so far, in recording order (their order in the file).
 
         Raises
         ------
@@ -417,7 +417,9 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
             parts_val[f].append(arr[:, perm] if perm != list(range(n)) else arr)
             parts_present[f].append(np.ones(m, dtype=bool))
     log_time = np.concatenate(parts_log).astype(np.int64)
-    order = np.lexsort((np.concatenate(parts_rec), np.concatenate(parts_chunk), log_time))
+    # recording order (chunk, then place in it), not log time: sorting by log time would hide a
+    # clock that jumps back in a file whose log times are its header stamps
+    order = np.lexsort((np.concatenate(parts_rec), np.concatenate(parts_chunk)))
     identity = bool(np.all(order == np.arange(order.size)))
 
     def arrange(parts):

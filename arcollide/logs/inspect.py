@@ -68,7 +68,8 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
         messages, role), ``joint_names`` (file order), ``mapping`` (file joint
         -> model joint and column, when ``robot``), ``samples``,
         ``start_s``/``end_s``/``duration_s``, the :func:`timing` figures,
-        ``duplicate_stamps``, ``target`` (topic, type, velocity, position,
+        ``duplicate_stamps`` (samples recorded twice, stamp and data, and
+        dropped; see :mod:`arcollide.logs.timeorder`), ``target`` (topic, type, velocity, position,
         alignment), ``velocity_source``, ``effort_source``,
         ``position_step_rad`` (joint -> encoder count seen in the log, rad; 0
         when none shows, see :func:`arcollide.logs.resolution.position_resolution`).
@@ -147,7 +148,8 @@ def format_info(info: dict[str, Any]) -> str:
     if info.get("size_bytes") is not None:
         rows.append(("Size", _size(info["size_bytes"])))
     rows.append(("Duration", f"{info['duration_s']:.3f} s  ({info['start_s']:.6f} -> {info['end_s']:.6f} s)"))
-    rows.append(("Samples", f"{info['samples']}  (duplicate stamps dropped: {info['duplicate_stamps']})"))
+    rows.append(("Samples", f"{info['samples']}  (repeated samples dropped: {info['duplicate_stamps']}; "
+                            "same stamp and data, in recording order)"))
     if info["sample_rate_hz"] is not None:
         rows.append(("Sample rate", f"{info['sample_rate_hz']:.3f} Hz  (median dt {_ms(info['median_dt_s'])})"))
         rows.append(("dt jitter", f"std {_ms(info['dt_std_s'])}, min {_ms(info['dt_min_s'])}, "

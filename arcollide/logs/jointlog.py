@@ -45,18 +45,13 @@ class JointLog:
     -----
     Construction validates shapes, finiteness and time order and raises
     :class:`~arcollide.errors.LogError` naming the source. Time must be
-    strictly increasing. Real logs contain two artefacts that are handled by
-    :meth:`from_samples`, not here:
-
-    * duplicate stamps (a message published twice, or two messages stamped in
-      the same clock tick): samples whose stamp equals the previous one are
-      dropped, the first one kept, and the count is recorded in
-      ``metadata["duplicate_stamps_dropped"]``;
-    * small jitter: kept as is. Every consumer of a log works with the actual,
-      non-uniform time steps, so jitter needs no resampling.
-
-    Time going backwards is an error, not something to sort away: it means
-    the recording was spliced or the clock jumped.
+    strictly increasing. The readers get there from what was recorded by the
+    rules of :mod:`arcollide.logs.timeorder`: a sample repeated with its stamp
+    and data is dropped and counted in ``metadata["duplicate_stamps_dropped"]``;
+    time going backwards, or one stamp with two different samples, is an
+    error (the recording was spliced or the clock jumped), never sorted away.
+    Small jitter is kept as is: every consumer of a log works with the
+    actual, non-uniform time steps, so jitter needs no resampling.
     """
 
     t: np.ndarray
@@ -120,43 +115,6 @@ class JointLog:
                 f"({t[i]:.6f} s -> {t[i + 1]:.6f} s)"
             )
         t.setflags(write=False)
-
-    @classmethod
-    def from_samples(
-        cls,
-        t: np.ndarray,
-        q: np.ndarray,
-        dq: np.ndarray,
-        tau: np.ndarray,
-        joint_names: Sequence[str],
-        dq_ref: np.ndarray | None = None,
-        q_ref: np.ndarray | None = None,
-        source: Path | None = None,
-        metadata: dict[str, Any] | None = None,
-    ) -> JointLog:
-        """Build a log from raw recorded samples, dropping duplicate stamps.
-
-        A sample whose stamp equals its predecessor's is dropped (the first of
-        the run is kept) and counted in ``metadata["duplicate_stamps_dropped"]``.
-        Time going backwards still raises :class:`LogError`.
-        """
-        t = np.asarray(t, dtype=np.float64)
-        meta = dict(metadata or {})
-        if t.ndim == 1 and t.size > 1:
-            keep = np.concatenate(([True], np.diff(t) != 0.0))
-            dropped = int((~keep).sum())
-            if dropped:
-                def pick(a):
-                    return None if a is None else np.asarray(a)[keep]
-
-                t, q, dq, tau, dq_ref, q_ref = (
-                    t[keep], pick(q), pick(dq), pick(tau), pick(dq_ref), pick(q_ref)
-                )
-            meta["duplicate_stamps_dropped"] = meta.get("duplicate_stamps_dropped", 0) + dropped
-        return cls(
-            t=t, q=q, dq=dq, tau=tau, joint_names=tuple(joint_names),
-            dq_ref=dq_ref, q_ref=q_ref, source=source, metadata=meta,
-        )
 
     @property
     def n_samples(self) -> int:

@@ -12,10 +12,11 @@ joint_trajectory_controller versions publish it).
 
 * Sample time: ``header.stamp``; a message whose stamp is exactly zero (a
   publisher that never set it) uses its MCAP log time instead.
-* Messages are taken in the order the ``mcap`` reader yields them (log time,
-  then position in the file). Stamps that go backwards in that order are an
-  error; a stamp equal to the previous one is a duplicate: the first is kept
-  and the count is in ``metadata["duplicate_stamps_dropped"]``.
+* Messages are taken in recording order (their order in the file, counted
+  from 1 in messages), not sorted by log time. Stamps that go backwards in
+  that order, or a stamp repeated with other data, are an error; a message
+  repeated with its stamp and data is dropped and counted in
+  ``metadata["duplicate_stamps_dropped"]`` (:mod:`arcollide.logs.timeorder`).
 * Empty ``velocity`` in every message: velocity is differentiated from
   position (see :func:`arcollide.logs.derivative.differentiate`), recorded as
   ``metadata["velocity_source"] = "differentiated"``.
@@ -48,6 +49,7 @@ from arcollide.logs._cdr import CdrFormatError, DecodedTopic, TopicDecoder, plan
 from arcollide.logs._mcapfile import ChannelInfo, McapFile
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
 from arcollide.logs.jointlog import JointLog
+from arcollide.logs.timeorder import check_time_order
 
 DEFAULT_STATE_TOPIC = "/joint_states"
 DEFAULT_TARGET_TOPIC = "/joint_commands"
@@ -109,16 +111,12 @@ def _stamps_ns(dec: DecodedTopic) -> np.ndarray:
     return np.where(unset, dec.log_time, ns)
 
 
-def _monotonic(path: Path, topic: str, t_ns: np.ndarray) -> np.ndarray:
-    """Boolean mask dropping duplicate stamps; raise if time goes backwards."""
-    steps = np.diff(t_ns)
-    if steps.size and steps.min() < 0:
-        i = int(np.argmax(steps < 0))
-        raise LogError(
-            f"{path}: time goes backwards on {topic} between messages {i + 1} and {i + 2} "
-            f"(counting from 1, in log-time order: {t_ns[i] / 1e9:.9f} s -> {t_ns[i + 1] / 1e9:.9f} s)"
-        )
-    return np.concatenate(([True], steps != 0))
+def _time_order(path: Path, topic: str, dec: DecodedTopic, t_ns: np.ndarray) -> np.ndarray:
+    """Mask of the messages to keep: repeats dropped, damage raised (:mod:`arcollide.logs.timeorder`)."""
+    return check_time_order(
+        t_ns, list(dec.values.values()), f"{path}: {topic}",
+        lambda i: f"message {i + 1}",
+    )
 
 
 def _match_joints(path: Path, where: str, names: Sequence[str], wanted: Sequence[str]) -> list[int]:
@@ -242,7 +240,7 @@ def read_mcap(
     velocity_kind = _require_all(path, state_topic, state, "velocity")
 
     t_ns = _stamps_ns(state)
-    keep = _monotonic(path, state_topic, t_ns)
+    keep = _time_order(path, state_topic, state, t_ns)
     dropped = int((~keep).sum())
 
     def pick(a: np.ndarray) -> np.ndarray:
@@ -340,7 +338,7 @@ def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_n
         vel, vel_present = choose("velocities")
     cols = _match_joints(path, topic, dec.names, names)
     tt_ns = _stamps_ns(dec)
-    keep = _monotonic(path, topic, tt_ns)
+    keep = _time_order(path, topic, dec, tt_ns)
     out = []
     for vals, present, key in ((vel, vel_present, vel_key), (pos, pos_present, pos_key)):
         if not present.any():

@@ -26,6 +26,7 @@ from arcollide._fileio import atomic_path
 from arcollide.errors import LogError
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
 from arcollide.logs.jointlog import JointLog
+from arcollide.logs.timeorder import check_time_order
 
 _SIGNALS = ("q", "dq", "tau", "dq_ref", "q_ref")
 
@@ -137,16 +138,15 @@ def _build(path: Path, fmt: str, columns: dict[str, np.ndarray], meta_in: dict |
     if bad_t.any():
         i = int(np.argmax(bad_t))
         raise LogError(f"{path}: t is {t[i]} in row {i + 1} (empty, NaN or Inf)")
-    steps = np.diff(t)
-    if steps.size and steps.min() < 0:
-        i = int(np.argmax(steps < 0))
-        raise LogError(f"{path}: time goes backwards at row {i + 2} ({t[i]:.6f} s -> {t[i + 1]:.6f} s)")
+    recorded = [columns[c] for c in columns if c != "t"]
+    # CSV: the file's line numbers (line 1 is the header); Parquet: rows counted from 1
+    sample = (lambda i: f"line {i + 2}") if fmt == "csv" else (lambda i: f"row {i + 1}")
+    keep = check_time_order(t, recorded, str(path), sample)
     meta = dict((meta_in or {}).get("metadata", {}))
     meta.update({"format": fmt, "file_joint_names": list(names)})
     if extra:
         meta["extra_columns"] = extra
     q = stack("q")
-    keep = np.concatenate(([True], steps != 0))
     dropped = int((~keep).sum())
     if has["dq"]:
         dq = stack("dq")
