@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from arcollide.detect import filters
-from arcollide.detect.pipeline import LogTerms, presliding_travel
+from arcollide.detect.pipeline import FrictionSetting, LogTerms, TermCache, presliding_travel
 from arcollide.logs.resolution import velocity_resolution
 from arcollide.friction import FrictionSet, JointFriction
 from arcollide.logs.resolution import position_resolution
@@ -37,6 +37,32 @@ def test_standstill_modes():
     # inside the deadband: breakaway towards the target when it moves, else the line
     assert np.allclose(target[1:5, 0], [edge, edge, 0.002 * edge / 0.01, -edge])
     assert terms.friction_torque("deadband", db) is line  # cached
+
+
+def test_plain_friction_is_computed_once_per_log(monkeypatch):
+    """Deadband and target modes share the velocity mode's array; every setting is one cache entry."""
+    dq = np.linspace(-0.5, 0.5, 200)[:, None]
+    terms = _terms(dq, -dq)
+    calls = []
+    plain_torque = FrictionSet.torque
+
+    def counting(self, names, velocity):
+        calls.append(np.shape(velocity))
+        return plain_torque(self, names, velocity)
+
+    monkeypatch.setattr(FrictionSet, "torque", counting)
+    for db in (np.array([0.01]), np.array([0.02]), np.array([0.01])):
+        terms.friction_torque("deadband", db)
+        terms.friction_torque("target", db)
+    plain = terms.friction_torque("velocity")
+    assert calls.count(dq.shape) == 1  # the whole log's friction, once
+    assert len(calls) == 1 + 2 * 2  # plus the deadband edge (one row) per new (mode, deadband)
+    assert terms.cache.friction[FrictionSetting.of("velocity")] is plain
+    # keys keep only what a mode uses: a presliding distance does not split the velocity entry
+    assert FrictionSetting.of("velocity", presliding=np.array([1e-4])) == FrictionSetting.of("velocity")
+    assert FrictionSetting.of("deadband", np.array([0.1 + 1e-17])) == FrictionSetting.of("deadband", np.array([0.1]))
+    with pytest.raises(ValueError, match="deadband needed"):
+        FrictionSetting.of("target")
 
 
 def test_velocity_resolution_quantum_and_noise():
@@ -150,7 +176,7 @@ def test_stiction_friction_balances_a_stuck_joint():
     push = (t >= 2.0) & (t < 2.5)
     over = terms.tau_m.copy()
     over[push, 0] = params["Fs"] + 3.0
-    pushed = dataclasses.replace(terms, tau_m=over, _cache={})
+    pushed = dataclasses.replace(terms, tau_m=over, cache=TermCache())
     u = filters.observer_input(over, pushed.friction_torque("stiction", presliding=d, stick_s=0.03),
                                pushed.coriolis_t, pushed.gravity)
     r = filters.momentum_observer(t, pushed.p, u, np.array([50.0]))[:, 0]

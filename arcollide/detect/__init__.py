@@ -21,7 +21,7 @@ Reusing model terms (tuning)
 ::
 
     terms = prepare_log(log, model, friction)          # once per log (pickles)
-    tau_f = terms.friction_torque("deadband", db)       # cached per mode/deadband
+    tau_f = terms.friction_torque("deadband", db)       # cached per FrictionSetting
     u = observer_input(terms.tau_m, tau_f, terms.coriolis_t, terms.gravity)
     r, rate = observer_and_rate(terms.t, terms.p, u, gains, T)   # per (K, T, mode)
     # per candidate: gate mask, thresholds, events, metrics (cheap)

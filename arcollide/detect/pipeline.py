@@ -73,6 +73,80 @@ def presliding_travel(q: np.ndarray) -> np.ndarray:
     return filters.play(q, position_resolution(q))
 
 
+@dataclass(frozen=True)
+class FrictionSetting:
+    """What a friction-torque array depends on besides the log: the cache key of :class:`LogTerms`.
+
+    Build it with :meth:`of`, the one place keys are made: it keeps only what
+    the mode uses (a presliding distance does not change the ``velocity``
+    array) and rounds per-joint values to 15 digits, so a value and its TOML
+    round trip share an entry.
+
+    Attributes
+    ----------
+    mode : str
+        Standstill mode (:data:`arcollide.detect.config.STANDSTILL_MODES`).
+    deadband : tuple of float or None
+        rad/s per joint (``deadband`` and ``target`` modes).
+    presliding : tuple of float or None
+        Presliding distance in rad per joint (``presliding``, ``stiction``).
+    stick_s : float or None
+        Stick window in s (``stiction``).
+    """
+
+    mode: str
+    deadband: tuple[float, ...] | None = None
+    presliding: tuple[float, ...] | None = None
+    stick_s: float | None = None
+
+    @classmethod
+    def of(cls, mode: str, deadband: np.ndarray | None = None, presliding: np.ndarray | None = None,
+           stick_s: float = 0.03) -> FrictionSetting:
+        """The key of ``mode`` with the parameters it uses; ValueError when one it needs is missing."""
+        def per_joint(values, name):
+            if values is None:
+                raise ValueError(f"{name} needed for standstill mode {mode}")
+            return tuple(np.round(np.asarray(values, dtype=np.float64), 15).tolist())
+
+        if mode == "velocity":
+            return cls(mode)
+        if mode in ("deadband", "target"):
+            return cls(mode, deadband=per_joint(deadband, "deadband"))
+        if mode == "presliding":
+            return cls(mode, presliding=per_joint(presliding, "presliding distance"))
+        if mode == "stiction":
+            return cls(mode, presliding=per_joint(presliding, "presliding distance"), stick_s=float(stick_s))
+        raise ValueError(f"unknown standstill mode {mode!r}")
+
+
+@dataclass(eq=False)
+class TermCache:
+    """Arrays :class:`LogTerms` derives on demand, one table per kind of array.
+
+    Attributes
+    ----------
+    friction : dict
+        :class:`FrictionSetting` -> friction torque (N, n), N m.
+    observer_input : dict
+        :class:`FrictionSetting` -> ``tau_m - tau_F + C^T dq - g`` (N, n), N m.
+    rigid_torque : dict
+        Acceleration filter time constant in s -> inverse dynamics (N, n), N m.
+    signals : dict
+        Name (``target_acceleration``, ``presliding_travel``,
+        ``velocity_resolution``) -> array.
+    """
+
+    friction: dict = field(default_factory=dict)
+    observer_input: dict = field(default_factory=dict)
+    rigid_torque: dict = field(default_factory=dict)
+    signals: dict = field(default_factory=dict)
+
+    def clear(self) -> None:
+        """Forget everything (memory)."""
+        for table in (self.friction, self.observer_input, self.rigid_torque, self.signals):
+            table.clear()
+
+
 @dataclass(eq=False)
 class LogTerms:
     """Everything a detector needs from one log, computed once.
@@ -110,7 +184,7 @@ class LogTerms:
     metadata: dict[str, Any]
     model: Any
     friction: Any
-    _cache: dict = field(default_factory=dict, repr=False)
+    cache: TermCache = field(default_factory=TermCache, repr=False)
 
     @property
     def where(self) -> str:
@@ -133,21 +207,22 @@ class LogTerms:
 
     def target_acceleration(self) -> np.ndarray:
         """Target acceleration in rad/s^2 (N, n), cached."""
-        if "target_acc" not in self._cache:
-            self._cache["target_acc"] = gates.target_acceleration(self.t, self.require_target("target acceleration"))
-        return self._cache["target_acc"]
+        return self._signal("target_acceleration",
+                            lambda: gates.target_acceleration(self.t, self.require_target("target acceleration")))
 
     def presliding_travel(self) -> np.ndarray:
         """See :func:`presliding_travel`; cached, rad (N, n)."""
-        if "travel" not in self._cache:
-            self._cache["travel"] = presliding_travel(self.q)
-        return self._cache["travel"]
+        return self._signal("presliding_travel", lambda: presliding_travel(self.q))
 
     def velocity_resolution(self) -> np.ndarray:
         """See :func:`velocity_resolution`; cached, rad/s (n,)."""
-        if "vres" not in self._cache:
-            self._cache["vres"] = velocity_resolution(self.dq)
-        return self._cache["vres"]
+        return self._signal("velocity_resolution", lambda: velocity_resolution(self.dq))
+
+    def _signal(self, name: str, make) -> np.ndarray:
+        table = self.cache.signals
+        if name not in table:
+            table[name] = make()
+        return table[name]
 
     def friction_torque(self, mode: str, deadband: np.ndarray | None = None,
                         presliding: np.ndarray | None = None, stick_s: float = 0.03) -> np.ndarray:
@@ -187,23 +262,24 @@ class LogTerms:
             s; the window over which a stuck joint hardly travels
             (``stiction``), longer than a reversal takes to turn.
         """
-        key = ("friction", mode, None if deadband is None else tuple(np.round(deadband, 15)),
-               None if presliding is None else tuple(np.round(presliding, 15)),
-               float(stick_s) if mode == "stiction" else None)
-        if key in self._cache:
-            return self._cache[key]
+        return self.friction_of(FrictionSetting.of(mode, deadband, presliding, stick_s))
+
+    def friction_of(self, key: FrictionSetting) -> np.ndarray:
+        """Friction torque (N, n) in N m of one setting, computed once per log."""
+        if key not in self.cache.friction:
+            self.cache.friction[key] = self._friction_torque(key)
+        return self.cache.friction[key]
+
+    def _friction_torque(self, key: FrictionSetting) -> np.ndarray:
         names = list(self.joint_names)
-        if mode == "velocity":
-            out = self.friction.torque(names, self.dq)
-        elif mode == "presliding":
-            if presliding is None:
-                raise ValueError("presliding distance needed for standstill mode presliding")
-            state = filters.presliding_state(self.presliding_travel(), presliding)
-            out = self.friction.presliding_torque(names, self.dq, state)
-        elif mode == "stiction":
-            if presliding is None:
-                raise ValueError("presliding distance needed for standstill mode stiction")
-            stuck = sticking(self.t, self.q, np.asarray(presliding, dtype=np.float64), stick_s)
+        if key.mode == "velocity":
+            return self.friction.torque(names, self.dq)
+        if key.mode == "presliding":
+            state = filters.presliding_state(self.presliding_travel(), np.array(key.presliding))
+            return self.friction.presliding_torque(names, self.dq, state)
+        if key.mode == "stiction":
+            presliding = np.array(key.presliding)
+            stuck = sticking(self.t, self.q, presliding, key.stick_s)
             level = self.friction.presliding_torque(names, np.zeros((1, len(names))), np.ones((1, len(names))))[0]
             # what friction must be for the model to hold with no external torque; dp/dt, not 0:
             # the arm's other joints accelerate through the stuck one's inertia coupling
@@ -213,25 +289,19 @@ class LogTerms:
             step = np.zeros_like(balance)
             step[1:] = np.diff(balance, axis=0) / np.where(level > 0, level, np.inf)
             state = filters.presliding_state(self.presliding_travel(), presliding, stuck=stuck, stuck_step=step)
-            out = self.friction.presliding_torque(names, self.dq, np.clip(state, -1.0, 1.0))
-        else:
-            if deadband is None:
-                raise ValueError("deadband needed for standstill mode " + mode)
-            db = np.asarray(deadband, dtype=np.float64)
-            edge = self.friction.torque(names, db[None, :])[0]
-            out = self._cache.get(("friction", "velocity", None, None))
-            if out is None:
-                out = self.friction.torque(names, self.dq)
-            slow = np.abs(self.dq) < db
-            line = self.dq * (edge / db)
-            if mode == "target":
-                ref = self.require_target("standstill friction mode 'target'")
-                moving = np.abs(ref) >= db
-                breakaway = np.sign(ref) * edge
-                line = np.where(moving, breakaway, line)
-            out = np.where(slow, line, out)
-        self._cache[key] = out
-        return out
+            return self.friction.presliding_torque(names, self.dq, np.clip(state, -1.0, 1.0))
+        # deadband and target: the plain (velocity) friction outside the deadband, shared through the cache
+        db = np.array(key.deadband)
+        edge = self.friction.torque(names, db[None, :])[0]
+        plain = self.friction_of(FrictionSetting.of("velocity"))
+        slow = np.abs(self.dq) < db
+        line = self.dq * (edge / db)
+        if key.mode == "target":
+            ref = self.require_target("standstill friction mode 'target'")
+            moving = np.abs(ref) >= db
+            breakaway = np.sign(ref) * edge
+            line = np.where(moving, breakaway, line)
+        return np.where(slow, line, plain)
 
     def rigid_torque(self, accel_filter_s: float) -> np.ndarray:
         """Inverse dynamics without friction, with a filtered acceleration; N m (N, n), cached.
@@ -239,17 +309,29 @@ class LogTerms:
         The acceleration is the backward difference of dq on the actual steps,
         low-passed by ``1/(1 + s accel_filter_s)`` (exact first-order hold).
         """
-        key = ("rigid", float(accel_filter_s))
-        if key not in self._cache:
+        table = self.cache.rigid_torque
+        key = float(accel_filter_s)
+        if key not in table:
             from arcollide.robot.dynamics import inverse_dynamics
 
             ddq = filters.first_order_lowpass(self.t, filters.derivative(self.t, self.dq), accel_filter_s)
-            self._cache[key] = inverse_dynamics(self.model, self.q, self.dq, ddq)
-        return self._cache[key]
+            table[key] = inverse_dynamics(self.model, self.q, self.dq, ddq)
+        return table[key]
+
+    def observer_input(self, key: FrictionSetting) -> np.ndarray:
+        """``u = tau_m - tau_F + C^T dq - g`` with the friction of ``key``, N m (N, n), cached.
+
+        Tune runs one observer per gain and rate filter on the same few
+        friction settings.
+        """
+        table = self.cache.observer_input
+        if key not in table:
+            table[key] = filters.observer_input(self.tau_m, self.friction_of(key), self.coriolis_t, self.gravity)
+        return table[key]
 
     def clear_cache(self) -> None:
         """Drop cached friction/inverse-dynamics arrays (memory)."""
-        self._cache.clear()
+        self.cache.clear()
 
 
 STICK_TRAVEL = 0.02
@@ -403,30 +485,23 @@ def resolve_deadband(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
     return config.per_joint("[observer] deadband", config.deadband, terms.joint_names, terms.where)
 
 
-def friction_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
-    """Friction torque (N, n) in N m with the config's standstill setting."""
+def friction_setting(terms: LogTerms, config: DetectorConfig) -> FrictionSetting:
+    """The config's standstill friction on this log, as the key of the friction cache."""
     if config.standstill in PRESLIDING_MODES:
         distance = config.per_joint("[observer] presliding", config.presliding, terms.joint_names, terms.where)
-        if config.standstill == "stiction":
-            return terms.friction_torque("stiction", presliding=distance, stick_s=config.stick_s)
-        return terms.friction_torque("presliding", presliding=distance)
+        return FrictionSetting.of(config.standstill, presliding=distance, stick_s=config.stick_s)
     deadband = None if config.standstill == "velocity" else resolve_deadband(terms, config)
-    return terms.friction_torque(config.standstill, deadband)
+    return FrictionSetting.of(config.standstill, deadband)
+
+
+def friction_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
+    """Friction torque (N, n) in N m with the config's standstill setting."""
+    return terms.friction_of(friction_setting(terms, config))
 
 
 def observer_input_for(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
-    """``u = tau_m - tau_F + C^T dq - g`` for the config's standstill mode, N m (N, n), cached.
-
-    Cached with the friction array it was made from: tune runs one observer
-    per gain and rate filter on the same few friction settings.
-    """
-    friction = friction_for(terms, config)
-    key = ("observer_input", id(friction))
-    hit = terms._cache.get(key)
-    if hit is None or hit[0] is not friction:  # the friction array is kept, so its id is not reused
-        hit = (friction, filters.observer_input(terms.tau_m, friction, terms.coriolis_t, terms.gravity))
-        terms._cache[key] = hit
-    return hit[1]
+    """``u = tau_m - tau_F + C^T dq - g`` for the config's standstill mode, N m (N, n), cached."""
+    return terms.observer_input(friction_setting(terms, config))
 
 
 def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
