@@ -34,8 +34,6 @@ from typing import Any
 from arcollide._fileio import atomic_path
 from arcollide.errors import DemoError
 
-DEFAULT_ROBOT = Path("configs/ar10.toml")
-
 
 @dataclass
 class DemoSplit:
@@ -63,8 +61,8 @@ def split_data(data_dir: str | Path) -> DemoSplit:
 
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
-        raise DemoError(f"{data_dir}: data directory not found (the bundled data is in data/ of the repository; "
-                        "arcollide simulate sample-data --out DIR writes it)")
+        raise DemoError(f"{data_dir}: data directory not found (without --data the demo runs on the bundled "
+                        "sample set; arcollide simulate sample-data --out DIR writes a copy)")
     paths = expand_log_paths([data_dir])
     sweeps, colliding, free = [], [], []
     for p in paths:
@@ -144,8 +142,8 @@ def _evaluate(paths, robot, friction, detector, jobs):
     return evaluate_outcomes(run_files(paths, robot, friction, detector, evaluate=True, jobs=jobs))
 
 
-def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path = "data",
-             robot_path: str | Path = DEFAULT_ROBOT, jobs: int = 1, formats=("pdf", "png"),
+def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None = None,
+             robot_path: str | Path | None = None, jobs: int = 1, formats=("pdf", "png"),
              max_candidates: int = 1000, compare_nominal: bool = True, max_zooms: int = 8,
              echo: Callable[[str], None] | None = None) -> DemoResult:
     """Run fit-friction, fit-model, tune, evaluate and report on a data directory.
@@ -154,10 +152,12 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path = "data"
     ----------
     out_dir : path
         Directory for every intermediate file and the report.
-    data_dir : path
-        Sweeps and labeled logs (the bundled ``data/``).
-    robot_path : path
-        Nominal robot model.
+    data_dir : path, optional
+        Sweeps and labeled logs; default the bundled sample set
+        (:func:`arcollide.bundled.sample_data_dir`).
+    robot_path : path, optional
+        Nominal robot model; default the bundled AR10
+        (:func:`arcollide.bundled.config_path`).
     jobs : int
         Worker processes (0: one per core).
     formats : sequence of str
@@ -184,9 +184,12 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path = "data"
     from arcollide.robot import load_robot
     from arcollide.tune import SearchSpace, TuneOptions, tune_files, write_result
 
+    from arcollide.bundled import config_path, sample_data_dir
+
     say = echo or (lambda s: None)
     out = Path(out_dir)
-    robot_path = Path(robot_path)
+    robot_path = Path(robot_path) if robot_path is not None else config_path()
+    data_dir = data_dir if data_dir is not None else sample_data_dir()
     split = split_data(data_dir)  # before creating --out: a bad data directory leaves nothing behind
     load_robot(robot_path)
     out.mkdir(parents=True, exist_ok=True)

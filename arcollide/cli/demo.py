@@ -6,16 +6,15 @@ import json
 
 import click
 
-from arcollide.cli.types import JOBS
+from arcollide.cli.types import JOBS, robot_option
 
 
 @click.command("demo")
 @click.option("--out", "out_dir", default="reports/demo", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the report and every intermediate file.")
-@click.option("--data", "data_dir", default="data", show_default=True, type=click.Path(file_okay=False),
-              help="Sweeps and labeled logs (the bundled sample set).")
-@click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
-              type=click.Path(dir_okay=False), help="Nominal robot model.")
+@click.option("--data", "data_dir", default=None, show_default="bundled data/",
+              type=click.Path(file_okay=False), help="Sweeps and labeled logs.")
+@robot_option("Nominal robot model.")
 @click.option("--format", "formats", default="pdf,png", show_default=True, help="Report formats: pdf, png or pdf,png.")
 @click.option("--max-candidates", type=int, default=1000, show_default=True, help="Tune's candidate budget.")
 @click.option("--no-nominal", is_flag=True, help="Skip tuning with the nominal model (the comparison row).")

@@ -6,9 +6,8 @@ import json
 
 import click
 
-from arcollide.cli.types import JOBS
+from arcollide.cli.types import JOBS, robot_option
 
-DEFAULT_ROBOT = "configs/ar10.toml"
 
 def common_options(fn):
     """--robot, --friction, --detector, --jobs."""
@@ -18,8 +17,7 @@ def common_options(fn):
                       help="Detector TOML (gains, thresholds, gate).")(fn)
     fn = click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
                       help="Friction TOML (from fit-friction or written by hand).")(fn)
-    fn = click.option("--robot", "robot_path", default=DEFAULT_ROBOT, show_default=True,
-                      type=click.Path(dir_okay=False), help="Robot model (URDF or DH TOML).")(fn)
+    fn = robot_option()(fn)
     return fn
 
 @click.command("detect")

@@ -6,13 +6,12 @@ import json
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 
 
 @click.command("report")
 @click.argument("logs", nargs=-1)
-@click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
-              type=click.Path(dir_okay=False), help="Robot model the detector runs with (URDF or DH TOML).")
+@robot_option("Robot model the detector runs with (URDF or DH TOML).")
 @click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
               help="Friction TOML.")
 @click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 from arcollide.errors import SimError
 
 
@@ -24,8 +24,7 @@ _JSON = click.option("--json", "as_json", is_flag=True,
 def _common(fn):
     """Options every simulate command shares: robot, seeds, model error, sensors, output."""
     options = [
-        click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
-                     help="Nominal robot model (DH TOML or URDF)."),
+        robot_option("Nominal robot model (DH TOML or URDF)."),
         click.option("--robot-seed", type=int, default=0, show_default=True,
                      help="Seed of the true robot (perturbation, payload, rotor inertia); "
                           "keep it fixed so sweeps and collision logs describe one arm."),
@@ -171,8 +170,7 @@ def collisions(n_logs, duration, n_collisions, free, ee_speed, min_force, max_fo
 @simulate.command("sample-data")
 @click.option("--out", default="data", show_default=True, type=click.Path(file_okay=False),
               help="Output directory.")
-@click.option("--robot", "robot_path", default="configs/ar10.toml", show_default=True,
-              help="Nominal robot model.")
+@robot_option("Nominal robot model.")
 @click.option("--only", default=None, help="Regenerate one log of the set by stem (e.g. free_02).")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: all cores).")
 @_JSON

@@ -9,15 +9,12 @@ import sys
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS
-
-DEFAULT_ROBOT = "configs/ar10.toml"
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 
 
 @click.command("tune")
 @click.argument("logs", nargs=-1, required=True)
-@click.option("--robot", "robot_path", default=DEFAULT_ROBOT, show_default=True, type=click.Path(dir_okay=False),
-              help="Robot model (URDF or DH TOML).")
+@robot_option()
 @click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
               help="Friction TOML (from fit-friction).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Detector TOML to write.")

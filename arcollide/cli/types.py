@@ -30,3 +30,20 @@ FRACTION = click.FloatRange(0.0, 1.0)
 
 NON_NEGATIVE = click.FloatRange(min=0.0)
 """A finite number >= 0."""
+
+
+def _bundled_robot_if_none(ctx, param, value):
+    # resolved here, not as a literal default: a relative "configs/ar10.toml"
+    # only exists inside a clone of the repository
+    if value is not None:
+        return value
+    from arcollide.bundled import config_path
+
+    return str(config_path())
+
+
+def robot_option(help_text: str = "Robot model (URDF or DH TOML)."):
+    """``--robot``, defaulting to the bundled AR10 model wherever arcollide is installed."""
+    return click.option("--robot", "robot_path", default=None, callback=_bundled_robot_if_none,
+                        show_default="bundled configs/ar10.toml", type=click.Path(dir_okay=False),
+                        help=help_text)
