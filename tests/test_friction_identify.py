@@ -64,8 +64,10 @@ def test_points_and_friction_file_entry(dip_log):
     pts = a.points()
     assert len(pts) == 10 and set(pts[0]) == {"v", "measured", "spread", "fitted", "raw"}
     for p in pts:
-        assert p["fitted"] == pytest.approx(evaluate("paper", a.fit.params, np.array([p["v"]]))[0])
+        fp = a.fit.params  # the paper's formula, written out
+        assert p["fitted"] == pytest.approx(fp["a"] + fp["b"] * np.exp(-fp["c"] * p["v"]) + fp["d"] * p["v"])
         true = evaluate("stribeck", DIP, np.array([p["v"]]))[0]
+        assert p["fitted"] == pytest.approx(true, rel=0.03)
         assert p["measured"] == pytest.approx(true, abs=0.1)
         assert 0 < p["spread"] < 0.5
     jf = a.friction()

@@ -30,13 +30,42 @@ def test_model_is_odd_and_zero_at_rest(name):
     assert np.all(tau[v > 0] > 0)
 
 
+def _closed_form(name, p, v):
+    """Each model's formula written out here, independently of arcollide.friction.models."""
+    s, w = np.sign(v), np.abs(v)
+    if name == "paper":
+        return s * (p["a"] + p["b"] * np.exp(-p["c"] * w)) + p["d"] * v
+    if name == "coulomb_viscous":
+        return p["Fc"] * s + p["sigma2"] * v
+    if name == "stribeck":
+        return s * (p["Fc"] + (p["Fs"] - p["Fc"]) * np.exp(-((w / p["vs"]) ** p["delta"]))) + p["sigma2"] * v
+    if name == "sigmoid":
+        return p["Fc"] * np.tanh(v / p["vt"]) + p["sigma2"] * v
+    raise AssertionError(name)
+
+
 @pytest.mark.parametrize("name", list(MODELS))
-def test_basis_times_linear_params_is_the_model(name):
+def test_model_and_its_linear_basis_equal_the_closed_form(name):
     model = MODELS[name]
-    v = np.linspace(-1.5, 1.5, 50)
+    v = np.concatenate([np.linspace(-1.5, 1.5, 51), [-1e-6, 1e-6, 0.05, -0.01]])
+    want = _closed_form(name, PARAMS[name], v)
+    np.testing.assert_allclose(evaluate(name, PARAMS[name], v), want, rtol=1e-12, atol=1e-12)
     theta = np.array([PARAMS[name][k] for k in model.linear])
-    np.testing.assert_allclose(model.basis(PARAMS[name], v) @ theta, evaluate(name, PARAMS[name], v))
+    np.testing.assert_allclose(model.basis(PARAMS[name], v) @ theta, want, rtol=1e-12, atol=1e-12)
     assert set(model.linear) | set(model.nonlinear) == set(model.params)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_sliding_level_is_the_closed_form_without_viscous(name):
+    speed = np.array([0.0, 0.01, 0.05, 0.3, 1.5])
+    p = PARAMS[name]
+    viscous = p["d"] if name == "paper" else p["sigma2"]
+    at_rest = {"paper": lambda: p["a"] + p["b"], "coulomb_viscous": lambda: p["Fc"],
+               "stribeck": lambda: p["Fs"], "sigmoid": lambda: p["Fc"]}[name]()  # the limit 0+
+    want = np.where(speed > 0, _closed_form(name, p, speed) - viscous * speed, at_rest)
+    if name == "sigmoid":
+        want = np.full(speed.shape, p["Fc"])  # the presliding state stands in for its tanh
+    np.testing.assert_allclose(MODELS[name].sliding_level(p, speed), want, rtol=1e-12)
 
 
 def test_static_level_is_breakaway():

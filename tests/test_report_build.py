@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from arcollide.cli import main
-from arcollide.errors import ReportError
+from arcollide.errors import LogError, ReportError
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data"
@@ -172,7 +172,7 @@ def test_failure_leaves_the_output_directory_as_it_was(inputs, report, tmp_path,
     bad = tmp_path / "broken.csv"
     bad.write_text("t,q_joint_1\n0,0\n")
     rin = ReportInputs(logs=[LOGS[1], bad], robot=ROBOT, friction=inputs["friction"], detector=inputs["detector"])
-    with pytest.raises(Exception):
+    with pytest.raises(LogError, match="broken.csv"):
         build_report(rin, out, ("pdf", "png"))
     # a failure while drawing, after the first pages went to the staging area
     monkeypatch.setattr(figures, "fig08", lambda logs: (_ for _ in ()).throw(ReportError("drawing failed")))

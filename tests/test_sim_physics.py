@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from arcollide.errors import SimError
 from arcollide.robot import load_robot
 from arcollide.robot import dynamics as rd
 from arcollide.sim import (
@@ -105,7 +106,7 @@ def test_bristle_step_is_exact_and_stable():
     z_half, _ = bristle_step(params, z, v, q, 5e-5)
     z2, _ = bristle_step(params, z_half, v, q, 5e-5)
     np.testing.assert_allclose(z1, z2, rtol=1e-10, atol=1e-16)
-    with pytest.raises(Exception):
+    with pytest.raises(SimError, match="fs must be at least the Coulomb friction fc"):
         LuGreParams(1e4, 10, 1, fc=2.0, fs=1.0, vs=0.1, delta=2, ripple=0, ripple_freq=1, ripple_phase=0)
 
 
