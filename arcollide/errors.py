@@ -46,3 +46,11 @@ class IdentificationError(ArcollideError):
 
 class DemoError(ArcollideError):
     """The data directory cannot serve the demo (missing sweeps or labeled logs)."""
+
+
+class ArcollideWarning(UserWarning):
+    """Something a user should know that does not stop the command.
+
+    Raised with :func:`warnings.warn`, message naming the file like an error's;
+    the CLI prints it as one line on stderr (``arcollide: warning: ...``).
+    """

@@ -143,13 +143,14 @@ def test_empty_logs(tmp_path, capsys):
     c.write_text("t,q_a,dq_a,tau_a\n")
     assert_user_error(["info", c], capsys, c, "empty")
     # A state channel registered but never published on.
-    from arcollide.logs.mcap import _register_channel
+    from mcap.writer import Writer as McapWriter
 
     p = tmp_path / "silent.mcap"
     with open(p, "wb") as fh:
-        w = Writer(fh)
-        schema = w.register_msgdef(msgdefs.JOINT_STATE, msgdefs.full_text(msgdefs.JOINT_STATE))
-        _register_channel(w, "/joint_states", schema)
+        w = McapWriter(fh)
+        w.start(profile="ros2")
+        schema = w.register_schema(msgdefs.JOINT_STATE, "ros2msg", msgdefs.full_text(msgdefs.JOINT_STATE).encode())
+        w.register_channel("/joint_states", "cdr", schema)
         w.finish()
     assert_user_error(["info", p], capsys, p, "/joint_states has no messages")
     # One sample is not empty: reported, with no rate.

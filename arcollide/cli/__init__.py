@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 
 import click
 
 from arcollide import __version__
-from arcollide.errors import ArcollideError
+from arcollide.errors import ArcollideError, ArcollideWarning
 
 # (command name, module under arcollide.cli, attribute). Listed in the order
 # of the data flow so `arcollide --help` reads like the pipeline.
@@ -48,8 +49,20 @@ def cli() -> None:
     """Sensorless collision detection for robot arms, from ordinary joint logs."""
 
 
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    # arcollide's own warnings are for users: one line like an error's; others keep Python's form
+    if issubclass(category, ArcollideWarning):
+        click.echo(f"arcollide: warning: {message}", err=True)
+    else:
+        _python_showwarning(message, category, filename, lineno, file, line)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: run the click group, map user errors to exit 2."""
+    """Console entry point: run the click group, map user errors to exit 2, warnings to one line."""
+    warnings.showwarning = _warning_line
     try:
         cli.main(args=argv, prog_name="arcollide", standalone_mode=False)
     except click.exceptions.Exit as exc:

@@ -12,12 +12,14 @@ by record (slower, still correct).
 from __future__ import annotations
 
 import struct
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mcap.exceptions import McapError
 
-from arcollide.errors import LogError
+from arcollide.errors import ArcollideWarning, LogError
 
 MAGIC = b"\x89MCAP0\r\n"
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
@@ -119,16 +121,23 @@ def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    """Decompressed chunk records; ValueError (naming the compression) when they do not decompress."""
     if compression == "":
         return data
     if compression == "zstd":
         import zstandard
 
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        try:
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        except zstandard.ZstdError as exc:
+            raise ValueError(f"zstd chunk does not decompress: {exc}") from None
     if compression == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(data)
+        try:
+            return lz4.frame.decompress(data)
+        except RuntimeError as exc:  # what lz4.frame raises for a damaged frame
+            raise ValueError(f"lz4 chunk does not decompress: {exc}") from None
     raise ValueError(f"unsupported chunk compression '{compression}'")
 
 
@@ -146,6 +155,11 @@ def _parse_chunk(raw: bytes, pos: int = 0) -> tuple[bytes, int, int]:
     if len(records) != usize:
         raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
     return records, start, end
+
+
+# What reading a damaged summary section raises: the mcap library's own errors, and the
+# struct/decoding errors of records cut or overwritten.
+_SUMMARY_ERRORS = (McapError, ValueError, struct.error, IndexError, KeyError, EOFError)
 
 
 class McapFile:
@@ -184,16 +198,19 @@ class McapFile:
         self._scan: _Scan | None = None
         self.channels: dict[int, ChannelInfo] = {}
         self.metadata: dict[str, dict[str, str]] = {}
+        summary_error = None
         try:
             self._load_summary()
-        except LogError:
-            raise
-        except Exception as exc:  # corrupt summary: fall back to reading the data section
-            if isinstance(exc, (MemoryError, KeyboardInterrupt)):
-                raise
+        except _SUMMARY_ERRORS as exc:
+            # the data section alone holds every record a log needs; the summary only indexes it
+            summary_error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
             self._summary = None
+            self.channels, self.metadata = {}, {}
         if self._summary is None or not self._summary.chunk_indexes:
-            self._linear_scan()
+            self._linear_scan()  # a damaged data section is one LogError; a warning before it would repeat it
+        if summary_error is not None:
+            warnings.warn(f"{self.path}: the MCAP summary cannot be read ({summary_error}); "
+                          "read the whole file record by record instead (slower)", ArcollideWarning, stacklevel=2)
 
     # -- summary ----------------------------------------------------------------
     def _load_summary(self) -> None:
@@ -273,8 +290,8 @@ class McapFile:
                 elif op == _OP_METADATA and top:
                     name, meta = _metadata_record(buf, body)
                     self.metadata[name] = meta
-                elif op == _OP_FOOTER and top:
-                    break
+                elif op in (_OP_DATA_END, _OP_FOOTER) and top:
+                    break  # past the data section: the summary repeats what was read, or is damaged
                 pos = body + length
             if found:
                 per_buffer.append((buf, base, found))
@@ -283,10 +300,8 @@ class McapFile:
             walk(data, 0, top=True)
         except LogError:
             raise
-        except (ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
+        except (ValueError, struct.error, IndexError) as exc:
             raise LogError(f"{self.path}: corrupt MCAP data ({exc})") from None
-        except Exception as exc:  # zstd/lz4 errors have no common base class
-            raise LogError(f"{self.path}: corrupt MCAP chunk ({exc})") from None
         for cid, (sid, topic, enc, meta) in channels.items():
             name, senc, sdata = schemas.get(sid, ("", "", b""))
             self.channels[cid] = ChannelInfo(
@@ -336,12 +351,7 @@ class McapFile:
                     out = self._read_chunk(fh, ci, channel_ids)
                 except LogError:
                     raise
-                except (ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
-                    raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
-                                   f"{ci.chunk_start_offset} ({exc})") from None
-                except Exception as exc:  # zstd/lz4 errors have no common base class
-                    if isinstance(exc, (MemoryError, KeyboardInterrupt)):
-                        raise
+                except (ValueError, struct.error, IndexError) as exc:
                     raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
                                    f"{ci.chunk_start_offset} ({exc})") from None
                 if out:

@@ -44,7 +44,7 @@ import numpy as np
 
 from arcollide._fileio import atomic_path
 from arcollide.errors import LogError
-from arcollide.logs import msgdefs
+from arcollide.logs import _cdrwrite, msgdefs
 from arcollide.logs._cdr import CdrFormatError, DecodedTopic, TopicDecoder, plan_for
 from arcollide.logs._mcapfile import ChannelInfo, McapFile
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
@@ -459,73 +459,44 @@ def write_mcap(
         The written file.
     """
     from mcap.writer import CompressionType
-    from mcap_ros2.writer import Writer
+    from mcap.writer import Writer as McapWriter
+
+    from arcollide import __version__
 
     path = Path(path)
     if target_type not in ("joint_state", "controller_state"):
         raise LogError(f"{path}: unknown target_type {target_type!r}")
     ns = _seconds_to_ns(log, path)
     names = list(log.joint_names)
+    n_joints = len(names)
     has_target = log.dq_ref is not None or log.q_ref is not None
     n = len(ns)
+    state = _cdrwrite.joint_state_template(names, {"position": n_joints, "velocity": n_joints, "effort": n_joints})
+    target_ros_type = msgdefs.JOINT_STATE if target_type == "joint_state" else msgdefs.JTC_STATE
+    target = _target_template(log, names, target_type) if has_target else None
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        writer = Writer(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        state_schema = writer.register_msgdef(msgdefs.JOINT_STATE, msgdefs.full_text(msgdefs.JOINT_STATE))
-        _register_channel(writer, state_topic, state_schema)
-        target_schema = None
-        target_ros_type = msgdefs.JOINT_STATE if target_type == "joint_state" else msgdefs.JTC_STATE
+        writer = McapWriter(fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        writer.start(profile="ros2", library=f"arcollide {__version__}")
+        qos = {"offered_qos_profiles": _QOS_YAML}
+        state_schema = writer.register_schema(msgdefs.JOINT_STATE, "ros2msg",
+                                              msgdefs.full_text(msgdefs.JOINT_STATE).encode())
+        state_channel = writer.register_channel(state_topic, "cdr", state_schema, metadata=qos)
         if has_target:
-            if target_type == "joint_state":
-                target_schema = state_schema
-            else:
-                target_schema = writer.register_msgdef(msgdefs.JTC_STATE, msgdefs.full_text(msgdefs.JTC_STATE))
-            _register_channel(writer, target_topic, target_schema)
-        # Python lists are made a block at a time: the encoder needs them, and
-        # a one-hour log as lists would take gigabytes.
+            target_schema = state_schema if target_type == "joint_state" else writer.register_schema(
+                msgdefs.JTC_STATE, "ros2msg", msgdefs.full_text(msgdefs.JTC_STATE).encode())
+            target_channel = writer.register_channel(target_topic, "cdr", target_schema, metadata=qos)
         for b0 in range(0, n, _WRITE_BLOCK):
-            b1 = min(n, b0 + _WRITE_BLOCK)
-            q, dq, tau = log.q[b0:b1].tolist(), log.dq[b0:b1].tolist(), log.tau[b0:b1].tolist()
-            q_ref = log.q_ref[b0:b1].tolist() if log.q_ref is not None else None
-            dq_ref = log.dq_ref[b0:b1].tolist() if log.dq_ref is not None else None
-            secs = (ns[b0:b1] // 1_000_000_000).tolist()
-            nsecs = (ns[b0:b1] % 1_000_000_000).tolist()
-            ns_list = ns[b0:b1].tolist()
-            for i in range(b1 - b0):
-                header = {"stamp": {"sec": secs[i], "nanosec": nsecs[i]}, "frame_id": ""}
-                writer.write_message(
-                    state_topic, state_schema,
-                    {"header": header, "name": names, "position": q[i], "velocity": dq[i], "effort": tau[i]},
-                    log_time=ns_list[i], publish_time=ns_list[i],
-                )
-                if not has_target:
-                    continue
-                pos = q_ref[i] if q_ref is not None else []
-                vel = dq_ref[i] if dq_ref is not None else []
-                if target_type == "joint_state":
-                    msg = {"header": header, "name": names, "position": pos, "velocity": vel, "effort": []}
-                else:
-                    zero = {"sec": 0, "nanosec": 0}
-                    point = {"positions": pos, "velocities": vel, "accelerations": [], "effort": [],
-                             "time_from_start": zero}
-                    fb = {"positions": q[i], "velocities": dq[i], "accelerations": [], "effort": [],
-                          "time_from_start": zero}
-                    err = {
-                        "positions": [a - b for a, b in zip(pos, q[i])] if pos else [],
-                        "velocities": [a - b for a, b in zip(vel, dq[i])] if vel else [],
-                        "accelerations": [], "effort": [], "time_from_start": zero,
-                    }
-                    empty = {"positions": [], "velocities": [], "accelerations": [], "effort": [],
-                             "time_from_start": zero}
-                    md = {"transforms": [], "velocities": [], "accelerations": [], "time_from_start": zero}
-                    msg = {
-                        "header": header, "joint_names": names, "reference": point, "feedback": fb,
-                        "error": err, "output": empty, "desired": point, "actual": fb,
-                        "multi_dof_joint_names": [], "multi_dof_reference": md, "multi_dof_feedback": md,
-                        "multi_dof_error": md, "multi_dof_output": md, "multi_dof_desired": md,
-                        "multi_dof_actual": md,
-                    }
-                writer.write_message(target_topic, target_schema, msg, log_time=ns_list[i],
-                                     publish_time=ns_list[i])
+            sl = slice(b0, min(n, b0 + _WRITE_BLOCK))
+            stamps = ns[sl]
+            state_rows = _cdrwrite.encode(state, stamps, {"position": log.q[sl], "velocity": log.dq[sl],
+                                                          "effort": log.tau[sl]})
+            target_rows = _cdrwrite.encode(target, stamps, _target_values(log, sl)) if has_target else None
+            for i, t_ns in enumerate(stamps.tolist()):
+                # state, then its target: the order a recorder receives them in
+                writer.add_message(state_channel, log_time=t_ns, data=state_rows[i].tobytes(), publish_time=t_ns)
+                if target_rows is not None:
+                    writer.add_message(target_channel, log_time=t_ns, data=target_rows[i].tobytes(),
+                                       publish_time=t_ns)
         topics = [(state_topic, msgdefs.JOINT_STATE, n)]
         if has_target:
             topics.append((target_topic, target_ros_type, n))
@@ -537,23 +508,32 @@ def write_mcap(
     return path
 
 
-def _register_channel(writer, topic: str, schema) -> None:
-    """Register ``topic`` with rosbag2's channel metadata (offered QoS).
+def _target_template(log: JointLog, names: list[str], target_type: str) -> _cdrwrite.Template:
+    k = len(names)
+    pos = k if log.q_ref is not None else 0
+    vel = k if log.dq_ref is not None else 0
+    if target_type == "joint_state":
+        return _cdrwrite.joint_state_template(names, {"position": pos, "velocity": vel})
+    counts = {}
+    for point, p, v in (("reference", pos, vel), ("desired", pos, vel), ("feedback", k, k), ("actual", k, k),
+                        ("error", pos, vel)):
+        counts[f"{point}.positions"], counts[f"{point}.velocities"] = p, v
+    return _cdrwrite.controller_state_template(names, counts)
 
-    ``mcap_ros2.writer.Writer`` registers channels itself, without metadata,
-    on the first message of a topic; registering first through its
-    underlying ``mcap`` writer gives the channel the metadata rosbag2 writes.
-    Without those attributes (another library version) the library's own
-    registration is used and the channel simply has no metadata.
-    """
-    inner = getattr(writer, "_writer", None)
-    ids = getattr(writer, "_channel_ids", None)
-    if inner is None or not isinstance(ids, dict):
-        return
-    ids[topic] = inner.register_channel(
-        topic=topic, message_encoding="cdr", schema_id=schema.id,
-        metadata={"offered_qos_profiles": _QOS_YAML},
-    )
+
+def _target_values(log: JointLog, sl: slice) -> dict[str, np.ndarray]:
+    """Every float field a target template can have, for the samples ``sl`` (unused ones are ignored)."""
+    q, dq = log.q[sl], log.dq[sl]
+    out = {"feedback.positions": q, "feedback.velocities": dq, "actual.positions": q, "actual.velocities": dq}
+    if log.q_ref is not None:
+        ref = log.q_ref[sl]
+        out.update({"position": ref, "reference.positions": ref, "desired.positions": ref,
+                    "error.positions": ref - q})
+    if log.dq_ref is not None:
+        ref = log.dq_ref[sl]
+        out.update({"velocity": ref, "reference.velocities": ref, "desired.velocities": ref,
+                    "error.velocities": ref - dq})
+    return out
 
 
 def decode_topic(path: str | Path, topic: str = DEFAULT_STATE_TOPIC) -> DecodedTopic:
