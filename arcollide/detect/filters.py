@@ -430,7 +430,7 @@ def momentum_observer(
     """Momentum-observer residual r, exact per (non-uniform) step.
 
     ``r = K [p(t) - p(0) - int_0^t (u + r) ds]``, i.e. ``r' = K (p' - u - r)``
-    (DESIGN.md section 1), with ``u`` from :func:`observer_input`.
+    (docs/method.md, Momentum observer), with ``u`` from :func:`observer_input`.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Evaluation of events against labeled collision windows (DESIGN.md "evaluate").
+"""Evaluation of events against labeled collision windows (docs/method.md, Evaluation).
 
 Rules
 -----
@@ -190,7 +190,7 @@ class LogMetrics:
         return {"median": float(np.median(d)), "p95": float(np.percentile(d, 95)), "max": float(d.max())}
 
     def as_dict(self, with_labels: bool = True) -> dict[str, Any]:
-        """The DESIGN.md figures (and per-label results) as plain JSON values."""
+        """The figures (docs/formats.md, evaluate --json) and per-label results as plain JSON values."""
         out = {
             "collisions": int(self.collisions),
             "detected": int(self.detected),

@@ -5,7 +5,7 @@ Public API
 evaluate(model_name, params, v)      friction torque [N m] of a named model
 MODELS                               name -> FrictionModel (parameters, formula)
 JointFriction, FrictionSet           identified friction in memory
-load_friction(path), write_friction(path, fs)   the friction TOML of DESIGN.md
+load_friction(path), write_friction(path, fs)   the friction TOML (docs/formats.md, Friction file)
 fit_friction(logs, ...)              identification from sweep logs -> FrictionAnalysis
 fit_model, fit_candidates            fits of models to (speed, friction) points
 find_plateaus, pair_levels           sweep segmentation and symmetric difference

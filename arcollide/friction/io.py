@@ -1,4 +1,4 @@
-"""Friction results in memory and on disk (the friction TOML of DESIGN.md).
+"""Friction results in memory and on disk (docs/formats.md, Friction file).
 
 File layout (every table keyed by joint name, so joint order never matters)::
 

@@ -11,7 +11,7 @@ Models
 ------
 ``paper``
     ``sign(v) (a + b exp(-c |v|)) + d v`` -- the paper's eq. 10 read with odd
-    symmetry (DESIGN.md). ``a`` [N m] Coulomb level, ``b`` [N m] Stribeck
+    symmetry (docs/method.md, Friction models). ``a`` [N m] Coulomb level, ``b`` [N m] Stribeck
     excess (positive: a dip after breakaway; negative allowed so that a joint
     whose friction rises faster at low speed is still described), ``c``
     [s/rad] decay rate, ``d`` [N m s/rad] viscous coefficient.

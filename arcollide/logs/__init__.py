@@ -1,6 +1,6 @@
 """Joint logs: the :class:`JointLog` type, readers and writers, labels sidecars.
 
-Formats (DESIGN.md section 2): ROS 2 MCAP bags (``sensor_msgs/msg/JointState``
+Formats (docs/formats.md, Logs): ROS 2 MCAP bags (``sensor_msgs/msg/JointState``
 state, JointState or ``control_msgs/msg/JointTrajectoryControllerState``
 target), CSV and Parquet tables, and ``<log stem>.labels.csv`` sidecars.
 """

@@ -1,4 +1,4 @@
-"""Collision labels: the ``<log stem>.labels.csv`` sidecar (DESIGN.md section 2).
+"""Collision labels: the ``<log stem>.labels.csv`` sidecar (docs/formats.md, Labels sidecar).
 
 Header ``start,end`` then optional ``kind``, ``link``, ``peak_force``,
 ``note``; any further columns are kept as they are. ``start`` and ``end`` are

@@ -1,4 +1,4 @@
-"""CSV and Parquet logs (DESIGN.md section 2).
+"""CSV and Parquet logs (docs/formats.md, CSV and Parquet).
 
 One row per sample: ``t`` [s], then per joint ``J``: ``q_J`` [rad], ``dq_J``
 [rad/s], ``tau_J`` [N m], and optionally ``dq_ref_J`` [rad/s], ``q_ref_J``

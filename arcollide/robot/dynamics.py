@@ -14,7 +14,7 @@ From these (Featherstone's formulation, written per link):
 * ``p_i = S_i . sum_{j>=i} h_j`` (+ reflected rotor inertia times ``q'_i``);
 * ``(C^T q')_i = dT/dq_i = (sum_{j>=i} h_j) . (V_{i-1} x S_i)``: the kinetic
   energy's gradient, which equals ``C^T q'`` for the Christoffel-consistent
-  C (DESIGN.md section 1) and needs no derivative of M;
+  C (docs/method.md, Rigid-body model) and needs no derivative of M;
 * ``g_i = -z_i . ((sum_{j>=i} m_j c_j - o_i sum_{j>=i} m_j) x g_vec)``;
 * inverse dynamics by the recursive Newton-Euler algorithm in world frame;
   ``M`` from composite inertias.

@@ -11,7 +11,8 @@ joint from an internal bristle deflection ``z`` (rad):
 Stribeck velocity vs), scaled by a small position-dependent ripple (harmonic
 drives rub a little harder at some wave-generator angles). At constant speed
 ``z`` settles at ``sign(v) g / sigma0`` and the friction is the steady-state
-curve :func:`steady_state_friction`, the odd curve DESIGN.md section 4 fits.
+curve :func:`steady_state_friction`, the odd curve fit-friction fits
+(docs/method.md, Friction models).
 
 The bristle ODE is stiff (its rate ``sigma0 |v| / g`` reaches 10^5 1/s on a
 fast stiff joint), so :func:`bristle_step` integrates it exactly for a velocity

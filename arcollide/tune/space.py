@@ -125,8 +125,9 @@ class Candidate:
 
         The rate criterion carries the gate and the threshold rise; the
         residual's threshold is constant and never gated, so it is set on all
-        quiet time and ends up larger (DESIGN: a slow push can pass under a
-        rate threshold, so a larger threshold on r itself is kept). A push
+        quiet time and ends up larger (docs/method.md, Residual backstop: a slow
+        push can pass under a rate threshold, so a larger threshold on r itself
+        is kept). A push
         that the rate sees too weakly, under a threshold risen because another
         joint accelerates or raised by a gate, still crosses it.
         """
