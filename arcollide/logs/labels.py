@@ -143,7 +143,9 @@ def read_labels(log_path: str | Path) -> Labels | None:
         # Bounds are parsed by Python's float(), which rounds correctly, so a
         # written-and-read sidecar gives back the same float64 on any pandas.
         dtypes.update({c: "string" for c in head.columns if str(c).strip() in ("start", "end")})
-        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True)
+        # round_trip: pandas' default float parser is not correctly rounding on every
+        # version (2.1 moves peak forces by an ulp), the sidecar's floats must read back exactly
+        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True, float_precision="round_trip")
     except pd.errors.EmptyDataError:
         raise LogError(f"{path}: empty labels file (needs at least the header start,end)") from None
     except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
