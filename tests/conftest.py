@@ -23,3 +23,14 @@ def ar10():
 def ur5e():
     """The second bundled model, from URDF (configs/ur5e.urdf)."""
     return load_robot(CONFIGS / "ur5e.urdf")
+
+
+@pytest.fixture(scope="session")
+def sensor_model_logs(ar10):
+    """6 s of collision-free motion of the default true AR10, one log per sensor model (clean, realistic)."""
+    from arcollide.sim import SimSettings, make_true_robot, sensor_model, simulate_collision_log
+
+    robot = make_true_robot(ar10)
+    return {name: simulate_collision_log(robot, duration=6.0, n_collisions=0, seed=11,
+                                         settings=SimSettings(sensors=sensor_model(name))).log
+            for name in ("clean", "realistic")}

@@ -43,15 +43,26 @@ def _common(fn):
                      help="Largest COM shift per axis in m."),
         click.option("--payload-mass", type=FINITE_FLOAT, default=None,
                      help="Payload at the flange in kg (default: drawn from 1..2 kg; 0: the same arm without it)."),
-        click.option("--encoder-bits", type=int, default=17, show_default=True,
-                     help="Motor-side encoder bits per motor turn."),
-        click.option("--torque-noise", type=FINITE_FLOAT, default=0.001, show_default=True,
-                     help="Torque noise std as a fraction of each joint's torque limit."),
-        click.option("--velocity-tau", type=FINITE_FLOAT, default=0.002, show_default=True,
-                     help="Drive velocity filter time constant in s."),
-        click.option("--jitter", type=FINITE_FLOAT, default=20e-6, show_default=True, help="Time-stamp jitter std in s."),
-        click.option("--drop-prob", type=FINITE_FLOAT, default=1e-4, show_default=True,
-                     help="Probability of a dropped sample."),
+        click.option("--sensors", "sensor_name", type=click.Choice(["clean", "realistic"]), default="clean",
+                     show_default=True,
+                     help="Sensor model: clean (the bundled data's), or realistic (a real arm's velocity "
+                          "noise, late stamps on uniform samples, more dropped samples; data/README.md). "
+                          "The options below override single values of it."),
+        click.option("--encoder-bits", type=int, default=None,
+                     help="Motor-side encoder bits per motor turn [both models: 17]."),
+        click.option("--torque-noise", type=FINITE_FLOAT, default=None,
+                     help="Torque noise std as a fraction of each joint's torque limit [both: 0.001]."),
+        click.option("--velocity-tau", type=FINITE_FLOAT, default=None,
+                     help="Drive velocity filter time constant in s [both: 0.002]."),
+        click.option("--velocity-noise", type=FINITE_FLOAT, default=None,
+                     help="Std in rad/s of the reported velocity's noise (white through the drive filter) "
+                          "[clean: 0, realistic: 0.0075]."),
+        click.option("--jitter", type=FINITE_FLOAT, default=None, help="Time-stamp jitter std in s [both: 2e-05]."),
+        click.option("--late-prob", type=FINITE_FLOAT, default=None,
+                     help="Probability per sample of a late stamp (a recorder stall of 0.5-8 ms) "
+                          "[clean: 0, realistic: 0.028]."),
+        click.option("--drop-prob", type=FINITE_FLOAT, default=None,
+                     help="Probability of a dropped sample [clean: 0.0001, realistic: 0.001]."),
         click.option("--log-rate", type=FINITE_FLOAT, default=1000.0, show_default=True,
                      help="Recorded sample rate in Hz (a divisor of 1000)."),
         click.option("--substeps", type=int, default=4, show_default=True,
@@ -64,26 +75,28 @@ def _common(fn):
     return fn
 
 
-def _setup(robot_path, robot_seed, mass_error, inertia_error, com_shift, payload_mass,
-           encoder_bits, torque_noise, velocity_tau, jitter, drop_prob, log_rate, substeps, bandwidth):
+def _setup(robot_path, robot_seed, mass_error, inertia_error, com_shift, payload_mass, sensor_name,
+           encoder_bits, torque_noise, velocity_tau, velocity_noise, jitter, late_prob, drop_prob,
+           log_rate, substeps, bandwidth):
     from arcollide.robot import load_robot
     from arcollide.sim import (
         ControllerConfig,
         Perturbation,
-        SensorConfig,
         SimSettings,
         make_true_robot,
+        sensor_model,
     )
 
+    sensors = sensor_model(sensor_name, encoder_bits=encoder_bits, velocity_tau=velocity_tau,
+                           torque_noise_frac=torque_noise, velocity_noise=velocity_noise, jitter=jitter,
+                           late_prob=late_prob, drop_prob=drop_prob)
+    settings = SimSettings(sensors=sensors, controller=ControllerConfig(bandwidth_hz=bandwidth, substeps=substeps),
+                           log_rate=log_rate)
+    settings.decimation()
     nominal = load_robot(robot_path)
     perturbation = Perturbation(mass_error=mass_error, inertia_error=inertia_error, com_shift=com_shift,
                                 payload_mass=payload_mass)
     robot = make_true_robot(nominal, perturbation, robot_seed=robot_seed)
-    sensors = SensorConfig(encoder_bits=encoder_bits, velocity_tau=velocity_tau, torque_noise_frac=torque_noise,
-                           jitter=jitter, drop_prob=drop_prob)
-    settings = SimSettings(sensors=sensors, controller=ControllerConfig(bandwidth_hz=bandwidth, substeps=substeps),
-                           log_rate=log_rate)
-    settings.decimation()
     return robot, settings
 
 

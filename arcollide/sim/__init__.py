@@ -7,6 +7,7 @@ Public API:
   :func:`bristle_step`, :func:`stribeck`;
 * one log in memory: :func:`simulate_sweep_log`, :func:`simulate_collision_log`
   (-> :class:`SimulatedLog`), :func:`run_closed_loop` for custom references;
+* sensors: :class:`SensorConfig`, :func:`sensor_model` (``clean`` or ``realistic``);
 * sets on disk: :func:`simulate_sweeps`, :func:`simulate_collisions`,
   :func:`make_sample_data`; truth files: :func:`write_truth`, :func:`read_truth`.
 """
@@ -33,7 +34,7 @@ from arcollide.sim.lugre import (
 from arcollide.sim.output import read_truth, write_simulated, write_truth
 from arcollide.sim.perturb import Perturbation, perturb_model
 from arcollide.sim.plant import RigidBodyKernel
-from arcollide.sim.sensors import SensorConfig
+from arcollide.sim.sensors import REALISTIC, SENSOR_MODELS, SensorConfig, sensor_model
 from arcollide.sim.sets import (
     make_sample_data,
     read_manifest,
@@ -43,11 +44,11 @@ from arcollide.sim.sets import (
 from arcollide.sim.trajectory import Reference, sample_moves
 
 __all__ = [
-    "PHASES", "Collision", "ControllerConfig", "LuGreParams", "Perturbation", "Reference",
+    "PHASES", "REALISTIC", "SENSOR_MODELS", "Collision", "ControllerConfig", "LuGreParams", "Perturbation", "Reference",
     "RigidBodyKernel", "SensorConfig", "SimRun", "SimSettings", "SimulatedLog", "TrueRobot",
     "bristle_step", "contact_sites", "default_home", "default_lugre", "make_sample_data",
     "make_true_robot", "motion_phases", "perturb_model", "read_manifest", "read_truth",
-    "run_closed_loop", "sample_moves", "schedule_collisions", "simulate_collision_log",
+    "run_closed_loop", "sample_moves", "schedule_collisions", "sensor_model", "simulate_collision_log",
     "simulate_collisions", "simulate_sweep_log", "simulate_sweeps", "steady_state_friction",
     "stribeck", "write_simulated", "write_truth",
 ]

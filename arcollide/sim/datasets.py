@@ -31,7 +31,7 @@ from arcollide.sim.engine import ControllerConfig, SimRun, run_closed_loop
 from arcollide.sim.lugre import LuGreParams, default_lugre
 from arcollide.sim.perturb import Perturbation, perturb_model
 from arcollide.sim.plant import RigidBodyKernel
-from arcollide.sim.sensors import SensorConfig, measured_torque, stamps_and_keep
+from arcollide.sim.sensors import SensorConfig, late_stamps, measured_torque, stamps_and_keep, velocity_noise
 from arcollide.sim.trajectory import (
     Reference,
     default_sweep_speeds,
@@ -90,12 +90,16 @@ class SimSettings:
     home: tuple | None = None
 
     def decimation(self) -> int:
+        """Control cycles per recorded sample; SimError when the log rate or the recorder cannot work."""
         ratio = 1.0 / (self.controller.dt * self.log_rate)
         step = int(round(ratio))
         if step < 1 or abs(ratio - step) > 1e-9:
             raise SimError(
                 f"log rate {self.log_rate} Hz must divide the control rate {1.0 / self.controller.dt:.0f} Hz"
             )
+        if self.sensors.late_prob > 0 and not self.sensors.catch_up_step < step * self.controller.dt:
+            raise SimError(f"the recorder's catch-up step ({self.sensors.catch_up_step} s) must be shorter "
+                           f"than the log's period ({step * self.controller.dt} s)")
         return step
 
 
@@ -170,17 +174,29 @@ def _ee_path_length(model: RobotModel):
 
 
 def _to_log(robot: TrueRobot, run: SimRun, ref: Reference, settings: SimSettings, rng, meta: dict) -> JointLog:
-    """Measured torque, time stamps, drops and decimation -> JointLog."""
-    tau_meas = measured_torque(run.tau_cmd, settings.sensors, robot.true_model, rng)
-    stamps, keep = stamps_and_keep(run.t.size, settings.controller.dt, settings.sensors, rng)
+    """Measured torque, velocity noise, time stamps, drops and decimation -> JointLog.
+
+    The realistic parts (velocity noise, late stamps) draw from ``rng`` after
+    the clean ones, so a clean model's log does not depend on them.
+    """
+    sensors = settings.sensors
+    dt = settings.controller.dt
+    tau_meas = measured_torque(run.tau_cmd, sensors, robot.true_model, rng)
+    stamps, keep = stamps_and_keep(run.t.size, dt, sensors, rng)
+    dq_meas = run.dq_meas
+    if sensors.velocity_noise > 0:
+        dq_meas = dq_meas + velocity_noise(run.t.size, dq_meas.shape[1], dt, sensors, rng)
     step = settings.decimation()
     take = np.zeros(run.t.size, dtype=bool)
     take[::step] = True
     take &= keep
     meta = dict(meta)
     meta["dropped_samples"] = int((~keep[::step]).sum())
+    t = stamps[take]
+    if sensors.late_prob > 0:
+        t = late_stamps(t, dt * step, sensors, rng)
     return JointLog(
-        t=stamps[take], q=run.q_meas[take], dq=run.dq_meas[take], tau=tau_meas[take],
+        t=t, q=run.q_meas[take], dq=dq_meas[take], tau=tau_meas[take],
         joint_names=robot.nominal.joint_names, dq_ref=ref.dq[take], q_ref=ref.q[take],
         metadata=meta,
     )
@@ -236,6 +252,15 @@ def _common_truth(robot: TrueRobot, settings: SimSettings, seed: int, kind: str,
             "drop_prob": sens.drop_prob,
         },
     }
+    if sens.realistic_parts:  # clean truth files keep their bytes
+        truth["sensors"].update({
+            "velocity_noise": sens.velocity_noise,
+            "late_prob": sens.late_prob,
+            "late_min": sens.late_min,
+            "late_shape": sens.late_shape,
+            "late_max": sens.late_max,
+            "catch_up_step": sens.catch_up_step,
+        })
     for i, name in enumerate(nominal.joint_names):
         truth["friction"][name] = robot.friction.joint(i)
     return truth
