@@ -157,7 +157,8 @@ def test_cli_realistic_sensors_and_bad_values(tmp_path, capsys):
     truth = read_truth(tmp_path / "free_01.truth.toml")["sensors"]
     assert truth["velocity_noise"] == REALISTIC.velocity_noise and truth["late_prob"] == REALISTIC.late_prob
     assert truth["drop_prob"] == REALISTIC.drop_prob
-    assert inspect_log(tmp_path / "free_01.mcap")["samples"] > 4000
+    info = inspect_log(tmp_path / "free_01.mcap")
+    assert info["sampling"]["kind"] == "uniform"
     for args, fragment in (
         (["--sensors", "noisy"], "'--sensors'"),
         (["--sensors", "realistic", "--late-prob", "0.7"], "late-stamp probability"),

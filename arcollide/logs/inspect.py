@@ -9,6 +9,7 @@ import numpy as np
 
 from arcollide.logs.readwrite import read_log
 from arcollide.logs.resolution import position_resolution
+from arcollide.logs.timebase import sampling
 
 # A step longer than this many median steps counts as a gap (dropped samples).
 GAP_FACTOR = 1.5
@@ -71,7 +72,10 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
         ``duplicate_stamps``, ``target`` (topic, type, velocity, position,
         alignment), ``velocity_source``, ``effort_source``,
         ``position_step_rad`` (joint -> encoder count seen in the log, rad; 0
-        when none shows, see :func:`arcollide.logs.resolution.position_resolution`).
+        when none shows, see :func:`arcollide.logs.resolution.position_resolution`),
+        ``sampling`` (uniform samples with jittered stamps, or jittered
+        sampling, and the nominal period's count of missing samples: see
+        :func:`arcollide.logs.timebase.sampling`).
 
     Raises
     ------
@@ -114,6 +118,7 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
     info["duration_s"] = log.duration
     info.update(timing(log.t))
     info["duplicate_stamps"] = int(meta.get("duplicate_stamps_dropped", 0))
+    info["sampling"] = sampling(log.t, log.q)
     info["target"] = {
         "topic": meta.get("target_topic"),
         "type": meta.get("target_type"),
@@ -141,6 +146,25 @@ def _ms(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e3:.3f} ms"
 
 
+_SAMPLING_KINDS = {
+    "uniform": "uniform samples, jittered stamps",
+    "jittered": "jittered sampling (the samples follow the stamps)",
+    "regular": "regular (stamps on the nominal period)",
+    "undetermined": "undetermined",
+}
+
+
+def _sampling_text(s: dict[str, Any]) -> str:
+    """One line for :func:`arcollide.logs.timebase.sampling`'s result."""
+    text = _SAMPLING_KINDS.get(s["kind"], s["kind"])
+    if s.get("followed_share") is not None:
+        text += (f" (positions follow {s['followed_share']:.3f} +/- {s['followed_share_se']:.3f} "
+                 "of the stamp jitter)")
+    elif s["kind"] == "undetermined":
+        text += " (too little motion or jitter to tell)"
+    return text
+
+
 def format_info(info: dict[str, Any]) -> str:
     """Human-readable block for one :func:`inspect_log` result."""
     rows: list[tuple[str, str]] = [("File", info["path"]), ("Format", str(info["format"]))]
@@ -155,6 +179,14 @@ def format_info(info: dict[str, Any]) -> str:
         gap = f"{info['gaps']} (steps > 1.5 x median dt; ~{info['missing_samples']} samples missing"
         gap += f", longest {_ms(info['longest_gap_s'])})" if info["longest_gap_s"] else ")"
         rows.append(("Gaps", gap))
+    if info.get("sampling"):
+        rows.append(("Sampling", _sampling_text(info["sampling"])))
+        nominal = info["sampling"]
+        if nominal.get("period_s"):
+            rows.append(("Nominal", f"period {nominal['period_s'] * 1e3:.6f} ms; "
+                                    f"{nominal['missing_samples']} samples missing by it; stamps "
+                                    f"{_ms(nominal['stamp_offset_std_s'])} rms off it, "
+                                    f"latest {_ms(nominal['stamp_offset_max_s'])} late"))
     if "topics" in info:
         width = max(len(t["topic"]) for t in info["topics"])
         twidth = max(len(t["type"] or "") for t in info["topics"])

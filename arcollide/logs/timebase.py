@@ -1,0 +1,389 @@
+"""How a log was sampled, and its samples on the nominal period.
+
+A recorder stamps each sample when it gets it, so the stamps of a log can
+jitter in two ways that look alike in the steps between them:
+
+* **uniform samples, jittered stamps**: the drives sample at exact periods
+  and only the stamps are late or early (a recorder that stamps on arrival,
+  a host that stalls now and then). The data advance by one period per
+  sample whatever the stamps say, and the stamps' steps are wrong by their
+  jitter: a 0.7 ms step after a late stamp holds a full period of motion.
+* **jittered sampling**: the data are taken at the stamped instants (a
+  poll loop that reads the state when it runs), so a short step holds less
+  motion.
+
+:func:`sampling` tells them apart from the log itself; on a log of the first
+kind :func:`nominal_times` gives each sample its instant on the nominal
+period, counting dropped samples, and :func:`on_time_base` hands a log to
+the rest of arcollide on the time base chosen (``--time-base``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from arcollide.errors import LogError
+
+TIME_BASES = ("stamps", "nominal", "auto")
+"""``stamps``: the log's own times; ``nominal``: :func:`nominal_times`; ``auto``: nominal where :func:`sampling` finds uniform samples."""
+
+ON_TIME_WINDOW_S = 0.25
+"""Look-ahead in s for an on-time stamp after each sample: longer than a recorder's backlog takes to clear
+(8 ms late, worked off at 0.3 ms per sample, clears in about 30 ms at 1 kHz)."""
+PHASE_BLOCK = 64
+"""Samples per block of the stamps' phase on the period: few enough that a first period estimate off by
+the median step's bias (up to 3e-3 relative when late stamps make many short catch-up steps) drifts 0.2
+periods per block, many enough that the block's circular mean has little noise (0.03 period at a jitter
+of 0.2 period)."""
+PHASE_SMOOTH_BLOCKS = 15
+"""Blocks (about 1 s at 1 kHz) over which the phase's wander (a clock slewing against the drives') is
+followed by a running median."""
+EARLY_QUANTILE = 1e-3
+"""Quantile of the stamps' offsets from their counted periods taken for how early an on-time stamp gets."""
+EARLY_EXTRA = 0.5
+"""Share of that quantile's distance from the median offset allowed beyond it for stamps earlier still
+(a Gaussian jitter's 0.1 % quantile is 3.1 standard deviations early: 4.6 allowed, passed by 2 in a
+million). An early stamp beyond the allowance can put a dropped sample up to the window too late; a
+stamp late by more than the allowance below a period, just before a dropped sample, is taken for the
+dropped one (one sample off by a period)."""
+EARLY_MARGIN = 0.05
+"""The least allowance, periods."""
+OUTLIER_SCALE = 3.0
+"""Stamps further than this many robust standard deviations from the fitted grid (late ones) do not set it."""
+REGULAR_JITTER = 1e-3
+"""Stamps within this fraction of a period (rms) of the grid carry no jitter to speak of: 1 us at 1 kHz,
+the resolution of a CSV written to microseconds."""
+MAX_TEST_SAMPLES = 300_000
+"""Samples the sampling test looks at (5 min at 1 kHz: thousands of times more than it needs)."""
+DECIDED_SE = 0.1
+"""Standard error of the followed share below which the test decides."""
+DECIDED_BAND = 0.25
+"""Largest distance of the followed share from 0 (uniform) or 1 (jittered) the test accepts."""
+
+
+def ahead_min(x: np.ndarray, size: int) -> np.ndarray:
+    """Minimum of ``x[k : k + size]`` at every k (the window shortened at the end), (N,).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+    size : int
+        Window length in samples, >= 1.
+    """
+    from scipy.ndimage import minimum_filter1d
+
+    size = int(max(1, min(size, x.size)))
+    # scipy centres the window at k - origin; origin -(size // 2) puts it at [k, k + size - 1], and
+    # "nearest" repeats the last value, which leaves a shortened window's minimum as it is
+    return minimum_filter1d(x, size, origin=-(size // 2), mode="nearest")
+
+
+def _block_phases(u: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (sample index) and unwrapped circular-mean phase (periods) of each block of ``u``."""
+    n = u.size
+    nb = -(-n // block)
+    z = np.exp(2j * np.pi * u)
+    sums = np.add.reduceat(z, np.arange(0, n, block))
+    lengths = np.diff(np.append(np.arange(0, n, block), n))
+    centres = np.arange(0, n, block) + (lengths - 1) / 2.0
+    phase = np.unwrap(np.angle(sums)) / (2.0 * np.pi)
+    return centres[:nb], phase[:nb]
+
+
+def elapsed_periods(t: np.ndarray, period: float | None = None,
+                    window_s: float = ON_TIME_WINDOW_S) -> np.ndarray:
+    """Periods elapsed from the first sample to each sample, counting dropped ones.
+
+    With ``u_k = (t_k - t_0) / period - k``, a dropped sample raises ``u``
+    by one for every later sample, and jitter and late stamps move single
+    values. Three steps:
+
+    1. the period: the phase of ``u`` on the unit circle (``exp(2 pi i
+       u)``), averaged over blocks of :data:`PHASE_BLOCK` samples, is blind
+       to dropped samples (a whole period) and, unwrapped, drifts linearly
+       when the period is off; its slope corrects the first estimate (the
+       median step);
+    2. the on-time level: the blocks' phase again, followed over
+       :data:`PHASE_SMOOTH_BLOCKS` blocks by a running median; on-time
+       stamps sit within half a period of it;
+    3. the count: a stamp is never much earlier than the level and a late
+       one is followed within ``window_s`` by one on time again, so the
+       dropped samples before sample k are the minimum over the window ahead
+       (:func:`ahead_min`) of ``u`` minus the level minus how early a
+       stamp can be, rounded down. How early is first taken as half a
+       period, then from the offsets seen (their
+       :data:`EARLY_QUANTILE` quantile, and :data:`EARLY_EXTRA` beyond). Where a
+       sample is dropped while the recorder works off a backlog, the stamps
+       cannot say which sample of the backlog it was: the count rises at
+       the backlog's first sample.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Strictly increasing stamps in s.
+    period : float, optional
+        First estimate of the period in s (default: the median step).
+    window_s : float
+        Look-ahead in s (see :data:`ON_TIME_WINDOW_S`).
+
+    Returns
+    -------
+    ndarray of int64, shape (N,)
+        0 for the first sample, strictly increasing by one per sample plus
+        one per dropped sample.
+    """
+    from scipy.ndimage import median_filter
+
+    t = np.asarray(t, dtype=np.float64)
+    n = t.size
+    index = np.arange(n, dtype=np.int64)
+    if n < 2:
+        return index
+    period = float(np.median(np.diff(t))) if period is None else float(period)
+    u = (t - t[0]) / period - index
+    centres, phase = _block_phases(u, PHASE_BLOCK)
+    if centres.size >= 2:
+        slope = np.polyfit(centres, phase, 1)[0]
+        period *= 1.0 + slope
+        u = (t - t[0]) / period - index
+        centres, phase = _block_phases(u, PHASE_BLOCK)
+    level = median_filter(phase, size=min(PHASE_SMOOTH_BLOCKS, phase.size), mode="nearest")
+    offset = u - np.interp(index, centres, level)
+    size = round(window_s / period)
+    dropped = _dropped(offset, size, -0.5)
+    # Second pass with the lowest on-time offset seen, less a margin, as the bound: the sample before
+    # a drop, if late by more than half a period, is then not taken for the dropped one early.
+    early, middle = np.quantile(offset - dropped, [EARLY_QUANTILE, 0.5])
+    bound = min(max(early - EARLY_EXTRA * (middle - early), -0.5), -EARLY_MARGIN)
+    return index + _dropped(offset, size, bound)
+
+
+def _dropped(offset: np.ndarray, size: int, bound: float) -> np.ndarray:
+    """Dropped samples before each sample: stamps never earlier than ``bound`` periods, late ones soon on time."""
+    dropped = np.floor(ahead_min(offset - bound, size))
+    # an early outlier can dip the count for the window before it: the count never falls
+    return np.maximum.accumulate(dropped - dropped[0]).astype(np.int64)
+
+
+def fit_grid(t: np.ndarray, counts: np.ndarray) -> tuple[float, float]:
+    """Start and period of the grid ``start + period * counts`` that the on-time stamps sit on.
+
+    Least squares, repeated without the stamps further than
+    :data:`OUTLIER_SCALE` robust standard deviations from the last fit (late
+    stamps would pull the start later).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Stamps in s.
+    counts : ndarray, shape (N,)
+        Periods elapsed (:func:`elapsed_periods`).
+
+    Returns
+    -------
+    start, period : float
+        s, s.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    c = np.asarray(counts, dtype=np.float64)
+    if t.size < 2:
+        return float(t[0]), 0.0
+    use = np.ones(t.size, dtype=bool)
+    start = period = 0.0
+    for _ in range(3):
+        cu = c[use]
+        # centred, so the normal equations stay well conditioned on long logs
+        c_mean = cu.mean()
+        t_mean = t[use].mean()
+        dc = cu - c_mean
+        period = float(np.dot(dc, t[use] - t_mean) / np.dot(dc, dc))
+        start = float(t_mean - period * c_mean)
+        res = t - (start + period * c)
+        med = np.median(res)
+        scale = 1.4826 * np.median(np.abs(res - med))
+        keep = np.abs(res - med) <= OUTLIER_SCALE * scale + 1e-12 * period
+        if keep.sum() < 2 or np.array_equal(keep, use):
+            break
+        use = keep
+    return start, period
+
+
+def nominal_times(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Each sample's instant on the nominal period: ``start + period * elapsed periods``.
+
+    A gap of two periods (a dropped sample) stays two periods; a late stamp
+    is put back on its period.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Strictly increasing stamps in s.
+
+    Returns
+    -------
+    times : ndarray, shape (N,)
+        s; equal to ``t`` (to rounding) on a log whose stamps have no jitter.
+    period : float
+        Fitted period in s (:func:`fit_grid`).
+    counts : ndarray of int64, shape (N,)
+        Periods elapsed since the first sample (:func:`elapsed_periods`).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    counts = elapsed_periods(t)
+    if t.size < 2:
+        return t.copy(), 0.0, counts
+    start, period = fit_grid(t, counts)
+    return start + period * counts.astype(np.float64), period, counts
+
+
+def _centred(z: np.ndarray) -> np.ndarray:
+    """z minus its centred 5-sample mean along axis 0: removes what changes slowly (acceleration)."""
+    from scipy.ndimage import uniform_filter1d
+
+    return z - uniform_filter1d(z, 5, axis=0, mode="nearest")
+
+
+def followed_share(t: np.ndarray, q: np.ndarray, counts: np.ndarray) -> tuple[float, float, int]:
+    """Share of the stamps' jitter that the positions follow, and its standard error.
+
+    For three samples one period apart, sampled at the stamps, the second
+    difference of the position is ``v (h_k+1 - h_k)`` plus the acceleration
+    term ``a h^2``; sampled at exact periods, it is ``a T^2`` alone, whatever
+    the steps ``h`` of the stamps say. The slope of the second difference
+    against ``v (h_k+1 - h_k)``, pooled over joints (v from the central
+    difference), is therefore 1 for jittered sampling and 0 for uniform
+    samples with jittered stamps. Both sides are first freed of their slowly
+    changing part (minus a centred 5-sample mean: the acceleration term), which
+    leaves the slope as it is. Only triples whose 5-sample neighbourhood
+    has no dropped sample are used.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Stamps in s.
+    q : ndarray, shape (N, n)
+        Positions in rad.
+    counts : ndarray, shape (N,)
+        Periods elapsed (:func:`elapsed_periods`).
+
+    Returns
+    -------
+    share : float
+        The slope (nan when nothing moves or the stamps do not jitter).
+    se : float
+        Its standard error (heteroscedasticity-robust; inf when undefined).
+    triples : int
+        Triples used.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 1:
+        q = q[:, None]
+    if t.size < 7:
+        return float("nan"), float("inf"), 0
+    h = np.diff(t)
+    unit = np.diff(counts) == 1
+    y = q[2:] - 2.0 * q[1:-1] + q[:-2]
+    v = (q[2:] - q[:-2]) / (h[1:] + h[:-1])[:, None]
+    x = v * (h[1:] - h[:-1])[:, None]
+    from scipy.ndimage import minimum_filter1d
+
+    # a triple is usable when it and its two neighbours on each side are (the 5-sample mean spans them)
+    ok = minimum_filter1d((unit[1:] & unit[:-1]).astype(np.uint8), 5, mode="constant", cval=0).astype(bool)
+    xf = _centred(x)[ok]
+    yf = _centred(y)[ok]
+    sxx = float(np.sum(xf * xf))
+    if not sxx > 0:
+        return float("nan"), float("inf"), int(ok.sum())
+    share = float(np.sum(xf * yf) / sxx)
+    resid = yf - share * xf
+    se = float(np.sqrt(np.sum(xf * xf * resid * resid)) / sxx)
+    return share, se, int(ok.sum())
+
+
+def sampling(t: np.ndarray, q: np.ndarray) -> dict[str, Any]:
+    """How the log was sampled: uniform samples with jittered stamps, or jittered sampling.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Strictly increasing stamps in s.
+    q : ndarray, shape (N, n)
+        Joint positions in rad.
+
+    Returns
+    -------
+    dict
+        ``kind``: ``uniform`` (samples at exact periods, stamps jitter: the
+        positions follow at most a quarter of the stamp jitter),
+        ``jittered`` (the samples follow the stamps, within a quarter),
+        ``regular`` (stamps on the grid within :data:`REGULAR_JITTER` of a
+        period: nothing to tell, and both time bases agree) or
+        ``undetermined`` (too little motion or jitter, or in between);
+        ``followed_share`` and ``followed_share_se`` (:func:`followed_share`),
+        ``triples``; ``period_s`` (fitted), ``missing_samples`` (by the
+        period count, :func:`elapsed_periods`), ``stamp_offset_std_s`` and
+        ``stamp_offset_max_s`` (stamps minus their nominal times: rms and
+        latest).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    out: dict[str, Any] = {"kind": "undetermined", "followed_share": None, "followed_share_se": None,
+                           "triples": 0, "period_s": None, "missing_samples": 0,
+                           "stamp_offset_std_s": None, "stamp_offset_max_s": None}
+    if t.size < 3:
+        return out
+    times, period, counts = nominal_times(t)
+    offset = t - times
+    out.update(period_s=period, missing_samples=int(counts[-1] - (t.size - 1)),
+               stamp_offset_std_s=float(np.std(offset)), stamp_offset_max_s=float(offset.max()))
+    if np.std(offset) <= REGULAR_JITTER * period:
+        out["kind"] = "regular"
+        return out
+    m = min(t.size, MAX_TEST_SAMPLES)
+    share, se, triples = followed_share(t[:m], q[:m], counts[:m])
+    out["triples"] = triples
+    if np.isfinite(share):
+        out["followed_share"] = share
+        out["followed_share_se"] = se
+        if se <= DECIDED_SE:
+            if abs(share) <= DECIDED_BAND:
+                out["kind"] = "uniform"
+            elif abs(share - 1.0) <= DECIDED_BAND:
+                out["kind"] = "jittered"
+    return out
+
+
+def on_time_base(log, time_base: str):
+    """The log with its times on ``time_base`` (``stamps``, ``nominal`` or ``auto``).
+
+    ``nominal`` replaces the times by :func:`nominal_times`; ``auto`` does
+    so where :func:`sampling` finds uniform samples and keeps the stamps
+    otherwise. The result's ``metadata["time_base"]`` says which was used
+    (and ``metadata["nominal_period_s"]`` the period).
+
+    Parameters
+    ----------
+    log : JointLog
+    time_base : str
+
+    Returns
+    -------
+    JointLog
+
+    Raises
+    ------
+    LogError
+        Unknown time base.
+    """
+    if time_base not in TIME_BASES:
+        raise LogError(f"unknown time base '{time_base}' (choose {', '.join(TIME_BASES)})")
+    if time_base == "stamps":
+        return log
+    if time_base == "auto" and sampling(log.t, log.q)["kind"] != "uniform":
+        return replace(log, metadata={**log.metadata, "time_base": "stamps"})
+    times, period, _ = nominal_times(log.t)
+    return replace(log, t=times, metadata={**log.metadata, "time_base": "nominal", "nominal_period_s": period})

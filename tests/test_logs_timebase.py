@@ -1,0 +1,169 @@
+"""Uniform samples with jittered stamps versus jittered sampling, and the nominal time base."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arcollide.errors import LogError
+from arcollide.logs import JointLog
+from arcollide.logs.timebase import (
+    ahead_min,
+    elapsed_periods,
+    followed_share,
+    nominal_times,
+    on_time_base,
+    sampling,
+)
+from arcollide.sim import REALISTIC
+from arcollide.sim.sensors import late_stamps, stamps_and_keep
+
+PERIOD = 1e-3
+STEP = 3e-7  # encoder count, rad
+
+
+def _motion(times: np.ndarray) -> np.ndarray:
+    """Three joints of smooth motion (rad), read by a 3e-7 rad encoder."""
+    q = np.stack([0.8 * np.sin(2 * np.pi * 0.3 * times), 0.5 * np.sin(2 * np.pi * 0.45 * times + 1.0),
+                  0.3 * np.cos(2 * np.pi * 0.2 * times)], axis=1)
+    return np.round(q / STEP) * STEP
+
+
+def _grid_and_stamps(n: int, seed: int, drops=(), jitter=0.2e-3):
+    """True sample instants on the grid (some dropped) and their jittered stamps."""
+    rng = np.random.default_rng(seed)
+    k = np.delete(np.arange(n), list(drops))
+    grid = k * PERIOD
+    stamps = grid + np.clip(rng.normal(0.0, jitter, k.size), -0.45 * PERIOD, 0.45 * PERIOD)
+    stamps[0] = 0.0
+    return k, grid, stamps
+
+
+def test_ahead_min_matches_a_per_sample_loop():
+    x = np.random.default_rng(0).standard_normal(1000)
+    for size in (1, 2, 7, 64, 1000, 5000):
+        expected = [x[k:k + size].min() for k in range(x.size)]
+        np.testing.assert_array_equal(ahead_min(x, size), expected)
+
+
+def test_dropped_samples_keep_their_gap():
+    k, grid, stamps = _grid_and_stamps(5000, seed=1, drops=(100, 2000, 2001, 4000))
+    counts = elapsed_periods(stamps)
+    np.testing.assert_array_equal(counts, k)  # a gap of two periods stays two, of three stays three
+    times, period, counts = nominal_times(stamps)
+    np.testing.assert_allclose(period, PERIOD, rtol=1e-5)
+    np.testing.assert_allclose(times, grid, rtol=0, atol=5e-6)  # back on the instants, not the stamps
+    assert np.abs(stamps - grid).max() > 0.3e-3
+
+
+def test_nominal_time_equals_stamps_without_jitter():
+    k = np.delete(np.arange(4000), [7, 1500, 1501, 3999 - 2])
+    stamps = 12.5 + k * 2e-3  # a log that starts at 12.5 s, 500 Hz, drops included
+    times, period, counts = nominal_times(stamps)
+    np.testing.assert_allclose(times, stamps, rtol=0, atol=1e-12 * 20)
+    np.testing.assert_array_equal(counts, k)
+    assert sampling(stamps, _motion(stamps - 12.5))["kind"] == "regular"
+
+
+def test_late_stamps_are_not_dropped_samples():
+    rng = np.random.default_rng(5)
+    n = 30_000
+    arrival, keep = stamps_and_keep(n, PERIOD, REALISTIC, rng)
+    stamps = late_stamps(arrival[keep], PERIOD, REALISTIC, rng)
+    steps = np.diff(stamps)
+    assert (steps > 1.5e-3).sum() > 20 * (~keep).sum()  # most long steps are late stamps, not gaps
+    truth = np.flatnonzero(keep)
+    counts = elapsed_periods(stamps)
+    assert counts[-1] == truth[-1]
+    # a sample dropped while the recorder works off a backlog cannot be placed within the backlog
+    # from the stamps: those samples may be one period off, no others
+    wrong = counts != truth
+    lateness = stamps - truth * PERIOD
+    assert wrong.sum() < 1e-3 * stamps.size
+    assert np.all(lateness[wrong] > 0.5e-3)
+    times, _, _ = nominal_times(stamps)
+    np.testing.assert_allclose(times[~wrong], truth[~wrong] * PERIOD, rtol=0, atol=2e-6)
+
+
+def test_followed_share_closed_form_on_a_ramp():
+    _, grid, stamps = _grid_and_stamps(2000, seed=2)
+    counts = np.arange(2000)
+    # a constant speed: the second difference is exactly v (h_k+1 - h_k) at the stamps, exactly 0 on the grid
+    share, se, triples = followed_share(stamps, 0.5 * stamps[:, None], counts)
+    assert share == pytest.approx(1.0, abs=1e-9) and triples > 1900
+    share, se, _ = followed_share(stamps, 0.5 * grid[:, None], counts)
+    assert share == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("jitter", [20e-6, 0.2e-3])
+def test_hand_made_logs_of_each_kind(jitter):
+    k, grid, stamps = _grid_and_stamps(20_000, seed=3, drops=(500, 9000), jitter=jitter)
+    uniform = sampling(stamps, _motion(grid))
+    assert uniform["kind"] == "uniform", uniform
+    assert abs(uniform["followed_share"]) < 0.05 and uniform["missing_samples"] == 2
+    jittered = sampling(stamps, _motion(stamps))
+    assert jittered["kind"] == "jittered", jittered
+    assert abs(jittered["followed_share"] - 1.0) < 0.05
+    standing = sampling(stamps, np.zeros((stamps.size, 3)))
+    assert standing["kind"] == "undetermined" and standing["followed_share"] is None
+
+
+@pytest.fixture(scope="module")
+def simulated(sensor_model_logs):
+    return sensor_model_logs
+
+
+@pytest.mark.parametrize("name", ["clean", "realistic"])
+def test_both_sensor_models_sample_uniformly(simulated, name):
+    # the simulator records the drives' values at exact control instants in both models; only the
+    # stamps jitter (20 us in the clean model, late stamps in the realistic one)
+    log = simulated[name]
+    found = sampling(log.t, log.q)
+    assert found["kind"] == "uniform", found
+    assert found["missing_samples"] == log.metadata["dropped_samples"]
+    assert found["followed_share_se"] < 0.01
+
+
+def test_on_time_base(simulated):
+    log = simulated["realistic"]
+    assert on_time_base(log, "stamps") is log
+    nominal = on_time_base(log, "nominal")
+    np.testing.assert_allclose(nominal.t, nominal_times(log.t)[0], rtol=0, atol=0)
+    assert nominal.metadata["time_base"] == "nominal"
+    np.testing.assert_array_equal(nominal.q, log.q)
+    assert on_time_base(log, "auto").metadata["time_base"] == "nominal"
+    k, grid, stamps = _grid_and_stamps(5000, seed=4)
+    jittered = JointLog(t=stamps, q=_motion(stamps), dq=np.zeros((stamps.size, 3)), tau=np.zeros((stamps.size, 3)),
+                        joint_names=("a", "b", "c"))
+    auto = on_time_base(jittered, "auto")
+    assert auto.metadata["time_base"] == "stamps"
+    np.testing.assert_array_equal(auto.t, stamps)
+    with pytest.raises(LogError, match="unknown time base 'grid'"):
+        on_time_base(log, "grid")
+
+
+def test_info_says_which_sampling(tmp_path, capsys):
+    import json
+
+    from arcollide.cli import main
+    from arcollide.logs import write_log
+
+    k, grid, stamps = _grid_and_stamps(6000, seed=6, drops=(3000,))
+    zeros = np.zeros((stamps.size, 3))
+    for name, q in (("uniform", _motion(grid)), ("jittered", _motion(stamps))):
+        write_log(JointLog(t=stamps, q=q, dq=zeros, tau=zeros, joint_names=("a", "b", "c")), tmp_path / f"{name}.csv")
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(tmp_path / "uniform.csv"), str(tmp_path / "jittered.csv")])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert "Sampling:    uniform samples, jittered stamps (positions follow 0.0" in text
+    assert "Sampling:    jittered sampling (the samples follow the stamps)" in text
+    assert "Nominal:     period 1.000000 ms; 1 samples missing by it" in text
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(tmp_path / "uniform.csv"), str(tmp_path / "jittered.csv"), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    found = {Path(entry["path"]).stem: entry["sampling"] for entry in doc["logs"]}
+    assert found["uniform"]["kind"] == "uniform" and found["jittered"]["kind"] == "jittered"
+    assert found["uniform"]["missing_samples"] == 1
