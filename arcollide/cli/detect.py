@@ -11,7 +11,12 @@ from arcollide.cli.types import JOBS
 DEFAULT_ROBOT = "configs/ar10.toml"
 
 def common_options(fn):
-    """--robot, --friction, --detector, --jobs."""
+    """--robot, --friction, --detector, --time-base, --jobs."""
+    fn = click.option("--time-base", type=click.Choice(["stamps", "nominal", "auto"]), default="stamps",
+                      show_default=True,
+                      help="Times the observer steps on: the log's stamps; the nominal period (each sample "
+                           "a whole number of periods after the first, dropped samples counted); or auto: "
+                           "nominal where the samples are uniform and only the stamps jitter (see info).")(fn)
     fn = click.option("--jobs", type=JOBS, default=1, show_default=True,
                       help="Worker processes over logs (0: one per core).")(fn)
     fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
@@ -26,18 +31,18 @@ def common_options(fn):
 @click.argument("logs", nargs=-1, required=True)
 @common_options
 @click.option("--json", "as_json", is_flag=True, help="Print {\"logs\": [{\"path\", \"events\"}]} on stdout.")
-def detect(logs, robot_path, friction_path, detector_path, jobs, as_json):
+def detect(logs, robot_path, friction_path, detector_path, jobs, time_base, as_json):
     """Detect collisions in LOGS (files, directories or globs) with a detector file.
 
     Prints the events of each log: time, criterion that fired, peak, joints
     over threshold and the isolated link (0-based: contact on that link or
-    beyond).
+    beyond). Event times are on the --time-base.
     """
     from arcollide.detect.run import format_event_table, json_default, run_files
     from arcollide.logs import expand_log_paths
 
     paths = expand_log_paths(list(logs))
-    outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs)
+    outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs, time_base=time_base)
     if as_json:
         doc = {"logs": [{"path": str(o.path), "events": o.events} for o in outcomes]}
         click.echo(json.dumps(doc, indent=2, allow_nan=False, default=json_default))

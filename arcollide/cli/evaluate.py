@@ -30,7 +30,7 @@ def _row(name: str, m) -> str:
 @click.option("--max-false-alarms-per-hour", type=NON_NEGATIVE, default=None,
               help="CI gate: exit 1 if false alarms per hour of free motion exceed this.")
 @click.option("--json", "as_json", is_flag=True, help="Print totals, per-log and per-label figures as JSON.")
-def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, min_recall,
+def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, tolerance, min_recall,
              max_false_alarms_per_hour, as_json):
     """Score a detector on labeled LOGS (files, directories or globs).
 
@@ -46,7 +46,7 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, mi
         raise DetectError(f"--tolerance must not be negative, got {tolerance}")
     paths = expand_log_paths(list(logs))
     outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
-                         tolerance=tolerance, jobs=jobs)
+                         tolerance=tolerance, jobs=jobs, time_base=time_base)
     ev = evaluate_outcomes(outcomes, min_recall, max_false_alarms_per_hour)
     if as_json:
         click.echo(json.dumps(ev.as_dict(), indent=2, allow_nan=False, default=json_default))

@@ -302,7 +302,7 @@ def sticking(t: np.ndarray, q: np.ndarray, distance: np.ndarray, stick_s: float,
     return out
 
 
-def prepare_log(log, model, friction) -> LogTerms:
+def prepare_log(log, model, friction, time_base: str = "stamps") -> LogTerms:
     """Model terms of one log, computed once (see module docstring).
 
     Parameters
@@ -313,6 +313,12 @@ def prepare_log(log, model, friction) -> LogTerms:
         Robot model (nominal or identified).
     friction : FrictionSet
         Friction per joint; must cover every model joint.
+    time_base : str
+        Times the filters step on: ``stamps`` (the log's own), ``nominal``
+        (each sample on the nominal period, dropped samples counted) or
+        ``auto`` (nominal where the samples are uniform and only the stamps
+        jitter); see :func:`arcollide.logs.timebase.on_time_base`. The
+        result's ``t`` (and so every event time) is on that base.
 
     Returns
     -------
@@ -321,14 +327,15 @@ def prepare_log(log, model, friction) -> LogTerms:
     Raises
     ------
     LogError
-        The log lacks a joint of the model.
+        The log lacks a joint of the model; unknown time base.
     FrictionError
         The friction file has no entry for a joint (other joint names).
     """
+    from arcollide.logs.timebase import on_time_base
     from arcollide.robot.dynamics import observer_terms
 
     names = tuple(model.joint_names)
-    log = log.reorder(names)
+    log = on_time_base(log.reorder(names), time_base)
     friction.static_levels(names)  # fails early, naming the friction file, on other joint names
     terms = observer_terms(model, log.q, log.dq)
     return LogTerms(
@@ -589,8 +596,8 @@ class DetectionResult:
     events: list[dict]
 
 
-def detect_log(log, model, friction, config: DetectorConfig) -> DetectionResult:
-    """Run one detector on one log: model terms, signals, events."""
-    terms = prepare_log(log, model, friction)
+def detect_log(log, model, friction, config: DetectorConfig, time_base: str = "stamps") -> DetectionResult:
+    """Run one detector on one log: model terms (on ``time_base``, see :func:`prepare_log`), signals, events."""
+    terms = prepare_log(log, model, friction, time_base)
     signals = compute_signals(terms, config)
     return DetectionResult(terms, signals, detect_events(signals, config))

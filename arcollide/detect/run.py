@@ -57,8 +57,11 @@ def _load_inputs(robot_path, friction_path, detector_path):
 
 
 def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool = False,
-            tolerance: float = 0.1) -> LogOutcome:
+            tolerance: float = 0.1, time_base: str = "stamps") -> LogOutcome:
     """Detect (and optionally evaluate) one log file.
+
+    ``time_base`` is that of :func:`arcollide.detect.pipeline.prepare_log`;
+    events are timed on it.
 
     Raises
     ------
@@ -75,19 +78,20 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     if labels is not None:
         table = label_table(labels)
         table.check_within(float(log.t[0]), float(log.t[-1]), str(path))
-    result = detect_log(log, model, friction, config)
+    result = detect_log(log, model, friction, config, time_base)
     outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
     if table is not None:
         times = [e["t"] for e in result.events]
-        outcome.metrics = evaluate_log(times, table, float(log.t[0]), float(log.t[-1]), tolerance,
+        t = result.terms.t
+        outcome.metrics = evaluate_log(times, table, float(t[0]), float(t[-1]), tolerance,
                                        events=result.events, suppressed=result.signals.suppressed)
     return outcome
 
 
 def _worker(args) -> LogOutcome:
-    path, robot_path, friction_path, detector_path, evaluate, tolerance = args
+    path, robot_path, friction_path, detector_path, evaluate, tolerance, time_base = args
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
-    return run_one(path, model, friction, config, evaluate, tolerance)
+    return run_one(path, model, friction, config, evaluate, tolerance, time_base)
 
 
 def run_files(
@@ -98,12 +102,19 @@ def run_files(
     evaluate: bool = False,
     tolerance: float = 0.1,
     jobs: int = 1,
+    time_base: str = "stamps",
 ) -> list[LogOutcome]:
     """Run detection (and evaluation) on every log, in input order.
 
     Model, friction and detector files are loaded (and validated) once up
-    front so a bad file fails before any log is read.
+    front so a bad file fails before any log is read. ``time_base``:
+    ``stamps``, ``nominal`` or ``auto`` (see
+    :func:`arcollide.detect.pipeline.prepare_log`).
     """
+    from arcollide.logs.timebase import TIME_BASES
+
+    if time_base not in TIME_BASES:
+        raise DetectError(f"unknown time base '{time_base}' (choose {', '.join(TIME_BASES)})")
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
     missing = [j for j in model.joint_names if j not in friction.joints]
     if missing:
@@ -114,8 +125,8 @@ def run_files(
     config.check_joints(model.joint_names, f"the logs (joints of robot {robot_path})")
     paths = [Path(p) for p in paths]
     if jobs == 1 or len(paths) <= 1:
-        return [run_one(p, model, friction, config, evaluate, tolerance) for p in paths]
-    args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance) for p in paths]
+        return [run_one(p, model, friction, config, evaluate, tolerance, time_base) for p in paths]
+    args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance, time_base) for p in paths]
     return parallel_map(_worker, args, jobs=jobs, progress="detect")
 
 

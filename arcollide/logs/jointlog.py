@@ -53,7 +53,9 @@ class JointLog:
       dropped, the first one kept, and the count is recorded in
       ``metadata["duplicate_stamps_dropped"]``;
     * small jitter: kept as is. Every consumer of a log works with the actual,
-      non-uniform time steps, so jitter needs no resampling.
+      non-uniform time steps, so jitter needs no resampling. Where the
+      samples are uniform and only the stamps jitter, the detector can step
+      on the nominal period instead (:mod:`arcollide.logs.timebase`).
 
     Time going backwards is an error, not something to sort away: it means
     the recording was spliced or the clock jumped.
