@@ -35,9 +35,9 @@ ON_TIME_WINDOW_S = 0.25
 (8 ms late, worked off at 0.3 ms per sample, clears in about 30 ms at 1 kHz)."""
 PHASE_BLOCK = 64
 """Samples per block of the stamps' phase on the period: few enough that a first period estimate off by
-the median step's bias (up to 3e-3 relative when late stamps make many short catch-up steps) drifts 0.2
-periods per block, many enough that the block's circular mean has little noise (0.03 period at a jitter
-of 0.2 period)."""
+the median step's bias (2.3e-3 relative where late stamps make many short catch-up steps, as in the
+realistic simulator) drifts 0.15 periods per block, many enough that the block's circular mean has
+little noise (0.03 period at a jitter of 0.2 period)."""
 PHASE_SMOOTH_BLOCKS = 15
 """Blocks (about 1 s at 1 kHz) over which the phase's wander (a clock slewing against the drives') is
 followed by a running median."""
