@@ -51,7 +51,9 @@ class JointLog:
     time going backwards, or one stamp with two different samples, is an
     error (the recording was spliced or the clock jumped), never sorted away.
     Small jitter is kept as is: every consumer of a log works with the
-    actual, non-uniform time steps, so jitter needs no resampling.
+    actual, non-uniform time steps, so jitter needs no resampling. Where the
+    samples are uniform and only the stamps jitter, the detector can step on
+    the nominal period instead (:mod:`arcollide.logs.timebase`).
     """
 
     t: np.ndarray
