@@ -143,9 +143,11 @@ def read_labels(log_path: str | Path) -> Labels | None:
         # Bounds are parsed by Python's float(), which rounds correctly, so a
         # written-and-read sidecar gives back the same float64 on any pandas.
         dtypes.update({c: "string" for c in head.columns if str(c).strip() in ("start", "end")})
-        # round_trip: pandas' default float parser is not correctly rounding on every
-        # version (2.1 moves peak forces by an ulp), the sidecar's floats must read back exactly
-        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True, float_precision="round_trip")
+        # the sidecar's floats must read back exactly: pandas 2's default CSV float parser is not
+        # correctly rounding (2.1 moves a peak force by an ulp) and needs "round_trip"; pandas 3
+        # rounds correctly by default and deprecates the argument
+        exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True, **exact)
     except pd.errors.EmptyDataError:
         raise LogError(f"{path}: empty labels file (needs at least the header start,end)") from None
     except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
