@@ -29,8 +29,19 @@ def pinocchio_from_model(model: RobotModel) -> pin.Model:
             pin.SE3.Identity(),
         )
         parent = jid
-    pm.armature = model.reflected_inertia.copy()
     pm.gravity = pin.Motion(np.asarray(model.gravity, dtype=float), np.zeros(3))
+    return _with_armature(pm, model)
+
+
+def _with_armature(pm: pin.Model, model: RobotModel) -> pin.Model:
+    """Keep the drives' reflected inertia beside the model, added by :func:`reference_terms`.
+
+    Pinocchio 3 adds ``model.armature`` to the mass matrix, 2.7 does not; added
+    by hand (a diagonal in M and ``armature * q''`` in the torque) the
+    reference is the same on every pinocchio.
+    """
+    pm.armature = np.zeros(pm.nv)
+    pm.reflected = model.reflected_inertia.copy()  # plain attribute: read back by reference_terms
     return pm
 
 
@@ -38,24 +49,26 @@ def pinocchio_from_urdf(path, model: RobotModel) -> pin.Model:
     """Pinocchio's own URDF parse, with the drives' reflected inertia as armature."""
     pm = pin.buildModelFromUrdf(str(path))
     assert [pm.names[i] for i in range(1, pm.njoints)] == list(model.joint_names)
-    pm.armature = model.reflected_inertia.copy()
     pm.gravity = pin.Motion(np.asarray(model.gravity, dtype=float), np.zeros(3))
-    return pm
+    return _with_armature(pm, model)
 
 
 def reference_terms(pm: pin.Model, q, dq, ddq):
     """Per-sample pinocchio quantities: M, g, C, rnea, aba, joint poses."""
     data = pm.createData()
+    reflected = np.asarray(getattr(pm, "reflected", np.zeros(pm.nv)))
     out = {k: [] for k in ("M", "g", "C", "tau", "ddq_fd", "poses")}
     for qi, dqi, ddqi in zip(q, dq, ddq):
         mass = pin.crba(pm, data, qi).copy()
-        mass = np.triu(mass) + np.triu(mass, 1).T
+        mass = np.triu(mass) + np.triu(mass, 1).T + np.diag(reflected)
         out["M"].append(mass)
         out["g"].append(pin.computeGeneralizedGravity(pm, data, qi).copy())
         out["C"].append(pin.computeCoriolisMatrix(pm, data, qi, dqi).copy())
-        tau = pin.rnea(pm, data, qi, dqi, ddqi).copy()
+        tau = pin.rnea(pm, data, qi, dqi, ddqi).copy() + reflected * ddqi
         out["tau"].append(tau)
-        out["ddq_fd"].append(pin.aba(pm, data, qi, dqi, tau).copy())
+        # forward dynamics of the same torque: pinocchio's bias term, the mass matrix with the rotors
+        bias = pin.rnea(pm, data, qi, dqi, np.zeros(pm.nv)).copy()
+        out["ddq_fd"].append(np.linalg.solve(mass, tau - bias))
         pin.forwardKinematics(pm, data, qi)
         out["poses"].append(np.stack([data.oMi[j].homogeneous.copy() for j in range(1, pm.njoints)]))
     return {k: np.array(v) for k, v in out.items()}
