@@ -29,6 +29,9 @@ joint twist ``S_i``; ``(C^T q')_i`` pairs it with ``V_{i-1} x S_i``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 
 from arcollide.robot.model import Inertial, RobotModel
@@ -185,3 +188,228 @@ def regressors(model: RobotModel, q: np.ndarray, dq: np.ndarray) -> tuple[np.nda
     rotor = PARAMS_PER_BODY * (n + 1)
     y_p[:, np.arange(n), rotor + np.arange(n)] = dq
     return y_p, y_b
+
+
+# -- what the regressor can and cannot tell apart ------------------------------------
+#
+# Some parameter directions change no joint torque on any motion: link 1's mass
+# (its frame turns about a fixed axis through its origin), a rotor and the link
+# inertia its joint turns the same way, a payload and the link it sits on. The
+# data then determine only combinations of parameters, the base parameters
+# (Gautier 1990; Khalil and Dombre, Modeling, Identification and Control of
+# Robots, ch. 12). They are found numerically from the regressor on random
+# states: a dependency that holds there holds for every motion, and one that
+# holds for every motion shows up there.
+
+STRUCTURE_SAMPLES = 100
+"""Random states the structure is computed on: 2 n rows each, far more than the 10 (n + 1) + n columns."""
+STRUCTURE_SEED = 20260
+"""Seed of those random states (any seed gives the same structure)."""
+RANK_TOLERANCE = 1e-6
+"""Singular values (column-scaled stacked regressor) below this fraction of the largest are zero.
+
+Exact dependencies come out at 1e-16; the UR5e URDF's pi/2 written to ten
+digits leaves its rotor-link dependency at 1.6e-8; the weakest real
+combination of either bundled model is at 1.2e-4."""
+COEFFICIENT_TOLERANCE = 1e-4
+"""Terms of a group whose (scaled, dimensionless) coefficient is below this are dropped, and a combination
+counts as determined when its component along the undetermined directions is below this fraction of it:
+rounded numbers in a model file leave such traces (up to 4e-5 from the UR5e URDF's ten-digit angles), while
+a parameter that is not determined has a component of 1e-2 or more."""
+KHALIL_ORDER = (9, 4, 5, 6, 8, 1, 2, 7, 3, 0)
+"""A body's parameters in the order Khalil's grouping keeps them (Izz, Ixx, Ixy, Ixz, Iyz, mx, my) before the
+ones it folds into the previous link (Iyy, mz, m); indices into :data:`PARAM_NAMES`."""
+
+
+def stacked_regressor(model: RobotModel, unloaded: bool = False,
+                      n_samples: int = STRUCTURE_SAMPLES, seed: int = STRUCTURE_SEED) -> np.ndarray:
+    """Momentum and bias regressors on random states, stacked: (2 n n_samples, P), SI units.
+
+    Parameters
+    ----------
+    model : RobotModel
+    unloaded : bool
+        Also the same rows with the payload columns zeroed: the structure of
+        data that hold logs of the arm with and without its payload.
+    n_samples : int
+        Random states (joint angles uniform in +-pi rad, velocities in +-1 rad/s).
+    seed : int
+        Their seed.
+    """
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-np.pi, np.pi, (n_samples, model.n))
+    dq = rng.uniform(-1.0, 1.0, (n_samples, model.n))
+    y_p, y_b = regressors(model, q, dq)
+    rows = np.concatenate((y_p.reshape(-1, y_p.shape[-1]), y_b.reshape(-1, y_b.shape[-1])))
+    if unloaded:
+        bare = rows.copy()
+        bare[:, PARAMS_PER_BODY * model.n : PARAMS_PER_BODY * (model.n + 1)] = 0.0
+        rows = np.concatenate((rows, bare))
+    return rows
+
+
+@dataclass(frozen=True)
+class ParameterGroup:
+    """A combination of parameters the joint torques determine: ``sum(coefficients * theta[members])``.
+
+    Attributes
+    ----------
+    members : tuple of int
+        Indices into theta; the first is the parameter the group is named for.
+    coefficients : ndarray, shape (len(members),)
+        In the units that make every term that parameter's unit (the first is 1).
+    """
+
+    members: tuple[int, ...]
+    coefficients: np.ndarray
+
+    @property
+    def key(self) -> int:
+        """Index of the parameter the group is named for."""
+        return self.members[0]
+
+    @property
+    def alone(self) -> bool:
+        """The parameter is determined on its own."""
+        return len(self.members) == 1
+
+    def vector(self, n_par: int) -> np.ndarray:
+        """The combination as a dense vector over theta, shape (n_par,)."""
+        out = np.zeros(n_par)
+        out[list(self.members)] = self.coefficients
+        return out
+
+    def describe(self, labels: Sequence[str]) -> str:
+        """``"joint_2.rotor + link_2.Izz + 0.6127 link_2.my"`` (labels of :func:`parameter_labels`)."""
+        parts = []
+        for k, (m, c) in enumerate(zip(self.members, self.coefficients)):
+            size = "" if np.isclose(abs(c), 1.0, rtol=1e-4) else f"{abs(c):.4g} "
+            sign = ("- " if c < 0 else "+ ") if k else ("-" if c < 0 else "")
+            parts.append(f"{sign}{size}{labels[m]}")
+        return " ".join(parts)
+
+
+@dataclass
+class Structure:
+    """Which parameter combinations any motion of a model can determine.
+
+    Attributes
+    ----------
+    scale : ndarray, shape (P,)
+        Physical scale of each parameter (kg, kg m, kg m^2); the bases below
+        are in scaled coordinates ``theta / scale``.
+    rank : int
+        Number of base parameters.
+    row_basis : ndarray, shape (P, rank)
+        Orthonormal basis of the determined directions (scaled coordinates).
+    null_basis : ndarray, shape (P, P - rank)
+        Orthonormal basis of the directions no motion changes a torque along.
+    regressor : ndarray, shape (P, P)
+        The column-scaled stacked regressor the bases come from, its rows
+        compressed to P (``S V^T`` of its SVD: the same relations between columns).
+    largest_singular_value : float
+        Its largest singular value.
+    """
+
+    scale: np.ndarray
+    rank: int
+    row_basis: np.ndarray
+    null_basis: np.ndarray
+    regressor: np.ndarray
+    largest_singular_value: float
+
+    def determined(self, combination: np.ndarray) -> bool:
+        """Whether the data can determine ``combination @ theta`` (a (P,) vector in physical units)."""
+        scaled = np.asarray(combination, dtype=float) * self.scale
+        norm = np.linalg.norm(scaled)
+        return bool(norm > 0 and np.linalg.norm(self.null_basis.T @ scaled) <= COEFFICIENT_TOLERANCE * norm)
+
+    def _base_columns(self, order: Sequence[int]) -> list[int]:
+        # Householder QR without pivoting: |R_kk| is the distance of column k
+        # from the span of the columns before it in the order.
+        cols = self.regressor[:, list(order)]
+        r_diag = np.abs(np.diag(np.linalg.qr(cols, mode="r")))
+        tol = RANK_TOLERANCE * self.largest_singular_value
+        return [order[k] for k in range(len(order)) if r_diag[k] > tol]
+
+    def group_in_order(self, order: Sequence[int]) -> ParameterGroup | None:
+        """The base parameter of ``order[0]`` when the columns are taken in ``order``.
+
+        Gautier's numerical method: a column in the span of the columns before
+        it is dependent, and its parameter folds into the base parameters of
+        the columns it is a combination of. None when ``order[0]`` changes no
+        torque at all (a zero column).
+        """
+        key = order[0]
+        base = self._base_columns(order)
+        if not base or base[0] != key:
+            return None
+        dependent = [k for k in order if k not in set(base)]
+        if not dependent:
+            return ParameterGroup((key,), np.ones(1))
+        beta, *_ = np.linalg.lstsq(self.regressor[:, base], self.regressor[:, dependent], rcond=None)
+        # Scaled coefficients are dimensionless; smaller ones than the rank
+        # tolerance are rounding (or a model file's rounded angles), not structure.
+        scaled = beta[0]
+        physical = scaled * self.scale[key] / self.scale[np.array(dependent)]
+        for keep in (np.abs(scaled) > COEFFICIENT_TOLERANCE, np.ones(scaled.size, dtype=bool)):
+            grp = ParameterGroup((key, *(int(d) for d, k in zip(dependent, keep) if k)),
+                                 np.concatenate(([1.0], physical[keep])))
+            if self.determined(grp.vector(self.scale.size)):
+                break
+        return grp
+
+    def group(self, key: int, preferred: Sequence[int] = ()) -> ParameterGroup | None:
+        """The shortest determined combination found that holds parameter ``key`` with coefficient 1.
+
+        Groups are not unique (any combination of base parameters is
+        determined too); this tries eight column orders, bodies from the
+        base out and from the tip in, each body's parameters in
+        :data:`KHALIL_ORDER` and reversed, and the ``preferred`` parameters
+        (for example the other rotors and masses) right after ``key`` or
+        last, and keeps the group with the fewest members (the first of
+        equals). None when the parameter changes no torque at all.
+
+        Parameters
+        ----------
+        key : int
+            Index into theta.
+        preferred : sequence of int
+            Parameters to keep as base parameters of their own where they can be.
+        """
+        n_par = self.scale.size
+        n_bodies = (n_par - PARAMS_PER_BODY) // (PARAMS_PER_BODY + 1) + 1  # the links and the payload
+        first = [key] + [p for p in preferred if p != key]
+        best = None
+        for bodies in (range(n_bodies), range(n_bodies - 1, -1, -1)):
+            for inner in (KHALIL_ORDER, KHALIL_ORDER[::-1]):
+                rest = [PARAMS_PER_BODY * b + i for b in bodies for i in inner]
+                rest += list(range(PARAMS_PER_BODY * n_bodies, n_par))  # rotors
+                rest = [p for p in rest if p not in set(first)]
+                for order in (first + rest, [key] + rest + first[1:]):
+                    grp = self.group_in_order(order)
+                    if grp is not None and (best is None or len(grp.members) < len(best.members)):
+                        best = grp
+        return best
+
+
+def structure(model: RobotModel, scale: np.ndarray | None = None, unloaded: bool = False) -> Structure:
+    """Base-parameter structure of a model's regressor (see :class:`Structure`).
+
+    Parameters
+    ----------
+    model : RobotModel
+    scale : ndarray, shape (P,), optional
+        Physical scale per parameter (the identification's prior scale);
+        default 1 kg, 1 kg m, 1 kg m^2.
+    unloaded : bool
+        The data hold logs of the arm without its payload too (the payload is
+        then told apart from the last link).
+    """
+    n_par = n_parameters(model)
+    scale = np.ones(n_par) if scale is None else np.asarray(scale, dtype=float)
+    scaled = stacked_regressor(model, unloaded=unloaded) * scale[None, :]
+    _, s, vt = np.linalg.svd(scaled, full_matrices=False)  # more rows than columns: vt is (P, P)
+    rank = int(np.sum(s > RANK_TOLERANCE * s[0]))
+    return Structure(scale=scale, rank=rank, row_basis=vt[:rank].T, null_basis=vt[rank:].T,
+                     regressor=s[:, None] * vt, largest_singular_value=float(s[0]))
