@@ -27,19 +27,29 @@ from arcollide.friction import FrictionSet, load_friction
 from arcollide.logs import JointLog, read_labels, read_log, validate_labels
 from arcollide.robot import RobotModel, load_robot
 from arcollide.robot.identify import (
+    MIN_DURATION_S,
     IdentificationResult,
+    KeyParameter,
     WindowData,
     free_segments,
     identify,
     window_equations,
 )
-from arcollide.robot.regressor import PARAMS_PER_BODY
 from arcollide.robot.write import write_model
 
 RESIDUAL_GAIN = 25.0
 """Observer gain K_O (1/s) of the before/after residual comparison."""
 MOVING_RAD_S = 0.01
 """Speed above which a joint counts as moving, rad/s (velocity friction only)."""
+SETTLE_S = 1.0
+"""Start of every log left out of the residual figures and the presliding estimate (observer start-up), s."""
+LABEL_MARGIN_S = 0.5
+"""Time left out before and after every label window, s."""
+STANDARD_ERROR_METHOD = (
+    "least squares with Newey-West errors: for a combination c of the parameters, sqrt(c^T G^-1 Omega G^-1 c) "
+    "with G = A^T A of the equations A (weighted by each joint's noise floor, restricted to the combinations any "
+    "motion determines) and Omega from the residuals, allowing errors shared by windows up to 1 s apart; a bias "
+    "that every window shares (friction that is off) is not in it")
 
 
 @dataclass
@@ -67,7 +77,7 @@ def _load_one(args) -> LoadedLog:
 
 def residual_with_mask(
     model: RobotModel, friction: FrictionSet, item: LoadedLog, gain: float = RESIDUAL_GAIN,
-    presliding: np.ndarray | None = None, settle_s: float = 1.0, margin_s: float = 0.5,
+    presliding: np.ndarray | None = None, settle_s: float = SETTLE_S, margin_s: float = LABEL_MARGIN_S,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Momentum-observer residual r of a whole log and the samples fit-model counts.
 
@@ -136,11 +146,9 @@ def _equations(args) -> WindowData:
         tau_f = friction.torque(names, log.dq)
     else:
         tau_f = friction.presliding_torque(names, log.dq, presliding_state(presliding_travel(log.q), presliding))
-    data = window_equations(model, log, tau_f, item.windows, window_s=window_s, regressor_step=regressor_step)
-    if unloaded:
-        # The arm without its payload: the same link and rotor parameters, no payload term.
-        data.a[:, PARAMS_PER_BODY * model.n : PARAMS_PER_BODY * (model.n + 1)] = 0.0
-    return data
+    data = window_equations(model, log, tau_f, item.windows, window_s=window_s, margin_s=LABEL_MARGIN_S,
+                            regressor_step=regressor_step)
+    return data.without_payload() if unloaded else data
 
 
 def _stats(model, friction, items: Sequence[LoadedLog], presliding=None) -> dict[str, list[float]] | None:
@@ -160,8 +168,45 @@ def _stats(model, friction, items: Sequence[LoadedLog], presliding=None) -> dict
     }
 
 
+def _names(items: Sequence[LoadedLog] | Sequence[Path]) -> str:
+    """The logs, for messages: their paths, comma-separated."""
+    paths = [str(it.log.source or "<in-memory log>") if isinstance(it, LoadedLog) else str(it) for it in items]
+    return ", ".join(paths)
+
+
+def collision_free_time(items: Sequence[LoadedLog], margin_s: float = LABEL_MARGIN_S) -> float:
+    """Time outside label windows (widened by ``margin_s``) over all logs, seconds."""
+    total = 0.0
+    for it in items:
+        t = it.log.t
+        for seg in free_segments(it.log, it.windows, margin_s):
+            total += float(t[seg.stop - 1] - t[seg.start])
+    return total
+
+
+def check_log_time(items: Sequence[LoadedLog], names: str, window_s: float,
+                   min_duration_s: float = MIN_DURATION_S, settle_s: float = SETTLE_S,
+                   margin_s: float = LABEL_MARGIN_S) -> None:
+    """Raise IdentificationError naming the logs when they are too short for fit-model.
+
+    fit-model needs ``min_duration_s`` of collision-free motion in all (cut
+    into windows of ``window_s``; ``margin_s`` left out around every label
+    window), and some of it past the first ``settle_s`` of a log (the
+    observer's start-up, left out of the presliding estimate).
+    """
+    free = collision_free_time(items, margin_s)
+    logged = float(sum(it.log.t[-1] - it.log.t[0] for it in items if it.log.n_samples))
+    needs = (f"fit-model needs at least {min_duration_s:g} s of collision-free moving time in all (cut into "
+             f"{window_s:g} s windows; {margin_s:g} s around every label window left out), in logs longer "
+             f"than {settle_s:g} s (the first {settle_s:g} s of each, the observer's start-up, is left out "
+             "of the presliding estimate)")
+    if free < min_duration_s:
+        raise IdentificationError(f"{names}: too short: {free:.1f} s of collision-free time in {logged:.1f} s of "
+                                  f"log; {needs}")
+
+
 def estimate_log_presliding(model: RobotModel, friction: FrictionSet, items: Sequence[LoadedLog],
-                            settle_s: float = 1.0, margin_s: float = 0.5) -> PreslidingEstimate:
+                            settle_s: float = SETTLE_S, margin_s: float = LABEL_MARGIN_S) -> PreslidingEstimate:
     """Presliding distances (rad) from the collision-free parts of logs (:mod:`arcollide.detect.presliding`)."""
     from arcollide.detect.pipeline import prepare_log
 
@@ -175,27 +220,58 @@ def estimate_log_presliding(model: RobotModel, friction: FrictionSet, items: Seq
 
     try:
         return estimate_presliding(pairs())
-    except DetectError as exc:
-        raise IdentificationError(f"fit-model: {exc}") from None
+    except DetectError:
+        raise IdentificationError(
+            f"{_names(items)}: no collision-free sample for the presliding estimate: it leaves out the first "
+            f"{settle_s:g} s of every log (the observer's start-up) and {margin_s:g} s around every label "
+            f"window; give logs with collision-free motion after their first {settle_s:g} s") from None
 
 
 _HINTS = {
     "payload.m": "move joints 2 and 3 through large angles so the payload's weight changes its lever",
     "rotor": "accelerate and decelerate {joint} briskly (its rotor inertia shows only in acceleration)",
+    "payload.m grouped": "logs of the arm without its payload (--unloaded) separate it",
+    "grouped": "no motion separates the terms: with the others from CAD, it follows from the group",
 }
 
 
+def _key_parameter_note(kp: KeyParameter, model: RobotModel) -> str:
+    if kp.status == "not excited":
+        if kp.label == "payload.m":
+            hint = _HINTS["payload.m"]
+        else:
+            joint = kp.label.rsplit(".", 1)[0]
+            hint = _HINTS["rotor"].format(joint=joint)
+        return f"{kp.describe()} ({hint})"
+    if kp.status == "grouped":
+        return f"{kp.describe()} ({_HINTS['payload.m grouped' if kp.label == 'payload.m' else 'grouped']})"
+    return kp.describe()
+
+
+def _reported(result: IdentificationResult, model: RobotModel) -> list[KeyParameter]:
+    """The payload mass and the reflected rotor inertias, payload first."""
+    keys = {kp.label: kp for kp in result.key_parameters}
+    return [keys["payload.m"]] + [keys[f"{j.name}.rotor"] for j in model.joints]
+
+
 def _unidentified_key_parameters(result: IdentificationResult, model: RobotModel) -> list[str]:
-    ok = result.identified()
-    missing = []
-    payload_m = PARAMS_PER_BODY * model.n
-    if not ok[payload_m]:
-        missing.append(f"payload mass ({_HINTS['payload.m']})")
-    rotor0 = PARAMS_PER_BODY * (model.n + 1)
-    for i, joint in enumerate(model.joints):
-        if not ok[rotor0 + i]:
-            missing.append(f"rotor inertia of {joint.name} ({_HINTS['rotor'].format(joint=joint.name)})")
-    return missing
+    """One line per payload mass or rotor inertia that these logs do not determine on its own."""
+    return [_key_parameter_note(kp, model) for kp in _reported(result, model) if not kp.identified]
+
+
+def _determined(kp: KeyParameter) -> dict[str, Any] | None:
+    """What the logs determine about a key parameter: the parameter itself or its group (JSON)."""
+    if kp.status == "no effect":
+        return None
+    if kp.group is None:
+        return {"combination": kp.label, "terms": {kp.label: 1.0}, "value": kp.value, "nominal": kp.nominal,
+                "std": _finite(kp.standard_error), "unit": kp.unit}
+    return {"combination": kp.group_text, "terms": kp.group_terms(), "value": kp.group_value,
+            "nominal": kp.group_nominal, "std": _finite(kp.group_standard_error), "unit": kp.unit}
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 @dataclass
@@ -209,35 +285,56 @@ class FitModelReport:
     residual: dict[str, Any]
     unidentified: list[str]
     unloaded_paths: list[Path] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (the ``--json`` output)."""
         res, nominal = self.result, self.nominal
         ok = res.identified()
+        mass = res.key_parameter("payload.m")
+        labels = res.labels
+        first_moments = [labels.index(f"payload.{p}") for p in ("mx", "my", "mz")]
+        rotor = {j.name: res.key_parameter(f"{j.name}.rotor") for j in nominal.joints}
+        link = {j.name: res.key_parameter(f"{j.link_name or j.name}.m") for j in nominal.joints}
         return {
             "robot": str(nominal.source) if nominal.source else nominal.name,
             "joints": list(nominal.joint_names),
             "payload": {
                 "mass": res.payload.mass,
-                "mass_std": float(res.std[PARAMS_PER_BODY * nominal.n]),
+                "mass_std": float(mass.standard_error) if mass.identified else None,
+                "mass_status": mass.status,
+                "mass_determined": _determined(mass),
                 "com": res.payload.com.tolist(),
+                "com_identified": bool(mass.identified and all(ok[k] for k in first_moments)),
                 "inertia": res.payload.inertia_vector().tolist(),
             },
             "rotor_inertia": {
                 j.name: {
-                    "identified": float(res.rotor_inertia[i]),
+                    "value": float(res.rotor_inertia[i]),
                     "nominal": float(nominal.rotor_inertia[i]),
                     "reflected": float(res.rotor_inertia[i] * nominal.gear_ratio[i] ** 2),
+                    "reflected_nominal": float(nominal.reflected_inertia[i]),
+                    "reflected_std": float(rotor[j.name].standard_error) if rotor[j.name].identified else None,
+                    "status": rotor[j.name].status,
+                    "determined": _determined(rotor[j.name]),
                 }
                 for i, j in enumerate(nominal.joints)
             },
             "link_mass": {
-                (j.link_name or j.name): {"identified": float(res.model.masses[i]), "nominal": float(nominal.masses[i])}
+                (j.link_name or j.name): {
+                    "value": float(res.links[i].mass),
+                    "nominal": float(nominal.masses[i]),
+                    "status": link[j.name].status,
+                    "determined": _determined(link[j.name]),
+                }
                 for i, j in enumerate(nominal.joints)
             },
             "identified_parameters": int(ok.sum()),
             "parameters": len(ok),
+            "base_parameters": res.structure.rank if res.structure is not None else None,
+            "standard_error": STANDARD_ERROR_METHOD,
             "unidentified_key_parameters": self.unidentified,
+            "warnings": list(self.warnings),
             "condition_number": res.condition,
             "equations": res.rows,
             "moving_time_s": res.duration_s,
@@ -252,6 +349,29 @@ class FitModelReport:
             "unloaded_logs": [str(p) for p in self.unloaded_paths],
             "holdout_logs": [str(p) for p in self.holdout_paths],
         }
+
+
+def format_key_parameters(report: FitModelReport) -> list[str]:
+    """Text lines: payload mass and reflected rotor inertias as identified (+/- standard error) or
+    only in a group (the group is in the "not identified" lines), and the parameter count."""
+    res, nominal = report.result, report.nominal
+    mass = res.key_parameter("payload.m")
+    if mass.identified:
+        lines = [f"payload {mass.value:.3f} +/- {mass.standard_error:.2g} kg"]
+    else:
+        lines = [f"payload {mass.value:.3f} kg: not identified on its own (below)"]
+    lines.append("reflected rotor inertia [kg m^2]: identified +/- standard error (nominal)")
+    for joint in nominal.joints:
+        kp = res.key_parameter(f"{joint.name}.rotor")
+        if kp.identified:
+            lines.append(f"  {joint.name:>12}: {kp.value:.4g} +/- {kp.standard_error:.2g} ({kp.nominal:.4g})")
+        else:
+            lines.append(f"  {joint.name:>12}: {kp.value:.4g} ({kp.nominal:.4g}), not identified on its own (below)")
+    summary_rank = res.structure.rank if res.structure is not None else 0
+    lines.append(f"{summary_rank} combinations of the {len(res.theta)} parameters are determined by joint torques "
+                 f"(base parameters), {int(res.identified().sum())} parameters on their own; standard errors "
+                 "allow for errors shared by neighbouring windows, not for a bias all windows share")
+    return lines
 
 
 def split_holdout(paths: Sequence[Path], holdout: Sequence[Path] | None) -> tuple[list[Path], list[Path]]:
@@ -322,19 +442,21 @@ def fit_model(
     if overlap:
         raise IdentificationError(f"{overlap[0]}: given both as a log with the payload and as --unloaded")
     unloaded_logs = load_logs(unloaded_paths, nominal, jobs) if unloaded_paths else []
+    names = _names([*fit_paths, *unloaded_paths])
+    check_log_time([*fit_logs, *unloaded_logs], names, window_s)
     presliding = estimate_log_presliding(nominal, friction, fit_logs) if use_presliding else None
     distance = presliding.distance if presliding is not None else None
     jobs_args = [(nominal, friction, it, window_s, regressor_step, distance, False) for it in fit_logs]
     jobs_args += [(nominal, friction, it, window_s, regressor_step, distance, True) for it in unloaded_logs]
     parts = parallel_map(_equations, jobs_args, jobs=jobs, progress="building equations")
     data = WindowData.concatenate(parts)
-    result = identify(nominal, data, robust=robust, regularization=regularization)
+    result = identify(nominal, data, robust=robust, regularization=regularization, source=names)
     unidentified = _unidentified_key_parameters(result, nominal)
-    if len(unidentified) == nominal.n + 1:
-        names = ", ".join(str(p) for p in fit_paths)
+    if all(kp.status == "not excited" for kp in _reported(result, nominal)):
         raise IdentificationError(
             f"{names}: too little motion to identify anything: " + "; ".join(unidentified)
         )
+    warnings = presliding.warnings() if presliding is not None else []
     residual = {
         "gain_per_s": RESIDUAL_GAIN,
         "friction": "presliding" if presliding is not None else "velocity",
@@ -352,7 +474,7 @@ def fit_model(
         bare = nominal.with_links(result.links).with_rotor_inertia(result.rotor_inertia)
         residual["unloaded"] = {"nominal": _stats(nominal, friction, unloaded_logs, distance),
                                 "identified": _stats(bare, friction, unloaded_logs, distance)}
-    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified, unloaded_paths)
+    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified, unloaded_paths, warnings)
 
 
 def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -> Path:
@@ -367,6 +489,11 @@ def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -
         "unloaded": [{"path": str(p), "sha256": sha256_file(p)} for p in report.unloaded_paths],
         "payload_mass_kg": float(res.payload.mass),
         "identified_parameters": int(res.identified().sum()),
+        "base_parameters": int(res.structure.rank) if res.structure is not None else 0,
+        # Where a parameter is determined only in a group, the file holds the fit's split of the group: any
+        # split gives the same joint torques.
+        "key_parameters": {kp.label: kp.as_dict() for kp in res.key_parameters},
+        "standard_error": STANDARD_ERROR_METHOD,
     }
     return write_model(nominal, res.links, res.rotor_inertia, res.payload, out, provenance)
 

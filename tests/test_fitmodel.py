@@ -169,11 +169,105 @@ def test_unidentified_parameters_say_what_motion_would_excite_them():
     from types import SimpleNamespace
 
     from arcollide.fitmodel import _unidentified_key_parameters
-    from arcollide.robot.regressor import n_parameters
+    from arcollide.robot.identify import KeyParameter, key_parameter_indices
+    from arcollide.robot.regressor import parameter_labels
 
     model = load_robot(CONFIGS / "ar10.toml")
-    nothing = SimpleNamespace(identified=lambda: np.zeros(n_parameters(model), dtype=bool))
-    missing = _unidentified_key_parameters(nothing, model)
+    labels = parameter_labels(model)
+    weak = [KeyParameter(name=labels[k], label=labels[k], index=k, unit="", value=0.0, nominal=0.0,
+                         standard_error=float("inf"), status="not excited") for k in key_parameter_indices(model)]
+    missing = _unidentified_key_parameters(SimpleNamespace(key_parameters=weak), model)
     assert len(missing) == model.n + 1
-    assert missing[0].startswith("payload mass (move joints 2 and 3")
+    assert missing[0].startswith("payload.m: ") and "(move joints 2 and 3" in missing[0]
     assert all("accelerate and decelerate" in m for m in missing[1:])
+
+
+def test_rotor_inertia_seen_only_with_its_link_is_reported_as_that_group(sim_set, capsys):
+    """The shoulder lift's rotor trades one for one with link 2's inertia about the joint axis: fit-model
+    flags the rotor as not identified and reports the group, which the logs recover within three of its
+    standard errors (the elbow's rotor is identified on its own, within three standard errors too)."""
+    from arcollide.robot.regressor import nominal_parameters, parameter_labels
+    from arcollide.sim.sets import SAMPLE_ROBOT_SEED
+
+    root, nominal_path, paths, friction_path, truth = sim_set
+    held = [p for p in paths if p.name == "free_02.mcap"]
+    summary_path = root / "grouped.json"
+    code, stdout, err = _run(
+        ["fit-model", *map(str, paths), "--holdout", str(held[0]), "--robot", str(nominal_path),
+         "--friction", str(friction_path), "--out", str(root / "grouped.toml"), "--summary", str(summary_path)],
+        capsys,
+    )
+    assert code == 0, err
+    summary = json.loads(summary_path.read_text())
+    nominal = load_robot(nominal_path)
+    labels = parameter_labels(nominal)
+    true_theta = nominal_parameters(make_true_robot(nominal, Perturbation(), robot_seed=SAMPLE_ROBOT_SEED).true_model)
+
+    lift = summary["rotor_inertia"]["joint_2"]
+    assert lift["status"] == "grouped" and lift["reflected_std"] is None
+    group = lift["determined"]
+    assert {"joint_2.rotor", "link_2.Izz"} <= set(group["terms"])
+    assert group["terms"]["joint_2.rotor"] == 1.0 and group["terms"]["link_2.Izz"] == pytest.approx(1.0)
+    true_group = sum(c * true_theta[labels.index(k)] for k, c in group["terms"].items())
+    assert group["std"] > 0
+    assert abs(group["value"] - true_group) < 3.0 * group["std"], (group, true_group)
+    assert any(item.startswith("reflected rotor inertia of joint_2: not identified on its own")
+               for item in summary["unidentified_key_parameters"])
+    elbow = summary["rotor_inertia"]["joint_3"]
+    assert elbow["status"] == "identified"
+    assert abs(elbow["reflected"] - truth["rotor"]["reflected_inertia"][2]) < 3.0 * elbow["reflected_std"]
+    # the text says the same: the group with its value, the rotor not identified
+    assert f"joint_2.rotor + link_2.Izz" in stdout
+    assert "joint_2: " in stdout and "not identified on its own" in stdout
+    from arcollide.report.fitmodel_page import summary_lines
+
+    page = " ".join(" ".join(summary_lines(summary)).split())  # lines wrapped anywhere
+    assert "joint_2 not identified on its own (grouped" in page and "joint_3 0." in page
+    assert "reflected rotor inertia of joint_2: not identified on its own; the logs determine" in page
+    # the written model is the fit's split of the group: its torques are what the fit found
+    doc = tomllib.loads((root / "grouped.toml").read_text())
+    assert doc["provenance"]["key_parameters"]["joint_2.rotor"]["status"] == "grouped"
+
+
+@pytest.mark.parametrize("samples, what", [(500, "0.5 s"), (2000, "2.0 s")])
+def test_short_log_is_named_with_the_time_fit_model_needs(sim_set, tmp_path, capsys, samples, what):
+    """0.5 s used to end in "no collision-free sample to estimate from" and 2 s in a message that named the
+    robot file; both now name the log and say how much fit-model needs."""
+    from arcollide.logs import read_log, write_log
+
+    root, nominal_path, paths, friction_path, _ = sim_set
+    short = write_log(read_log(paths[0]).take(slice(0, samples)), tmp_path / "short.csv")
+    code, _, err = _run(["fit-model", str(short), "--robot", str(nominal_path), "--friction", str(friction_path),
+                         "--out", str(tmp_path / "m.toml")], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    message = err.strip().removeprefix("arcollide: error: ")
+    assert message.startswith(f"{short}: too short")
+    assert str(nominal_path) not in message
+    assert f"in {what} of log" in message
+    # the settings the code uses: 5 s of moving time in all, 1 s of observer start-up per log
+    assert "at least 5 s of collision-free moving time" in message and "longer than 1 s" in message
+    assert not (tmp_path / "m.toml").exists()
+
+
+def test_presliding_estimate_at_the_edge_of_its_range_is_a_warning(sim_set, tmp_path, capsys, monkeypatch):
+    """A search range far below the arm's presliding distances ends every estimate on its top point:
+    fit-model says so in its text and in its JSON."""
+    from arcollide.detect import presliding
+
+    monkeypatch.setattr(presliding, "GRID_RAD", np.geomspace(1e-8, 1e-7, 3))
+    root, nominal_path, paths, friction_path, _ = sim_set
+    summary_path = tmp_path / "fit.json"
+    code, stdout, err = _run(["fit-model", *map(str, paths[:3]), "--holdout", str(paths[2]),
+                              "--robot", str(nominal_path), "--friction", str(friction_path),
+                              "--out", str(tmp_path / "m.toml"), "--summary", str(summary_path)], capsys)
+    assert code == 0, err
+    summary = json.loads(summary_path.read_text())
+    edges = summary["residual"]["presliding"]["at_search_edge"]
+    assert edges == {j: "top" for j in summary["joints"]}
+    assert len(summary["warnings"]) == len(summary["joints"])
+    assert all("the top of the range searched" in w for w in summary["warnings"])
+    assert stdout.count("warning: presliding distance of joint_") == len(summary["joints"])
+    from arcollide.report.fitmodel_page import summary_lines
+
+    page = " ".join(" ".join(summary_lines(summary)).split())  # lines wrapped anywhere
+    assert page.count("warning: presliding distance of joint_") == len(summary["joints"])

@@ -257,3 +257,40 @@ def test_summary_warns_when_the_quiet_time_is_short(tuned):
     assert summary["warnings"] == quiet_time_warnings(quiet)
     assert f"{quiet / 60:.1f} min of quiet time" in summary["warnings"][0]
     assert quiet_time_warnings(QUIET_TIME_ADVISED_S) == []
+
+
+def test_presliding_estimate_at_the_edge_of_its_range_is_a_warning(simset, tmp_path, capsys, monkeypatch):
+    """A search range far below the arm's presliding distances ends every estimate on its top point:
+    tune warns in its text and its JSON, and the report repeats it beside the distances."""
+    from arcollide.detect import presliding
+
+    monkeypatch.setattr(presliding, "GRID_RAD", np.geomspace(1e-8, 1e-7, 3))
+    out, summary_path = tmp_path / "detector.toml", tmp_path / "summary.json"
+    code, stdout, err = _run(["tune", *simset["train"], "--robot", ROBOT, "--friction", simset["friction"],
+                              "--out", out, "--summary", summary_path, "--detectors", "rate", "--gains", "25",
+                              "--rate-filters", "0.02", "--standstill", "presliding", "--gates", "none",
+                              "--debounce", "1", "--rises", "0", "--margin", "1.2", "--max-candidates", "4"],
+                             capsys)
+    assert code == 0, err
+    summary = json.loads(summary_path.read_text())
+    names = list(load_robot(ROBOT).joint_names)
+    assert summary["search"]["presliding"]["at_search_edge"] == {j: "top" for j in names}
+    edge = [w for w in summary["warnings"] if w.startswith("presliding distance of ")]
+    assert len(edge) == len(names) and all("the top of the range searched" in w for w in edge)
+    assert stdout.count("warning: presliding distance of joint_") == len(names)
+
+
+def test_report_warns_beside_presliding_distances_at_the_edge_of_the_search():
+    """The report's detector settings show the distances; one at the top of the range searched (10 mrad)
+    gets a warning line, one inside it none."""
+    from arcollide.detect.presliding import GRID_RAD
+    from arcollide.report.summary import detector_lines
+
+    config = load_detector(ROOT / "configs" / "ar10-detector.toml")
+    names = list(load_robot(ROBOT).joint_names)
+    inside = {j: 3e-4 for j in names}
+    assert not [line for line in detector_lines(config.with_changes(presliding=inside), names) if "warning" in line]
+    edge = dict(inside, joint_3=float(GRID_RAD[-1]))
+    lines = detector_lines(config.with_changes(presliding=edge), names)
+    warned = [line for line in lines if line.startswith("warning:")]
+    assert len(warned) == 1 and "joint_3 is 10 mrad, the top of the range searched" in warned[0]

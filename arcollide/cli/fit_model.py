@@ -47,7 +47,7 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     from arcollide._fileio import atomic_path, check_output
     from arcollide.errors import IdentificationError
     from arcollide.fitmodel import fit_model as run
-    from arcollide.fitmodel import write_fitted_model
+    from arcollide.fitmodel import format_key_parameters, write_fitted_model
     from arcollide.logs import expand_log_paths
 
     if window_s <= 0:
@@ -75,9 +75,8 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     if as_json:
         click.echo(text)
         return
-    click.echo(f"payload {report.result.payload.mass:.3f} kg "
-               f"(+/- {summary['payload']['mass_std']:.3f}); "
-               f"{summary['identified_parameters']} of {summary['parameters']} parameters identified")
+    for line in format_key_parameters(report):
+        click.echo(line)
     names = report.nominal.joint_names
     for part in ("fit", "holdout", "unloaded"):
         if part not in report.residual:
@@ -91,6 +90,8 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
                        f"{after['rms'][i]:7.2f} / {after['max'][i]:7.2f}")
     for item in report.unidentified:
         click.echo(f"not identified: {item}")
+    for item in report.warnings:
+        click.echo(f"warning: {item}")
     if not unloaded_paths:
         click.echo("payload mass: " + summary["payload_mass_source"])
     click.echo(f"wrote {out_path}")

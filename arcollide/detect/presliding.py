@@ -34,6 +34,9 @@ CRITERION_GAIN = 100.0
 """Observer gain of the criterion, 1/s."""
 CRITERION_FILTER_S = 0.02
 """Rate filter T of the criterion, s."""
+EDGE_RATIO = float((GRID_RAD[1] / GRID_RAD[0]) ** (((np.sqrt(5.0) - 1.0) / 2.0) ** GOLDEN_STEPS))
+"""An estimate within this factor of the first or last grid point is at an end of the search range: the
+bracket the golden section leaves next to an end of the grid is this wide (about 4 %)."""
 MAX_SAMPLES = 360_000
 """Quiet samples used at most (over all logs, in order): six minutes at 1 kHz hold
 hundreds of reversals, more only costs time."""
@@ -69,6 +72,16 @@ class PreslidingEstimate:
         """``joint -> distance`` [rad] for a detector file."""
         return {j: float(d) for j, d in zip(self.joint_names, self.distance)}
 
+    def search_edges(self) -> dict[str, str]:
+        """``joint -> "top" or "bottom"`` for the joints whose estimate is at an end of the search range."""
+        edges = {j: search_edge(d, self.grid) for j, d in zip(self.joint_names, self.distance)}
+        return {j: e for j, e in edges.items() if e}
+
+    def warnings(self) -> list[str]:
+        """One warning per joint whose estimate is at an end of the search range."""
+        return [edge_warning(j, float(d), self.grid) for j, d in zip(self.joint_names, self.distance)
+                if search_edge(float(d), self.grid)]
+
     def summary(self) -> dict:
         """Plain dict (JSON): distances in rad, criterion in N m/s."""
         return {
@@ -76,7 +89,37 @@ class PreslidingEstimate:
             "rms_rate_at_distance": {j: float(v) for j, v in zip(self.joint_names, self.best_rms_rate)},
             "grid_rad": [float(g) for g in self.grid],
             "samples": int(self.samples),
+            "at_search_edge": self.search_edges(),
+            "warnings": self.warnings(),
         }
+
+
+def search_edge(distance: float, grid: np.ndarray = GRID_RAD) -> str:
+    """``"top"`` or ``"bottom"`` when a presliding distance (rad) is at an end of the searched grid, else ``""``.
+
+    At an end the criterion was still falling (or flat) where the search
+    stopped: the value is where the search ran out, not a minimum.
+    """
+    if distance >= grid[-1] / EDGE_RATIO:
+        return "top"
+    if distance <= grid[0] * EDGE_RATIO:
+        return "bottom"
+    return ""
+
+
+def edge_warning(joint: str, distance: float, grid: np.ndarray = GRID_RAD) -> str:
+    """The warning for a presliding distance (rad) at an end of the searched range ("" inside it)."""
+    edge = search_edge(distance, grid)
+    if not edge:
+        return ""
+    span = f"{grid[0] * 1e3:g}-{grid[-1] * 1e3:g} mrad"
+    if edge == "top":
+        return (f"presliding distance of {joint} is {distance * 1e3:.3g} mrad, the top of the range searched "
+                f"({span}): the rate residual still fell there, so the distance may be larger; the friction "
+                f"through {joint}'s reversals and stops is not settled")
+    return (f"presliding distance of {joint} is {distance * 1e3:.3g} mrad, the bottom of the range searched "
+            f"({span}): the rate residual still fell there or is flat (a joint that never reverses or "
+            "stops); the distance is not settled")
 
 
 def _sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ the observer gain fit-model itself used for its before/after figures.
 from __future__ import annotations
 
 import json
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -129,28 +130,54 @@ def fit_model_inputs(summary: dict[str, Any], summary_path: Path, report_logs: l
     return nominal, identified, held[0]
 
 
-def _summary_lines(summary: dict[str, Any]) -> list[str]:
+LINE_CHARS = 180
+"""Characters per header line of the page (monospace 8.5 pt across a landscape page holds about 200)."""
+
+
+def _rotor_text(joint: str, entry: dict[str, Any]) -> str:
+    """One joint's reflected rotor inertia: value +/- standard error, or where it is only in a group."""
+    # summaries of earlier versions hold the motor-side value as "identified" and no status
+    value = entry.get("reflected", float("nan"))
+    nominal = entry.get("reflected_nominal")
+    tail = f" (nominal {nominal:.3g})" if nominal is not None else ""
+    status = entry.get("status")
+    if status is None:
+        return f"{joint} {value:.3g}{tail}"
+    if status == "identified":
+        return f"{joint} {value:.3g} +/- {entry.get('reflected_std') or float('nan'):.2g}{tail}"
+    return f"{joint} not identified on its own ({status}, below)"
+
+
+def summary_lines(summary: dict[str, Any]) -> list[str]:
+    """The header lines of the fit-model page: payload, rotor inertias, what is not identified, warnings."""
     lines = []
     pay = summary.get("payload") or {}
     if "mass" in pay:
-        lines.append(f"payload {pay['mass']:.3f} kg (+/- {pay.get('mass_std', float('nan')):.3f} kg), "
-                     f"com {np.round(pay.get('com', [np.nan] * 3), 3).tolist()} m")
+        std = pay.get("mass_std")
+        known = std is not None and pay.get("mass_status", "identified") == "identified"
+        mass = f"{pay['mass']:.3f} +/- {std:.2g} kg" if known else f"{pay['mass']:.3f} kg, not identified on its own"
+        lines.append(f"payload {mass}, com {np.round(pay.get('com', [np.nan] * 3), 3).tolist()} m"
+                     f"{'' if pay.get('com_identified', True) else ' (com not identified)'}")
     rotor = summary.get("rotor_inertia") or {}
     if rotor:
-        lines.append("rotor inertia [kg m^2] identified / nominal: " + ", ".join(
-            f"{j} {v['identified']:.3g}/{v['nominal']:.3g}" for j, v in rotor.items()))
+        text = "reflected rotor inertia [kg m^2]: " + ", ".join(_rotor_text(j, v) for j, v in rotor.items())
+        lines += textwrap.wrap(text, LINE_CHARS, subsequent_indent="    ")
     if "identified_parameters" in summary:
-        lines.append(f"{summary['identified_parameters']} of {summary.get('parameters')} parameters identified, "
+        base = summary.get("base_parameters")
+        lines.append((f"{base} parameter combinations (base parameters) determined by joint torques, " if base else "")
+                     + f"{summary['identified_parameters']} of {summary.get('parameters')} parameters on their own, "
                      f"condition number {summary.get('condition_number', float('nan')):.3g}")
     for item in summary.get("unidentified_key_parameters") or []:
-        lines.append(f"not identified: {item}")
+        lines += textwrap.wrap(f"not identified: {item}", LINE_CHARS, subsequent_indent="    ")
+    for item in summary.get("warnings") or []:
+        lines += textwrap.wrap(f"warning: {item}", LINE_CHARS, subsequent_indent="    ")
     return lines
 
 
 def fit_model_page(res: ModelResidual, summary: dict[str, Any], comparison: list[str] | None = None) -> Figure:
     """One axis per joint: r with the nominal model (grey) and the identified model (blue)."""
     n = len(res.joint_names)
-    text = _summary_lines(summary) + (comparison or [])
+    text = summary_lines(summary) + (comparison or [])
     fig = style.new_figure(style.PAGE_LANDSCAPE, layout=None)
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     # the header block takes what its lines need; the axes get the rest

@@ -6,6 +6,7 @@ output); long blocks continue on further pages.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -15,6 +16,7 @@ from matplotlib.figure import Figure
 
 from arcollide.detect.config import PRESLIDING_MODES
 from arcollide.detect.pipeline import STICK_TRAVEL
+from arcollide.detect.presliding import edge_warning
 from arcollide.report import style
 
 LINES_PER_PAGE = 68
@@ -215,6 +217,19 @@ def friction_lines(friction, names) -> list[str]:
     return lines
 
 
+def presliding_edge_lines(presliding, names) -> list[str]:
+    """A warning per joint whose presliding distance (rad) is at an end of the range the estimate searches."""
+    if not isinstance(presliding, Mapping):
+        presliding = {j: presliding for j in names} if presliding is not None else {}
+    lines = []
+    for j in names:
+        if j in presliding and np.isfinite(float(presliding[j])):
+            text = edge_warning(j, float(presliding[j]))
+            if text:
+                lines += textwrap.wrap(f"warning: {text}", 140, subsequent_indent="    ")
+    return lines
+
+
 def detector_lines(config, names) -> list[str]:
     """Detector settings as text."""
     g = config.gate
@@ -227,10 +242,13 @@ def detector_lines(config, names) -> list[str]:
             friction += f", deadband {_per_joint_text(config.deadband, names)}"
         elif config.standstill in PRESLIDING_MODES:
             friction += f", presliding distance [rad] {_per_joint_text(config.presliding, names)}"
+            edges = presliding_edge_lines(config.presliding, names)
         if config.standstill == "stiction":
             friction += (f"; stuck (friction takes up the applied torque) below {STICK_TRAVEL:g} x that "
                          f"travel in {config.stick_s} s")
         lines.append(friction)
+        if config.standstill in PRESLIDING_MODES:
+            lines += edges
     units = {"rate": "N m/s", "residual": "N m", "torque": "N m"}
     for crit, value in config.thresholds.items():
         # an inf threshold: that joint is not watched by this criterion

@@ -413,7 +413,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     thresholds = _thresholds_doc(sel["config"])
     summary = {
         "toolkit_version": __version__,
-        "warnings": quiet_time_warnings(quiet),
+        "warnings": quiet_time_warnings(quiet) + (presliding.warnings() if presliding is not None else []),
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),
