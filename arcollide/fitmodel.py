@@ -46,7 +46,8 @@ SETTLE_S = 1.0
 LABEL_MARGIN_S = 0.5
 """Time left out before and after every label window, s."""
 STANDARD_ERROR_METHOD = (
-    "least squares with Newey-West errors: for a combination c of the parameters, sqrt(c^T G^-1 Omega G^-1 c) "
+    "least squares, errors shared by neighbouring windows allowed: for a combination c of the parameters, "
+    "sqrt(c^T G^-1 Omega G^-1 c) "
     "with G = A^T A of the equations A (weighted by each joint's noise floor, restricted to the combinations any "
     "motion determines) and Omega from the residuals, allowing errors shared by windows up to 1 s apart; a bias "
     "that every window shares (friction that is off) is not in it")
@@ -191,8 +192,19 @@ def check_log_time(items: Sequence[LoadedLog], names: str, window_s: float,
 
     fit-model needs ``min_duration_s`` of collision-free motion in all (cut
     into windows of ``window_s``; ``margin_s`` left out around every label
-    window), and some of it past the first ``settle_s`` of a log (the
-    observer's start-up, left out of the presliding estimate).
+    window). The message also says that the presliding estimate leaves out
+    the first ``settle_s`` of every log (the observer's start-up); that it
+    has a sample left is checked by :func:`estimate_log_presliding`.
+
+    Parameters
+    ----------
+    items : sequence of LoadedLog
+    names : str
+        The logs' names for the message.
+    window_s : float
+        Integration window, s.
+    min_duration_s, settle_s, margin_s : float
+        Seconds, as above.
     """
     free = collision_free_time(items, margin_s)
     logged = float(sum(it.log.t[-1] - it.log.t[0] for it in items if it.log.n_samples))
@@ -235,7 +247,8 @@ _HINTS = {
 }
 
 
-def _key_parameter_note(kp: KeyParameter, model: RobotModel) -> str:
+def _key_parameter_note(kp: KeyParameter) -> str:
+    """The "not identified" line of a key parameter, with what would help."""
     if kp.status == "not excited":
         if kp.label == "payload.m":
             hint = _HINTS["payload.m"]
@@ -256,7 +269,7 @@ def _reported(result: IdentificationResult, model: RobotModel) -> list[KeyParame
 
 def _unidentified_key_parameters(result: IdentificationResult, model: RobotModel) -> list[str]:
     """One line per payload mass or rotor inertia that these logs do not determine on its own."""
-    return [_key_parameter_note(kp, model) for kp in _reported(result, model) if not kp.identified]
+    return [_key_parameter_note(kp) for kp in _reported(result, model) if not kp.identified]
 
 
 def _determined(kp: KeyParameter) -> dict[str, Any] | None:

@@ -108,3 +108,41 @@ def test_groups_are_exact_invariants_of_the_dynamics(path):
     assert f"{link}.Izz" in [labels[m] for m in lift.members]
     assert not st.determined(np.eye(theta.size)[rotors[1]])
     assert st.determined(np.eye(theta.size)[rotors[2]])  # the elbow's is seen on its own
+
+
+def test_standard_error_matches_the_spread_of_the_estimate_over_noise_draws():
+    """Equations along a smooth motion whose errors neighbouring windows share (AR(1), 0.4 per window):
+    the stated standard error of the first rotor's group matches the spread of its least-squares
+    estimate over 400 noise draws (9 % smaller), where errors taken as independent make it 40 % too small."""
+    from arcollide.robot.identify import base_covariance, combination_standard_error
+
+    model = _planar_arm()
+    labels = parameter_labels(model)
+    st = structure(model)
+    group = st.group(labels.index("j1.rotor")).vector(st.scale.size)
+    # 300 windows of 0.25 s along a smooth motion, in 3 stretches; one equation per window and joint
+    t = 0.25 * np.arange(301)
+    q = np.column_stack((np.sin(0.7 * t), 1.3 * np.cos(0.45 * t)))
+    dq = np.column_stack((0.7 * np.cos(0.7 * t), -1.3 * 0.45 * np.sin(0.45 * t)))
+    y_p, y_b = regressors(model, q, dq)
+    a = (y_p[1:] - y_p[:-1] - 0.25 * y_b[:-1]).reshape(-1, st.scale.size)
+    window = np.repeat(np.arange(300) % 100, 2)
+    segment = np.repeat(np.arange(300) // 100, 2)
+    theta = nominal_parameters(model)
+    rng = np.random.default_rng(11)
+    rho = 0.4
+    estimates, errors = [], []
+    for _ in range(400):
+        noise = np.zeros((300, 2))
+        noise[0] = rng.normal(size=2)
+        for k in range(1, 300):
+            fresh = rng.normal(size=2)
+            noise[k] = fresh if k % 100 == 0 else rho * noise[k - 1] + np.sqrt(1 - rho**2) * fresh
+        b = a @ theta + noise.reshape(-1)
+        z, *_ = np.linalg.lstsq(a @ st.row_basis, b, rcond=None)
+        fit = st.row_basis @ z
+        cov, _ = base_covariance(a, a @ fit - b, st, segment, window)
+        estimates.append(group @ fit)
+        errors.append(combination_standard_error(group, st, cov))
+    spread = float(np.std(estimates))
+    assert float(np.mean(errors)) == pytest.approx(spread, rel=0.15)

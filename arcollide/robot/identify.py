@@ -37,8 +37,8 @@ combination) it belongs to, with that group's standard error. The standard
 error of a determined combination ``c @ theta`` is that of the least-squares
 estimate on the weighted equations restricted to the determined directions,
 ``sqrt(c^T G^-1 Omega G^-1 c)`` with ``G = A_w^T A_w`` and Omega from the
-residuals (Newey and West 1987: errors may differ between rows and be shared
-by windows up to :data:`NEIGHBOUR_LAGS` apart). A bias that every window
+residuals (errors may differ between rows and be shared by windows up to
+:data:`NEIGHBOUR_LAGS` apart, see :func:`base_covariance`). A bias that every window
 shares (a friction model that is off) is not in it. A parameter, or group,
 counts as determined when its standard error is below half the prior
 (regularization) standard deviation.
@@ -557,7 +557,7 @@ def identify(
     svals = np.linalg.svd(a_s, compute_uv=False)
     condition = float(svals[0] / max(svals[-1], 1e-300))
     struct = structure(model, prior, unloaded=bool(data.unloaded_rows().any()))
-    cov_base, residual_std = _base_covariance(a_s, floor * w, struct, *data.window_ids())
+    cov_base, residual_std = base_covariance(a_s, floor * w, struct, *data.window_ids())
     standard_error = _standard_errors(struct, cov_base)
 
     links = []
@@ -585,20 +585,22 @@ def identify(
 
 
 NEIGHBOUR_LAGS = 4
-"""Neighbouring windows whose errors the standard errors allow to be shared (Newey-West lags): on the
-bundled logs the residuals of windows 0.25 s apart correlate 0.4-0.7, and by four windows (1 s) near zero."""
+"""Neighbouring windows whose errors the standard errors allow to be shared: on the bundled logs the
+residuals of windows 0.25 s apart correlate 0.4-0.7, three apart 0.1-0.2, four (1 s) apart near zero."""
 
 
-def _base_covariance(a_scaled: np.ndarray, residual: np.ndarray, struct: Structure,
+def base_covariance(a_scaled: np.ndarray, residual: np.ndarray, struct: Structure,
                      segment: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, float]:
     """Covariance of the least-squares estimate of the base coordinates ``row_basis^T x``.
 
-    Newey and West's (1987) estimator, ``G^-1 Omega G^-1`` with
-    ``G = A_b^T A_b`` and Omega the sum of the window scores
-    ``sum_rows r_i a_i`` and their products with the scores of up to
-    :data:`NEIGHBOUR_LAGS` later windows of the same stretch (Bartlett
-    weights): errors may differ between rows and be shared by neighbouring
-    windows, but not beyond.
+    The sandwich ``G^-1 Omega G^-1`` with ``G = A_b^T A_b`` and Omega the sum
+    of the products of the window scores ``sum_rows r_i a_i`` with their own
+    and with those of the windows up to :data:`NEIGHBOUR_LAGS` apart in the
+    same stretch (Hansen and Hodrick's truncated kernel; Newey and West's
+    Bartlett weights would count the correlation of a short-memory error
+    only in part, a standard error 10-20 % too small; Omega's negative
+    eigenvalues, which the truncation can leave, are clipped): errors may
+    differ between rows and be shared by neighbouring windows, not beyond.
 
     Parameters
     ----------
@@ -632,7 +634,9 @@ def _base_covariance(a_scaled: np.ndarray, residual: np.ndarray, struct: Structu
         at = np.minimum(at, keys.size - 1)
         pair = keys[at] == keys + lag
         cross = score[pair].T @ score[at[pair]]
-        omega += (1.0 - lag / (NEIGHBOUR_LAGS + 1)) * (cross + cross.T)
+        omega += cross + cross.T
+    w_evals, w_evecs = np.linalg.eigh(omega)
+    omega = (w_evecs * np.maximum(w_evals, 0.0)) @ w_evecs.T
     evals, evecs = np.linalg.eigh(a_base.T @ a_base)
     # A base direction these logs do not excite gets a vast variance, not a division by zero.
     evals = np.maximum(evals, max(float(evals[-1]), 1e-300) * 1e-15)

@@ -198,8 +198,8 @@ def regressors(model: RobotModel, q: np.ndarray, dq: np.ndarray) -> tuple[np.nda
 # data then determine only combinations of parameters, the base parameters
 # (Gautier 1990; Khalil and Dombre, Modeling, Identification and Control of
 # Robots, ch. 12). They are found numerically from the regressor on random
-# states: a dependency that holds there holds for every motion, and one that
-# holds for every motion shows up there.
+# states, which are generic: every dependency of the dynamics holds there, and
+# (with probability one) no other.
 
 STRUCTURE_SAMPLES = 100
 """Random states the structure is computed on: 2 n rows each, far more than the 10 (n + 1) + n columns."""
@@ -348,8 +348,8 @@ class Structure:
         if not dependent:
             return ParameterGroup((key,), np.ones(1))
         beta, *_ = np.linalg.lstsq(self.regressor[:, base], self.regressor[:, dependent], rcond=None)
-        # Scaled coefficients are dimensionless; smaller ones than the rank
-        # tolerance are rounding (or a model file's rounded angles), not structure.
+        # Scaled coefficients are dimensionless; ones below COEFFICIENT_TOLERANCE
+        # are rounding (or a model file's rounded angles), not structure.
         scaled = beta[0]
         physical = scaled * self.scale[key] / self.scale[np.array(dependent)]
         for keep in (np.abs(scaled) > COEFFICIENT_TOLERANCE, np.ones(scaled.size, dtype=bool)):

@@ -4,7 +4,9 @@ Times the whole identification (reading, equations, solve) with the default
 regressor step (200 Hz integration of a 1 kHz log) against the same fit with
 the regressor evaluated on every sample (baseline), then prints the issue-8
 figures: residual RMS and max before/after on the held-apart log, payload
-mass and reflected rotor inertia against the truth file.
+mass and reflected rotor inertia against the truth file, and what the logs
+determine about each rotor inertia, the payload mass and the link masses
+(alone or in a group, with its standard error) against the truth.
 
 Run: python tests/benchmarks/bench_fitmodel.py LOG_DIR --friction FRICTION.toml [--unloaded DIR]
      (make logs with `arcollide simulate collisions --free --n-logs 2 --duration 300 --out LOG_DIR`,
@@ -66,6 +68,31 @@ def main() -> None:
     true_refl = np.array(truth["rotor"]["reflected_inertia"])
     fitted = np.array([v["reflected"] for v in summary["rotor_inertia"].values()])
     print("reflected rotor inertia error [%]:", np.round(100 * (fitted / true_refl - 1), 1).tolist())
+    theta = true_theta(truth, report.nominal)
+    print("what the logs determine (value +/- standard error, truth, error in standard errors):")
+    for kp in report.result.key_parameters:
+        if kp.status == "no effect":
+            continue
+        vec = kp.group.vector(theta.size) if kp.group is not None else np.eye(theta.size)[kp.index]
+        value, se = (kp.group_value, kp.group_standard_error) if kp.group is not None else (kp.value, kp.standard_error)
+        what = kp.group_text if kp.group is not None else kp.label
+        print(f"  {kp.status:<11} {what} = {value:.4g} +/- {se:.2g} {kp.unit}, truth {vec @ theta:.4g} "
+              f"({(value - vec @ theta) / se:+.1f})")
+
+
+def true_theta(truth: dict, nominal) -> np.ndarray:
+    """The true parameter vector from a truth file: links without the payload, the payload, the rotors."""
+    from arcollide.robot import Inertial
+    from arcollide.robot.regressor import body_parameters
+
+    parts = []
+    for joint in nominal.joints:
+        link = truth["links"][joint.name]
+        parts.append(body_parameters(Inertial.from_vector(link["mass"], link["com"], link["inertia"])))
+    pay = truth["payload"]
+    parts.append(body_parameters(Inertial.from_vector(pay["mass"], pay["com"], pay["inertia"])))
+    parts.append(np.array(truth["rotor"]["reflected_inertia"]))
+    return np.concatenate(parts)
 
 
 if __name__ == "__main__":
