@@ -307,6 +307,7 @@ class FitModelReport:
         mass = res.key_parameter("payload.m")
         labels = res.labels
         first_moments = [labels.index(f"payload.{p}") for p in ("mx", "my", "mz")]
+        second_moments = [labels.index(f"payload.{p}") for p in ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")]
         rotor = {j.name: res.key_parameter(f"{j.name}.rotor") for j in nominal.joints}
         link = {j.name: res.key_parameter(f"{j.link_name or j.name}.m") for j in nominal.joints}
         return {
@@ -320,6 +321,7 @@ class FitModelReport:
                 "com": res.payload.com.tolist(),
                 "com_identified": bool(mass.identified and all(ok[k] for k in first_moments)),
                 "inertia": res.payload.inertia_vector().tolist(),
+                "inertia_identified": bool(mass.identified and all(ok[k] for k in first_moments + second_moments)),
             },
             "rotor_inertia": {
                 j.name: {

@@ -217,7 +217,7 @@ def test_rotor_inertia_seen_only_with_its_link_is_reported_as_that_group(sim_set
     assert elbow["status"] == "identified"
     assert abs(elbow["reflected"] - truth["rotor"]["reflected_inertia"][2]) < 3.0 * elbow["reflected_std"]
     # the text says the same: the group with its value, the rotor not identified
-    assert f"joint_2.rotor + link_2.Izz" in stdout
+    assert "joint_2.rotor + link_2.Izz" in stdout
     assert "joint_2: " in stdout and "not identified on its own" in stdout
     from arcollide.report.fitmodel_page import summary_lines
 
