@@ -31,9 +31,12 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, as_json):
 
     Prints the events of each log: time, criterion that fired, peak, joints
     over threshold and the isolated link (0-based: contact on that link or
-    beyond).
+    beyond). Where a drive is at its torque limit (the robot model's effort
+    limits) every criterion is suppressed; each such stretch is listed as a
+    "saturation" event (peak: largest |torque| / limit), not a detection.
     """
     from arcollide.detect.run import format_event_table, json_default, run_files
+    from arcollide.detect.saturation import saturation_count
     from arcollide.logs import expand_log_paths
 
     paths = expand_log_paths(list(logs))
@@ -43,6 +46,8 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, as_json):
         click.echo(json.dumps(doc, indent=2, allow_nan=False, default=json_default))
         return
     for o in outcomes:
-        click.echo(f"{o.path}: {len(o.events)} event(s) in {o.duration_s:.1f} s")
+        n_sat = saturation_count(o.events)
+        sat = f", {n_sat} drive saturation episode(s)" if n_sat else ""
+        click.echo(f"{o.path}: {len(o.events) - n_sat} event(s){sat} in {o.duration_s:.1f} s")
         if o.events:
             click.echo(format_event_table(o.events))

@@ -14,12 +14,14 @@ from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE
 def _fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
-def _row(name: str, m) -> str:
+def _row(name: str, m, saturation: bool = False) -> str:
     d = m.delay_ms()
+    sat = (f" {_fmt(m.saturation_episodes, 'd'):>4} "
+           f"{_fmt(None if m.saturated_fraction is None else 100 * m.saturated_fraction, '.2f'):>6}") if saturation else ""
     return (f"{name[:40]:<40} {m.collisions:>5} {m.detected:>5} {_fmt(m.recall, '.3f'):>7} "
             f"{m.false_alarms:>4} {m.free_motion_s / 60.0:>8.2f} {_fmt(m.false_alarms_per_hour, '.2f'):>7} "
             f"{_fmt(d['median'], '.1f'):>7} {_fmt(d['p95'], '.1f'):>7} {_fmt(d['max'], '.1f'):>7} "
-            f"{_fmt(None if m.gated_fraction is None else 100 * m.gated_fraction, '.1f'):>7}")
+            f"{_fmt(None if m.gated_fraction is None else 100 * m.gated_fraction, '.1f'):>7}{sat}")
 
 @click.command("evaluate")
 @click.argument("logs", nargs=-1, required=True)
@@ -37,6 +39,9 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, mi
     Each log's <stem>.labels.csv gives its collision windows (a header-only
     sidecar: collision-free). Logs without a sidecar are listed and skipped.
     Exit code 1 when a --min-recall or --max-false-alarms-per-hour gate fails.
+    Drive saturation episodes (columns sat and sat %: the share of the time
+    they suppress the detector; shown when the robot model has effort
+    limits) count neither as detections nor as false alarms.
     """
     from arcollide.detect.run import evaluate_outcomes, json_default, run_files
     from arcollide.errors import DetectError
@@ -51,12 +56,14 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, mi
     if as_json:
         click.echo(json.dumps(ev.as_dict(), indent=2, allow_nan=False, default=json_default))
     else:
+        sat = ev.totals.saturated_s is not None
         click.echo(f"{'log':<40} {'coll':>5} {'det':>5} {'recall':>7} {'FA':>4} {'free min':>8} "
-                   f"{'FA/h':>7} {'med ms':>7} {'p95 ms':>7} {'max ms':>7} {'gated %':>7}")
+                   f"{'FA/h':>7} {'med ms':>7} {'p95 ms':>7} {'max ms':>7} {'gated %':>7}"
+                   + (f" {'sat':>4} {'sat %':>6}" if sat else ""))
         for o in outcomes:
             if o.metrics is not None:
-                click.echo(_row(o.path.name, o.metrics))
-        click.echo(_row("TOTAL", ev.totals))
+                click.echo(_row(o.path.name, o.metrics, sat))
+        click.echo(_row("TOTAL", ev.totals, sat))
         for o in outcomes:
             if o.metrics is None:
                 click.echo(f"skipped (no labels sidecar): {o.path}")

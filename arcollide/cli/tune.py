@@ -10,6 +10,8 @@ import sys
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide.detect.config import SATURATION_HOLD_S
+from arcollide.logs.saturation import DEFAULT_MARGIN
 
 DEFAULT_ROBOT = "configs/ar10.toml"
 
@@ -66,6 +68,11 @@ DEFAULT_ROBOT = "configs/ar10.toml"
               help="Crossings closer than this merge into one event [s].")
 @click.option("--settle", type=FINITE_FLOAT, default=0.5, show_default=True,
               help="Start-up time of each log without alarms (observer at rest, arm settling) [s].")
+@click.option("--saturation-margin", type=FINITE_FLOAT, default=DEFAULT_MARGIN, show_default=True,
+              help="A drive is at its torque limit where |tau| >= (1 - margin) x the robot model's effort limit; "
+                   "while any is, every criterion is suppressed and no threshold is set.")
+@click.option("--saturation-hold", type=FINITE_FLOAT, default=SATURATION_HOLD_S, show_default=True,
+              help="Time after a drive leaves its limit during which the criteria stay suppressed [s].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
@@ -75,7 +82,7 @@ DEFAULT_ROBOT = "configs/ar10.toml"
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
-         tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
+         tolerance, refractory, settle, saturation_margin, saturation_hold, seed, jobs, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
@@ -91,6 +98,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     gate).
     """
     from arcollide._fileio import atomic_path, check_output
+    from arcollide.detect.config import SaturationSettings
     from arcollide.detect.run import json_default
     from arcollide.errors import TuneError
     from arcollide.logs import expand_log_paths
@@ -136,6 +144,10 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         raise TuneError(f"--settle must not be negative, got {settle}")
     if max_candidates < 1:
         raise TuneError(f"--max-candidates must be at least 1, got {max_candidates}")
+    if not 0 <= saturation_margin < 1:
+        raise TuneError(f"--saturation-margin must be in [0, 1) (a fraction of the limit), got {saturation_margin}")
+    if saturation_hold < 0:
+        raise TuneError(f"--saturation-hold must not be negative, got {saturation_hold}")
     paths = expand_log_paths(list(logs))
     hold_paths = expand_log_paths(list(holdout)) if holdout else []
     overlap = sorted(set(map(str, paths)) & set(map(str, hold_paths)))
@@ -143,7 +155,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         raise TuneError(f"--holdout: {overlap[0]} is also a training log; held-out logs must be others")
     command = "arcollide tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else None
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
-                       jobs=jobs, progress=True, prune=not watch_all_joints)
+                       jobs=jobs, progress=True, prune=not watch_all_joints,
+                       saturation=SaturationSettings(margin=saturation_margin, hold_s=saturation_hold))
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note

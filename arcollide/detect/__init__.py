@@ -8,6 +8,8 @@ Layers (pure array functions first, so tuning can rerun the cheap parts):
 - :mod:`~arcollide.detect.gates`: ``none``, ``velocity_error``, ``target``.
 - :mod:`~arcollide.detect.events`: debounce, refractory merge, isolation,
   the one event format.
+- :mod:`~arcollide.detect.saturation`: drive saturation, which suppresses
+  every criterion and is reported as its own event.
 - :mod:`~arcollide.detect.config`: :class:`DetectorConfig`, the detector
   TOML (:func:`load_detector`, :func:`write_detector`).
 - :mod:`~arcollide.detect.pipeline`: :func:`prepare_log` (model terms once per
@@ -38,6 +40,7 @@ from arcollide.detect.config import (
     STANDSTILL_MODES,
     DetectorConfig,
     GateSettings,
+    SaturationSettings,
     detector_from_dict,
     detector_to_dict,
     load_detector,
@@ -80,11 +83,12 @@ from arcollide.detect.pipeline import (
     prepare_log,
     threshold_series,
 )
+from arcollide.detect.saturation import collision_events, saturation_events
 
 __all__ = [
     "CRITERIA", "DETECTOR_KINDS", "GATE_KINDS", "STANDSTILL_MODES",
     "Criterion", "ThresholdSeries", "alarm_mask", "exceedance", "DetectionResult", "DetectorConfig", "EventSpans", "GateSettings", "LabelTable",
-    "LogMetrics", "LogTerms", "Signals",
+    "LogMetrics", "LogTerms", "SaturationSettings", "Signals", "collision_events", "saturation_events",
     "compute_signals", "detect_events", "detect_log", "detector_from_dict", "detector_to_dict",
     "evaluate_log", "event_spans", "label_table", "find_events", "first_order_lowpass", "load_detector",
     "match_events", "momentum_observer", "observer_and_rate", "observer_input", "observer_input_for",

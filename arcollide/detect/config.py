@@ -46,11 +46,18 @@ for every joint)::
     applies_to = ["rate"]        # criteria the gate suppresses
     closed_factor = inf          # while closed, thresholds x this (inf: suppressed)
 
+    [saturation]                 # drive at its torque limit (needs the robot's effort limits)
+    enabled = true               # false: no saturation condition
+    margin = 0.02                # at the limit: |tau_m| >= (1 - margin) tau_max
+    hold_s = 0.3                 # criteria stay suppressed this long after [s]
+
     [provenance]                 # free-form: toolkit_version, created, inputs
     [training]                   # optional metrics recorded by tune
 
 Only ``[detector] kind``, the thresholds the kind uses and (for every kind
-but ``torque``) ``[observer] gain`` are required.
+but ``torque``) ``[observer] gain`` are required. A file without
+``[saturation]`` gets its defaults; with a robot model that has no effort
+limits the table has no effect (see :mod:`arcollide.detect.saturation`).
 """
 
 from __future__ import annotations
@@ -67,6 +74,7 @@ from arcollide import __version__
 from arcollide._fileio import read_toml, toml_ready, write_toml
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
+from arcollide.logs.saturation import DEFAULT_MARGIN
 
 FORMAT = "arcollide-detector"
 FORMAT_VERSION = 1
@@ -138,6 +146,34 @@ class GateSettings:
         return self.kind in ("velocity_error", "target")
 
 
+SATURATION_HOLD_S = 0.3
+"""Default hold of the saturation condition, s. The observer forgets with time constant 1/K (10-40 ms at
+the gains tune searches), the rate filter with T (10-20 ms), and the controller catches up its lag at
+its bandwidth (about 0.1 s at 8 Hz). On the simulated AR10 with its base drive limited to 18 or 22 N m
+(three trajectories; gains 25, 50 and 100/s; no gate, or a target gate held 0.05 or 0.3 s), every
+rate or residual sample over 1.2 x the same motion's maximum without the limit came at most 0.21 s
+after the drive left it."""
+
+
+@dataclass
+class SaturationSettings:
+    """The saturation condition (see :mod:`arcollide.detect.saturation`).
+
+    Attributes
+    ----------
+    enabled : bool
+        Whether the condition applies (it needs the robot model's effort limits).
+    margin : float
+        A joint is at its limit where ``|tau_m| >= (1 - margin) tau_max``, in [0, 1).
+    hold_s : float
+        Time after the last sample at a limit during which the criteria stay suppressed, s.
+    """
+
+    enabled: bool = True
+    margin: float = DEFAULT_MARGIN
+    hold_s: float = SATURATION_HOLD_S
+
+
 @dataclass
 class DetectorConfig:
     """A detector: kind, observer settings, thresholds, gate, event rules.
@@ -169,6 +205,7 @@ class DetectorConfig:
     isolation_fraction: float = 0.3
     isolation_window_s: float = 0.05
     settle_s: float = 0.0
+    saturation: SaturationSettings = field(default_factory=SaturationSettings)
     provenance: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
@@ -262,6 +299,13 @@ class DetectorConfig:
         self._check_scalar("[detector] isolation_fraction", self.isolation_fraction, positive=True)
         self._check_scalar("[detector] isolation_window_s", self.isolation_window_s)
         self._check_scalar("[detector] settle_s", self.settle_s)
+        sat = self.saturation
+        if not isinstance(sat.enabled, bool):
+            raise self._fail("[saturation] enabled", f"must be true or false, got {sat.enabled!r}")
+        self._check_scalar("[saturation] margin", sat.margin)
+        if not float(sat.margin) < 1.0:
+            raise self._fail("[saturation] margin", f"must be below 1 (a fraction of the limit), got {sat.margin}")
+        self._check_scalar("[saturation] hold_s", sat.hold_s)
         names = self.named_joints()
         for key, value in self._per_joint_items():
             if isinstance(value, Mapping) and names and set(value) != set(names):
@@ -386,8 +430,8 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:
         raise DetectError(f"{where}: format is {fmt!r}, expected {FORMAT!r}")
-    det, obs, thr, rise, torque, gate = (
-        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate")
+    det, obs, thr, rise, torque, gate, sat = (
+        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate", "saturation")
     )
     if "kind" not in det:
         raise DetectError(f"{where}: [detector] kind is missing (one of {', '.join(DETECTOR_KINDS)})")
@@ -431,6 +475,11 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             isolation_fraction=get(det, "isolation_fraction", 0.3),
             isolation_window_s=get(det, "isolation_window_s", 0.05),
             settle_s=get(det, "settle_s", 0.0),
+            saturation=SaturationSettings(
+                enabled=get(sat, "enabled", True),
+                margin=get(sat, "margin", DEFAULT_MARGIN),
+                hold_s=get(sat, "hold_s", SATURATION_HOLD_S),
+            ),
             provenance=dict(table("provenance")),
             training=dict(table("training")),
             source=source,
@@ -495,6 +544,8 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
         "threshold_rise": rise,
         "torque": {"accel_filter_s": config.torque_accel_filter_s},
         "gate": gate,
+        "saturation": {"enabled": config.saturation.enabled, "margin": config.saturation.margin,
+                       "hold_s": config.saturation.hold_s},
         "provenance": provenance,
     }
     if config.training:

@@ -20,6 +20,10 @@ is the body moved by joint k, and the contact is on link k or beyond
 is the highest joint whose residual changed by more than
 ``isolation_fraction`` of its threshold from just before the event (see
 :func:`isolate_links`), else the highest joint over threshold.
+
+Drive saturation is reported in the same format with ``"signal":
+"saturation"`` (:func:`arcollide.detect.saturation.saturation_events`): not
+a detection, the stretch in which every criterion was suppressed.
 """
 
 from __future__ import annotations
@@ -88,6 +92,9 @@ class Criterion:
     closed_factor : float or ndarray, shape (n,)
         Threshold factor where the gate is closed, >= 1 (per joint);
         ``inf``: closed samples never count as over threshold.
+    saturated : ndarray of bool, shape (N,), optional
+        Drive saturation (:mod:`arcollide.detect.saturation`): samples that
+        never count as over threshold, whatever the gate.
     """
 
     name: str
@@ -95,6 +102,7 @@ class Criterion:
     threshold: np.ndarray | ThresholdSeries
     suppressed: np.ndarray | None = None
     closed_factor: float | np.ndarray = float("inf")
+    saturated: np.ndarray | None = None
 
     def _closed(self, sl: slice) -> np.ndarray:
         """Gate mask rows ``sl`` as (rows, n) or (rows, 1); needs ``suppressed``."""
@@ -122,10 +130,14 @@ class Criterion:
         else:
             thr = threshold_rows(self.threshold, sl)
         if self.suppressed is None:
-            return sig > thr
-        if np.all(np.isinf(self.closed_factor)):  # a hard gate: a mask, no arithmetic
-            return (sig > thr) & ~self._closed(sl)
-        return sig > thr * self.closed_scale(sl, sig.shape)
+            out = sig > thr
+        elif np.all(np.isinf(self.closed_factor)):  # a hard gate: a mask, no arithmetic
+            out = (sig > thr) & ~self._closed(sl)
+        else:
+            out = sig > thr * self.closed_scale(sl, sig.shape)
+        if self.saturated is not None:
+            out &= ~self.saturated[sl][:, None]
+        return out
 
 
 @dataclass(frozen=True)
@@ -213,7 +225,7 @@ def _constant_block(c: Criterion, n_rows: int) -> np.ndarray | None:
 
 def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
     """(N,) largest ``|signal| / threshold`` over joints and criteria (threshold x the
-    closed factor where the gate is closed: 0 there for a hard gate).
+    closed factor where the gate is closed: 0 there for a hard gate; 0 where a drive saturates).
 
     ``exceedance(c) > 1`` is :func:`alarm_mask` ``(c)``, and ``> m`` is the alarm
     with every threshold multiplied by ``m``: tuning can scan safety margins
@@ -229,6 +241,8 @@ def exceedance(criteria: Sequence[Criterion]) -> np.ndarray:
             scale = c.closed_scale(sl, ratio.shape)
             if scale is not None:
                 ratio = np.where(np.isinf(scale), 0.0, ratio / scale)
+            if c.saturated is not None:
+                ratio = np.where(c.saturated[sl][:, None], 0.0, ratio)
             np.maximum(part, max_columns(ratio), out=part)
     return out
 

@@ -10,6 +10,9 @@ Rules
 * ``free_motion_s`` is the log duration minus the union of the windows
   ``[start, end + tolerance]`` (clipped to the log).
 * ``false_alarms_per_hour = false_alarms / free_motion_s * 3600``.
+* Drive saturation events (``"signal": "saturation"``) are neither
+  detections nor false alarms: callers pass the collision events only, and
+  the saturation mask for ``saturated_s`` and ``saturation_episodes``.
 
 All functions are pure: event times and label windows as arrays.
 """
@@ -156,6 +159,12 @@ class LogMetrics:
         over joints (a per-joint gate closing on one of six joints for 6 s
         counts 1 s): how long a hard gate keeps the detector partly blind, or
         a soft one holds its thresholds up.
+    saturated_s : float or None
+        Time drive saturation suppresses every criterion (samples at a limit
+        plus the hold), s; None when not checked (the condition is off or
+        the model has no effort limits).
+    saturation_episodes : int or None
+        Number of those stretches (saturation events); None when not checked.
     """
 
     collisions: int
@@ -166,11 +175,20 @@ class LogMetrics:
     labels: list[dict[str, Any]] = field(default_factory=list)
     duration_s: float = 0.0
     gated_s: float = 0.0
+    saturated_s: float | None = None
+    saturation_episodes: int | None = None
 
     @property
     def gated_fraction(self) -> float | None:
         """gated_s / duration_s, None for an empty log."""
         return self.gated_s / self.duration_s if self.duration_s > 0 else None
+
+    @property
+    def saturated_fraction(self) -> float | None:
+        """saturated_s / duration_s, None when not checked or for an empty log."""
+        if self.saturated_s is None or not self.duration_s > 0:
+            return None
+        return self.saturated_s / self.duration_s
 
     @property
     def recall(self) -> float | None:
@@ -200,6 +218,9 @@ class LogMetrics:
             "false_alarms_per_hour": self.false_alarms_per_hour,
             "delay_ms": self.delay_ms(),
             "gated_fraction": self.gated_fraction,
+            "saturation_episodes": self.saturation_episodes,
+            "saturated_s": self.saturated_s,
+            "saturated_fraction": self.saturated_fraction,
         }
         if with_labels:
             out["labels"] = self.labels
@@ -263,6 +284,7 @@ def evaluate_log(
     tolerance: float = 0.1,
     events: Sequence[Mapping[str, Any]] | None = None,
     suppressed: np.ndarray | None = None,
+    saturated: np.ndarray | None = None,
 ) -> LogMetrics:
     """Figures of one log from its event times and labels (rules: module docstring).
 
@@ -283,6 +305,11 @@ def evaluate_log(
     suppressed : ndarray of bool, shape (N,) or (N, n), optional
         The detector's gate mask on the log's samples (True = suppressed),
         for :attr:`LogMetrics.gated_s`; taken as evenly spaced samples.
+    saturated : ndarray of bool, shape (N,), optional
+        Where drive saturation suppresses every criterion
+        (:attr:`arcollide.detect.pipeline.Signals.saturated`), for
+        :attr:`LogMetrics.saturated_s` and ``saturation_episodes`` (its
+        runs); taken as evenly spaced samples. None: not checked.
     """
     event_t = np.asarray(event_t, dtype=np.float64)
     detected, delay, fa, first_index = _match(event_t, labels.start, labels.end, tolerance)
@@ -300,6 +327,10 @@ def evaluate_log(
         rows.append(row)
     duration = float(t_last - t_first)
     gated = float(np.mean(suppressed)) * duration if suppressed is not None and np.size(suppressed) else 0.0
+    sat_s = sat_n = None
+    if saturated is not None:
+        sat_s = float(np.mean(saturated)) * duration if np.size(saturated) else 0.0
+        sat_n = int(np.sum(np.diff(np.asarray(saturated, dtype=np.int8), prepend=0) == 1))
     return LogMetrics(
         collisions=len(labels),
         detected=int(detected.sum()),
@@ -309,12 +340,15 @@ def evaluate_log(
         labels=rows,
         duration_s=duration,
         gated_s=gated,
+        saturated_s=sat_s,
+        saturation_episodes=sat_n,
     )
 
 
 def total_metrics(per_log: Sequence[LogMetrics]) -> LogMetrics:
     """Totals over logs: counts and free time summed, delays pooled."""
     delays = [m.delays_s for m in per_log]
+    checked = [m for m in per_log if m.saturated_s is not None]
     return LogMetrics(
         collisions=sum(m.collisions for m in per_log),
         detected=sum(m.detected for m in per_log),
@@ -324,4 +358,6 @@ def total_metrics(per_log: Sequence[LogMetrics]) -> LogMetrics:
         labels=[],
         duration_s=float(sum(m.duration_s for m in per_log)),
         gated_s=float(sum(m.gated_s for m in per_log)),
+        saturated_s=float(sum(m.saturated_s for m in checked)) if checked else None,
+        saturation_episodes=sum(m.saturation_episodes or 0 for m in checked) if checked else None,
     )

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from arcollide.detect import filters, gates
-from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig
+from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings
 from arcollide.detect.events import (
     Criterion,
     EventSpans,
@@ -33,6 +33,7 @@ from arcollide.detect.events import (
     find_events,
     isolate_links,
 )
+from arcollide.detect.saturation import Saturation, saturation, saturation_events
 from arcollide.errors import DetectError
 from arcollide.logs.resolution import position_resolution, velocity_resolution
 
@@ -363,6 +364,10 @@ class Signals:
     dq, dq_ref : ndarray (N, n) or None
         Measured and target velocity, rad/s; :attr:`velocity_error` is their
         difference (when the log has a target).
+    saturation : Saturation or None
+        Drive saturation (:mod:`arcollide.detect.saturation`): where every
+        criterion is suppressed; None when the condition is off or the model
+        has no effort limits.
     """
 
     t: np.ndarray
@@ -374,6 +379,12 @@ class Signals:
     joint_names: tuple[str, ...]
     dq: np.ndarray | None = None
     dq_ref: np.ndarray | None = None
+    saturation: Saturation | None = None
+
+    @property
+    def saturated(self) -> np.ndarray | None:
+        """(N,) bool, True where drive saturation suppresses every criterion; None without the condition."""
+        return None if self.saturation is None else self.saturation.suppressed
 
     @property
     def velocity_error(self) -> np.ndarray | None:
@@ -440,6 +451,22 @@ def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
         return gates.velocity_error_gate(terms.t, ref, terms.dq, thr, g.hold_s, g.per_joint)
     thr = config.per_joint("[gate] accel_threshold", g.accel_threshold, terms.joint_names, terms.where)
     return gates.target_gate(terms.t, ref, thr, g.hold_s, g.sign_change, g.per_joint, accel=terms.target_acceleration())
+
+
+def saturation_for(terms: LogTerms, settings: SaturationSettings) -> Saturation | None:
+    """A detector's saturation condition on this log; None when it is off or no joint has an effort limit.
+
+    The limits are the model's (``terms.model.tau_max``). Cached per (margin,
+    hold): tune scores many candidates with one setting.
+    """
+    s = settings
+    tau_max = getattr(terms.model, "tau_max", None)
+    if not s.enabled or tau_max is None:
+        return None
+    key = ("saturation", float(s.margin), float(s.hold_s))
+    if key not in terms._cache:
+        terms._cache[key] = saturation(terms.t, terms.tau_m, tau_max, s.margin, s.hold_s)
+    return terms._cache[key]
 
 
 def threshold_spec(
@@ -538,16 +565,17 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         acc = terms.target_acceleration() if np.any(slope > 0) else None
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
     return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
-                   dq=terms.dq, dq_ref=terms.dq_ref)
+                   dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation))
 
 
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
-    """The config's criteria on these signals (gate applied where configured)."""
+    """The config's criteria on these signals (gate applied where configured, drive saturation everywhere)."""
     out = []
     closed = config.closed_factors(signals.joint_names)
     for name in config.criteria:
         sup = signals.suppressed if name in config.gated_criteria else None
-        out.append(Criterion(name, signals.signal(name), signals.thresholds[name], sup, closed))
+        out.append(Criterion(name, signals.signal(name), signals.thresholds[name], sup, closed,
+                             saturated=signals.saturated))
     return out
 
 
@@ -562,7 +590,19 @@ def event_spans(signals: Signals, config: DetectorConfig) -> tuple[EventSpans, l
 
 
 def detect_events(signals: Signals, config: DetectorConfig) -> list[dict]:
-    """Events (one format, see :mod:`arcollide.detect.events`) of one config."""
+    """Events (one format, see :mod:`arcollide.detect.events`) of one config, in time order.
+
+    Drive saturation adds one event per suppressed stretch, ``"signal": "saturation"``
+    (:func:`arcollide.detect.saturation.saturation_events`).
+    """
+    events = _collision_events(signals, config)
+    if signals.saturation is None:
+        return events
+    events += saturation_events(signals.t, signals.saturation, signals.joint_names)
+    return sorted(events, key=lambda e: e["t"])
+
+
+def _collision_events(signals: Signals, config: DetectorConfig) -> list[dict]:
     spans, criteria = event_spans(signals, config)
     if len(spans) == 0:
         return []

@@ -22,6 +22,7 @@ from arcollide.detect.metrics import (
     total_metrics,
 )
 from arcollide.detect.pipeline import detect_log
+from arcollide.detect.saturation import collision_events
 from arcollide.errors import DetectError
 
 
@@ -33,7 +34,7 @@ class LogOutcome:
     ----------
     path : Path
     events : list of dict
-        Events in the one event format.
+        Events in the one event format (drive saturation events included).
     duration_s : float
         Log duration in s.
     metrics : LogMetrics or None
@@ -78,9 +79,11 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     result = detect_log(log, model, friction, config)
     outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
     if table is not None:
-        times = [e["t"] for e in result.events]
-        outcome.metrics = evaluate_log(times, table, float(log.t[0]), float(log.t[-1]), tolerance,
-                                       events=result.events, suppressed=result.signals.suppressed)
+        # saturation events are neither detections nor false alarms
+        found = collision_events(result.events)
+        outcome.metrics = evaluate_log([e["t"] for e in found], table, float(log.t[0]), float(log.t[-1]), tolerance,
+                                       events=found, suppressed=result.signals.suppressed,
+                                       saturated=result.signals.saturated)
     return outcome
 
 
@@ -138,7 +141,7 @@ class Evaluation:
         for o in self.outcomes:
             if o.metrics is None:
                 continue
-            entry = {"path": str(o.path), "events": len(o.events)}
+            entry = {"path": str(o.path), "events": len(collision_events(o.events))}
             entry.update(o.metrics.as_dict(with_labels=True))
             logs.append(entry)
         return {

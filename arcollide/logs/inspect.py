@@ -9,6 +9,7 @@ import numpy as np
 
 from arcollide.logs.readwrite import read_log
 from arcollide.logs.resolution import position_resolution
+from arcollide.logs.saturation import DEFAULT_MARGIN, at_limit, episodes, has_limits, mask_time
 
 # A step longer than this many median steps counts as a gap (dropped samples).
 GAP_FACTOR = 1.5
@@ -45,6 +46,54 @@ def timing(t: np.ndarray) -> dict[str, Any]:
     }
 
 
+def saturation_summary(t: np.ndarray, tau: np.ndarray, joint_names, robot=None,
+                       margin: float = DEFAULT_MARGIN) -> dict[str, Any]:
+    """Time each joint spends at its torque limit (:func:`arcollide.logs.saturation.at_limit`).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    tau : ndarray, shape (N, n)
+        Joint torque, N m, columns in ``joint_names`` order.
+    joint_names : sequence of str
+    robot : RobotModel, optional
+        Its ``tau_max`` (matched by name) are the limits; without it nothing is known.
+    margin : float
+        At the limit: ``|tau| >= (1 - margin) tau_max``.
+
+    Returns
+    -------
+    dict
+        ``checked`` (bool) and, when not, ``reason``; when checked:
+        ``margin``, per joint (name -> value, None for a joint without a
+        limit) ``tau_max_nm``, ``samples`` and ``saturated_s`` (samples at
+        the limit, their share of the log times its duration), and for the
+        whole arm ``any_samples``, ``any_s`` (some joint at its limit) and
+        ``episodes`` (runs of such samples).
+    """
+    names = list(joint_names)
+    if robot is None:
+        return {"checked": False, "reason": "no robot model given (--robot), so no effort limits"}
+    model = list(robot.joint_names)
+    lim = np.array([robot.tau_max[model.index(n)] if n in model else np.inf for n in names], dtype=np.float64)
+    if not has_limits(lim):
+        return {"checked": False, "reason": f"the robot model {robot.where} has no effort limits"}
+    limited = at_limit(tau, lim, margin)
+    has = np.isfinite(lim) & (lim > 0)
+    arm = limited.any(axis=1)
+    return {
+        "checked": True,
+        "margin": float(margin),
+        "tau_max_nm": {n: float(lim[j]) if has[j] else None for j, n in enumerate(names)},
+        "samples": {n: int(limited[:, j].sum()) if has[j] else None for j, n in enumerate(names)},
+        "saturated_s": {n: mask_time(t, limited[:, j]) if has[j] else None for j, n in enumerate(names)},
+        "any_samples": int(arm.sum()),
+        "any_s": mask_time(t, arm),
+        "episodes": int(episodes(arm)[0].size),
+    }
+
+
 def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = None,
                 state_topic: str | None = None, target_topic: str | None = None,
                 effort: str = "torque") -> dict[str, Any]:
@@ -71,7 +120,9 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
         ``duplicate_stamps``, ``target`` (topic, type, velocity, position,
         alignment), ``velocity_source``, ``effort_source``,
         ``position_step_rad`` (joint -> encoder count seen in the log, rad; 0
-        when none shows, see :func:`arcollide.logs.resolution.position_resolution`).
+        when none shows, see :func:`arcollide.logs.resolution.position_resolution`),
+        ``saturation`` (time at the torque limits, :func:`saturation_summary`;
+        needs ``robot``).
 
     Raises
     ------
@@ -127,6 +178,8 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
     info["effort_source"] = meta.get("effort_source", "torque")
     # the dither presliding friction ignores (arcollide.detect.pipeline.presliding_travel)
     info["position_step_rad"] = dict(zip(log.joint_names, position_resolution(log.q).tolist()))
+    # a drive at its limit: the detectors suppress every criterion there (arcollide.detect.saturation)
+    info["saturation"] = saturation_summary(log.t, log.tau, log.joint_names, robot)
     return info
 
 
@@ -139,6 +192,17 @@ def _size(n: int) -> str:
 
 def _ms(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e3:.3f} ms"
+
+
+def _saturation_text(sat: dict[str, Any]) -> str:
+    if not sat["checked"]:
+        return f"not checked: {sat['reason']}"
+    at = f"at the limit: |tau| >= {100 * (1 - sat['margin']):g} % of tau_max"
+    if not sat["any_samples"]:
+        return f"no joint at its torque limit  ({at})"
+    joints = ", ".join(f"{j} {s:.3f} s ({sat['samples'][j]} samples)" for j, s in sat["saturated_s"].items()
+                       if s is not None and sat["samples"][j])
+    return f"{joints}; any joint {sat['any_s']:.3f} s in {sat['episodes']} episode(s)  ({at})"
 
 
 def format_info(info: dict[str, Any]) -> str:
@@ -191,5 +255,8 @@ def format_info(info: dict[str, Any]) -> str:
     if steps:
         rows.append(("Encoder", ", ".join(f"{j} {v * 1e6:.3g} urad" if v > 0 else f"{j} -"
                                           for j, v in steps.items()) + "  (one count; -: none seen)"))
+    sat = info.get("saturation")
+    if sat is not None:
+        rows.append(("Saturation", _saturation_text(sat)))
     width = max(len(k) for k, _ in rows) + 1
     return "\n".join(f"{(k + ':') if k else '':<{width}} {v}" for k, v in rows)

@@ -119,7 +119,8 @@ def _gate_label(closed_factor) -> str:
             else "gate closed: thresholds raised (soft gate)")
 
 
-def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool, closed_factor=np.inf) -> list:
+def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool, closed_factor=np.inf,
+                    has_saturation: bool = False) -> list:
     handles = [Line2D([], [], color=style.THRESHOLD_COLOR, ls="--",
                       label="threshold (+/-; where it rises with target acceleration it may leave the axis)")]
     if labeled:
@@ -127,6 +128,9 @@ def _legend_handles(has_gate: bool, labeled: bool, has_fa: bool, closed_factor=n
         handles.append(Patch(color=style.MISSED_COLOR, alpha=0.5, label="labelled collision, missed"))
     if has_gate:
         handles.append(Patch(color=style.GATE_COLOR, alpha=0.35, label=_gate_label(closed_factor)))
+    if has_saturation:
+        handles.append(Patch(color=style.SATURATION_COLOR, alpha=0.3,
+                             label="drive at its torque limit: every criterion suppressed"))
     handles.append(Line2D([], [], color=style.HIT_COLOR, lw=1.4, label="detection (matches a label)"))
     if has_fa or not labeled:
         handles.append(Line2D([], [], color=style.FALSE_ALARM_COLOR if labeled else "tab:blue", lw=1.4,
@@ -166,6 +170,8 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
                 spans = data.gate_spans if data.joint_gate_spans is None else data.joint_gate_spans[j]
                 style.shade_spans(ax, spans, style.GATE_COLOR, 0.35 if col == "velocity_error" else 0.18,
                                   min_width=min_w)
+            if col in data.criteria:
+                style.shade_spans(ax, data.saturation_spans, style.SATURATION_COLOR, 0.3, min_width=min_w)
             if col not in data.overview:
                 ax.text(0.5, 0.5, "no target velocity in the log", transform=ax.transAxes, ha="center",
                         va="center", color="0.4")
@@ -188,9 +194,10 @@ def log_page(data: LogData, title_prefix: str = "") -> Figure:
                 ax.set_xlabel("time [s]")
     axes[0, 0].set_xlim(*span)
     fa = sum(1 for e in data.events if e.get("false_alarm"))
-    fig.legend(handles=_legend_handles(has_gate, data.labeled, fa > 0, data.gate_closed_factor), loc="lower center",
-               ncol=6, frameon=False)
+    fig.legend(handles=_legend_handles(has_gate, data.labeled, fa > 0, data.gate_closed_factor,
+                                       bool(data.saturation_spans)), loc="lower center", ncol=6, frameon=False)
     fig.suptitle(f"{title_prefix}{data.name}: {data.duration_s:.1f} s, {len(data.events)} detections"
+                 + (f", {len(data.saturation_spans)} drive saturation episodes" if data.saturation_spans else "")
                  + (f", {data.metrics.detected}/{data.metrics.collisions} collisions found, {fa} false alarms"
                     if data.metrics is not None else " (unlabelled log)")
                  + f"  [{data.path}]", fontsize=12)

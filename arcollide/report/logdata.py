@@ -98,7 +98,8 @@ class LogData:
         empty for a collision-free log; None for an unlabeled log.
     events : list of dict
         Detector events (``t``, ``joints``, ``signal``, ``peak``, ``link``)
-        with ``false_alarm`` added (None when unlabeled).
+        with ``false_alarm`` added (None when unlabeled); drive saturation
+        events are not among them (:attr:`saturation_spans`).
     metrics : LogMetrics or None
     windows : list of Window
         Zoom windows (collisions, false alarms), capped per kind.
@@ -115,6 +116,8 @@ class LogData:
         Collision windows for Fig. 8, chosen by the labels' ``link`` column
         (end effector: the last link; behind joint 4: link 2), up to
         :data:`MAX_LINK_WINDOWS` each, whatever the zoom cap.
+    saturation_spans : list of (float, float)
+        Drive saturation events (``t``, ``t_end``), s: every criterion suppressed.
     """
 
     path: Path
@@ -139,6 +142,7 @@ class LogData:
     gate_closed_factor: np.ndarray = field(default_factory=lambda: np.array([np.inf]))
     quiet_peak: dict[str, np.ndarray] = field(default_factory=dict)
     link_windows: list[Window] = field(default_factory=list)
+    saturation_spans: list[tuple[float, float]] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -335,6 +339,7 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     """
     from arcollide.detect.metrics import evaluate_log, label_table, match_events
     from arcollide.detect.pipeline import criteria_of, detect_log
+    from arcollide.detect.saturation import SIGNAL, collision_events
     from arcollide.logs import read_labels, read_log
 
     path = Path(path)
@@ -372,12 +377,14 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
     joint_gate_spans = ([mask_spans(t, suppressed[:, j], min_gap_s=pixel) for j in range(suppressed.shape[1])]
                         if config.gate.kind != "none" and suppressed.ndim == 2 else None)
 
-    events = sorted(result.events, key=lambda e: e["t"])
+    events = sorted(collision_events(result.events), key=lambda e: e["t"])
+    saturation_spans = [(e["t"], e["t_end"]) for e in result.events if e["signal"] == SIGNAL]
     metrics = None
     rows: list[dict] | None = None
     if table is not None:
         times = np.array([e["t"] for e in events])
-        metrics = evaluate_log(times, table, float(t[0]), float(t[-1]), tolerance, suppressed=suppressed)
+        metrics = evaluate_log(times, table, float(t[0]), float(t[-1]), tolerance, suppressed=suppressed,
+                               saturated=signals.saturated)
         rows = metrics.labels
         _, _, fa = match_events(times, table.start, table.end, tolerance)
         for e, f in zip(events, fa):
@@ -440,5 +447,5 @@ def analyse_log(path, model, friction, config, tolerance: float = 0.1, n_buckets
         gate_applies_to=tuple(config.gated_criteria), gate_closed_factor=closed,
         labels=rows, events=events, metrics=metrics, windows=windows, zoom_counts=counts,
         phase_windows=phase_windows, has_target=terms.dq_ref is not None, quiet_peak=quiet_peak,
-        link_windows=link_windows,
+        link_windows=link_windows, saturation_spans=saturation_spans,
     )

@@ -19,6 +19,7 @@ JOINT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", 
 LABEL_COLOR = "gold"          # labelled collision windows
 MISSED_COLOR = "darkorange"   # labelled collision windows the detector missed
 GATE_COLOR = "0.55"           # gate (suppression) windows
+SATURATION_COLOR = "tab:purple"  # drive at its torque limit: every criterion suppressed
 THRESHOLD_COLOR = "crimson"   # threshold lines
 HIT_COLOR = "forestgreen"     # detections that match a label
 FALSE_ALARM_COLOR = "red"     # detections that match no label

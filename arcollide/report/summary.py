@@ -37,6 +37,9 @@ class MetricRow:
     delay_median_ms, delay_p95_ms : float or None
     gated_fraction : float or None
         Share of the time the gate suppresses its criteria (averaged over joints).
+    saturated_fraction : float or None
+        Share of the time drive saturation suppresses every criterion (None:
+        not checked, the model has no effort limits).
     """
 
     name: str
@@ -49,13 +52,14 @@ class MetricRow:
     delay_median_ms: float | None = None
     delay_p95_ms: float | None = None
     gated_fraction: float | None = None
+    saturated_fraction: float | None = None
 
     @classmethod
     def from_metrics(cls, name: str, source: str, m) -> MetricRow:
         """From a :class:`~arcollide.detect.metrics.LogMetrics`."""
         d = m.delay_ms()
         return cls(name, source, m.collisions, m.detected, m.false_alarms, m.recall, m.false_alarms_per_hour,
-                   d["median"], d["p95"], m.gated_fraction)
+                   d["median"], d["p95"], m.gated_fraction, m.saturated_fraction)
 
     @classmethod
     def from_dict(cls, name: str, source: str, doc: Mapping[str, Any]) -> MetricRow:
@@ -66,7 +70,7 @@ class MetricRow:
         return cls(name, source, _int(doc.get("collisions")), _int(doc.get("detected")),
                    _int(doc.get("false_alarms")), _float(doc.get("recall")),
                    _float(doc.get("false_alarms_per_hour")), _float(delay.get("median")), _float(delay.get("p95")),
-                   _float(doc.get("gated_fraction")))
+                   _float(doc.get("gated_fraction")), _float(doc.get("saturated_fraction")))
 
     def as_dict(self) -> dict[str, Any]:
         """Plain JSON values."""
@@ -149,8 +153,9 @@ def _fmt(v, spec: str, none: str = "-") -> str:
 def metrics_table(rows: Sequence[MetricRow]) -> list[str]:
     """The metrics table as aligned text lines."""
     head = (f"{'':<50} {'detected':>9} {'recall':>7} {'false':>6} {'FA/hour':>8} "
-            f"{'delay median':>13} {'p95':>7} {'gated':>6}  source")
-    lines = [head, f"{'':<50} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7} {'[%]':>6}", "-" * 143]
+            f"{'delay median':>13} {'p95':>7} {'gated':>6} {'drive':>6}  source")
+    lines = [head, f"{'':<50} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7} {'[%]':>6} "
+                   f"{'sat.%':>6}", "-" * 150]
     previous = None
     for r in rows:
         group = r.name.strip() if r.name.startswith(("ablation", "tune")) else "here"
@@ -162,7 +167,8 @@ def metrics_table(rows: Sequence[MetricRow]) -> list[str]:
             f"{r.name[:50]:<50} {det:>9} {_fmt(r.recall, '.3f'):>7} {_fmt(r.false_alarms, 'd'):>6} "
             f"{_fmt(r.false_alarms_per_hour, '.2f'):>8} {_fmt(r.delay_median_ms, '.1f'):>13} "
             f"{_fmt(r.delay_p95_ms, '.1f'):>7} "
-            f"{_fmt(None if r.gated_fraction is None else 100 * r.gated_fraction, '.0f'):>6}  {r.source}")
+            f"{_fmt(None if r.gated_fraction is None else 100 * r.gated_fraction, '.0f'):>6} "
+            f"{_fmt(None if r.saturated_fraction is None else 100 * r.saturated_fraction, '.1f'):>6}  {r.source}")
     return lines
 
 
@@ -251,6 +257,10 @@ def detector_lines(config, names) -> list[str]:
         closed = config.closed_factors(names)
         lines.append("  while closed: " + ("the criteria are suppressed" if not np.any(np.isfinite(closed))
                                            else f"thresholds x {_per_joint_text(g.closed_factor, names)}"))
+    sat = config.saturation
+    lines.append(f"drive saturation: |tau_m| >= {100 * (1 - sat.margin):g} % of the model's effort limit, "
+                 f"held {sat.hold_s} s: every criterion suppressed, whole arm" if sat.enabled
+                 else "drive saturation: off")
     return lines
 
 

@@ -25,8 +25,9 @@ import numpy as np
 
 from arcollide import __version__
 from arcollide._parallel import parallel_map
-from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, write_detector
+from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings, write_detector
 from arcollide.detect.metrics import LogMetrics
+from arcollide.detect.pipeline import saturation_for
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
@@ -76,6 +77,9 @@ class TuneOptions:
         Switch off each joint's criterion that no training collision reaches
         (threshold ``inf``): it can only raise false alarms. False watches
         every joint.
+    saturation : SaturationSettings
+        The drive saturation condition, written to the detector; its samples
+        set no threshold (nor the presliding distance).
     """
 
     tolerance: float = 0.1
@@ -86,6 +90,7 @@ class TuneOptions:
     jobs: int = 1
     progress: bool = True
     prune: bool = True
+    saturation: SaturationSettings = field(default_factory=SaturationSettings)
 
 
 @dataclass
@@ -118,10 +123,10 @@ def _load_models(robot_path, friction_path):
 
 
 def _stats_worker(args) -> LogStatistics:
-    path, robot_path, friction_path, candidates, tolerance, settle_s, after_s = args
+    path, robot_path, friction_path, candidates, tolerance, settle_s, after_s, saturation = args
     model, friction = _load_models(robot_path, friction_path)
     tlog = read_tune_log(Path(path), model, friction)
-    return log_statistics(tlog, candidates, tolerance, settle_s, after_s)
+    return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
 
 
 def _exact_worker(args) -> list[LogMetrics]:
@@ -143,11 +148,12 @@ class _LogSet:
     def __len__(self) -> int:
         return len(self.paths)
 
-    def statistics(self, candidates, tolerance, settle_s, after_s, progress) -> list[LogStatistics]:
+    def statistics(self, candidates, tolerance, settle_s, after_s, saturation, progress) -> list[LogStatistics]:
         if self.logs is not None:
-            return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s), self.logs,
-                                jobs=1, progress="tune: logs" if progress else None)
-        args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s) for p in self.paths]
+            return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s, saturation),
+                                self.logs, jobs=1, progress="tune: logs" if progress else None)
+        args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s, saturation)
+                for p in self.paths]
         return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
 
     def load(self, i: int) -> TuneLog:
@@ -243,6 +249,25 @@ def quiet_time_warnings(quiet_s: float) -> list[str]:
             f"logs: record at least {QUIET_TIME_ADVISED_S / 60:.0f} min, better an hour"]
 
 
+def _saturation_doc(stats: Sequence[LogStatistics], settings: SaturationSettings) -> dict:
+    """Drive saturation on the training logs: settings, totals and the logs that have it.
+
+    ``saturated_s`` and ``episodes`` are None when nothing was checked (the
+    condition is off or the model has no effort limits).
+    """
+    checked = [s for s in stats if s.saturated_s is not None]
+    return {
+        "enabled": settings.enabled,
+        "margin": settings.margin,
+        "hold_s": settings.hold_s,
+        "saturated_s": float(sum(s.saturated_s for s in checked)) if checked else None,
+        "episodes": int(sum(s.saturation_episodes for s in checked)) if checked else None,
+        "logs_with_saturation": sum(1 for s in checked if s.saturation_episodes),
+        "per_log": [{"log": s.name, "saturated_s": s.saturated_s, "episodes": s.saturation_episodes}
+                    for s in checked if s.saturation_episodes],
+    }
+
+
 def _closed_factor_doc(cfg: DetectorConfig, names: Sequence[str]) -> dict | None:
     """A soft gate's threshold factor per joint while closed; None for a hard gate or none."""
     factors = cfg.closed_factors(names)
@@ -262,7 +287,8 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         best = next((s for s in scores if s.candidate.family == fam), None)
         if best is not None:
             picked.append((fam, best))
-    configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s, opts.settle_s) for _, s in picked]
+    configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s, opts.settle_s,
+                                opts.saturation) for _, s in picked]
     factors = [1.0] * len(configs)
     # 1. training logs: exact figures; the run coupling across joints (debounce)
     #    can still let a false alarm through, so raise those thresholds (only
@@ -276,7 +302,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
             factors[i] *= 1.1
             s = picked[i][1]
             thr = {c: v * factors[i] for c, v in s.thresholds.items()}
-            configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s)
+            configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s, opts.saturation)
         again = train.exact([[configs[i] for i in bad]] * len(train), opts.tolerance, opts.progress)
         for r, new in zip(train_res, again):
             for i, m in zip(bad, new):
@@ -298,7 +324,8 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
                     loo_same[(li, i)] = train_res[li][i]
                     continue
                 thr = {c: v * factors[i] for c, v in thr.items()}
-                loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s))
+                loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s,
+                                                     opts.saturation))
                 loo_index[li].append(i)
         need = [li for li in range(len(train)) if loo_cfgs[li]]
         sub = train.subset(need)
@@ -349,6 +376,9 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
         i1 = np.searchsorted(t, tlog.labels.end + opts.tolerance + opts.refractory_s, side="right")
         for a, b in zip(i0, i1):
             mask[a:b] = False
+        sat = saturation_for(tlog.terms, opts.saturation)
+        if sat is not None:  # a drive at its limit: the unplanned motion says nothing of friction
+            mask &= ~sat.suppressed
         return mask
 
     any_quiet = False
@@ -385,7 +415,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         if not candidates:
             raise TuneError("every candidate of the search space needs the target velocity, and some training "
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
-    stats = train.statistics(candidates, opts.tolerance, opts.settle_s, opts.refractory_s, opts.progress)
+    stats = train.statistics(candidates, opts.tolerance, opts.settle_s, opts.refractory_s, opts.saturation,
+                             opts.progress)
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
@@ -428,6 +459,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "rise_source": "all",
             "quiet_s": quiet,
             "presliding": presliding.summary() if presliding is not None else None,
+            "saturation": _saturation_doc(stats, opts.saturation),
             "time_s": {"presliding": t_presliding - t_start, "statistics": t_search - t_presliding,
                        "scoring": t_scored - t_search,
                        "exact_evaluation": t_done - t_scored},

@@ -18,6 +18,11 @@ rise factors once per rise):
 * the signals, gate and rise factor inside each label window (small), so
   detection of every candidate can be re-run cheaply for any thresholds.
 
+Drive saturation (:mod:`arcollide.detect.saturation`, one setting for the
+whole search) suppresses every criterion, gated or not: no run of d samples
+with a saturated one counts towards a quiet maximum, a closed maximum or a
+label's detection, so no threshold is set from saturated samples.
+
 Thresholds are ``margin * max over logs of the quiet maximum``, and a
 joint's threshold that no training collision reaches is switched off
 (``inf``, :func:`prune_unreached`): it protects against nothing and can
@@ -37,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from arcollide.detect import filters
-from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, GateSettings
+from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, GateSettings, SaturationSettings
 from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
 from arcollide.detect.pipeline import (
     compute_signals,
@@ -45,8 +50,11 @@ from arcollide.detect.pipeline import (
     friction_for,
     gate_mask,
     observer_input_for,
+    saturation_for,
     threshold_spec,
 )
+from arcollide.detect.saturation import collision_events
+from arcollide.logs.saturation import episodes, mask_time
 from arcollide.tune.data import TuneLog
 from arcollide.tune.space import Candidate
 
@@ -86,7 +94,8 @@ def closed_factor(cand: Candidate, thresholds: dict) -> np.ndarray | None:
 
 
 def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, joint_names: Sequence[str],
-                 refractory_s: float = 0.2, settle_s: float = 0.0) -> DetectorConfig:
+                 refractory_s: float = 0.2, settle_s: float = 0.0,
+                 saturation: SaturationSettings | None = None) -> DetectorConfig:
     """The detector file of a candidate (thresholds per joint, N m or N m/s)."""
     names = list(joint_names)
     g = cand.gate
@@ -126,11 +135,13 @@ def _base_config(cand: Candidate, thresholds: dict[str, np.ndarray] | None, join
         debounce=int(cand.debounce),
         refractory_s=float(refractory_s),
         settle_s=float(settle_s),
+        saturation=saturation if saturation is not None else SaturationSettings(),
     )
 
 
 def candidate_config(cand: Candidate, thresholds: dict[str, np.ndarray], joint_names: Sequence[str],
-                     refractory_s: float = 0.2, settle_s: float = 0.0) -> DetectorConfig:
+                     refractory_s: float = 0.2, settle_s: float = 0.0,
+                     saturation: SaturationSettings | None = None) -> DetectorConfig:
     """:class:`DetectorConfig` of a candidate with its per-joint thresholds.
 
     Parameters
@@ -143,8 +154,10 @@ def candidate_config(cand: Candidate, thresholds: dict[str, np.ndarray], joint_n
         Crossings closer than this merge into one event, s.
     settle_s : float
         Start-up time without alarms, s.
+    saturation : SaturationSettings, optional
+        The drive saturation condition (default: its defaults).
     """
-    return _base_config(cand, thresholds, joint_names, refractory_s, settle_s)
+    return _base_config(cand, thresholds, joint_names, refractory_s, settle_s, saturation)
 
 
 def needs_target(cand: Candidate) -> bool:
@@ -281,6 +294,12 @@ class LogStatistics:
     label_peaks : dict
         (candidate index, soft gate factor bytes or None) -> :func:`label_peaks`
         (filled on use).
+    window_saturated : ndarray of bool, (M,) or None
+        Drive saturation at the window samples (None: not checked).
+    saturated_s : float or None
+        Time drive saturation suppresses every criterion, s (None: not checked).
+    saturation_episodes : int or None
+        Number of those stretches.
     """
 
     name: str
@@ -298,6 +317,9 @@ class LogStatistics:
     duration_s: float = 0.0
     settle_until: float = -np.inf
     label_peaks: dict = field(default_factory=dict, repr=False)
+    window_saturated: np.ndarray | None = None
+    saturated_s: float | None = None
+    saturation_episodes: int | None = None
 
 
 def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dict[str, np.ndarray]:
@@ -320,7 +342,8 @@ def _signals(tlog: TuneLog, key: tuple, cand: Candidate, crits: set[str]) -> dic
 
 
 def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: float = 0.1,
-                   settle_s: float = 0.0, after_s: float = 0.0) -> LogStatistics:
+                   settle_s: float = 0.0, after_s: float = 0.0,
+                   saturation: SaturationSettings | None = None) -> LogStatistics:
     """Quiet maxima of every candidate and the label-window samples of one log.
 
     Parameters
@@ -338,6 +361,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         the arm's and the filters' response to the collision, which merges
         into the collision's event when it comes within the refractory time
         (the exact check raises thresholds where it does not).
+    saturation : SaturationSettings, optional
+        The drive saturation condition of every candidate (default: its
+        defaults); its samples count towards no maximum.
     """
     terms = tlog.terms
     t = terms.t
@@ -371,6 +397,12 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         wt=t[widx], duration_s=float(t[-1] - t[0]), settle_until=float(t[0] + settle_s),
     )
     n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
+    found = saturation_for(terms, saturation if saturation is not None else SaturationSettings())
+    sat = found.suppressed if found is not None else None
+    if sat is not None:
+        stats.window_saturated = sat[widx]
+        stats.saturated_s = mask_time(t, sat)
+        stats.saturation_episodes = int(episodes(sat)[0].size)
     gate_cache: dict[tuple, np.ndarray] = {}
     valid_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     closed_split: dict[tuple, object] = {}
@@ -436,6 +468,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                     if n_settle:
                         # no alarm during start-up: runs start after it
                         valid[: n_settle + cand.debounce - 1] = False
+                    if sat is not None:
+                        # nor at a drive's limit: a run needs every one of its samples unsaturated
+                        valid &= ~_runany(sat, cand.debounce)
                     # a run of d samples needs every one of them ungated
                     valid_cache[vk] = (_block_split(valid) if gkey is None
                                        else _masked_split(valid, ~_runany(gate(cand), cand.debounce)))
@@ -451,6 +486,8 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
                         if gkey not in closed_split:
                             live = ~excluded
                             live[:n_settle] = False
+                            if sat is not None:
+                                live &= ~sat
                             closed_split[gkey] = _masked_split(live, gate(cand))
                         closed_cache[ck] = _max_over(*x1_cache[(crit, c_rise)], closed_split[gkey])
                     result[closed_key(crit)] = closed_cache[ck]
@@ -488,6 +525,8 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: dict[str
             # a hard gate: 0; a soft one: against the raised thresholds
             r = np.where(_joint_mask(gmask), 0.0 if closed is None else r / closed, r)
         np.maximum(ratio, r.max(axis=1), out=ratio)
+    if stats.window_saturated is not None:
+        ratio[stats.window_saturated] = 0.0  # nothing counts where a drive saturates
     over = (ratio > 1.0) & (stats.wt >= stats.settle_until)
     # run lengths of consecutive over-threshold samples, reset at each window
     idx = np.arange(over.size)
@@ -550,6 +589,8 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
     sig = stats.window_signals.get(cand.signal_key, {}) if L else {}
     gmask = stats.window_gates.get(cand.gate.key)
     live = stats.wt >= stats.settle_until
+    if stats.window_saturated is not None:
+        live = live & ~stats.window_saturated
     for crit in cand.criteria:
         if not L or crit not in sig:
             out[crit] = np.zeros((L, 0 if crit not in sig else sig[crit].shape[1]))
@@ -784,8 +825,9 @@ def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1)
     signals = compute_signals(tlog.terms, config)
     events = detect_events(signals, config)
     t = tlog.terms.t
-    metrics = evaluate_log([e["t"] for e in events], tlog.labels, float(t[0]), float(t[-1]), tolerance,
-                           suppressed=signals.suppressed)
+    found = collision_events(events)  # saturation events are neither detections nor false alarms
+    metrics = evaluate_log([e["t"] for e in found], tlog.labels, float(t[0]), float(t[-1]), tolerance,
+                           suppressed=signals.suppressed, saturated=signals.saturated)
     for row, peak, phase, kind in zip(metrics.labels, tlog.peak_tau_ext, tlog.phase, tlog.kind):
         row["peak_tau_ext"] = None if not np.isfinite(peak) else float(peak)
         row["phase"] = phase

@@ -16,7 +16,30 @@ def _line(name: str, fig: dict | None) -> str:
     return (f"  {name:<22} recall {_f(fig['recall'], '.3f'):>5} ({fig['detected']}/{fig['collisions']})  "
             f"FA {fig['false_alarms']:>3} in {fig['free_motion_s'] / 60:.1f} min ({_f(fig['false_alarms_per_hour'], '.2f')}/h)  "
             f"delay ms median {_f(d['median'], '.1f')} p95 {_f(d['p95'], '.1f')}"
-            + (f"  gate closed {100 * fig['gated_fraction']:.0f} %" if fig.get("gated_fraction") else ""))
+            + (f"  gate closed {100 * fig['gated_fraction']:.0f} %" if fig.get("gated_fraction") else "")
+            + (f"  drive saturated {100 * fig['saturated_fraction']:.2f} % ({fig['saturation_episodes']} episodes)"
+               if fig.get("saturation_episodes") else ""))
+
+
+def _saturation(doc: dict | None, n_logs: int) -> list[str]:
+    """Drive saturation on the training logs (nothing when none was checked)."""
+    if not doc or doc.get("saturated_s") is None:
+        return []
+    head = (f"drive saturation (|tau| >= {100 * (1 - doc['margin']):g} % of the limit, held {doc['hold_s']:g} s): "
+            f"{doc['saturated_s']:.2f} s in {doc['episodes']} episodes on {doc['logs_with_saturation']} of "
+            f"{n_logs} training logs")
+    if not doc["episodes"]:
+        return [head]
+    shown = doc["per_log"][:MAX_SATURATION_LOGS]
+    lines = [head + "; criteria suppressed there, no threshold set from it:"]
+    lines += [f"  {e['log']}: {e['saturated_s']:.2f} s, {e['episodes']} episode(s)" for e in shown]
+    if len(doc["per_log"]) > len(shown):
+        lines.append(f"  ... {len(doc['per_log']) - len(shown)} more logs (tune --json: search.saturation.per_log)")
+    return lines
+
+
+MAX_SATURATION_LOGS = 10
+"""Training logs with saturation listed by name in the text summary; the rest are counted."""
 
 
 def _bins(name: str, fig: dict | None) -> str:
@@ -60,6 +83,7 @@ def format_summary(summary: dict) -> str:
           if s.get("presliding") else []),
         "thresholds: " + "; ".join(f"{k}: " + ", ".join("off" if v is None else f"{v:.3g}" for v in t.values())
                                    for k, t in sel["thresholds"].items()),
+        *_saturation(s.get("saturation"), len(summary["inputs"]["logs"])),
         *(f"warning: {w}" for w in summary.get("warnings", [])),
         *([f"warning: {sel['training']['false_alarms']} false alarm(s) remain on the training logs after raising "
            f"the thresholds x{sel['threshold_factor']:.3g}; add collision-free logs or widen the margin"]

@@ -1,0 +1,66 @@
+"""Which samples of a log have a drive at its torque limit.
+
+A drive at its limit does not give the torque its controller asks for: the
+arm stops tracking, and the measured torque says how hard the drive pushes,
+not whether something pushes back. ``arcollide info`` counts these samples
+per joint; the detectors (:mod:`arcollide.detect.saturation`) suppress their
+criteria there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEFAULT_MARGIN = 0.02
+"""A joint is at its limit where ``|tau| >= (1 - margin) tau_max``. 2 % of the limit: twenty times the
+torque noise of the simulated drives (0.1 % of the limit) and above the 1 % a current-limited drive
+typically holds its limit to, yet far above the few N m a contact has to add to cross a detector's
+threshold."""
+
+
+def has_limits(tau_max: np.ndarray | None) -> bool:
+    """Whether some joint has an effort limit (finite, positive, N m)."""
+    if tau_max is None:
+        return False
+    lim = np.asarray(tau_max, dtype=np.float64)
+    return bool(np.any(np.isfinite(lim) & (lim > 0)))
+
+
+def at_limit(tau: np.ndarray, tau_max: np.ndarray, margin: float = DEFAULT_MARGIN) -> np.ndarray:
+    """Samples where a joint's torque is at its limit: ``|tau| >= (1 - margin) tau_max``.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (N, n)
+        Measured joint torque, N m.
+    tau_max : ndarray, shape (n,)
+        Effort limit per joint, N m; ``inf`` (or not positive) = no limit, never at it.
+    margin : float
+        Fraction of the limit below it that still counts, in [0, 1).
+
+    Returns
+    -------
+    ndarray of bool, shape (N, n)
+    """
+    lim = np.asarray(tau_max, dtype=np.float64)
+    level = np.where(np.isfinite(lim) & (lim > 0), (1.0 - float(margin)) * lim, np.inf)
+    return np.abs(np.asarray(tau, dtype=np.float64)) >= level
+
+
+def mask_time(t: np.ndarray, mask: np.ndarray) -> float:
+    """Time a mask covers, s: its share of the samples times the log's duration.
+
+    The same rule as the gate's closed time (:attr:`arcollide.detect.metrics.LogMetrics.gated_s`),
+    so a log's figures add up; for a (N, n) mask, the share is averaged over joints.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if t.size < 2 or np.size(mask) == 0:
+        return 0.0
+    return float(np.mean(mask)) * float(t[-1] - t[0])
+
+
+def episodes(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last (inclusive) sample index of each run of ``True`` in a (N,) mask."""
+    m = np.asarray(mask, dtype=np.int8).reshape(-1)
+    d = np.diff(m, prepend=0, append=0)
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
