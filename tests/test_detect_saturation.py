@@ -34,9 +34,10 @@ from arcollide.friction import FrictionSet, JointFriction, write_friction
 from arcollide.logs import Labels, read_log, write_labels, write_log
 from arcollide.robot import load_robot
 from arcollide.sim import Perturbation, make_true_robot, simulate_collision_log
+from arcollide.tune import TuneOptions, format_summary, tune_logs
 from arcollide.tune.data import make_tune_log
 from arcollide.tune.search import log_statistics
-from arcollide.tune.space import Candidate, GateChoice
+from arcollide.tune.space import Candidate, GateChoice, SearchSpace
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "configs" / "ar10.toml"
@@ -206,6 +207,39 @@ def test_tune_sets_no_threshold_from_saturated_samples(arm):
     assert np.any(off.quiet_max[0]["rate"] > 1.1 * on.quiet_max[0]["rate"])
     assert on.saturation_episodes == reference_runs(mask) and off.saturated_s is None
     assert on.saturated_s == pytest.approx(mask.mean() * (log.t[-1] - log.t[0]))
+
+
+def test_tune_reports_saturated_time_per_log_and_writes_the_settings(arm, tmp_path):
+    limited, friction = arm["limited"], arm["friction"]
+    none = Labels(np.zeros(0), np.zeros(0))
+    clipped = make_tune_log(arm["clipped"].log, none, limited, friction, path=tmp_path / "clipped.mcap")
+    # the unlimited run with its own model (limited, its base would count as saturated at 22 N m)
+    plain = make_tune_log(arm["plain"].log, none, arm["nominal"], friction, path=tmp_path / "plain.mcap")
+    space = SearchSpace(detectors=["rate"], gains=[50.0], rate_filters_s=[0.01], standstill=["deadband"],
+                        deadbands=[0.01], gates=["none"], debounce=[1], rise=[0.0], margins=[1.2])
+    result = tune_logs([clipped, plain], space, options=TuneOptions(progress=False, settle_s=SETTLE_S))
+    log = arm["clipped"].log
+    mask = reference_mask(log.t, log.tau, limited.tau_max, 0.02, 0.3)
+    doc = result.summary["search"]["saturation"]
+    assert doc["episodes"] == reference_runs(mask) and doc["logs_with_saturation"] == 1
+    assert doc["saturated_s"] == pytest.approx(mask.mean() * (log.t[-1] - log.t[0]))
+    assert [e["log"] for e in doc["per_log"]] == ["clipped.mcap"]
+    per_log = {e["log"]: e for e in result.summary["selected"]["training_per_log"]}
+    assert per_log["clipped.mcap"]["saturation_episodes"] == reference_runs(mask)
+    assert per_log["plain.mcap"]["saturation_episodes"] == 0
+    training = result.summary["selected"]["training"]
+    assert training["saturation_episodes"] == reference_runs(mask) and training["false_alarms"] == 0
+    text = format_summary(result.summary)
+    assert "drive saturation" in text and "clipped.mcap" in text
+    # the thresholds: 1.2 x the quiet maxima outside the saturated stretches
+    sig = compute_signals(clipped.terms, _detector(arm["thresholds"]))
+    keep = (log.t >= SETTLE_S) & ~mask
+    rate = result.config.per_joint("rate", result.config.thresholds["rate"], limited.joint_names)
+    other = compute_signals(plain.terms, _detector(arm["thresholds"]))
+    quiet = np.maximum(np.abs(sig.rate[keep]).max(axis=0),
+                       np.abs(other.rate[arm["plain"].log.t >= SETTLE_S]).max(axis=0))
+    assert rate == pytest.approx(1.2 * quiet * result.summary["selected"]["threshold_factor"], rel=1e-5)
+    assert result.config.saturation == SaturationSettings()
 
 
 @pytest.fixture(scope="module")
