@@ -28,6 +28,7 @@ from arcollide.detect import (
     prepare_log,
     write_detector,
 )
+from arcollide.detect.events import Criterion, alarm_mask, exceedance
 from arcollide.detect.saturation import saturation
 from arcollide.errors import DetectError
 from arcollide.friction import FrictionSet, JointFriction, write_friction
@@ -131,6 +132,25 @@ def test_mask_matches_a_per_sample_loop():
         assert np.array_equal(got.suppressed, want)
         assert 0 < want.sum() < n
     assert saturation(t, tau, np.full(3, np.inf), 0.02, 0.3) is None
+
+
+def test_saturated_samples_never_count_whatever_the_gate():
+    rng = np.random.default_rng(5)
+    n = 400
+    signal = rng.normal(0.0, 2.0, (n, 2))
+    thr = np.array([1.0, 1.5])
+    gate = rng.random(n) < 0.3
+    sat = rng.random(n) < 0.2
+    for closed in (np.inf, 2.0):  # a hard and a soft gate
+        c = Criterion("rate", signal, thr, gate, np.full(2, closed), saturated=sat)
+        over, ratio = c.over(), exceedance([c])
+        for k in range(n):
+            factor = closed if gate[k] else 1.0
+            want = [not sat[k] and abs(signal[k, j]) > thr[j] * factor for j in range(2)]
+            assert list(over[k]) == want
+            r = 0.0 if sat[k] or np.isinf(factor) else max(abs(signal[k, j]) / (thr[j] * factor) for j in range(2))
+            assert ratio[k] == pytest.approx(r)
+        assert np.array_equal(alarm_mask([c]), over.any(axis=1))
 
 
 def test_saturation_is_a_false_alarm_without_the_condition_and_none_with_it(arm):
