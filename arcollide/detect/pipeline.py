@@ -459,13 +459,12 @@ def saturation_for(terms: LogTerms, settings: SaturationSettings) -> Saturation 
     The limits are the model's (``terms.model.tau_max``). Cached per (margin,
     hold): tune scores many candidates with one setting.
     """
-    s = settings
-    tau_max = getattr(terms.model, "tau_max", None)
-    if not s.enabled or tau_max is None:
+    tau_max = getattr(terms.model, "tau_max", None)  # hand-made LogTerms may carry no model
+    if not settings.enabled or tau_max is None:
         return None
-    key = ("saturation", float(s.margin), float(s.hold_s))
+    key = ("saturation", float(settings.margin), float(settings.hold_s))
     if key not in terms._cache:
-        terms._cache[key] = saturation(terms.t, terms.tau_m, tau_max, s.margin, s.hold_s)
+        terms._cache[key] = saturation(terms.t, terms.tau_m, tau_max, settings.margin, settings.hold_s)
     return terms._cache[key]
 
 
