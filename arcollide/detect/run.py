@@ -22,6 +22,7 @@ from arcollide.detect.metrics import (
     total_metrics,
 )
 from arcollide.detect.pipeline import detect_log
+from arcollide.detect.saturation import collision_events
 from arcollide.errors import DetectError
 
 
@@ -33,7 +34,7 @@ class LogOutcome:
     ----------
     path : Path
     events : list of dict
-        Events in the one event format.
+        Events in the one event format (drive saturation events included).
     duration_s : float
         Log duration in s.
     metrics : LogMetrics or None
@@ -81,10 +82,12 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     result = detect_log(log, model, friction, config, time_base)
     outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
     if table is not None:
-        times = [e["t"] for e in result.events]
+        # saturation events are neither detections nor false alarms
+        found = collision_events(result.events)
         t = result.terms.t
-        outcome.metrics = evaluate_log(times, table, float(t[0]), float(t[-1]), tolerance,
-                                       events=result.events, suppressed=result.signals.suppressed)
+        outcome.metrics = evaluate_log([e["t"] for e in found], table, float(t[0]), float(t[-1]), tolerance,
+                                       events=found, suppressed=result.signals.suppressed,
+                                       saturated=result.signals.saturated)
     return outcome
 
 
@@ -149,7 +152,7 @@ class Evaluation:
         for o in self.outcomes:
             if o.metrics is None:
                 continue
-            entry = {"path": str(o.path), "events": len(o.events)}
+            entry = {"path": str(o.path), "events": len(collision_events(o.events))}
             entry.update(o.metrics.as_dict(with_labels=True))
             logs.append(entry)
         return {
