@@ -135,16 +135,19 @@ class TermCache:
     signals : dict
         Name (``target_acceleration``, ``presliding_travel``,
         ``velocity_resolution``) -> array.
+    saturation : dict
+        (margin, hold in s) -> :class:`arcollide.detect.saturation.Saturation`.
     """
 
     friction: dict = field(default_factory=dict)
     observer_input: dict = field(default_factory=dict)
     rigid_torque: dict = field(default_factory=dict)
     signals: dict = field(default_factory=dict)
+    saturation: dict = field(default_factory=dict)
 
     def clear(self) -> None:
         """Forget everything (memory)."""
-        for table in (self.friction, self.observer_input, self.rigid_torque, self.signals):
+        for table in (self.friction, self.observer_input, self.rigid_torque, self.signals, self.saturation):
             table.clear()
 
 
@@ -544,10 +547,11 @@ def saturation_for(terms: LogTerms, settings: SaturationSettings) -> Saturation 
     tau_max = getattr(terms.model, "tau_max", None)  # hand-made LogTerms may carry no model
     if not settings.enabled or tau_max is None:
         return None
-    key = ("saturation", float(settings.margin), float(settings.hold_s))
-    if key not in terms._cache:
-        terms._cache[key] = saturation(terms.t, terms.tau_m, tau_max, settings.margin, settings.hold_s)
-    return terms._cache[key]
+    table = terms.cache.saturation
+    key = (float(settings.margin), float(settings.hold_s))
+    if key not in table:
+        table[key] = saturation(terms.t, terms.tau_m, tau_max, settings.margin, settings.hold_s)
+    return table[key]
 
 
 def threshold_spec(
