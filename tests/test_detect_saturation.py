@@ -37,7 +37,7 @@ from arcollide.robot import load_robot
 from arcollide.sim import Perturbation, make_true_robot, simulate_collision_log
 from arcollide.tune import TuneOptions, format_summary, tune_logs
 from arcollide.tune.data import make_tune_log
-from arcollide.tune.search import log_statistics
+from arcollide.tune.statistics import log_statistics
 from arcollide.tune.space import Candidate, GateChoice, SearchSpace
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,15 +18,15 @@ from arcollide.tune import (
     enumerate_candidates,
     window_detection,
 )
-from arcollide.tune.search import (
-    LogStatistics,
-    _block_max_rows,
-    _block_split,
-    _runmin_rows,
-    closed_key,
-    label_peaks,
-    prune_unreached,
-)
+from arcollide.tune.kernels import block_max_rows, block_split, trailing_any, trailing_min_rows
+from arcollide.tune.levels import CriterionLevels
+from arcollide.tune.statistics import LogStatistics, PeakKey
+from arcollide.tune.thresholds import label_peaks, prune_unreached
+
+
+def _candidate(kind, *, gate=GateChoice("none"), debounce=1, rise=0.0, margin=1.2, rate_filter_s=0.01):
+    return Candidate(kind=kind, gain=50.0, rate_filter_s=rate_filter_s, standstill="deadband", gate=gate,
+                     debounce=debounce, rise=rise, margin=margin)
 
 
 def _stats(signal, starts, ends, t, tolerance=0.1, gate=None, lead=5):
@@ -39,13 +39,13 @@ def _stats(signal, starts, ends, t, tolerance=0.1, gate=None, lead=5):
         seg.append(np.full(rows.size, k))
         inw.append(rows >= a)
     widx = np.concatenate(idx)
-    st = LogStatistics("synthetic", {}, 0.0, len(starts), np.asarray(starts, float), np.asarray(ends, float),
-                       seg=np.concatenate(seg), in_window=np.concatenate(inw), wt=t[widx])
+    st = LogStatistics("synthetic", [], 0.0, len(starts), np.asarray(starts, float), np.asarray(ends, float),
+                       window_label=np.concatenate(seg), in_window=np.concatenate(inw), window_t=t[widx])
     choice = GateChoice("none") if gate is None else GateChoice("target", 1.0, 0.1, per_joint=gate.ndim == 2)
-    cand = Candidate("residual", 50.0, 0.0, "deadband", choice, 1, 0.0, 1.2)
-    st.window_signals[cand.signal_key] = {"residual": signal[widx]}
+    cand = _candidate("residual", gate=choice, rate_filter_s=0.0)
+    st.window_signals[cand.signals] = {"residual": signal[widx]}
     if gate is not None:
-        st.window_gates[cand.gate.key] = gate[widx]
+        st.window_gates[cand.gate.mask] = gate[widx]
     return st, cand
 
 
@@ -69,15 +69,15 @@ def test_window_detection_matches_detect_event_rules(debounce, per_joint, closed
     st, cand = _stats(sig, starts, ends, t, gate=gate)
     soft = bool(np.isfinite(closed_factor))
     choice = GateChoice(cand.gate.kind, cand.gate.threshold, cand.gate.hold_s, cand.gate.per_joint, soft)
-    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, choice, debounce, 0.0, 1.2)
-    thr = {"residual": np.array([3.5, 1.8, 3.5])}
-    if soft:  # closed thresholds closed_factor times the open ones
-        thr[closed_key("residual")] = thr["residual"] * closed_factor
+    cand = _candidate(cand.kind, gate=choice, rate_filter_s=0.0, debounce=debounce)
+    base = np.array([3.5, 1.8, 3.5])
+    # closed thresholds closed_factor times the open ones
+    thr = CriterionLevels({"residual": base}, {"residual": base * closed_factor} if soft else {})
     detected, delay, peak = window_detection(st, cand, thr)
     # reference: detect's own run rules on the whole log, events matched to windows; where the
     # gate is closed the thresholds are closed_factor times higher (inf: suppressed)
     closed = gate if per_joint else gate[:, None]
-    alarm = (np.abs(sig) > thr["residual"] * np.where(closed, closed_factor, 1.0)).any(axis=1)
+    alarm = (np.abs(sig) > base * np.where(closed, closed_factor, 1.0)).any(axis=1)
     spans = find_events(t, alarm, debounce, refractory_s=0.0)
     ev = t[spans.fire]
     for k, (s, e) in enumerate(zip(starts, ends)):
@@ -104,14 +104,14 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
     st, cand = _stats(sig, starts, ends, t, gate=gate)
     soft = bool(np.isfinite(closed_factor))
     choice = GateChoice(cand.gate.kind, cand.gate.threshold, cand.gate.hold_s, cand.gate.per_joint, soft)
-    cand = Candidate(cand.kind, cand.gain, 0.0, cand.standstill, choice, debounce, 0.0, 1.2)
+    cand = _candidate(cand.kind, gate=choice, rate_filter_s=0.0, debounce=debounce)
     closed = np.full(2, closed_factor) if soft else None
     got = label_peaks(st, 0, cand, closed)["residual"]
     # plain loop: per window sample, the smallest |signal| of the d samples ending there,
     # all in the same window (divided by the closed factor where gated); the largest such
     # value over the window proper
-    x = np.abs(st.window_signals[cand.signal_key]["residual"])
-    g = st.window_gates[cand.gate.key]
+    x = np.abs(st.window_signals[cand.signals]["residual"])
+    g = st.window_gates[cand.gate.mask]
     want = np.zeros((3, 2))
     for k in range(x.shape[0]):
         if not st.in_window[k]:
@@ -120,23 +120,25 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
             run = []
             for back in range(debounce):
                 i = k - back
-                same = i >= 0 and st.seg[i] == st.seg[k]
+                same = i >= 0 and st.window_label[i] == st.window_label[k]
                 gated = g[i, j] if g.ndim == 2 else g[i]
                 # a closed gate divides by its factor (inf: 0)
                 run.append(0.0 if not same else x[i, j] / closed_factor if gated else x[i, j])
-            want[st.seg[k], j] = max(want[st.seg[k], j], min(run))
+            want[st.window_label[k], j] = max(want[st.window_label[k], j], min(run))
     assert np.array_equal(got, want)
     assert label_peaks(st, 0, cand, closed)["residual"] is got  # cached per candidate and factor
 
 
 def test_prune_switches_off_only_joints_no_label_reaches():
-    thr = {"rate": np.array([10.0, 10.0, 10.0]), "residual": np.array([2.0, 2.0, 2.0])}
+    thr = CriterionLevels({"rate": np.array([10.0, 10.0, 10.0]), "residual": np.array([2.0, 2.0, 2.0])},
+                          {"rate": np.array([30.0, 30.0, 30.0])})
     peaks = [{"rate": np.array([[12.0, 3.0, 0.0]]), "residual": np.array([[1.0, 2.5, 0.0]])},
              {"rate": np.zeros((0, 3)), "residual": np.zeros((0, 3))},  # a collision-free log
              {"rate": np.array([[9.0, 0.5, 10.0]]), "residual": np.array([[0.1, 0.2, 0.3]])}]
     out = prune_unreached(thr, peaks)
     assert np.array_equal(out["rate"], [10.0, np.inf, np.inf])  # reaching the threshold is not crossing it
     assert np.array_equal(out["residual"], [np.inf, 2.0, np.inf])
+    assert out.closed["rate"] is thr.closed["rate"]  # a soft gate's closed thresholds follow their criterion
     # no label at all, or no joint reached: no evidence, nothing switched off
     assert prune_unreached(thr, peaks[1:2]) is thr
     assert prune_unreached(thr, [{"rate": np.zeros((1, 3)), "residual": np.zeros((1, 3))}]) is thr
@@ -148,14 +150,19 @@ def test_block_quiet_max_is_exact():
     valid = np.ones(10_007, bool)
     valid[rng.integers(0, 10_007, 40)] = False
     valid[5000:6000] = False
-    full, rows = _block_split(valid)
-    bm = _block_max_rows(x)
+    full, rows = block_split(valid)
+    bm = block_max_rows(x)
     assert full.size and rows.size
     got = np.maximum(bm[:, full].max(axis=1), x[:, rows].max(axis=1))
     assert np.array_equal(got, x[:, valid].max(axis=1))
-    y = rng.normal(size=(50, 2))
-    ref = np.array([[y[max(0, i - 2): i + 1, j].min() for j in range(2)] for i in range(50)])
-    assert np.array_equal(_runmin_rows(y.T, 3).T, ref)
+    for d in (2, 3, 4):  # trailing windows [i - d + 1, i] against plain loops, odd and even d
+        y = rng.normal(size=(50, 2))
+        ref = np.array([[y[max(0, i - d + 1): i + 1, j].min() for j in range(2)] for i in range(50)])
+        assert np.array_equal(trailing_min_rows(y.T, d).T, ref)
+        m = rng.random((50, 2)) < 0.1
+        ref = np.array([[m[max(0, i - d + 1): i + 1, j].any() for j in range(2)] for i in range(50)])
+        assert np.array_equal(trailing_any(m, d), ref)
+        assert np.array_equal(trailing_any(m[:, 0], d), ref[:, 0])
 
 
 def test_candidate_budget_keeps_every_family():
@@ -165,14 +172,14 @@ def test_candidate_budget_keeps_every_family():
     assert {c.family for c in cands} == {"torque", "residual", "rate-ungated", "rate-gated", "rate+residual"}
     assert cands == enumerate_candidates(space, 200, seed=1)  # deterministic
     # candidates sharing filters come together (the filters run once per setting)
-    keys = [c.signal_key for c in cands]
+    keys = [c.signals for c in cands]
     assert len({k for k in keys}) == sum(1 for i, k in enumerate(keys) if i == 0 or keys[i - 1] != k)
 
 
 def test_rate_residual_candidates_are_the_drawn_rate_ones_with_a_backstop():
     import dataclasses
 
-    from arcollide.tune.search import candidate_config
+    from arcollide.tune.detector import candidate_config
 
     cands = enumerate_candidates(SearchSpace(), 300, seed=2)
     rate = {c for c in cands if c.kind == "rate"}
@@ -181,7 +188,8 @@ def test_rate_residual_candidates_are_the_drawn_rate_ones_with_a_backstop():
     assert {dataclasses.replace(c, kind="rate") for c in both} == rate
     cand = next(c for c in both if c.gate.kind != "none" and c.rise > 0)
     names = ("a", "b")
-    cfg = candidate_config(cand, {"rate": np.array([10.0, 20.0]), "residual": np.array([3.0, 4.0])}, names)
+    cfg = candidate_config(cand, CriterionLevels({"rate": np.array([10.0, 20.0]), "residual": np.array([3.0, 4.0])}),
+                           names)
     # the rate is gated and rises; the residual backstop is neither
     assert cfg.gate.applies_to == ("rate",) and set(cfg.threshold_rise) == {"rate"}
     assert cfg.thresholds["residual"] == {"a": 3.0, "b": 4.0}
@@ -213,7 +221,8 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
     from arcollide.robot import load_robot
     from arcollide.sim import make_true_robot, simulate_collision_log
     from arcollide.tune.data import make_tune_log
-    from arcollide.tune.search import candidate_config, log_statistics
+    from arcollide.tune.detector import candidate_config
+    from arcollide.tune.statistics import log_statistics
 
     nominal = load_robot(Path(__file__).resolve().parents[1] / "configs" / "ar10.toml")
     robot = make_true_robot(nominal, robot_seed=0)
@@ -223,8 +232,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
                             for j, name in enumerate(nominal.joint_names)})
     sim = simulate_collision_log(robot, duration=10.0, n_collisions=2, seed=5, force_range=(20.0, 100.0))
     tlog = make_tune_log(sim.log, pd.DataFrame(sim.labels), nominal, friction)
-    cands = [Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice(kind, thr, 0.1, per_joint, soft), d,
-                       rise, 1.2)
+    cands = [_candidate("rate+residual", gate=GateChoice(kind, thr, 0.1, per_joint, soft), debounce=d, rise=rise)
              for kind, thr in (("none", 0.0), ("target", 0.5), ("velocity_error", 0.02))
              for per_joint in ((False,) if kind == "none" else (False, True))
              for soft in ((False,) if kind == "none" else (False, True))
@@ -239,7 +247,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
     n_settle = int(np.searchsorted(t, t[0] + settle, side="left"))
     checked = 0
     for k, cand in enumerate(cands):
-        cfg = candidate_config(cand, {c: np.ones(n) for c in cand.criteria}, nominal.joint_names)
+        cfg = candidate_config(cand, CriterionLevels({c: np.ones(n) for c in cand.criteria}), nominal.joint_names)
         sig = compute_signals(tlog.terms, cfg)
         gate = gate_mask(tlog.terms, cfg)
         for crit in cand.criteria:
@@ -249,7 +257,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
                 closed = (gate if gate.ndim == 2 else gate[:, None]) & ~excluded[:, None]
                 closed[:n_settle] = False
                 want_closed = np.where(closed, x, -np.inf).max(axis=0)
-                np.testing.assert_allclose(stats.quiet_max[k][closed_key(crit)], want_closed, rtol=1e-6)
+                np.testing.assert_allclose(stats.quiet_max[k].closed[crit], want_closed, rtol=1e-6)
                 checked += 1
             x[excluded] = np.inf  # a run reaching into a label window is not a quiet run
             run = np.array([x[max(0, i - cand.debounce + 1): i + 1].min(axis=0) for i in range(t.size)])
@@ -260,7 +268,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
                 blocked = np.array([g[max(0, i - cand.debounce + 1): i + 1].any(axis=0) for i in range(t.size)])
                 valid &= ~blocked
             want = np.where(valid, run, -np.inf).max(axis=0)
-            np.testing.assert_allclose(stats.quiet_max[k][crit], want, rtol=1e-6)
+            np.testing.assert_allclose(stats.quiet_max[k].open[crit], want, rtol=1e-6)
             checked += 1
     n_soft = sum(1 for c in cands if c.gate.soft)  # the rate is gated, the residual backstop never
     assert checked == 2 * len(cands) + n_soft
@@ -268,19 +276,19 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
 
 @pytest.mark.parametrize("prune", [False, True])
 def test_leave_one_out_thresholds_match_thresholds_set_on_the_others(prune):
-    from arcollide.tune.search import candidate_thresholds, loo_thresholds
+    from arcollide.tune.thresholds import candidate_thresholds, loo_thresholds
 
     rng = np.random.default_rng(3)
-    cand = Candidate("rate+residual", 50.0, 0.01, "deadband", GateChoice("none"), 1, 0.0, 1.5)
+    cand = _candidate("rate+residual", margin=1.5)
     stats = []
     for i in range(7):
         n_labels = 0 if i in (1, 4) else int(rng.integers(1, 4))
-        st = LogStatistics(f"log{i}", {}, 0.0 if i == 5 else 60.0, n_labels, np.zeros(n_labels), np.zeros(n_labels))
-        st.quiet_max[0] = {c: rng.uniform(0.5, 2.0, 3) for c in cand.criteria}
-        st.label_peaks[(0, None)] = {c: rng.uniform(0.0, 3.5, (n_labels, 3)) for c in cand.criteria}
+        st = LogStatistics(f"log{i}", [CriterionLevels({c: rng.uniform(0.5, 2.0, 3) for c in cand.criteria})],
+                           0.0 if i == 5 else 60.0, n_labels, np.zeros(n_labels), np.zeros(n_labels))
+        st.label_peaks[PeakKey(0, None)] = {c: rng.uniform(0.0, 3.5, (n_labels, 3)) for c in cand.criteria}
         stats.append(st)
-    stats[2].quiet_max[0]["rate"][1] = 9.0  # one log holds a maximum
-    stats[3].quiet_max[0]["residual"][0] = -np.inf  # fully gated there
+    stats[2].quiet_max[0].open["rate"][1] = 9.0  # one log holds a maximum
+    stats[3].quiet_max[0].open["residual"][0] = -np.inf  # fully gated there
     got = loo_thresholds(stats, 0, cand, prune)
     for i in range(len(stats)):
         want = candidate_thresholds([s for j, s in enumerate(stats) if j != i], 0, cand, prune)
@@ -297,21 +305,27 @@ def test_leave_one_out_thresholds_match_thresholds_set_on_the_others(prune):
 def test_the_backstop_does_not_lose_a_recall_tie_to_the_rate_alone():
     import dataclasses
 
-    from arcollide.tune.search import CandidateScore
+    from arcollide.tune.scoring import CandidateScore
 
-    rate = Candidate("rate", 50.0, 0.01, "deadband", GateChoice("velocity_error", 0.02, 0.1), 3, 1.0, 1.2)
+    rate = _candidate("rate", gate=GateChoice("velocity_error", 0.02, 0.1), debounce=3, rise=1.0)
     both = dataclasses.replace(rate, kind="rate+residual")
-    thr = {"rate": np.array([10.0, 20.0, np.inf]), ("closed", "rate"): np.array([30.0, 40.0, np.inf])}
+    rate_thr = {"rate": np.array([10.0, 20.0, np.inf])}
+    closed = {"rate": np.array([30.0, 40.0, np.inf])}
     delays = np.array([0.01, 0.02])
-    alone = CandidateScore(0, rate, thr, 2, 2, delays, np.array([2.0, 3.0]))
+
+    def score(index, cand, thresholds, peaks):
+        return CandidateScore(index=index, candidate=cand, thresholds=thresholds, collisions=2, detected=2,
+                              delays_s=delays, peak_ratio=np.array(peaks))
+
+    alone = score(0, rate, CriterionLevels(rate_thr, closed), [2.0, 3.0])
     # same collisions and delays; the backstop only adds detection margin
-    with_backstop = CandidateScore(1, both, {**thr, "residual": np.array([5.0, 6.0, 7.0])}, 2, 2, delays,
-                                   np.array([2.0, 3.5]))
+    with_backstop = score(1, both, CriterionLevels({**rate_thr, "residual": np.array([5.0, 6.0, 7.0])}, closed),
+                          [2.0, 3.5])
     assert alone.watched == with_backstop.watched == 2  # the residual backstop is not counted
     assert sorted([alone, with_backstop], key=lambda s: s.rank_key())[0] is with_backstop
     # a residual detector's residual is a criterion like any other
-    res = CandidateScore(2, dataclasses.replace(rate, kind="residual"), {"residual": np.array([5.0, 6.0, 7.0])},
-                         2, 2, delays, np.array([2.0, 3.0]))
+    res = score(2, dataclasses.replace(rate, kind="residual"), CriterionLevels({"residual": np.array([5.0, 6.0, 7.0])}),
+                [2.0, 3.0])
     assert res.watched == 3
     # more leave-one-log-out alarms still rank the backstop below the rate alone
     worse = dataclasses.replace(with_backstop, loo_alarm_logs=1)

@@ -31,17 +31,10 @@ from arcollide.detect.pipeline import saturation_for
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
-from arcollide.tune.search import (
-    CandidateScore,
-    LogStatistics,
-    candidate_config,
-    exact_metrics,
-    log_statistics,
-    loo_thresholds,
-    needs_target,
-    score_candidates,
-    totals,
-)
+from arcollide.tune.detector import candidate_config, needs_target
+from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidates, totals
+from arcollide.tune.statistics import LogStatistics, log_statistics
+from arcollide.tune.thresholds import loo_thresholds
 from arcollide.tune.space import SearchSpace, enumerate_candidates
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
@@ -301,7 +294,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         for i in bad:
             factors[i] *= 1.1
             s = picked[i][1]
-            thr = {c: v * factors[i] for c, v in s.thresholds.items()}
+            thr = s.thresholds.scaled(factors[i])
             configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s, opts.saturation)
         again = train.exact([[configs[i] for i in bad]] * len(train), opts.tolerance, opts.progress)
         for r, new in zip(train_res, again):
@@ -320,10 +313,10 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
             for li, thr in enumerate(per):
                 if thr is None:
                     continue
-                if all(np.array_equal(thr[c], s.thresholds[c]) for c in thr):
+                if thr.equals(s.thresholds):
                     loo_same[(li, i)] = train_res[li][i]
                     continue
-                thr = {c: v * factors[i] for c, v in thr.items()}
+                thr = thr.scaled(factors[i])
                 loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s,
                                                      opts.saturation))
                 loo_index[li].append(i)

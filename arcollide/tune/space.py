@@ -1,7 +1,7 @@
 """The search space of ``arcollide tune`` and the candidates drawn from it.
 
 A :class:`Candidate` fixes everything of a detector except its thresholds,
-which :mod:`arcollide.tune.search` derives from the quiet time of the
+which :mod:`arcollide.tune.thresholds` derives from the quiet time of the
 training logs. Candidates are grouped by *family* (``torque``,
 ``residual``, ``rate`` without gate, ``rate`` with a gate,
 ``rate+residual``) so the ablation can restrict the search to one family.
@@ -50,12 +50,50 @@ class GateChoice:
     soft: bool = False
 
     @property
-    def key(self) -> tuple:
-        """Hashable identity of the gate mask (cache key; hard and soft share the mask)."""
-        return (self.kind, float(self.threshold), float(self.hold_s), bool(self.per_joint))
+    def mask(self) -> GateChoice:
+        """What the gate's mask depends on: this setting as a hard gate (hard and soft share the mask)."""
+        return replace(self, threshold=float(self.threshold), hold_s=float(self.hold_s),
+                       per_joint=bool(self.per_joint), soft=False)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
+class SignalSetting:
+    """What a candidate's signals depend on: the observer (gain, rate filter, friction) or the torque model.
+
+    Candidates that share one are computed together, so each filter setting runs once per log.
+
+    Attributes
+    ----------
+    kind : str
+        ``observer`` (residual and rate) or ``torque``.
+    gain : float
+        Observer gain in 1/s (0 for ``torque``).
+    rate_filter_s : float
+        T of the rate low-pass in s (0 for ``torque``).
+    standstill : str
+        Standstill friction setting.
+    deadband : float
+        Friction deadband in rad/s (0: detect's ``"auto"``).
+    presliding : tuple of (str, float)
+        ``(joint, distance in rad)``.
+    """
+
+    kind: str
+    gain: float = 0.0
+    rate_filter_s: float = 0.0
+    standstill: str
+    deadband: float
+    presliding: tuple[tuple[str, float], ...]
+
+    @property
+    def order(self) -> str:
+        """Sort key: the text of the fields that matter for the kind, so the search meets each setting once."""
+        if self.kind == "torque":
+            return str((self.kind, self.standstill, self.deadband, self.presliding))
+        return str((self.kind, self.gain, self.rate_filter_s, self.standstill, self.deadband, self.presliding))
+
+
+@dataclass(frozen=True, kw_only=True)
 class Candidate:
     """Detector settings without thresholds.
 
@@ -113,12 +151,13 @@ class Candidate:
         return self.kind
 
     @property
-    def signal_key(self) -> tuple:
-        """What the signals depend on: observer (gain, T, standstill) or torque model."""
+    def signals(self) -> SignalSetting:
+        """What the signals depend on: observer (gain, T, friction) or torque model (friction)."""
         if self.kind == "torque":
-            return ("torque", self.standstill, float(self.deadband), self.presliding)
-        return ("observer", float(self.gain), float(self.rate_filter_s), self.standstill, float(self.deadband),
-                self.presliding)
+            return SignalSetting(kind="torque", standstill=self.standstill, deadband=float(self.deadband),
+                                 presliding=self.presliding)
+        return SignalSetting(kind="observer", gain=float(self.gain), rate_filter_s=float(self.rate_filter_s),
+                             standstill=self.standstill, deadband=float(self.deadband), presliding=self.presliding)
 
     def is_backstop(self, criterion: str) -> bool:
         """Whether ``criterion`` is ``rate+residual``'s residual: a backstop for slow pushes.
@@ -269,14 +308,16 @@ def _grid(space: SearchSpace, kind: str, presliding: tuple[tuple[str, float], ..
         return presliding if ss in PRESLIDING_MODES else ()
 
     if kind == "torque":
-        return [Candidate(kind, 0.0, 0.0, ss, g, d, c, m, deadband=db, presliding=distances(ss))
+        return [Candidate(kind=kind, gain=0.0, rate_filter_s=0.0, standstill=ss, gate=g, debounce=d, rise=c,
+                          margin=m, deadband=db, presliding=distances(ss))
                 for (ss, db), g, d, c, m in itertools.product(friction, gates, space.debounce, space.rise,
                                                               space.margins)]
     filters = space.rate_filters_s if kind in ("rate", "rate+residual") else [0.0]
     out = []
     for gain, tf, (ss, db), g, d, c, m in itertools.product(space.gains, filters, friction, gates,
                                                             space.debounce, space.rise, space.margins):
-        out.append(Candidate(kind, gain, tf, ss, g, d, c, m, deadband=db, presliding=distances(ss)))
+        out.append(Candidate(kind=kind, gain=gain, rate_filter_s=tf, standstill=ss, gate=g, debounce=d, rise=c,
+                             margin=m, deadband=db, presliding=distances(ss)))
     return out
 
 
@@ -329,7 +370,7 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
             budget -= take * weight[f]
     if with_backstop:
         chosen += [replace(c, kind="rate+residual") for c in chosen if c.kind == "rate"]
-    chosen.sort(key=lambda c: (str(c.signal_key), c.kind))
+    chosen.sort(key=lambda c: (c.signals.order, c.kind))
     return chosen
 
 

@@ -81,7 +81,7 @@ def naive_per_candidate(paths, friction_path, candidates) -> float:
     from arcollide.friction import load_friction
     from arcollide.robot import load_robot
     from arcollide.tune import read_tune_log
-    from arcollide.tune.search import candidate_config
+    from arcollide.tune.detector import candidate_config
 
     model, friction = load_robot(ROBOT), load_friction(friction_path)
     logs = [read_tune_log(p, model, friction) for p in paths]

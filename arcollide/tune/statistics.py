@@ -1,0 +1,323 @@
+"""What the search needs of one log for every candidate: quiet maxima and the label-window samples.
+
+Per log (:func:`log_statistics`), for every candidate, two things are
+computed on cached arrays (model terms once per log; observer/rate signals
+once per :class:`~arcollide.tune.space.SignalSetting`; gate masks once per
+gate setting; threshold rise factors once per rise):
+
+* the *quiet maximum* per criterion and joint: the largest value of
+  ``min over the last d samples of |signal| / (1 + c |a(t)|)`` over the
+  samples that are outside every label window ``[start, end + tolerance]``
+  and not suppressed by the gate in the last d samples (d = debounce, so a
+  run of d samples over threshold is what is bounded, exactly as the
+  detector fires; samples of a label window inside those d count as over,
+  which is conservative);
+* for a soft gate, also the largest single sample where the gate is closed
+  (the *closed maximum*): the closed thresholds are ``margin`` times it,
+  and the gate's factor per joint is their ratio to the open thresholds;
+* the signals, gate and rise factor inside each label window (small), so
+  detection of every candidate can be re-run cheaply for any thresholds
+  (:mod:`arcollide.tune.scoring`).
+
+Drive saturation (:mod:`arcollide.detect.saturation`, one setting for the
+whole search) suppresses every criterion, gated or not: no run of d samples
+with a saturated one counts towards a quiet maximum, a closed maximum or a
+label's detection, so no threshold is set from saturated samples.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arcollide.detect import filters
+from arcollide.detect.config import SaturationSettings
+from arcollide.detect.pipeline import friction_for, gate_mask, observer_input_for, saturation_for, threshold_spec
+from arcollide.logs.saturation import episodes, mask_time
+from arcollide.tune import kernels
+from arcollide.tune.data import TuneLog
+from arcollide.tune.detector import RISE_HOLD_S, RISE_SOURCE, TORQUE_ACCEL_FILTER_S, candidate_config
+from arcollide.tune.levels import CriterionLevels
+from arcollide.tune.space import Candidate, GateChoice, SignalSetting
+
+
+@dataclass
+class LogStatistics:
+    """What the search needs of one log for every candidate.
+
+    Attributes
+    ----------
+    name : str
+        The log, for messages and per-log figures.
+    quiet_max : list of CriterionLevels
+        Per candidate (in the order they were given): the quiet maximum per
+        criterion and joint, and a soft gate's closed maximum (signal unit;
+        -inf where no sample counts).
+    quiet_s : float
+        Seconds outside label windows (+ tolerance).
+    n_labels : int
+        Label windows of the log.
+    starts, ends : ndarray, (L,)
+        Label windows, s on the log's clock.
+    window_signals : dict
+        SignalSetting -> {criterion: (M, n)} samples of all windows, concatenated.
+    window_gates : dict
+        GateChoice (its ``mask``) -> (M,) bool, or (M, n) for a per-joint gate.
+    window_rise : dict
+        Rise c -> (M, 1) factor ``1 + c a(t)``.
+    window_label : ndarray of int, (M,)
+        Label index of each window sample.
+    in_window : ndarray of bool, (M,)
+        Sample lies in ``[start, end + tolerance]`` (before: debounce lead-in).
+    window_t : ndarray, (M,)
+        Window sample times, s.
+    duration_s : float
+        Log length, s.
+    settle_until : float
+        No alarm before this time (start-up), s.
+    window_saturated : ndarray of bool, (M,) or None
+        Drive saturation at the window samples (None: not checked).
+    saturated_s : float or None
+        Time drive saturation suppresses every criterion, s (None: not checked).
+    saturation_episodes : int or None
+        Number of those stretches.
+    label_peaks : dict
+        Memo of :func:`arcollide.tune.thresholds.label_peaks`:
+        :class:`PeakKey` -> criterion -> (L, n).
+    """
+
+    name: str
+    quiet_max: list[CriterionLevels]
+    quiet_s: float
+    n_labels: int
+    starts: np.ndarray
+    ends: np.ndarray
+    window_signals: dict[SignalSetting, dict[str, np.ndarray]] = field(default_factory=dict)
+    window_gates: dict[GateChoice, np.ndarray] = field(default_factory=dict)
+    window_rise: dict[float, np.ndarray] = field(default_factory=dict)
+    window_label: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    in_window: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    window_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    duration_s: float = 0.0
+    settle_until: float = -np.inf
+    window_saturated: np.ndarray | None = None
+    saturated_s: float | None = None
+    saturation_episodes: int | None = None
+    label_peaks: dict = field(default_factory=dict, repr=False)
+
+
+@dataclass(frozen=True)
+class PeakKey:
+    """Key of :attr:`LogStatistics.label_peaks`: a candidate (its index) and a soft gate's factor per joint."""
+
+    candidate: int
+    closed_factor: tuple[float, ...] | None
+
+
+def signals_of(tlog: TuneLog, cand: Candidate, criteria: set[str]) -> dict[str, np.ndarray]:
+    """The signals of ``criteria`` for a candidate's signal setting on one log, (N, n) each.
+
+    ``torque``: the measured minus the model torque, N m; otherwise the
+    observer residual (N m) and, if asked for, the filtered rate (N m/s).
+    """
+    terms = tlog.terms
+    cfg = candidate_config(cand, None, terms.joint_names)
+    out: dict[str, np.ndarray] = {}
+    if cand.signals.kind == "torque":
+        model = terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + friction_for(terms, cfg)
+        out["torque"] = terms.tau_m - model
+        return out
+    u = observer_input_for(terms, cfg)
+    gains = np.full(len(terms.joint_names), float(cand.gain))
+    if "rate" in criteria:
+        r, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, float(cand.rate_filter_s))
+        out["rate"] = rate
+        out["residual"] = r
+    else:
+        out["residual"] = filters.momentum_observer(terms.t, terms.p, u, gains)
+    return out
+
+
+class _LogMasks:
+    """A log's masks and rise factors, each computed once (methods memoized on their arguments)."""
+
+    def __init__(self, tlog: TuneLog, stats: LogStatistics, window_index: np.ndarray, excluded: np.ndarray,
+                 n_settle: int, saturated: np.ndarray | None) -> None:
+        self.tlog, self.stats, self.window_index = tlog, stats, window_index
+        self.excluded, self.n_settle, self.saturated = excluded, n_settle, saturated
+        self.gate = functools.cache(self._gate)
+        self.rise = functools.cache(self._rise)
+        self.quiet_split = functools.cache(self._quiet_split)
+        self.closed_split = functools.cache(self._closed_split)
+
+    def _gate(self, choice: GateChoice) -> np.ndarray:
+        """(N,) for an arm-wide gate, (N, n) for a per-joint one (``choice``: a candidate's ``gate.mask``)."""
+        terms = self.tlog.terms
+        # the mask depends on the gate alone: any candidate with it serves to build the detector's gate
+        probe = Candidate(kind="rate", gain=1.0, rate_filter_s=0.0, standstill="velocity", gate=choice,
+                          debounce=1, rise=0.0, margin=1.0)
+        mask = gate_mask(terms, candidate_config(probe, None, terms.joint_names))
+        self.stats.window_gates[choice] = mask[self.window_index]
+        return mask
+
+    def _rise(self, c: float) -> np.ndarray:
+        """(N, 1) factor ``1 + c a(t)`` of the threshold rise (ones for c = 0)."""
+        terms = self.tlog.terms
+        t = terms.t
+        if c == 0:
+            out = np.ones((t.size, 1))
+        else:
+            n = len(terms.joint_names)
+            spec = threshold_spec(t, np.ones(n), np.full(n, c), terms.target_acceleration(), RISE_SOURCE,
+                                  RISE_HOLD_S)
+            out = spec.values()[:, :1] if RISE_SOURCE == "all" else spec.values()
+        self.stats.window_rise[c] = out[self.window_index]
+        return out
+
+    def _quiet_split(self, gate: GateChoice | None, debounce: int):
+        """The samples where a run of ``debounce`` samples ends that a quiet maximum counts (a block split)."""
+        valid = ~self.excluded
+        if self.n_settle:
+            # no alarm during start-up: runs start after it
+            valid[: self.n_settle + debounce - 1] = False
+        if self.saturated is not None:
+            # nor at a drive's limit: a run needs every one of its samples unsaturated
+            valid &= ~kernels.trailing_any(self.saturated, debounce)
+        if gate is None:
+            return kernels.block_split(valid)
+        # a run of d samples needs every one of them ungated
+        return kernels.masked_split(valid, ~kernels.trailing_any(self.gate(gate), debounce))
+
+    def _closed_split(self, gate: GateChoice):
+        """The single samples a closed maximum counts: gate closed, quiet, past start-up, not saturated."""
+        live = ~self.excluded
+        live[: self.n_settle] = False
+        if self.saturated is not None:
+            live &= ~self.saturated
+        return kernels.masked_split(live, self.gate(gate))
+
+
+class _SignalPass:
+    """One signal setting's normalized signals on a log, each form computed once."""
+
+    def __init__(self, signals: dict[str, np.ndarray], masks: _LogMasks) -> None:
+        self.masks = masks
+        self.magnitude = {c: np.abs(s).T.astype(np.float32) for c, s in signals.items()}
+        self.quiet_runs = functools.cache(self._quiet_runs)
+        self.single_samples = functools.cache(self._single_samples)
+        self.closed_max = functools.cache(self._closed_max)
+
+    def normalized(self, crit: str, c: float) -> np.ndarray:
+        """|signal| / (1 + c a(t)), joints as rows, float32: every pass below is contiguous
+        (the margin >= 1 and the exact check cover the rounding)."""
+        mag = self.magnitude[crit]
+        return mag / self.masks.rise(c)[:, 0].astype(np.float32) if c > 0 else mag.copy()
+
+    def _quiet_runs(self, crit: str, c: float, debounce: int) -> tuple[np.ndarray, np.ndarray]:
+        """The smallest normalized value of each run of ``debounce`` samples (inf where excluded), and its block maxima."""
+        x = self.normalized(crit, c)
+        x[:, self.masks.excluded] = np.inf
+        x = kernels.trailing_min_rows(x, debounce)
+        return x, kernels.block_max_rows(x)
+
+    def _single_samples(self, crit: str, c: float) -> tuple[np.ndarray, np.ndarray]:
+        x = self.normalized(crit, c)
+        return x, kernels.block_max_rows(x)
+
+    def _closed_max(self, crit: str, c: float, gate: GateChoice) -> np.ndarray:
+        """The largest single sample where a soft gate is closed: a closed threshold above it lets
+        no run with a closed sample fire (the open samples are covered by the open maximum)."""
+        return kernels.max_over(*self.single_samples(crit, c), self.masks.closed_split(gate))
+
+    def quiet_maxima(self, cand: Candidate) -> CriterionLevels:
+        """The candidate's quiet maximum per criterion (and closed maximum for a soft gate), (n,) each."""
+        open_, closed = {}, {}
+        for crit in cand.criteria:
+            c_rise = cand.rise_of(crit)
+            gate = cand.gate.mask if cand.gated(crit) else None
+            x, bmax = self.quiet_runs(crit, c_rise, cand.debounce)
+            open_[crit] = kernels.max_over(x, bmax, self.masks.quiet_split(gate, cand.debounce))
+            if gate is not None and cand.gate.soft:
+                closed[crit] = self.closed_max(crit, c_rise, gate)
+        return CriterionLevels(open_, closed)
+
+
+def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: float = 0.1,
+                   settle_s: float = 0.0, after_s: float = 0.0,
+                   saturation: SaturationSettings | None = None) -> LogStatistics:
+    """Quiet maxima of every candidate and the label-window samples of one log.
+
+    Parameters
+    ----------
+    tlog : TuneLog
+    candidates : sequence of Candidate
+        Sorted by signal setting (as :func:`~arcollide.tune.space.enumerate_candidates`
+        returns them), so each filter setting runs once.
+    tolerance : float
+        Matching tolerance after each label end, s (as ``evaluate``).
+    settle_s : float
+        Start-up time without alarms (the detector's ``settle_s``), s.
+    after_s : float
+        Time after ``end + tolerance`` also left out of the quiet time, s:
+        the arm's and the filters' response to the collision, which merges
+        into the collision's event when it comes within the refractory time
+        (the exact check raises thresholds where it does not).
+    saturation : SaturationSettings, optional
+        The drive saturation condition of every candidate (default: its
+        defaults); its samples count towards no maximum.
+    """
+    terms = tlog.terms
+    t = terms.t
+    lab = tlog.labels
+    # samples matched by a label window: an event there is never a false alarm
+    in_label = np.zeros(t.size, dtype=bool)
+    i0 = np.searchsorted(t, lab.start, side="left")
+    i1 = np.searchsorted(t, lab.end + tolerance, side="right")
+    for a, b in zip(i0, i1):
+        in_label[a:b] = True
+    excluded = in_label.copy()
+    for a, b in zip(i0, np.searchsorted(t, lab.end + tolerance + after_s, side="right")):
+        excluded[a:b] = True
+    quiet_s = float(np.sum(np.diff(t)[~in_label[1:]])) if t.size > 1 else 0.0
+    d_max = max((c.debounce for c in candidates), default=1)
+    # window samples: a debounce lead-in before start, then [start, end + tol]
+    idx_parts, label_parts, inw_parts = [], [], []
+    for k, (a, b) in enumerate(zip(i0, i1)):
+        lo = max(0, a - d_max + 1)
+        idx = np.arange(lo, b)
+        idx_parts.append(idx)
+        label_parts.append(np.full(idx.size, k))
+        inw_parts.append(idx >= a)
+    window_index = np.concatenate(idx_parts) if idx_parts else np.zeros(0, dtype=np.int64)
+    stats = LogStatistics(
+        name=tlog.name, quiet_max=[], quiet_s=quiet_s, n_labels=len(lab), starts=lab.start.copy(),
+        ends=lab.end.copy(),
+        window_label=np.concatenate(label_parts) if label_parts else np.zeros(0, dtype=np.int64),
+        in_window=np.concatenate(inw_parts) if inw_parts else np.zeros(0, dtype=bool),
+        window_t=t[window_index], duration_s=float(t[-1] - t[0]), settle_until=float(t[0] + settle_s),
+    )
+    n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
+    found = saturation_for(terms, saturation if saturation is not None else SaturationSettings())
+    sat = found.suppressed if found is not None else None
+    if sat is not None:
+        stats.window_saturated = sat[window_index]
+        stats.saturated_s = mask_time(t, sat)
+        stats.saturation_episodes = int(episodes(sat)[0].size)
+    masks = _LogMasks(tlog, stats, window_index, excluded, n_settle, sat)
+    i = 0
+    while i < len(candidates):
+        setting = candidates[i].signals
+        j = i
+        crits: set[str] = set()
+        while j < len(candidates) and candidates[j].signals == setting:
+            crits.update(candidates[j].criteria)
+            j += 1
+        sig = signals_of(tlog, candidates[i], crits)
+        stats.window_signals[setting] = {c: s[window_index] for c, s in sig.items()}
+        signal_pass = _SignalPass(sig, masks)
+        stats.quiet_max += [signal_pass.quiet_maxima(cand) for cand in candidates[i:j]]
+        i = j
+    return stats
