@@ -26,6 +26,7 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("tune", "tune", "tune"),
     ("detect", "detect", "detect"),
     ("evaluate", "evaluate", "evaluate"),
+    ("sensitivity", "sensitivity", "sensitivity"),
     ("report", "report", "report"),
     ("demo", "demo", "demo"),
 ]

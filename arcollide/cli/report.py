@@ -25,6 +25,9 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
               help="JSON summary of arcollide tune: its ablation rows go into the metrics table.")
 @click.option("--fit-model-summary", type=click.Path(dir_okay=False), default=None,
               help="JSON summary of arcollide fit-model --summary: adds the nominal-vs-identified page.")
+@click.option("--sensitivity", "sensitivity_path", type=click.Path(), default=None,
+              help="Results of arcollide sensitivity --out DIR (DIR/sensitivity.json or DIR): adds the "
+                   "sensitivity pages.")
 @click.option("--baseline-detector", type=click.Path(dir_okay=False), default=None,
               help="A second detector evaluated on the same logs as a comparison row "
                    "(e.g. tuned with the nominal model).")
@@ -39,7 +42,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 @click.option("--json", "as_json", is_flag=True, help="Print pages, files and metrics as JSON.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 def report(logs, robot_path, friction_path, detector_path, out_dir, formats, sweeps, tune_summary,
-           fit_model_summary, baseline_detector, baseline_robot, baseline_name, tolerance, max_zooms, as_json, jobs):
+           fit_model_summary, sensitivity_path, baseline_detector, baseline_robot, baseline_name, tolerance, max_zooms, as_json, jobs):
     """Draw the report of LOGS (files, directories or globs) run through a detector.
 
     A summary page (inputs with sha256, robot, friction, detector, metrics
@@ -72,8 +75,8 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
         if not sweep_paths:
             raise ReportError(f"--sweeps {sweeps[0]}: every log there has a labels sidecar; "
                               "sweep logs (for fit-friction's Fig. 3-5) have none")
-    if not paths and not sweep_paths:
-        raise ReportError("no logs given: name LOGS and/or --sweeps")
+    if not paths and not sweep_paths and sensitivity_path is None:
+        raise ReportError("no logs given: name LOGS, --sweeps and/or --sensitivity")
     base_robot = baseline_robot
     if baseline_detector and not base_robot and fit_model_summary:
         from arcollide.report.fitmodel_page import load_fit_model_summary
@@ -85,6 +88,7 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
         fit_model_summary=Path(fit_model_summary) if fit_model_summary else None,
         baseline_detector=Path(baseline_detector) if baseline_detector else None,
         baseline_robot=Path(base_robot) if base_robot else None, baseline_name=baseline_name, tolerance=tolerance,
+        sensitivity=Path(sensitivity_path) if sensitivity_path else None,
     )
     result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
     if as_json:

@@ -15,7 +15,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -77,6 +77,8 @@ class ReportInputs:
     friction_analysis : FrictionAnalysis, optional
         The analysis of ``sweeps`` when the caller has it already (the demo
         ran fit-friction); otherwise the sweeps are analysed again.
+    sensitivity : Path or None
+        ``arcollide sensitivity --out`` results (the sensitivity pages).
     """
 
     logs: list[Path]
@@ -92,6 +94,7 @@ class ReportInputs:
     main_name: str = "this detector"
     tolerance: float = 0.1
     friction_analysis: Any = None
+    sensitivity: Path | None = None
 
 
 @dataclass
@@ -221,14 +224,15 @@ def metric_rows(inputs: ReportInputs, logs: Sequence[LogData], config, tune_doc,
 
 
 def _pages(inputs: ReportInputs, logs: list[LogData], model, friction, config, rows: list[MetricRow],
-           tune_doc, jobs: int) -> Iterator[tuple[str, Figure]]:
+           tune_doc, jobs: int, sensitivity_doc=None) -> Iterator[tuple[str, Figure]]:
     """Every page of the report, in order, as (name, figure); names become PNG file names."""
     names = model.joint_names
     created = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [f"arcollide {__version__}, report created {created}", ""]
     lines += _hash_lines(f"logs ({len(inputs.logs)}), sha256:", inputs.logs)
     others = [p for p in (inputs.robot, inputs.friction, inputs.detector, inputs.tune_summary,
-                          inputs.fit_model_summary, inputs.baseline_detector, inputs.baseline_robot) if p]
+                          inputs.fit_model_summary, inputs.baseline_detector, inputs.baseline_robot,
+                          inputs.sensitivity) if p]
     lines += _hash_lines("robot, friction, detector and summaries, sha256:", others)
     if inputs.sweeps:
         lines += _hash_lines(f"sweep logs ({len(inputs.sweeps)}), sha256:", inputs.sweeps)
@@ -269,6 +273,10 @@ def _pages(inputs: ReportInputs, logs: list[LogData], model, friction, config, r
             yield "fig09_velocity_error", figures.fig09(logs, gate_thr)
     if inputs.fit_model_summary is not None:
         yield fit_model_page_for(inputs, friction, rows)
+    if sensitivity_doc is not None:
+        from arcollide.report.sensitivity_page import sensitivity_pages
+
+        yield from sensitivity_pages(sensitivity_doc)
     for d in logs:
         yield f"log_{d.name}", figures.log_page(d)
         for kind in ("collision", "false_alarm"):
@@ -361,8 +369,8 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise ReportError(f"--out {out_dir}: exists and is not a directory")
-    if not inputs.logs and not inputs.sweeps:
-        raise ReportError("no logs given: the report needs logs and/or --sweeps")
+    if not inputs.logs and not inputs.sweeps and inputs.sensitivity is None:
+        raise ReportError("no logs given: the report needs logs, --sweeps and/or --sensitivity")
     for path, what in ((inputs.robot, "robot model"), (inputs.friction, "friction file"),
                        (inputs.detector, "detector file"), (inputs.tune_summary, "tune summary"),
                        (inputs.fit_model_summary, "fit-model summary"),
@@ -371,6 +379,12 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
             raise ReportError(f"{path}: {what} not found")
     model, friction, config = _load(inputs)
     tune_doc = _read_json(inputs.tune_summary, "tune summary") if inputs.tune_summary else None
+    sensitivity_doc = None
+    if inputs.sensitivity is not None:
+        from arcollide.detect.sensitivity import load_result, result_path
+
+        inputs = replace(inputs, sensitivity=result_path(inputs.sensitivity))
+        sensitivity_doc = load_result(inputs.sensitivity, ReportError)
     if inputs.fit_model_summary is not None:
         from arcollide.report.fitmodel_page import (
             fit_model_inputs,
@@ -392,7 +406,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
                                                    "Creator": f"arcollide {__version__}"}) if "pdf" in formats else None
         try:
             with plt.rc_context(style.RC):
-                for name, fig in _pages(inputs, logs, model, friction, config, rows, tune_doc, jobs):
+                for name, fig in _pages(inputs, logs, model, friction, config, rows, tune_doc, jobs, sensitivity_doc):
                     if name in pages:
                         raise ReportError(f"internal: two report pages named {name}")
                     pages.append(name)
