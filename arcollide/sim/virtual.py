@@ -448,9 +448,12 @@ def plan_virtual_collisions(
     SimError
         An unknown phase name, or negative times.
     """
+    if specs is None and grid is None:
+        raise SimError("plan_virtual_collisions needs a grid or specs")
     placed, _ = _place(log, model, list(specs) if specs is not None else trial_specs(grid, model, seed),
-                       np.random.default_rng(np.random.SeedSequence([int(seed), 2])), phases, exclude,
-                       margin_s, lead_s, settle_s, lookahead_s, phase_codes)
+                       np.random.default_rng(np.random.SeedSequence([int(seed), 2])), phases=phases,
+                       exclude=exclude, margin_s=margin_s, lead_s=lead_s, settle_s=settle_s,
+                       lookahead_s=lookahead_s, horizon_s=horizon_s, phase_codes=phase_codes)
     return placed
 
 
@@ -570,8 +573,9 @@ def inject(log: JointLog, model: RobotModel, collisions: Sequence[VirtualCollisi
         (``metadata["virtual_collisions"]`` counts them).
     labels : arcollide.logs.Labels
         One window per contact, ``[start, end]`` s, with ``kind``, ``shape``,
-        ``link``, ``peak_force`` (N), ``peak_tau_ext`` (N m, largest over
-        joints), ``phase``: the columns tune and evaluate read.
+        ``link``, ``peak_force`` (N), ``peak_tau_ext`` (N m, the largest
+        injected ``|tau_ext|`` over joints and samples), ``phase``: the
+        columns tune and evaluate read.
 
     Raises
     ------
@@ -590,12 +594,15 @@ def inject(log: JointLog, model: RobotModel, collisions: Sequence[VirtualCollisi
     cols = _model_columns(log, model)
     q = log.q[:, cols]
     tau = np.array(log.tau, dtype=float)
+    peaks = []
     for c in ordered:
         window = np.flatnonzero((log.t >= c.start) & (log.t <= c.end))
         if window.size == 0:
+            peaks.append(0.0)
             continue
         ext = external_torque(model, q[window], log.t[window], c)
         tau[window[:, None], cols[None, :]] -= ext
+        peaks.append(float(np.abs(ext).max()))
     meta = dict(log.metadata)
     meta["virtual_collisions"] = len(ordered)
     out = replace(log, tau=tau, metadata=meta)
@@ -604,7 +611,7 @@ def inject(log: JointLog, model: RobotModel, collisions: Sequence[VirtualCollisi
         "shape": [c.shape for c in ordered],
         "link": pd.array([c.link for c in ordered], dtype="Int64"),
         "peak_force": [float(c.peak_force) for c in ordered],
-        "peak_tau_ext": [float(np.max(c.peak_tau_ext)) if np.size(c.peak_tau_ext) else 0.0 for c in ordered],
+        "peak_tau_ext": peaks,
         "phase": [c.phase for c in ordered],
     })
     labels = Labels(np.array([c.start for c in ordered]), np.array([c.end for c in ordered]), extras)
