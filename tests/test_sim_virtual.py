@@ -79,7 +79,9 @@ def test_injected_torque_is_jacobian_transpose_force(ar10):
     assert np.all(tau_ext[:, contact.link + 1:] == 0.0)
     outside = (log.t < contact.start) | (log.t > contact.end)
     assert np.all(tau_ext[outside] == 0.0)
-    assert len(labels) == 1 and labels.start[0] == contact.start
+    assert len(labels) == 1 and labels.start[0] == contact.start and labels.end[0] == contact.end
+    assert labels.column("kind") == ["push"] and labels.column("shape") == ["push"]
+    assert labels.column("link") == [contact.link] and labels.column("phase") == ["constant"]
     assert labels.column("peak_tau_ext")[0] == pytest.approx(np.abs(tau_ext).max(), rel=1e-12)
 
 
@@ -138,8 +140,9 @@ def test_plan_is_deterministic_for_a_seed(ar10, free_log):
     b = plan_virtual_collisions(free_log, ar10, _grid(), seed=7)
     c = plan_virtual_collisions(free_log, ar10, _grid(), seed=8)
     assert len(a) >= 3
-    key = lambda plan: [(x.start, x.link, x.kind, x.shape, x.peak_force, tuple(x.point), tuple(x.direction))  # noqa: E731
-                        for x in plan]
+    def key(plan):
+        return [(x.start, x.link, x.kind, x.shape, x.peak_force, tuple(x.point), tuple(x.direction)) for x in plan]
+
     assert key(a) == key(b)
     assert key(a) != key(c)
     specs = trial_specs(_grid(), ar10, seed=7)

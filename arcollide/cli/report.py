@@ -47,7 +47,8 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
 
     A summary page (inputs with sha256, robot, friction, detector, metrics
     with tune's ablation rows), the paper's figures reproduced from the data
-    (Fig. 1, 2, 3-5 with --sweeps, 8, 9), a fit-model page, and per log a
+    (Fig. 1, 2, 3-5 with --sweeps, 8, 9), a fit-model page, the sensitivity
+    pages with --sensitivity (then LOGS may be left out), and per log a
     page of every joint's r, r' and velocity error plus a zoom page around
     each collision and false alarm. Written atomically: on an error the
     output directory is left as it was.

@@ -488,10 +488,18 @@ def run_log_trials(path: Path, model, friction, config: DetectorConfig, specs, s
 # -- many logs ------------------------------------------------------------------------
 @dataclass
 class SensitivityResult:
-    """Everything ``arcollide sensitivity`` reports; :meth:`as_dict` is its JSON."""
+    """Everything ``arcollide sensitivity`` reports; :meth:`as_dict` is its JSON.
+
+    Attributes
+    ----------
+    doc : dict
+        The summary (see the README for its keys); ``doc["trials"]`` is the number of trials.
+    trial_rows : list of dict
+        One row per trial (:class:`LogTrials`).
+    """
 
     doc: dict[str, Any]
-    trials: list[dict]
+    trial_rows: list[dict]
 
     @property
     def passed(self) -> bool:
@@ -502,7 +510,7 @@ class SensitivityResult:
         """The JSON document; ``trial_rows`` (one per trial) only ``with_trials`` (``--out``, not ``--json``)."""
         out = dict(self.doc)
         if with_trials:
-            out["trial_rows"] = self.trials
+            out["trial_rows"] = self.trial_rows
         return out
 
 

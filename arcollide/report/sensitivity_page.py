@@ -100,7 +100,8 @@ def sensitivity_lines(doc: dict[str, Any]) -> list[str]:
     s = doc["settings"]
     forces = s["forces_n"]
     lines = [f"logs: {', '.join(doc['inputs']['logs'])}",
-             f"robot {doc['inputs']['robot']}, friction {doc['inputs']['friction']}, detector {doc['inputs']['detector']}",
+             f"robot {doc['inputs']['robot']}, friction {doc['inputs']['friction']}, "
+             f"detector {doc['inputs']['detector']}",
              f"{doc['trials']} trials ({s['trials_per_force']} per link, kind and force; seed {s['seed']}), "
              f"{doc['passes']} injected copies, {doc['log_time_s'] / 60.0:.1f} min of log; "
              f"a trial is detected when an event fires within [start, end + {s['tolerance_s']:g} s]", ""]

@@ -55,6 +55,8 @@ from arcollide.robot.model import RobotModel
 
 KINDS = ("hard", "soft")
 """Contact kinds: ``hard`` (impacts, transient in ISO/TS 15066 terms), ``soft`` (quasi-static)."""
+LABEL_KINDS = {"hard": "impact", "soft": "push"}
+"""The ``kind`` a labels sidecar gives each kind (the simulator's vocabulary, which tune and evaluate read)."""
 SHAPES = {"hard": ("half_sine",), "soft": ("push", "clamp")}
 """Force profiles of each kind."""
 HARD_DURATION_S = (0.005, 0.050)
@@ -74,7 +76,8 @@ PUSH_EDGE = 0.25
 CLAMP_RISE, CLAMP_RELEASE = 0.7, 0.1
 """Fractions of a clamp's duration: linear rise, then plateau, then linear release."""
 PHASE_FILTER_S = 0.02
-"""Time constant, s, of the low-pass on the measured velocity that stands in for a missing target."""
+"""Time constant, s, of the low-pass on the measured velocity that stands in for a missing target: long against
+the encoder-step noise of a differentiated position (1 ms samples), short against a start or a reversal."""
 
 
 @dataclass(frozen=True)
@@ -481,7 +484,8 @@ def plan_passes(
         placed, rest = _place(log, model, rest, rng, phase_counts=counts, **options)
         if not placed:
             raise SimError(f"{log.source or '<in-memory log>'}: no room for a {rest[0].kind} contact of "
-                           f"{rest[0].duration:.2f} s in the allowed motion phases")
+                           f"{rest[0].duration:.2f} s in the allowed motion phases, away from the excluded "
+                           f"intervals (the detector's alarms on the untouched log)")
         passes.append(placed)
     return passes
 
@@ -572,8 +576,8 @@ def inject(log: JointLog, model: RobotModel, collisions: Sequence[VirtualCollisi
         The log with the external torque taken off its measured torque
         (``metadata["virtual_collisions"]`` counts them).
     labels : arcollide.logs.Labels
-        One window per contact, ``[start, end]`` s, with ``kind``, ``shape``,
-        ``link``, ``peak_force`` (N), ``peak_tau_ext`` (N m, the largest
+        One window per contact, ``[start, end]`` s, with ``kind``
+        (:data:`LABEL_KINDS`: ``impact`` or ``push``), ``shape``, ``link``, ``peak_force`` (N), ``peak_tau_ext`` (N m, the largest
         injected ``|tau_ext|`` over joints and samples), ``phase``: the
         columns tune and evaluate read.
 
@@ -607,7 +611,7 @@ def inject(log: JointLog, model: RobotModel, collisions: Sequence[VirtualCollisi
     meta["virtual_collisions"] = len(ordered)
     out = replace(log, tau=tau, metadata=meta)
     extras = pd.DataFrame({
-        "kind": pd.array([c.kind for c in ordered], dtype="string"),
+        "kind": pd.array([LABEL_KINDS[c.kind] for c in ordered], dtype="string"),
         "shape": [c.shape for c in ordered],
         "link": pd.array([c.link for c in ordered], dtype="Int64"),
         "peak_force": [float(c.peak_force) for c in ordered],

@@ -13,10 +13,10 @@ injected into it as a virtual collision of the same force profile
 and direction (:func:`arcollide.sim.virtual.inject`). The bundled detector
 (``configs/ar10-detector.toml``) with the nominal model
 (``configs/ar10.toml``) and a friction fit of ``data/sweep_joint_*.mcap``
-runs on both, and the script prints, per kind and peak-force bin, recall
-and delay of the simulated and the virtual collisions side by side, how many
-were caught by one and not the other, and how often the velocity-error gate
-was closed during the contact.
+runs on both (``--detector`` another), and the script prints, per kind and
+peak-force bin, recall and delay of the simulated and the virtual collisions
+side by side, how many were caught by one and not the other, and how often
+the detector's gate was closed during the contact.
 """
 
 from __future__ import annotations
@@ -99,10 +99,12 @@ def main() -> None:
     parser.add_argument("--logs", type=int, default=8, help="simulated logs (each run twice)")
     parser.add_argument("--duration", type=float, default=60.0, help="length of each log, s")
     parser.add_argument("--collisions", type=int, default=20, help="collisions per log")
+    parser.add_argument("--detector", type=Path, default=ROOT / "configs" / "ar10-detector.toml",
+                        help="detector TOML (default: the bundled one)")
     args = parser.parse_args()
     t_start = time.perf_counter()
     nominal = load_robot(ROOT / "configs" / "ar10.toml")
-    config = load_detector(ROOT / "configs" / "ar10-detector.toml")
+    config = load_detector(args.detector)
     friction = fit_friction_files(sorted((ROOT / "data").glob("sweep_joint_*.mcap")),
                                   ROOT / "configs" / "ar10.toml").friction_set
     robot = make_true_robot(nominal, Perturbation(), robot_seed=SAMPLE_ROBOT_SEED)
@@ -134,17 +136,18 @@ def main() -> None:
         print(f"log {i + 1}/{args.logs} done ({time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
 
     print(f"{len(pairs)} collisions on {args.logs} logs of {args.duration:g} s (seeds {SEED_BASE}..."
-          f"{SEED_BASE + args.logs - 1}); detector configs/ar10-detector.toml, robot configs/ar10.toml, "
+          f"{SEED_BASE + args.logs - 1}); detector {args.detector}, robot configs/ar10.toml, "
           "friction fit of data/sweep_joint_*.mcap")
     print("columns per source: detected/collisions, recall, delay median/p95 [ms], share of contacts during which "
-          "the velocity-error gate was closed")
+          "the detector's gate was closed")
     head = f"{'kind':<7} {'force [N]':<10} | {'simulated':^31} | {'virtual':^31} | sim only  virtual only"
     print(head)
     print("-" * len(head))
     for kind in ("impact", "push"):
         edges = list(zip(FORCE_BINS[:-1], FORCE_BINS[1:])) + [(FORCE_BINS[0], FORCE_BINS[-1])]
         for lo, hi in edges:
-            rows = [p for p in pairs if p["kind"] == kind and lo <= p["force"] < hi + (1e-9 if hi == FORCE_BINS[-1] else 0)]
+            top = 1e-9 if hi == FORCE_BINS[-1] else 0.0  # the last bin includes its upper edge
+            rows = [p for p in pairs if p["kind"] == kind and lo <= p["force"] < hi + top]
             label = f"{lo:g}-{hi:g}" if (lo, hi) != (FORCE_BINS[0], FORCE_BINS[-1]) else "all"
             only_sim = sum(p["sim"]["detected"] and not p["virtual"]["detected"] for p in rows)
             only_virtual = sum(p["virtual"]["detected"] and not p["sim"]["detected"] for p in rows)
