@@ -48,13 +48,17 @@ def test_detection_curve_counts_and_delays():
     detected = np.array([0, 1, 0, 0, 1, 1, 0, 1, 1, 1], dtype=bool)
     delays = np.array([np.nan, 0.030, np.nan, np.nan, 0.010, 0.020, np.nan, 0.030, 0.004, 0.006])
     at = np.array([np.nan, 8.0, np.nan, np.nan, 15.0, 17.0, np.nan, 19.0, 30.0, 34.0])
-    curve = detection_curve([10, 20, 40, 80], forces, detected, delays, at)
+    tau = np.array([1.0, 2.0, 3.0, 4.0, 2.0, 6.0, 4.0, 8.0, 9.0, 11.0])
+    curve = detection_curve([10, 20, 40, 80], forces, detected, delays, at, tau)
     assert [(c["trials"], c["detected"]) for c in curve] == [(4, 1), (4, 3), (2, 2), (0, 0)]
     assert [c["probability"] for c in curve] == [0.25, 0.75, 1.0, None]
     assert curve[1]["delay_ms"]["median"] == pytest.approx(20.0)
     assert curve[1]["delay_ms"]["p95"] == pytest.approx(29.0)  # numpy's linear percentile of 10, 20, 30 ms
     assert curve[1]["force_at_detection_n"] == pytest.approx(17.0)
     assert curve[3]["delay_ms"] == {"median": None, "p95": None}
+    assert curve[1]["peak_tau_ext_n_m"]["median"] == pytest.approx(5.0)  # of 2, 6, 4, 8 N m
+    assert curve[2]["peak_tau_ext_n_m"]["p95"] == pytest.approx(10.9)
+    assert curve[3]["peak_tau_ext_n_m"] is None
 
 
 def _rows(pairs):

@@ -19,7 +19,10 @@ def _force_95_text(row) -> str:
     f = row["force_95"]
     if f is None:
         return "not reached"
-    return f"{f['force_n']:g} N ({f['detected']}/{f['trials']} there, {f['trials_at_or_above']} trials at or above)"
+    tau = f.get("peak_tau_ext_n_m")
+    torque = f"; peak joint torque {tau['median']:.3g} N m median" if tau else ""
+    return (f"{f['force_n']:g} N ({f['detected']}/{f['trials']} there, {f['trials_at_or_above']} trials at or above"
+            f"{torque})")
 
 
 def _lines(doc) -> list[str]:

@@ -87,7 +87,8 @@ def _delay_stats(delays_s: np.ndarray) -> dict[str, float | None]:
 
 
 def detection_curve(grid: Sequence[float], forces: np.ndarray, detected: np.ndarray,
-                    delays_s: np.ndarray | None = None, force_at_detection: np.ndarray | None = None) -> list[dict]:
+                    delays_s: np.ndarray | None = None, force_at_detection: np.ndarray | None = None,
+                    peak_tau: np.ndarray | None = None) -> list[dict]:
     """Detection probability at each grid force.
 
     Parameters
@@ -101,18 +102,22 @@ def detection_curve(grid: Sequence[float], forces: np.ndarray, detected: np.ndar
         Delay of each trial in s (NaN when missed).
     force_at_detection : ndarray, shape (T,), optional
         Contact force at the moment of detection, N (NaN when missed).
+    peak_tau : ndarray, shape (T,), optional
+        Each trial's peak external joint torque (largest over joints), N m.
 
     Returns
     -------
     list of dict
         Per grid force: ``force_n``, ``trials``, ``detected``, ``probability``
         (None without trials), ``delay_ms`` {median, p95} over the detected
-        trials, ``force_at_detection_n`` (median, N).
+        trials, ``force_at_detection_n`` (median, N) and ``peak_tau_ext_n_m``
+        {median, p5, p95} over all its trials (the force as joint torque).
     """
     forces = np.asarray(forces, dtype=float)
     detected = np.asarray(detected, dtype=bool)
     delays_s = np.full(forces.size, np.nan) if delays_s is None else np.asarray(delays_s, dtype=float)
     fad = np.full(forces.size, np.nan) if force_at_detection is None else np.asarray(force_at_detection, dtype=float)
+    tau = np.full(forces.size, np.nan) if peak_tau is None else np.asarray(peak_tau, dtype=float)
     out = []
     for f in grid:
         sel = np.isclose(forces, float(f), rtol=1e-9, atol=0.0)
@@ -121,10 +126,14 @@ def detection_curve(grid: Sequence[float], forces: np.ndarray, detected: np.ndar
         k = int(hit.sum())
         at = fad[hit]
         at = at[np.isfinite(at)]
+        torque = tau[sel]
+        torque = torque[np.isfinite(torque)]
         out.append({
             "force_n": float(f), "trials": n, "detected": k, "probability": k / n if n else None,
             "delay_ms": _delay_stats(delays_s[hit][np.isfinite(delays_s[hit])]),
             "force_at_detection_n": float(np.median(at)) if at.size else None,
+            "peak_tau_ext_n_m": {"median": float(np.median(torque)), "p5": float(np.percentile(torque, 5)),
+                                 "p95": float(np.percentile(torque, 95))} if torque.size else None,
         })
     return out
 
@@ -146,8 +155,9 @@ def force_at_level(curve: Sequence[dict], level: float = DETECTION_LEVEL, key: s
     -------
     dict or None
         ``{key, "trials", "detected", "probability", "trials_at_or_above"}``
-        of that point; None when the largest point with trials is below
-        ``level`` (not reached) or no point has trials.
+        of that point (and its ``peak_tau_ext_n_m`` when the row has one);
+        None when the largest point with trials is below ``level`` (not
+        reached) or no point has trials.
     """
     rows = [r for r in curve if r["trials"] > 0]
     best = None
@@ -158,8 +168,11 @@ def force_at_level(curve: Sequence[dict], level: float = DETECTION_LEVEL, key: s
     if best is None:
         return None
     r = rows[best]
-    return {key: r[key], "trials": r["trials"], "detected": r["detected"], "probability": r["probability"],
-            "trials_at_or_above": int(sum(x["trials"] for x in rows[best:]))}
+    out = {key: r[key], "trials": r["trials"], "detected": r["detected"], "probability": r["probability"],
+           "trials_at_or_above": int(sum(x["trials"] for x in rows[best:]))}
+    if r.get("peak_tau_ext_n_m") is not None:
+        out["peak_tau_ext_n_m"] = r["peak_tau_ext_n_m"]
+    return out
 
 
 def torque_curve(peak_tau: np.ndarray, detected: np.ndarray, edges: Sequence[float] = TORQUE_EDGES) -> list[dict]:
@@ -562,8 +575,10 @@ def summarize(rows: Sequence[dict], forces: Sequence[float], model, kinds: Seque
     fad = np.array([np.nan if r["force_at_detection_n"] is None else r["force_at_detection_n"] for r in rows])
     tau = np.array([r["peak_tau_ext"] for r in rows], dtype=float).reshape(len(rows), model.n)
 
+    tau_max = tau.max(axis=1) if len(rows) else np.zeros(0)
+
     def curve(sel):
-        return detection_curve(forces, force[sel], det[sel], delay[sel], fad[sel])
+        return detection_curve(forces, force[sel], det[sel], delay[sel], fad[sel], tau_max[sel])
 
     by_link, table = [], []
     for li in links:

@@ -105,13 +105,15 @@ def sensitivity_lines(doc: dict[str, Any]) -> list[str]:
              f"{doc['trials']} trials ({s['trials_per_force']} per link, kind and force; seed {s['seed']}), "
              f"{doc['passes']} injected copies, {doc['log_time_s'] / 60.0:.1f} min of log; "
              f"a trial is detected when an event fires within [start, end + {s['tolerance_s']:g} s]", ""]
-    lines.append(f"{'link':<16} {'kind':<5} " + " ".join(f"{f:>6g}" for f in forces) + "  95 % force [N] (trials)")
+    lines.append(f"{'link':<16} {'kind':<5} " + " ".join(f"{f:>6g}" for f in forces)
+                 + "  95 % force [N] (trials; median peak joint torque there)")
     for entry in doc["by_link"]:
         for kind, v in entry["kinds"].items():
             probs = " ".join("     -" if c["probability"] is None else f"{c['probability']:6.2f}" for c in v["curve"])
             f = v["force_95"]
+            tau = "" if f is None or not f.get("peak_tau_ext_n_m") else f", {f['peak_tau_ext_n_m']['median']:.3g} N m"
             f95 = "not reached" if f is None else (f"{f['force_n']:g} ({f['detected']}/{f['trials']}, "
-                                                   f"{f['trials_at_or_above']} at or above)")
+                                                   f"{f['trials_at_or_above']} at or above{tau})")
             lines.append(f"{entry['link']} {entry['name']:<14} {kind:<5} {probs}  {f95}")
     lines += ["", "delay of detected trials [ms] per force (median/p95), all links:"]
     for kind in s["kinds"]:
