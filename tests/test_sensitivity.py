@@ -69,13 +69,24 @@ def test_force_at_level_is_the_start_of_the_top_run():
     # 19/20 = 0.95 counts; a dip above an early hit moves the 95 % force up
     curve = _rows([(10, 20, 12), (20, 20, 19), (30, 20, 18), (50, 20, 20), (100, 20, 19)])
     got = force_at_level(curve)
+    low = got.pop("probability_low")
     assert got == {"force_n": 50, "trials": 20, "detected": 20, "probability": 1.0, "trials_at_or_above": 40}
+    assert low == pytest.approx(0.05 ** (1 / 20))  # Clopper-Pearson with every trial detected: alpha^(1/n)
     assert force_at_level(_rows([(10, 20, 19), (20, 20, 20)]))["force_n"] == 10
     # the largest force below 95 %: not reached
     assert force_at_level(_rows([(10, 20, 20), (20, 20, 18)])) is None
     # forces without trials are skipped, no trials at all is not reached
     assert force_at_level(_rows([(10, 20, 10), (20, 20, 20), (40, 0, 0)]))["force_n"] == 20
     assert force_at_level(_rows([(10, 0, 0)])) is None
+
+
+def test_probability_lower_bound():
+    from arcollide.detect.sensitivity import probability_lower_bound
+
+    assert probability_lower_bound(10, 10) == pytest.approx(0.05 ** 0.1)
+    assert probability_lower_bound(0, 7) == 0.0 and probability_lower_bound(0, 0) is None
+    # one detection in n: the bound solves 1 - (1 - p)^n = 0.05
+    assert probability_lower_bound(1, 20) == pytest.approx(1 - 0.95 ** (1 / 20))
 
 
 def test_torque_curve_bins():

@@ -38,6 +38,8 @@ def _lines(doc) -> list[str]:
             probs = " ".join(f"{_fmt(c['probability'], '5.2f'):>5}" for c in v["curve"])
             lines.append(f"  {entry['link']} {entry['name']:<12} {kind:<5} {probs}   "
                          f"{_force_95_text(by_name[(entry['link'], kind)])}")
+    lines.append("  (95 % force: from there on every grid force is detected in >= 95 % of its trials; a rate, "
+                 "not a bound: 19/20 has a one-sided 95 % lower bound of 78 %)")
     lines.append("")
     lines.append("delay of detected trials, per kind [ms]:")
     for kind, v in doc["overall"].items():

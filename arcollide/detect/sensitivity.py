@@ -67,6 +67,8 @@ DETECTION_LEVEL = 0.95
 """Detection probability a force must reach (at every grid force above it too)."""
 TORQUE_EDGES = (0.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, math.inf)
 """Bins of a joint's peak external torque, N m."""
+CONFIDENCE = 0.95
+"""One-sided confidence of the lower bound given with each detection probability."""
 LIMIT_KINDS = {"transient": "hard", "quasi-static": "soft"}
 """ISO/TS 15066 contact kinds of a force-limits table and the virtual-collision kind they map to."""
 MIN_MARGIN_S = 0.5
@@ -84,6 +86,32 @@ def _delay_stats(delays_s: np.ndarray) -> dict[str, float | None]:
         return {"median": None, "p95": None}
     d = delays_s * 1000.0
     return {"median": float(np.median(d)), "p95": float(np.percentile(d, 95))}
+
+
+def probability_lower_bound(detected: int, trials: int, confidence: float = CONFIDENCE) -> float | None:
+    """One-sided Clopper-Pearson lower confidence bound of a detection probability.
+
+    Parameters
+    ----------
+    detected, trials : int
+        Counts, ``0 <= detected <= trials``.
+    confidence : float
+        0..1.
+
+    Returns
+    -------
+    float or None
+        The probability the true detection probability exceeds with
+        ``confidence`` (0 when nothing was detected); None without trials.
+        19 of 20 gives 0.78: twenty trials show 95 % as a rate, not as a bound.
+    """
+    if trials <= 0:
+        return None
+    if detected <= 0:
+        return 0.0
+    from scipy.stats import beta
+
+    return float(beta.ppf(1.0 - confidence, detected, trials - detected + 1))
 
 
 def detection_curve(grid: Sequence[float], forces: np.ndarray, detected: np.ndarray,
@@ -109,7 +137,9 @@ def detection_curve(grid: Sequence[float], forces: np.ndarray, detected: np.ndar
     -------
     list of dict
         Per grid force: ``force_n``, ``trials``, ``detected``, ``probability``
-        (None without trials), ``delay_ms`` {median, p95} over the detected
+        (None without trials), ``probability_low`` (its one-sided 95 %
+        lower confidence bound, :func:`probability_lower_bound`),
+        ``delay_ms`` {median, p95} over the detected
         trials, ``force_at_detection_n`` (median, N) and ``peak_tau_ext_n_m``
         {median, p5, p95} over all its trials (the force as joint torque).
     """
@@ -130,6 +160,7 @@ def detection_curve(grid: Sequence[float], forces: np.ndarray, detected: np.ndar
         torque = torque[np.isfinite(torque)]
         out.append({
             "force_n": float(f), "trials": n, "detected": k, "probability": k / n if n else None,
+            "probability_low": probability_lower_bound(k, n),
             "delay_ms": _delay_stats(delays_s[hit][np.isfinite(delays_s[hit])]),
             "force_at_detection_n": float(np.median(at)) if at.size else None,
             "peak_tau_ext_n_m": {"median": float(np.median(torque)), "p5": float(np.percentile(torque, 5)),
@@ -154,7 +185,8 @@ def force_at_level(curve: Sequence[dict], level: float = DETECTION_LEVEL, key: s
     Returns
     -------
     dict or None
-        ``{key, "trials", "detected", "probability", "trials_at_or_above"}``
+        ``{key, "trials", "detected", "probability", "probability_low",
+        "trials_at_or_above"}``
         of that point (and its ``peak_tau_ext_n_m`` when the row has one);
         None when the largest point with trials is below ``level`` (not
         reached) or no point has trials.
@@ -169,6 +201,7 @@ def force_at_level(curve: Sequence[dict], level: float = DETECTION_LEVEL, key: s
         return None
     r = rows[best]
     out = {key: r[key], "trials": r["trials"], "detected": r["detected"], "probability": r["probability"],
+           "probability_low": probability_lower_bound(r["detected"], r["trials"]),
            "trials_at_or_above": int(sum(x["trials"] for x in rows[best:]))}
     if r.get("peak_tau_ext_n_m") is not None:
         out["peak_tau_ext_n_m"] = r["peak_tau_ext_n_m"]

@@ -115,7 +115,7 @@ def sensitivity_lines(doc: dict[str, Any]) -> list[str]:
             f95 = "not reached" if f is None else (f"{f['force_n']:g} ({f['detected']}/{f['trials']}, "
                                                    f"{f['trials_at_or_above']} at or above{tau})")
             lines.append(f"{entry['link']} {entry['name']:<14} {kind:<5} {probs}  {f95}")
-    lines += ["", "delay of detected trials [ms] per force (median/p95), all links:"]
+    lines += ["", "delay of detected trials [ms]: overall median and p95, and per force the median of the links' medians:"]
     for kind in s["kinds"]:
         parts = []
         for i, force in enumerate(forces):
@@ -143,8 +143,13 @@ def sensitivity_lines(doc: dict[str, Any]) -> list[str]:
     for g in doc.get("gates", []):
         lines.append(f"gate {g['name']}: {'pass' if g['passed'] else 'FAIL'}"
                      + (f" ({', '.join(g['failing'])})" if g["failing"] else ""))
+    lines += ["", "The 95 % force is the smallest grid force from which on every grid force is detected in >= 95 % of",
+              "its trials: a rate, not a bound (19 of 20 has a one-sided 95 % lower confidence bound of 78 %,",
+              "probability_low in the JSON; more trials narrow it)."]
     lines += ["", "Virtual collisions change only the measured torque (tau_m - J^T F); the controller's reaction",
-              "to a real contact (velocity error, and the velocity-error gate's response to it) is not in them."]
+              "to a real contact (velocity error, and the velocity-error gate's response to it) is not in them:",
+              "behind a velocity-error gate virtual impacts are caught more often than real ones would be",
+              "(README: 48 against 37 of 84 simulated impacts with the bundled detector); pushes agree."]
     return lines
 
 
