@@ -115,7 +115,8 @@ def sensitivity_lines(doc: dict[str, Any]) -> list[str]:
             f95 = "not reached" if f is None else (f"{f['force_n']:g} ({f['detected']}/{f['trials']}, "
                                                    f"{f['trials_at_or_above']} at or above{tau})")
             lines.append(f"{entry['link']} {entry['name']:<14} {kind:<5} {probs}  {f95}")
-    lines += ["", "delay of detected trials [ms]: overall median and p95, and per force the median of the links' medians:"]
+    lines += ["", "delay of detected trials [ms]: overall median and p95, and per force the median of the "
+              "links' medians:"]
     for kind in s["kinds"]:
         parts = []
         for i, force in enumerate(forces):
