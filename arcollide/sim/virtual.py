@@ -530,7 +530,10 @@ def _place(log, model, specs, rng, phases=None, exclude=(), margin_s=0.5, lead_s
             cand = cand[blocked[last] - blocked[first] == 0]
             cand = cand[np.isin(codes[cand], allowed_codes)]
         if cand.size == 0:
-            cursor += horizon_s
+            if cursor + horizon_s >= latest:
+                rest.append(queue.pop(0))  # no room left for this one on this copy; shorter ones may fit
+            else:
+                cursor += horizon_s
             continue
         # the phase with the fewest onsets so far among those ahead: phases share the trials
         # as evenly as the log allows, however little time it spends in some of them
