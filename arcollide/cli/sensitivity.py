@@ -7,8 +7,7 @@ import sys
 
 import click
 
-from arcollide.cli.detect import common_options
-from arcollide.cli.types import FINITE_FLOAT
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 
 
 def _fmt(value, spec: str) -> str:
@@ -68,7 +67,12 @@ def _lines(doc) -> list[str]:
 
 @click.command("sensitivity")
 @click.argument("logs", nargs=-1, required=True)
-@common_options
+@robot_option()
+@click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
+              help="Friction TOML (from fit-friction or written by hand).")
+@click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
+              help="Detector TOML (gains, thresholds, gate).")
+@click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @click.option("--forces", default=None,
               help="Contact-force grid in N, comma-separated [default: 10,20,30,50,75,100,150,200,300].")
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,

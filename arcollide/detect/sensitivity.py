@@ -49,7 +49,6 @@ from arcollide.detect.pipeline import (
     TermCache,
     compute_signals,
     detect_events,
-    friction_for,
     prepare_log,
 )
 from arcollide.errors import ArcollideError, DetectError
@@ -76,6 +75,11 @@ MIN_MARGIN_S = 0.5
 for the bundled detector (0.2 + 0.1 + 5/25 s)."""
 SETTLE_DECAYS = 5.0
 """Observer time constants (1/K) waited after a trial, and after the log's start: exp(-5) < 1 % is left."""
+NOT_DETECTIONS = ("saturation",)
+"""Event signals that are not collision detections (a drive at its torque limit, where the detector
+reports it): neither a detected trial nor a false alarm."""
+TORQUE_FREE_SIGNALS = ("target_acceleration", "presliding_travel", "velocity_resolution")
+"""Cached per-log signals that depend on q, q' and the target only, so an injected copy may reuse them."""
 LOOKAHEAD_S = 1.0
 """Window in s in which each onset is drawn (longer: more phases to choose from, fewer trials per copy)."""
 
@@ -441,14 +445,20 @@ class LogTrials:
 def _with_torque(terms: LogTerms, tau_m: np.ndarray) -> LogTerms:
     """The terms of the same motion with another measured torque.
 
-    p, g and C^T q' depend on q and q' only, and so does every cached array
-    but the observer input and the ``stiction`` friction (which takes up the
-    measured torque of a stuck joint): those are recomputed.
+    p, g and C^T q' depend on q and q' only, and so do the friction of every
+    standstill mode but ``stiction`` (which takes up the measured torque of
+    a stuck joint), the inverse dynamics and :data:`TORQUE_FREE_SIGNALS`;
+    those are reused, everything else is recomputed from the new torque.
     """
-    # shared, not copied: what one copy computes of these serves every other
     cache = TermCache(friction={k: v for k, v in terms.cache.friction.items() if k.mode != "stiction"},
-                      rigid_torque=terms.cache.rigid_torque, signals=terms.cache.signals)
+                      rigid_torque=dict(terms.cache.rigid_torque),
+                      signals={k: v for k, v in terms.cache.signals.items() if k in TORQUE_FREE_SIGNALS})
     return replace(terms, tau_m=np.ascontiguousarray(tau_m), cache=cache)
+
+
+def _detections(signals, config: DetectorConfig) -> list[dict]:
+    """The detector's events that are collision detections (see :data:`NOT_DETECTIONS`)."""
+    return [e for e in detect_events(signals, config) if e["signal"] not in NOT_DETECTIONS]
 
 
 def trial_margin_s(config: DetectorConfig, joint_names: Sequence[str], tolerance: float) -> float:
@@ -477,7 +487,7 @@ def survey_log(path: Path, model, friction, config: DetectorConfig, tolerance: f
 
     log = _read_free_log(path, model)
     terms = prepare_log(log, model, friction)
-    events = detect_events(compute_signals(terms, config), config)
+    events = _detections(compute_signals(terms, config), config)
     codes = log_phases(log)
     steps = np.diff(log.t, append=log.t[-1])
     phase_s = {name: float(steps[codes == i].sum()) for i, name in enumerate(PHASES)}
@@ -493,8 +503,7 @@ def run_log_trials(path: Path, model, friction, config: DetectorConfig, specs, s
 
     log = _read_free_log(path, model)
     terms = prepare_log(log, model, friction)
-    if config.uses_observer and config.standstill != "stiction":
-        friction_for(terms, config)  # once, into the cache every copy starts from
+    compute_signals(terms, config)  # fills the caches every copy starts from (friction, target acceleration)
     t0, t1 = float(log.t[0]), float(log.t[-1])
     settle = config.settle_s + margin_s
     passes = plan_passes(log, model, specs, seed, phases=phases, exclude=survey.exclude, margin_s=margin_s,
@@ -506,7 +515,7 @@ def run_log_trials(path: Path, model, friction, config: DetectorConfig, specs, s
     for k, collisions in enumerate(passes):
         injected, labels = inject(log, model, collisions)
         signals = compute_signals(_with_torque(terms, injected.tau), config)
-        events = detect_events(signals, config)
+        events = _detections(signals, config)
         times = np.array([e["t"] for e in events])
         table = label_table(labels)
         m = evaluate_log(times, table, t0, t1, tolerance, events=events)
