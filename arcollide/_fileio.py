@@ -1,4 +1,7 @@
-"""Small file helpers shared by every writer: atomic writes and file hashes."""
+"""Small file helpers shared by every writer: atomic writes, file hashes, TOML reading and writing.
+
+What may go into a file (numbers, NaN, inf, None) is :mod:`arcollide._serialize`'s policy.
+"""
 
 from __future__ import annotations
 
@@ -124,32 +127,23 @@ def write_toml(path: str | os.PathLike, doc: dict) -> Path:
     return path
 
 
-def toml_ready(value, drop_infinite: bool = False):
-    """A TOML-writable copy of nested data: numpy scalars and arrays to Python, paths
-    to strings, NaN entries dropped (TOML has no null), and +/-inf too when
-    ``drop_infinite`` (TOML can hold inf, but not every reader wants it)."""
-    import numpy as np
+def file_record(path: str | os.PathLike) -> dict[str, str]:
+    """``{"path", "sha256"}`` of an input file, as every provenance table lists its inputs."""
+    return {"path": str(path), "sha256": sha256_file(path)}
 
-    if isinstance(value, dict) or hasattr(value, "items"):
-        out = {}
-        for k, v in value.items():
-            c = toml_ready(v, drop_infinite)
-            if c is not None:
-                out[str(k)] = c
-        return out
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [c for c in (toml_ready(v, drop_infinite) for v in value) if c is not None]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        f = float(value)
-        if np.isnan(f) or (drop_infinite and not np.isfinite(f)):
-            return None
-        return f
-    if isinstance(value, Path):
-        return str(value)
-    return value
+
+def provenance(created_by: str, **fields) -> dict:
+    """The provenance table of a file arcollide writes: toolkit version, the command, then ``fields``.
+
+    No wall-clock time: the same inputs give the same file, byte for byte.
+
+    Parameters
+    ----------
+    created_by : str
+        The command, ``"arcollide tune"`` and so on.
+    **fields
+        Inputs (lists of :func:`file_record`), settings, notes.
+    """
+    from arcollide import __version__
+
+    return {"toolkit_version": __version__, "created_by": created_by, **fields}

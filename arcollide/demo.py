@@ -24,7 +24,6 @@ more, the rest are training logs.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from typing import Any
 
 from arcollide._fileio import atomic_path
 from arcollide.errors import DemoError
+from arcollide._serialize import to_json
 
 
 @dataclass
@@ -129,10 +129,9 @@ class DemoResult:
 
 
 def _write_json(path: Path, doc: dict) -> Path:
-    from arcollide.detect.run import json_default
 
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=2, allow_nan=False, default=json_default) + "\n", encoding="utf-8")
+        tmp.write_text(to_json(doc) + "\n", encoding="utf-8")
     return path
 
 
@@ -176,7 +175,7 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
     ArcollideError
         From any step, naming the file at fault.
     """
-    from arcollide._fileio import sha256_file
+    from arcollide._fileio import file_record
     from arcollide.fitmodel import fit_model, write_fitted_model
     from arcollide.friction import fit_friction, robot_gravity, write_friction
     from arcollide.logs import read_log
@@ -201,7 +200,7 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
     nominal = load_robot(robot_path)
     sweeps = [read_log(p, robot=nominal) for p in split.sweeps]
     analysis = fit_friction(sweeps, gravity=robot_gravity(nominal), jobs=jobs,
-                            provenance={"robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)}})
+                            provenance={"robot": file_record(robot_path)})
     files["friction"] = write_friction(out / "friction.toml", analysis.friction_set)
     files["friction_summary"] = _write_json(out / "friction.json", analysis.summary())
     seconds["fit_friction"] = time.perf_counter() - t0

@@ -16,8 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from arcollide import __version__
-from arcollide._fileio import sha256_file
+from arcollide._fileio import file_record, provenance
 from arcollide._parallel import parallel_map
 from arcollide.detect.filters import presliding_state
 from arcollide.detect.pipeline import presliding_travel
@@ -495,20 +494,20 @@ def fit_model(
 def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -> Path:
     """Write the identified model next to its provenance, in the nominal's format."""
     res, nominal = report.result, report.nominal
-    provenance = {
-        "tool": f"arcollide {__version__} fit-model",
-        "nominal": {"path": str(nominal.source), "sha256": sha256_file(nominal.source)},
-        "friction": {"path": str(friction_path), "sha256": sha256_file(friction_path)},
-        "inputs": [{"path": str(p), "sha256": sha256_file(p)} for p in report.fit_paths],
-        "holdout": [{"path": str(p), "sha256": sha256_file(p)} for p in report.holdout_paths],
-        "unloaded": [{"path": str(p), "sha256": sha256_file(p)} for p in report.unloaded_paths],
-        "payload_mass_kg": float(res.payload.mass),
-        "identified_parameters": int(res.identified().sum()),
-        "base_parameters": int(res.structure.rank) if res.structure is not None else 0,
+    record = provenance(
+        "arcollide fit-model",
+        nominal=file_record(nominal.source),
+        friction=file_record(friction_path),
+        inputs=[file_record(p) for p in report.fit_paths],
+        holdout=[file_record(p) for p in report.holdout_paths],
+        unloaded=[file_record(p) for p in report.unloaded_paths],
+        payload_mass_kg=float(res.payload.mass),
+        identified_parameters=int(res.identified().sum()),
+        base_parameters=int(res.structure.rank) if res.structure is not None else 0,
         # Where a parameter is determined only in a group, the file holds the fit's split of the group: any
         # split gives the same joint torques.
-        "key_parameters": {kp.label: kp.as_dict() for kp in res.key_parameters},
-        "standard_error": STANDARD_ERROR_METHOD,
-    }
-    return write_model(nominal, res.links, res.rotor_inertia, res.payload, out, provenance)
+        key_parameters={kp.label: kp.as_dict() for kp in res.key_parameters},
+        standard_error=STANDARD_ERROR_METHOD,
+    )
+    return write_model(nominal, res.links, res.rotor_inertia, res.payload, out, record)
 

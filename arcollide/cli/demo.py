@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 
 import click
 
 from arcollide.cli.types import JOBS, robot_option
+from arcollide._serialize import to_json
 
 
 @click.command("demo")
@@ -32,7 +32,6 @@ def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_
     """
     from arcollide._fileio import check_output
     from arcollide.demo import format_demo, run_demo
-    from arcollide.detect.run import json_default
     from arcollide.errors import DemoError
     from arcollide.report import parse_formats
 
@@ -43,6 +42,6 @@ def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_
     result = run_demo(out_dir, data_dir, robot_path, jobs=jobs, formats=parse_formats(formats),
                       max_candidates=max_candidates, compare_nominal=not no_nominal, echo=echo)
     if as_json:
-        click.echo(json.dumps(result.as_dict(), indent=2, allow_nan=False, default=json_default))
+        click.echo(to_json(result.as_dict()))
     else:
         click.echo(format_demo(result))

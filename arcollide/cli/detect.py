@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 
 import click
 
 from arcollide.cli.types import JOBS, robot_option
+from arcollide._serialize import to_json
 
 
 def common_options(fn):
@@ -38,7 +38,7 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, time_base, as_j
     model's effort limits) every criterion is suppressed; each such stretch is listed as a
     "saturation" event (peak: largest |torque| / limit), not a detection.
     """
-    from arcollide.detect.run import format_event_table, json_default, run_files
+    from arcollide.detect.run import format_event_table, run_files
     from arcollide.detect.saturation import saturation_count
     from arcollide.logs import expand_log_paths
 
@@ -46,7 +46,7 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, time_base, as_j
     outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs, time_base=time_base)
     if as_json:
         doc = {"logs": [{"path": str(o.path), "events": o.events} for o in outcomes]}
-        click.echo(json.dumps(doc, indent=2, allow_nan=False, default=json_default))
+        click.echo(to_json(doc))
         return
     for o in outcomes:
         n_sat = saturation_count(o.events)

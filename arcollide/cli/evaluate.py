@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import click
 
 from arcollide.cli.detect import common_options
 from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE
+from arcollide._serialize import to_json
 
 
 def _fmt(value, spec: str) -> str:
@@ -43,7 +43,7 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, to
     they suppress the detector; shown when the robot model has effort
     limits) count neither as detections nor as false alarms.
     """
-    from arcollide.detect.run import evaluate_outcomes, json_default, run_files
+    from arcollide.detect.run import evaluate_outcomes, run_files
     from arcollide.errors import DetectError
     from arcollide.logs import expand_log_paths
 
@@ -54,7 +54,7 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, to
                          tolerance=tolerance, jobs=jobs, time_base=time_base)
     ev = evaluate_outcomes(outcomes, min_recall, max_false_alarms_per_hour)
     if as_json:
-        click.echo(json.dumps(ev.as_dict(), indent=2, allow_nan=False, default=json_default))
+        click.echo(to_json(ev.as_dict()))
     else:
         sat = ev.totals.saturated_s is not None
         click.echo(f"{'log':<40} {'coll':>5} {'det':>5} {'recall':>7} {'FA':>4} {'free min':>8} "

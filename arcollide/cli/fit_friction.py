@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS
 from arcollide.friction.models import MODELS
+from arcollide._serialize import to_json
 
 
 def _split_joints(value: str | None) -> list[str] | None:
@@ -78,7 +78,7 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
         doc = result.summary()
         doc["friction_file"] = str(Path(out_path))
         doc["plots"] = [str(p) for p in figures]
-        click.echo(json.dumps(doc, indent=2, allow_nan=False, default=_json_default))
+        click.echo(to_json(doc))
     else:
         for name, a in result.joints.items():
             fit = a.fit
@@ -91,12 +91,3 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
                 + (f"  gravity check RMS {a.gravity.rms:.3g} N m" if a.gravity is not None else "")
             )
         click.echo(f"wrote {out_path}")
-
-
-def _json_default(value):
-    import numpy as np
-
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serializable: {type(value).__name__}")
-

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import contextlib
-import json
 from pathlib import Path
 
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide._serialize import to_json
 
 
 @click.command("fit-model")
@@ -66,7 +66,7 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
                  window_s=window_s, regularization=regularization, jobs=jobs)
     summary = report.summary()
     summary["model_file"] = str(out_path)
-    text = json.dumps(summary, indent=2, allow_nan=False)
+    text = to_json(summary)
     # Both files move into place only when both are written.
     with atomic_path(out_path) as tmp_model, contextlib.ExitStack() as stack:
         if summary_path:

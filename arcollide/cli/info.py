@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 
 import click
 
 from arcollide.cli.types import JOBS
+from arcollide._serialize import to_json
 
 
 @click.command("info", short_help="What is in each log: topics, joints, rate, gaps.")
@@ -43,6 +43,6 @@ def info(logs, robot_path, state_topic, target_topic, effort, as_json, jobs):
                       target_topic=target_topic, effort=effort)
     results = parallel_map(inspect, paths, jobs=jobs)
     if as_json:
-        click.echo(json.dumps({"logs": results}, indent=2))
+        click.echo(to_json({"logs": results}))
     else:
         click.echo("\n\n".join(format_info(r) for r in results))

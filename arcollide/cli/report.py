@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
+from arcollide._serialize import to_json
 
 
 @click.command("report")
@@ -93,7 +93,7 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
     )
     result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
     if as_json:
-        click.echo(json.dumps(result.as_dict(), indent=2, allow_nan=False))
+        click.echo(to_json(result.as_dict()))
         return
     click.echo(f"{len(result.pages)} pages in {result.seconds:.1f} s")
     if result.pdf:

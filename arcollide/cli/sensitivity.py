@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
+from arcollide._serialize import to_json
 
 
 def _fmt(value, spec: str) -> str:
@@ -121,7 +121,7 @@ def sensitivity(logs, robot_path, friction_path, detector_path, jobs, forces, tr
                              force_limits=force_limits, max_detectable_force=max_detectable_force, jobs=jobs)
     written = write_result(result, out_dir) if out_dir is not None else None
     if as_json:
-        click.echo(json.dumps(result.as_dict(with_trials=False), indent=2, allow_nan=False))
+        click.echo(to_json(result.as_dict(with_trials=False)))
     else:
         for line in _lines(result.doc):
             click.echo(line)

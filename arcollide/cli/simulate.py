@@ -6,6 +6,7 @@ import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 from arcollide.errors import SimError
+from arcollide._serialize import to_json
 
 
 def _floats(text: str | None, what: str):
@@ -107,8 +108,6 @@ def _report(paths, as_json: bool) -> None:
         for p in paths:
             click.echo(str(p))
         return
-    import json
-
     from arcollide.logs import labels_path_for
 
     rows = []
@@ -116,7 +115,7 @@ def _report(paths, as_json: bool) -> None:
         labels, truth = labels_path_for(p), p.with_suffix(".truth.toml")
         rows.append({"path": str(p), "labels": str(labels) if labels.exists() else None,
                      "truth": str(truth) if truth.exists() else None})
-    click.echo(json.dumps({"logs": rows}, indent=2))
+    click.echo(to_json({"logs": rows}))
 
 
 @click.group("simulate")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import shlex
 import sys
 
@@ -12,6 +11,7 @@ import click
 from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 from arcollide.detect.config import SATURATION_HOLD_S
 from arcollide.logs.saturation import DEFAULT_MARGIN
+from arcollide._serialize import to_json
 
 
 @click.command("tune")
@@ -96,7 +96,6 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     """
     from arcollide._fileio import atomic_path, check_output
     from arcollide.detect.config import SaturationSettings
-    from arcollide.detect.run import json_default
     from arcollide.errors import TuneError
     from arcollide.logs import expand_log_paths
     from arcollide.tune import (
@@ -157,7 +156,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note
-    text = json.dumps(result.summary, indent=2, allow_nan=False, default=json_default)
+    text = to_json(result.summary)
     # Both files move into place only when both are written.
     with atomic_path(out) as tmp_out, contextlib.ExitStack() as stack:
         if summary_path:

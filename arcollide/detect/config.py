@@ -71,7 +71,8 @@ from typing import Any
 import numpy as np
 
 from arcollide import __version__
-from arcollide._fileio import read_toml, toml_ready, write_toml
+from arcollide._fileio import read_toml, write_toml
+from arcollide._serialize import toml_ready
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
 from arcollide.logs.saturation import DEFAULT_MARGIN

@@ -207,12 +207,3 @@ def format_event_table(events: list[dict]) -> str:
         link = "-" if e["link"] is None else str(e["link"])
         lines.append(f"  {e['t']:10.3f}  {e['signal']:<9} {e['peak']:10.3g}  {link:>4}  {', '.join(e['joints'])}")
     return "\n".join(lines)
-
-
-def json_default(value):
-    """JSON encoder fallback for numpy scalars."""
-    import numpy as np
-
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serializable: {type(value).__name__}")

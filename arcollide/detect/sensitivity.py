@@ -52,6 +52,7 @@ from arcollide.detect.pipeline import (
     prepare_log,
 )
 from arcollide.errors import ArcollideError, DetectError
+from arcollide._serialize import to_json
 
 FORMAT = "arcollide-sensitivity"
 FORMAT_VERSION = 1
@@ -822,13 +823,11 @@ def run_sensitivity(
 
 def write_result(result: SensitivityResult, out_dir: str | Path) -> Path:
     """Write ``sensitivity.json`` (with every trial) into ``out_dir`` atomically; returns its path."""
-    import json
-
     from arcollide._fileio import atomic_path
 
     path = Path(out_dir) / RESULT_NAME
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(result.as_dict(with_trials=True), indent=1, allow_nan=False) + "\n",
+        tmp.write_text(to_json(result.as_dict(with_trials=True), indent=1) + "\n",
                        encoding="utf-8")
     return path
 

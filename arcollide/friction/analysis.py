@@ -11,7 +11,6 @@ the CLI, the JSON summary and the figures need.
 
 from __future__ import annotations
 
-import datetime as _dt
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from arcollide import __version__
-from arcollide._fileio import sha256_file
+from arcollide._fileio import file_record, provenance
+from arcollide._serialize import json_ready
 from arcollide._parallel import parallel_map
 from arcollide.errors import FrictionError
 from arcollide.friction.fit import CRITERIA, ModelFit, fit_candidates, min_points
@@ -208,21 +207,7 @@ class FrictionAnalysis:
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready ``{"joints": {name: {...}}}`` (NaN and inf become None)."""
-        return _json_clean({"joints": {n: a.summary() for n, a in self.joints.items()}})
-
-
-def _json_clean(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _json_clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_clean(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    return value
+        return json_ready({"joints": {n: a.summary() for n, a in self.joints.items()}})
 
 
 @dataclass(frozen=True)
@@ -449,19 +434,9 @@ def _swept_joints(logs: Sequence[JointLog], options: SegmentOptions) -> tuple[li
 
 
 def _provenance(logs: Sequence[JointLog], extra: Mapping[str, Any] | None) -> dict[str, Any]:
-    inputs = []
-    for log in logs:
-        entry: dict[str, Any] = {"path": str(log.source) if log.source else log.name}
-        if log.source is not None and Path(log.source).is_file():
-            entry["sha256"] = sha256_file(log.source)
-        inputs.append(entry)
-    prov: dict[str, Any] = {
-        "toolkit_version": __version__,
-        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "inputs": inputs,
-    }
-    prov.update(extra or {})
-    return prov
+    inputs = [file_record(log.source) if log.source is not None and Path(log.source).is_file()
+              else {"path": str(log.source) if log.source else log.name} for log in logs]
+    return provenance("arcollide fit-friction", inputs=inputs, **(extra or {}))
 
 
 def _analyse_job(args):
@@ -627,7 +602,7 @@ def fit_friction_files(
     result = fit_friction(
         logs, joints=joints, model=model, robust=robust, criterion=criterion, segments=segments,
         gravity=robot_gravity(robot), settings=settings,
-        provenance={"robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)}}, jobs=jobs,
+        provenance={"robot": file_record(robot_path)}, jobs=jobs,
     )
     if joints is None:
         outside = [j for j in result.joints if j not in robot.joint_names]

@@ -55,7 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from arcollide._fileio import read_toml, toml_ready, write_toml
+from arcollide._fileio import read_toml, write_toml
+from arcollide._serialize import toml_ready
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
 
@@ -263,8 +264,7 @@ def friction_to_dict(fs: FrictionSet) -> dict[str, Any]:
             "format_version": FORMAT_VERSION,
             "joints": joints,
             "provenance": dict(fs.provenance),
-        },
-        drop_infinite=True,
+        }
     )
 
 

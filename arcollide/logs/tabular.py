@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from arcollide._fileio import atomic_path
+from arcollide._serialize import json_ready
 from arcollide.errors import LogError
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
 from arcollide.logs.jointlog import JointLog
@@ -79,22 +80,12 @@ def write_parquet(log: JointLog, path: str | Path) -> Path:
 
     path = Path(path)
     table = _table(log)
-    meta = {"joint_names": list(log.joint_names), "metadata": _jsonable(log.metadata)}
+    # free-form metadata: what is not plain data is left out
+    meta = {"joint_names": list(log.joint_names), "metadata": json_ready(log.metadata, drop_unknown=True)}
     table = table.replace_schema_metadata({"arcollide": json.dumps(meta, sort_keys=True)})
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
     return path
-
-
-def _jsonable(meta: dict) -> dict:
-    out = {}
-    for k, v in meta.items():
-        try:
-            json.dumps(v)
-        except (TypeError, ValueError):
-            continue
-        out[str(k)] = v
-    return out
 
 
 def _split_columns(path: Path, columns: list[str]) -> tuple[list[str], dict[str, bool], list[str]]:

@@ -31,6 +31,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from arcollide import __version__  # noqa: E402
 from arcollide._fileio import sha256_file  # noqa: E402
 from arcollide._parallel import parallel_map  # noqa: E402
+from arcollide._serialize import to_json  # noqa: E402
 from arcollide.errors import ReportError  # noqa: E402
 from arcollide.report import figures, style  # noqa: E402
 from arcollide.report.logdata import MAX_ZOOMS_PER_KIND, LogData, analyse_log  # noqa: E402
@@ -423,7 +424,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
                 pdf.close()
         result = ReportResult(out_dir, out_dir / PDF_NAME if pdf is not None else None, pngs, pages, rows,
                               time.perf_counter() - t_start, logs)
-        (stage / MANIFEST_NAME).write_text(json.dumps(result.as_dict(), indent=2, default=_json_default) + "\n")
+        (stage / MANIFEST_NAME).write_text(to_json(result.as_dict()) + "\n")
         stale = [p for p in _previous_files(out_dir) if p not in pngs and p != result.pdf]
         # every page is written: now move them in (the PDF last, so a reader
         # that sees the new PDF sees the new PNGs too), then drop old pages
@@ -439,11 +440,3 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
         shutil.rmtree(stage, ignore_errors=True)
     result.seconds = time.perf_counter() - t_start
     return result
-
-
-def _json_default(v):
-    import numpy as np
-
-    if isinstance(v, np.generic):
-        return v.item()
-    raise TypeError(type(v).__name__)

@@ -18,32 +18,16 @@ import numpy as np
 import tomli_w
 
 from arcollide._fileio import atomic_path
+from arcollide._serialize import toml_ready
 from arcollide.errors import SimError
 from arcollide.sim.datasets import FORMATS, SimulatedLog
-
-
-def _plain(value):
-    """Make numpy scalars and arrays TOML-serializable (floats rounded to 12 digits)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(f"{float(value):.12g}")
-    return value
 
 
 def write_truth(truth: dict, path: str | Path) -> Path:
     """Write a truth dict as TOML (atomic)."""
     path = Path(path)
     text = "# Ground truth of a simulated log (arcollide simulate); units in data/README.md.\n"
-    text += tomli_w.dumps(_plain(truth))
+    text += tomli_w.dumps(toml_ready(truth, digits=12))  # 12 digits: readable, and far below any tolerance
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return path

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 
 from arcollide import __version__
+from arcollide._fileio import file_record, provenance, sha256_file
+from arcollide._serialize import toml_ready
 from arcollide._parallel import parallel_map
 from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings, write_detector
 from arcollide.detect.metrics import LogMetrics
@@ -479,10 +481,9 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         "top": top,
     }
     config = sel["config"]
-    provenance = {"toolkit_version": __version__, "created_by": "arcollide tune", "inputs": inputs,
-                  "search_space": space.as_dict(), "candidates": len(candidates)}
+    record = provenance("arcollide tune", inputs=inputs, search_space=space.as_dict(), candidates=len(candidates))
     if inputs.get("command"):
-        provenance["command"] = inputs["command"]
+        record["command"] = inputs["command"]
     training = {
         "selected": {k: summary["selected"][k] for k in ("candidate", "safety_margin", "threshold_factor",
                                                         "detection_margin_median")},
@@ -491,29 +492,14 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         "holdout": sel["holdout"],
         "ablation": ablation,
     }
-    config = config.with_changes(provenance=provenance, training=_toml_safe(training))
+    config = config.with_changes(provenance=record, training=toml_ready(training))
     return TuneResult(config, summary, scores)
 
 
-def _toml_safe(value):
-    """None is not TOML: drop None entries; keep everything else plain."""
-    if isinstance(value, dict):
-        return {str(k): _toml_safe(v) for k, v in value.items() if v is not None}
-    if isinstance(value, (list, tuple)):
-        return [_toml_safe(v) for v in value if v is not None]
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)
-    return value
-
-
 def _log_inputs(paths: Sequence[Path], stats_names=None) -> list[dict]:
-    from arcollide._fileio import sha256_file
-
     out = []
     for p in paths:
-        entry = {"path": str(p), "sha256": sha256_file(p)}
+        entry = file_record(p)
         side = p.with_name(p.stem + ".labels.csv")
         if side.is_file():
             entry["labels_sha256"] = sha256_file(side)
@@ -565,7 +551,6 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
         No labeled log among the inputs, a label window longer than its log,
         no collision-free time, a bad search space.
     """
-    from arcollide._fileio import sha256_file
     from arcollide.logs import read_labels, read_log
 
     opts = options or TuneOptions()
@@ -602,8 +587,8 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                 check_labels(label_table(read_labels(p), source=str(p)), log.t, str(p))
                 has_target &= log.dq_ref is not None
     inputs = {
-        "robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)},
-        "friction": {"path": str(friction_path), "sha256": sha256_file(friction_path)},
+        "robot": file_record(robot_path),
+        "friction": file_record(friction_path),
         "logs": _log_inputs(labeled),
         "holdout": _log_inputs(holdout_labeled),
         "unlabeled_skipped": [str(p) for p in unlabeled],
