@@ -59,7 +59,7 @@ def fit_friction(logs, robot_path, out_path, joints, model, criterion, robust, s
     from arcollide.errors import FrictionError
     from arcollide.friction.analysis import FitSettings, fit_friction_files
     from arcollide.friction.io import write_friction
-    from arcollide.friction.plots import save_figures
+    from arcollide.report.friction_plots import save_figures
     from arcollide.friction.segment import SegmentOptions
     from arcollide.logs import expand_log_paths
 

@@ -11,7 +11,7 @@ fit_model, fit_candidates            fits of models to (speed, friction) points
 find_plateaus, pair_levels           sweep segmentation and symmetric difference
 normalize_positions                  short-range levels onto the wide levels' positions
 
-Figures: :mod:`arcollide.friction.plots` (imports matplotlib, so not imported here).
+Figures of a friction identification are drawn by :mod:`arcollide.report.friction_plots`.
 """
 
 from arcollide.friction.analysis import (

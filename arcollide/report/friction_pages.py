@@ -1,6 +1,6 @@
 """Friction pages: the paper's Fig. 3-5 and all joints' friction, from a sweep analysis.
 
-The panels are :mod:`arcollide.friction.plots` functions; this module only
+The panels are :mod:`arcollide.report.friction_plots` functions; this module only
 chooses the joints the paper shows (Fig. 3: joint 2 position, Fig. 4: joint 2
 friction, Fig. 5: joint 5 friction) and lays the panels out as report pages.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from matplotlib.figure import Figure
 
-from arcollide.friction.plots import (
+from arcollide.report.friction_plots import (
     plot_friction_curve,
     plot_gravity_check,
     plot_sweep_position,
