@@ -51,7 +51,8 @@ from arcollide._serialize import to_json
                    "anything a start or stop shows still fires).")
 @click.option("--debounce", default="1,3", show_default=True, help="Debounce values [samples].")
 @click.option("--rises", default="0,1", show_default=True,
-              help="Threshold rise c: threshold(t) = base (1 + c |target accel|) [1/(rad/s^2)]; 0 = constant.")
+              help="Threshold rise c: threshold(t) = base (1 + c a(t)), a the largest target acceleration over "
+                   "the joints, held 0.1 s [1/(rad/s^2)]; 0 = constant.")
 @click.option("--margin", default="1.2,1.5,2", show_default=True,
               help="Safety margin(s) >= 1 on the largest quiet-time signal (comma-separated to search).")
 @click.option("--watch-all-joints", is_flag=True,

@@ -8,7 +8,9 @@ training logs. Candidates are grouped by *family* (``torque``,
 
 Units: gains 1/s, time constants and hold times s, velocity-error
 thresholds rad/s, target-acceleration thresholds rad/s^2, threshold rise
-``c`` in 1/(rad/s^2) (``threshold_j(t) = base_j (1 + c |a_j(t)|)``).
+``c`` in 1/(rad/s^2): ``threshold_j(t) = base_j (1 + c a(t))`` with ``a`` the
+largest target acceleration over all joints, held over the last 0.1 s
+(:data:`arcollide.tune.detector.RISE_SOURCE`, :data:`~arcollide.tune.detector.RISE_HOLD_S`).
 """
 
 from __future__ import annotations
