@@ -187,7 +187,8 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
 
     say = echo or (lambda s: None)
     out = Path(out_dir)
-    robot_path = Path(robot_path) if robot_path is not None else config_path()
+    # a RobotFile (--base/--tip) stays one: every load below applies its chain
+    robot_path = robot_path if robot_path is not None else config_path()
     data_dir = data_dir if data_dir is not None else sample_data_dir()
     split = split_data(data_dir)  # before creating --out: a bad data directory leaves nothing behind
     load_robot(robot_path)
@@ -210,7 +211,8 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
         f"{', '.join(p.name for p in split.fit_model_holdout)} held apart")
     fm = fit_model(split.train + split.fit_model_holdout, robot_path, files["friction"],
                    holdout=split.fit_model_holdout, jobs=jobs)
-    model_path = out / ("model" + (robot_path.suffix if robot_path.suffix in (".toml", ".urdf") else ".toml"))
+    suffix = Path(robot_path).suffix
+    model_path = out / ("model" + (suffix if suffix in (".toml", ".urdf") else ".toml"))
     files["model"] = write_fitted_model(fm, model_path, files["friction"])
     fm_summary = fm.summary()
     fm_summary["model_file"] = str(model_path)

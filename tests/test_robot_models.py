@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -159,3 +160,44 @@ def test_bad_urdf_and_missing_file(tmp_path):
     other.write_text("{}")
     with pytest.raises(RobotError, match="unknown robot model format"):
         load_robot(other)
+
+
+def test_a_branching_urdf_needs_its_tip_and_the_cli_takes_it(tmp_path, capsys):
+    """An arm with a two-finger gripper (revolute knuckles): the chain branches at the hand; --tip names the flange."""
+    import re as _re
+
+    from arcollide.cli import main
+    from arcollide.errors import RobotError
+    from arcollide.robot import RobotFile
+
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    text = (configs / "ur5e.urdf").read_text()
+    last = _re.findall(r'<link name="([^"]+)"', text)[-1]  # the flange
+    fingers = "".join(
+        f'<link name="finger_{s}"><inertial><mass value="0.1"/><origin xyz="0 0 0.02"/>'
+        f'<inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        f'<joint name="finger_{s}_joint" type="revolute"><parent link="{last}"/><child link="finger_{s}"/>'
+        f'<axis xyz="{1 if s == "a" else -1} 0 0"/><limit lower="0" upper="0.8" effort="5" velocity="1"/></joint>'
+        for s in ("a", "b"))
+    urdf = tmp_path / "arm_with_gripper.urdf"
+    urdf.write_text(text.replace("</robot>", fingers + "</robot>"))
+    with pytest.raises(RobotError, match="branches at link .*pass --tip LINK"):
+        load_robot(urdf)
+    plain = load_robot(configs / "ur5e.urdf")
+    model = load_robot(RobotFile(urdf, tip=last))
+    assert model.joint_names == plain.joint_names
+    np.testing.assert_allclose(model.tau_max, plain.tau_max)
+    # the CLI: --tip travels with --robot to every load (here: info's joint mapping)
+    log = tmp_path / "log.csv"
+    n = len(plain.joint_names)
+    cols = ["t"] + [f"{k}_{j}" for j in plain.joint_names for k in ("q", "dq", "tau")]
+    rows = [",".join(["0.0"] + ["0.0"] * 3 * n), ",".join(["0.001"] + ["0.0"] * 3 * n)]
+    log.write_text(",".join(cols) + "\n" + "\n".join(rows) + "\n")
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(log), "--robot", str(urdf), "--json"])
+    assert exc.value.code == 2 and "pass --tip LINK" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(log), "--robot", str(urdf), "--tip", last, "--json"])
+    out = capsys.readouterr()
+    assert exc.value.code == 0, out.err
+    assert '"in_file_order": true' in out.out

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 from arcollide.friction.models import MODELS
 from arcollide._serialize import to_json
 
@@ -22,8 +22,8 @@ def _split_joints(value: str | None) -> list[str] | None:
 
 @click.command("fit-friction")
 @click.argument("logs", nargs=-1, required=True)
-@click.option("--robot", "robot_path", required=True, type=click.Path(dir_okay=False),
-              help="Robot model (URDF or DH TOML): joint names and gravity g(q) for the half-sum check.")
+@robot_option("Robot model (URDF or DH TOML): joint names and gravity g(q) for the half-sum check.",
+              default="required")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
               help="Friction TOML to write.")
 @click.option("--joints", default=None,

@@ -7,14 +7,13 @@ from pathlib import Path
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 from arcollide._serialize import to_json
 
 
 @click.command("fit-model")
 @click.argument("logs", nargs=-1, required=True)
-@click.option("--robot", "robot_path", required=True, type=click.Path(dir_okay=False),
-              help="Nominal robot model (URDF or DH TOML).")
+@robot_option("Nominal robot model (URDF or DH TOML).", default="required")
 @click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
               help="Friction TOML from fit-friction.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
@@ -62,7 +61,7 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     check_output(out_path, IdentificationError, "--out", inputs=[*paths, *unloaded_paths, robot_path, friction_path])
     if summary_path:
         check_output(summary_path, IdentificationError, "--summary", inputs=[*paths, out_path])
-    report = run(paths, Path(robot_path), Path(friction_path), holdout=held, unloaded=unloaded_paths, robust=robust,
+    report = run(paths, robot_path, Path(friction_path), holdout=held, unloaded=unloaded_paths, robust=robust,
                  window_s=window_s, regularization=regularization, jobs=jobs)
     summary = report.summary()
     summary["model_file"] = str(out_path)

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import click
 
-from arcollide.cli.types import JOBS
+from arcollide.cli.types import JOBS, robot_option
 from arcollide._serialize import to_json
 
 
 @click.command("info", short_help="What is in each log: topics, joints, rate, gaps.")
 @click.argument("logs", nargs=-1, required=True)
-@click.option("--robot", "robot_path", default=None, metavar="MODEL",
-              help="Robot model (URDF or DH TOML); maps the log's joints to it by name.")
+@robot_option("Robot model (URDF or DH TOML); maps the log's joints to it by name.", default="none")
 @click.option("--state-topic", default=None, help="JointState topic of the state [default: /joint_states].")
 @click.option("--target-topic", default=None,
               help="Target topic (JointState or JointTrajectoryControllerState) [default: /joint_commands].")

@@ -84,7 +84,7 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
 
         base_robot = load_fit_model_summary(fit_model_summary).get("robot")
     inputs = ReportInputs(
-        logs=paths, robot=Path(robot_path), friction=Path(friction_path), detector=Path(detector_path),
+        logs=paths, robot=robot_path, friction=Path(friction_path), detector=Path(detector_path),
         sweeps=sweep_paths, tune_summary=Path(tune_summary) if tune_summary else None,
         fit_model_summary=Path(fit_model_summary) if fit_model_summary else None,
         baseline_detector=Path(baseline_detector) if baseline_detector else None,

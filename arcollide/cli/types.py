@@ -32,18 +32,49 @@ NON_NEGATIVE = click.FloatRange(min=0.0)
 """A finite number >= 0."""
 
 
-def _bundled_robot_if_none(ctx, param, value):
-    # resolved here, not as a literal default: a relative "configs/ar10.toml"
-    # only exists inside a clone of the repository
+def _chain_end(ctx, param, value):
+    # eager: read by --robot's callback, which turns the path into a RobotFile naming the chain
     if value is not None:
-        return value
-    from arcollide.bundled import config_path
-
-    return str(config_path())
+        ctx.meta[f"arcollide.robot_{param.name}"] = value
+    return value
 
 
-def robot_option(help_text: str = "Robot model (URDF or DH TOML)."):
-    """``--robot``, defaulting to the bundled AR10 model wherever arcollide is installed."""
-    return click.option("--robot", "robot_path", default=None, callback=_bundled_robot_if_none,
-                        show_default="bundled configs/ar10.toml", type=click.Path(dir_okay=False),
-                        help=help_text)
+def _robot_file(default_to_bundled: bool):
+    def callback(ctx, param, value):
+        if value is None and default_to_bundled:
+            # resolved here, not as a literal default: a relative "configs/ar10.toml"
+            # only exists inside a clone of the repository
+            from arcollide.bundled import config_path
+
+            value = str(config_path())
+        base, tip = ctx.meta.get("arcollide.robot_base"), ctx.meta.get("arcollide.robot_tip")
+        if value is None or (base is None and tip is None):
+            return value
+        from pathlib import Path
+
+        from arcollide.robot import RobotFile
+
+        return RobotFile(Path(value), base, tip)
+
+    return callback
+
+
+def robot_option(help_text: str = "Robot model (URDF or DH TOML).", default: str = "bundled"):
+    """``--robot`` with ``--base``/``--tip`` (a URDF's chain where it is ambiguous).
+
+    ``default``: ``"bundled"`` (the bundled AR10, wherever arcollide is
+    installed), ``"none"`` (no model unless given) or ``"required"``.
+    """
+    def decorate(fn):
+        fn = click.option("--tip", "tip", default=None, metavar="LINK", is_eager=True, expose_value=False,
+                          callback=_chain_end,
+                          help="URDF: the chain's last link (flange or tool frame) where it branches (a gripper).")(fn)
+        fn = click.option("--base", "base", default=None, metavar="LINK", is_eager=True, expose_value=False,
+                          callback=_chain_end, help="URDF: the chain's first link where the file has several roots.")(fn)
+        kwargs = {"required": True} if default == "required" else {}
+        if default == "bundled":
+            kwargs["show_default"] = "bundled configs/ar10.toml"
+        return click.option("--robot", "robot_path", default=None, callback=_robot_file(default == "bundled"),
+                            type=click.Path(dir_okay=False), help=help_text, **kwargs)(fn)
+
+    return decorate

@@ -2,10 +2,39 @@
 
 from __future__ import annotations
 
+import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, Joint, RobotModel
+
+
+@dataclass(frozen=True)
+class RobotFile(os.PathLike):
+    """A robot model file and, for a URDF whose chain is ambiguous, the links that bound it.
+
+    It is a path-like (``os.fspath`` gives the file), so it travels wherever a
+    model's path does (worker processes, provenance hashes) and
+    :func:`load_robot` applies ``base`` and ``tip`` on every load: what the
+    CLI's ``--robot FILE --base LINK --tip LINK`` hands to the library.
+
+    Attributes
+    ----------
+    path : Path
+    base, tip : str or None
+        URDF link names (None: the chain's own root, or its single end).
+    """
+
+    path: Path
+    base: str | None = None
+    tip: str | None = None
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    def __str__(self) -> str:
+        return str(self.path)
 
 
 def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotModel:
@@ -13,16 +42,20 @@ def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotMo
 
     Parameters
     ----------
-    path : str or Path
-        Model file.
+    path : str, Path or RobotFile
+        Model file (a :class:`RobotFile` also names the chain's links).
     base, tip : str, optional
-        URDF link names bounding the serial chain where it is ambiguous.
+        URDF link names bounding the serial chain where it is ambiguous
+        (they override a RobotFile's).
 
     Raises
     ------
     RobotError
         With one line naming the file and what is wrong.
     """
+    if isinstance(path, RobotFile):
+        base = base if base is not None else path.base
+        tip = tip if tip is not None else path.tip
     path = Path(path)
     if path.is_dir():
         raise RobotError(f"{path}: is a directory, expected a robot model file (.urdf or .toml)")
@@ -41,4 +74,4 @@ def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotMo
     raise RobotError(f"{path}: unknown robot model format '{suffix}' (expected .urdf or .toml)")
 
 
-__all__ = ["Inertial", "Joint", "RobotModel", "load_robot"]
+__all__ = ["Inertial", "Joint", "RobotFile", "RobotModel", "load_robot"]

@@ -91,7 +91,7 @@ def load_urdf(path: Path, base: str | None = None, tip: str | None = None) -> Ro
     roots = [name for name in links if name not in parent_joint]
     if base is None:
         if len(roots) != 1:
-            raise RobotError(f"{path}: cannot tell the base link among {roots}; pass --base")
+            raise RobotError(f"{path}: cannot tell the base link among {roots}; pass --base LINK")
         base = roots[0]
     if base not in links:
         raise RobotError(f"{path}: base link '{base}' not in the URDF (links: {sorted(links)})")
@@ -108,7 +108,7 @@ def load_urdf(path: Path, base: str | None = None, tip: str | None = None) -> Ro
             if len(moving) > 1:
                 raise RobotError(
                     f"{path}: the chain branches at link '{tip}' into "
-                    f"{[j.child for j in moving]}; pass --tip"
+                    f"{[j.child for j in moving]}; pass --tip LINK (the arm's last link, flange or tool frame)"
                 )
             tip = moving[0].child
         # Carry on through a single line of fixed joints (flange, tool0) so the
