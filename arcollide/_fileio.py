@@ -147,3 +147,32 @@ def provenance(created_by: str, **fields) -> dict:
     from arcollide import __version__
 
     return {"toolkit_version": __version__, "created_by": created_by, **fields}
+
+
+def check_format(doc: dict, expected: str, version: int, error: type[Exception], where: str) -> None:
+    """Refuse a file of another format, or one written by a newer arcollide.
+
+    Parameters
+    ----------
+    doc : dict
+        The parsed file; ``format`` and ``format_version`` may be missing (a
+        file written by hand).
+    expected : str
+        The format name (``arcollide-detector``, ...).
+    version : int
+        The newest ``format_version`` this arcollide reads: a newer file may
+        mean something this version would misread.
+    error : exception type
+        The caller's error type.
+    where : str
+        The file, for the message.
+    """
+    fmt = doc.get("format", expected)
+    if fmt != expected:
+        raise error(f"{where}: format is {fmt!r}, expected {expected!r}")
+    found = doc.get("format_version", version)
+    if isinstance(found, bool) or not isinstance(found, int) or found < 1:
+        raise error(f"{where}: format_version must be a whole number >= 1, got {found!r}")
+    if found > version:
+        raise error(f"{where}: format_version {found} is newer than this arcollide reads ({version}); "
+                    "upgrade arcollide to use this file")

@@ -189,6 +189,8 @@ def test_bad_inputs_exit_2_with_one_line(setup, capsys, tmp_path):
                   "[thresholds] rate must be positive"))
     cases.append((["--detector", _bad(tmp_path, "gate.toml", text.replace('kind = "velocity_error"', 'kind = "magic"'))],
                   "[gate] kind 'magic' is unknown"))
+    cases.append((["--detector", _bad(tmp_path, "newer.toml", text.replace("format_version = 1", "format_version = 9"))],
+                  "format_version 9 is newer than this arcollide reads (1)"))
     # friction file for other joint names
     other = FrictionSet({f"axis{i}": JointFriction(f"axis{i}", "coulomb_viscous", {"Fc": 1.0, "sigma2": 0.1})
                          for i in range(6)})

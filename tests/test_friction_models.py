@@ -133,6 +133,9 @@ def test_missing_joint_names_file_and_joints(tmp_path):
     [
         (None, "not found"),
         ("this is [not toml", "not a valid TOML"),
+        ('format_version = 2\n[joints.j1]\nmodel = "coulomb_viscous"\n[joints.j1.params]\nFc = 1.0\nsigma2 = 1.0\n',
+         "format_version 2 is newer than this arcollide reads"),
+        ('format = "arcollide-detector"\n', "format is 'arcollide-detector', expected 'arcollide-friction'"),
         ("[provenance]\nx = 1\n", "no \\[joints"),
         ('[joints.j1]\nmodel = "lugre"\n[joints.j1.params]\nFc = 1.0\n', "unknown friction model"),
         ('[joints.j1]\nmodel = "coulomb_viscous"\n[joints.j1.params]\nFc = 1.0\n', "sigma2"),

@@ -71,7 +71,7 @@ from typing import Any
 import numpy as np
 
 from arcollide import __version__
-from arcollide._fileio import read_toml, write_toml
+from arcollide._fileio import check_format, read_toml, write_toml
 from arcollide._serialize import toml_ready
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
@@ -428,9 +428,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             raise DetectError(f"{where}: [{name}] must be a table, got {value!r}")
         return value
 
-    fmt = doc.get("format", FORMAT)
-    if fmt != FORMAT:
-        raise DetectError(f"{where}: format is {fmt!r}, expected {FORMAT!r}")
+    check_format(doc, FORMAT, FORMAT_VERSION, DetectError, where)
     det, obs, thr, rise, torque, gate, sat = (
         table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate", "saturation")
     )

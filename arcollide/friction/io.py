@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from arcollide._fileio import read_toml, write_toml
+from arcollide._fileio import check_format, read_toml, write_toml
 from arcollide._serialize import toml_ready
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
@@ -311,9 +311,7 @@ def load_friction(path: str | os.PathLike) -> FrictionSet:
     """
     path = Path(path)
     doc = read_toml(path, FrictionError, "friction file")
-    fmt = doc.get("format", FORMAT)
-    if fmt != FORMAT:
-        raise FrictionError(f"{path}: format is {fmt!r}, expected {FORMAT!r}")
+    check_format(doc, FORMAT, FORMAT_VERSION, FrictionError, str(path))
     joints_doc = doc.get("joints")
     if not isinstance(joints_doc, Mapping) or not joints_doc:
         raise FrictionError(f"{path}: no [joints.<name>] tables (not a friction file?)")
