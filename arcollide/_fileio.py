@@ -78,6 +78,34 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dic
         raise error(f"{path}: cannot read {what} ({exc})") from None
 
 
+def read_json(path: str | os.PathLike, error: type[Exception], what: str) -> dict:
+    """Parse a JSON file holding one object, every way it can fail one ``error`` line (as :func:`read_toml`).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    error : exception type
+        The calling layer's error type.
+    what : str
+        What the file should be, for messages ("tune summary", ...).
+    """
+    import json
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a directory, expected a {what} (JSON)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise error(f"{path}: not a JSON {what} ({exc})") from None
+    if not isinstance(doc, dict):
+        raise error(f"{path}: not a JSON {what} (expected an object)")
+    return doc
+
+
 def check_output(path: str | os.PathLike, error: type[Exception], option: str, directory: bool = False,
                  inputs=()) -> Path:
     """Fail early, before any work, when an output path cannot be written.

@@ -213,7 +213,7 @@ def test_report_has_the_sensitivity_page(end_effector_run, sweep_friction, tmp_p
     assert (tmp_path / "rep" / "sensitivity_table.png").is_file()
     code, _, err = _run(["report", "--robot", ROBOT, "--friction", sweep_friction, "--detector", DETECTOR,
                          "--sensitivity", DETECTOR, "--out", tmp_path / "rep2"], capsys)
-    assert code == 2 and "not a sensitivity JSON" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "not a JSON sensitivity result" in err and len(err.strip().splitlines()) == 1
 
 
 def test_cli_exit_0_json_and_text(sweep_friction, capsys):

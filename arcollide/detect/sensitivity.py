@@ -843,15 +843,10 @@ def load_result(path: str | Path, error: type[ArcollideError] = DetectError) -> 
 
     ``path`` may be the ``--out`` directory.
     """
-    import json
+    from arcollide._fileio import read_json
 
     path = result_path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise error(f"{path}: sensitivity results not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise error(f"{path}: not a sensitivity JSON file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT or "by_link" not in doc:
+    doc = read_json(path, error, "sensitivity result")
+    if doc.get("format") != FORMAT or "by_link" not in doc:
         raise error(f"{path}: not a sensitivity JSON file (write it with arcollide sensitivity --out DIR)")
     return doc

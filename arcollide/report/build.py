@@ -29,7 +29,7 @@ from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from arcollide import __version__  # noqa: E402
-from arcollide._fileio import sha256_file  # noqa: E402
+from arcollide._fileio import read_json, sha256_file  # noqa: E402
 from arcollide._parallel import parallel_map  # noqa: E402
 from arcollide._serialize import to_json  # noqa: E402
 from arcollide.errors import ReportError  # noqa: E402
@@ -178,18 +178,6 @@ def _evaluate_baseline(inputs: ReportInputs, jobs: int) -> MetricRow | None:
         return None
     return MetricRow.from_metrics(inputs.baseline_name, f"evaluated here, robot {Path(robot).name}, "
                                   f"detector {Path(inputs.baseline_detector).name}", total_metrics(labeled))
-
-
-def _read_json(path: Path, what: str) -> dict[str, Any]:
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ReportError(f"{path}: {what} not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReportError(f"{path}: not a JSON {what} ({exc})") from None
-    if not isinstance(doc, dict):
-        raise ReportError(f"{path}: not a JSON {what} (expected an object)")
-    return doc
 
 
 def _hash_lines(title: str, paths: Sequence[Path]) -> list[str]:
@@ -379,7 +367,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
         if path is not None and not Path(path).is_file():
             raise ReportError(f"{path}: {what} not found")
     model, friction, config = _load(inputs)
-    tune_doc = _read_json(inputs.tune_summary, "tune summary") if inputs.tune_summary else None
+    tune_doc = read_json(inputs.tune_summary, ReportError, "tune summary") if inputs.tune_summary else None
     sensitivity_doc = None
     if inputs.sensitivity is not None:
         from arcollide.detect.sensitivity import load_result, result_path

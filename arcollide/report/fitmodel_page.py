@@ -9,7 +9,6 @@ the observer gain fit-model itself used for its before/after figures.
 
 from __future__ import annotations
 
-import json
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from arcollide._fileio import read_json
 from arcollide.errors import ReportError
 from arcollide.report import style
 from arcollide.report.decimate import DEFAULT_BUCKETS, minmax_decimate
@@ -26,13 +26,8 @@ from arcollide.report.decimate import DEFAULT_BUCKETS, minmax_decimate
 def load_fit_model_summary(path: str | Path) -> dict[str, Any]:
     """The fit-model JSON summary; ReportError naming the file when it is not one."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ReportError(f"{path}: fit-model summary not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReportError(f"{path}: not a fit-model JSON summary ({exc})") from None
-    if not isinstance(doc, dict) or "residual" not in doc or "joints" not in doc:
+    doc = read_json(path, ReportError, "fit-model summary")
+    if "residual" not in doc or "joints" not in doc:
         raise ReportError(f"{path}: not a fit-model summary (no 'residual' and 'joints'; "
                           "write it with arcollide fit-model --summary FILE)")
     return doc
