@@ -12,9 +12,11 @@ intermediate file written into the output directory:
    ``detector_nominal.toml`` and ``tune_nominal.json`` (fit-model's claim,
    measured: tuning with the identified model beats tuning with the nominal);
 4. ``evaluate`` on the held-apart labeled logs -> ``evaluation.json``;
-5. ``report`` on the held-apart logs -> ``report.pdf`` and PNGs, with tune's
-   ablation, the fit-model page and the nominal-model detector as a
-   comparison row.
+5. ``sensitivity`` of the tuned detector: virtual collisions injected into
+   the held-apart collision-free log -> ``sensitivity/sensitivity.json``;
+6. ``report`` on the held-apart logs -> ``report.pdf`` and PNGs, with tune's
+   ablation, the fit-model page, the sensitivity pages and the
+   nominal-model detector as a comparison row.
 
 Split: logs are grouped into sweeps (``sweep*``, or no labels sidecar),
 labeled logs with collisions and collision-free labeled logs; the last log
@@ -108,6 +110,7 @@ class DemoResult:
     files: dict[str, Path]
     seconds: dict[str, float] = field(default_factory=dict)
     tune_warnings: list[str] = field(default_factory=list)
+    sensitivity_force_95: list[dict] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON summary (``demo --json`` and ``demo.json``)."""
@@ -125,6 +128,7 @@ class DemoResult:
             "files": {k: str(v) for k, v in self.files.items()},
             "seconds": {k: round(v, 2) for k, v in self.seconds.items()},
             "tune_warnings": self.tune_warnings,
+            "sensitivity_force_95": self.sensitivity_force_95,
         }
 
 
@@ -144,6 +148,7 @@ def _evaluate(paths, robot, friction, detector, jobs):
 def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None = None,
              robot_path: str | Path | None = None, jobs: int = 1, formats=("pdf", "png"),
              max_candidates: int = 1000, compare_nominal: bool = True, max_zooms: int = 8,
+             sensitivity_trials: int = 20,
              echo: Callable[[str], None] | None = None) -> DemoResult:
     """Run fit-friction, fit-model, tune, evaluate and report on a data directory.
 
@@ -167,6 +172,9 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
         Also tune with the nominal model, for the comparison row.
     max_zooms : int
         Report zoom pages per log and kind.
+    sensitivity_trials : int
+        Virtual collisions per link, kind and force of the sensitivity step
+        (0: no sensitivity step).
     echo : callable, optional
         Progress lines (one per step).
 
@@ -184,6 +192,8 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
     from arcollide.tune import SearchSpace, TuneOptions, tune_files, write_result
 
     from arcollide.bundled import config_path, sample_data_dir
+    from arcollide.detect.sensitivity import run_sensitivity
+    from arcollide.detect.sensitivity import write_result as write_sensitivity
 
     say = echo or (lambda s: None)
     out = Path(out_dir)
@@ -246,13 +256,23 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
     seconds["evaluate"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    free_holdout = [p for p in split.holdout if p in split.fit_model_holdout]
+    sensitivity = None
+    if free_holdout and sensitivity_trials > 0:
+        say(f"sensitivity: virtual collisions in {', '.join(p.name for p in free_holdout)}")
+        sensitivity = run_sensitivity(free_holdout, files["model"], files["friction"], files["detector"],
+                                      trials=sensitivity_trials, jobs=jobs)
+        files["sensitivity"] = write_sensitivity(sensitivity, out / "sensitivity")
+    seconds["sensitivity"] = time.perf_counter() - t
+
+    t = time.perf_counter()
     say("report")
     inputs = ReportInputs(
         logs=split.holdout, robot=files["model"], friction=files["friction"], detector=files["detector"],
         sweeps=split.sweeps, tune_summary=files["tune_summary"], fit_model_summary=files["fit_model_summary"],
         baseline_detector=files.get("detector_nominal"), baseline_robot=robot_path if compare_nominal else None,
         baseline_name="tuned with the nominal model", main_name="tuned with the identified model",
-        friction_analysis=analysis,
+        friction_analysis=analysis, sensitivity=files.get("sensitivity"),
     )
     rep = build_report(inputs, out, formats, jobs=jobs, max_zooms=max_zooms)
     seconds["report"] = time.perf_counter() - t
@@ -268,6 +288,7 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
         heldout_nominal=ev_nominal.totals.as_dict(with_labels=False) if ev_nominal else None,
         report_pdf=rep.pdf, report_pages=len(rep.pages), files=files, seconds=seconds,
         tune_warnings=list(tune_summary.get("warnings", [])),
+        sensitivity_force_95=list(sensitivity.doc["force_95"]) if sensitivity is not None else [],
     )
     _write_json(out / "demo.json", result.as_dict())
     return result
@@ -300,10 +321,20 @@ def format_demo(result: DemoResult) -> str:
     if result.heldout_nominal:
         lines.append(metrics("held-out, tuned with the nominal model", result.heldout_nominal))
     lines += [f"tune warned: {w}" for w in result.tune_warnings]
+    if result.sensitivity_force_95:
+        def force(row):
+            f = row["force_95"]
+            return "not reached" if f is None else f"{f['force_n']:g} N"
+
+        by_link: dict[str, dict[str, str]] = {}
+        for row in result.sensitivity_force_95:
+            by_link.setdefault(row["name"], {})[row["kind"]] = force(row)
+        lines.append("sensitivity (virtual collisions, force detected in 95 % of trials, soft / hard): " + ", ".join(
+            f"{name} {k.get('soft', '-')} / {k.get('hard', '-')}" for name, k in by_link.items()))
     s = result.seconds
     lines.append(f"time: {s.get('total', 0):.0f} s (fit-friction {s.get('fit_friction', 0):.0f}, fit-model "
                  f"{s.get('fit_model', 0):.0f}, tune {s.get('tune', 0):.0f}, evaluate {s.get('evaluate', 0):.0f}, "
-                 f"report {s.get('report', 0):.0f})")
+                 f"sensitivity {s.get('sensitivity', 0):.0f}, report {s.get('report', 0):.0f})")
     lines.append(f"report: {result.report_pdf or result.out_dir} ({result.report_pages} pages); "
                  f"intermediate files in {result.out_dir}")
     return "\n".join(lines)

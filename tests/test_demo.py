@@ -41,11 +41,11 @@ def test_demo_smoke(tmp_path, capsys):
     out = tmp_path / "demo"
     with pytest.raises(SystemExit) as exc:
         main(["demo", "--data", str(data), "--out", str(out), "--robot", str(ROBOT), "--format", "pdf",
-              "--max-candidates", "24", "--no-nominal", "--json"])
+              "--max-candidates", "24", "--no-nominal", "--sensitivity-trials", "3", "--json"])
     assert exc.value.code == 0
     doc = json.loads(capsys.readouterr().out)
     for name in ("friction.toml", "model.toml", "fit_model.json", "detector.toml", "tune.json",
-                 "evaluation.json", "report.pdf", "demo.json"):
+                 "evaluation.json", "report.pdf", "demo.json", "sensitivity/sensitivity.json"):
         assert (out / name).is_file(), name
     from arcollide.detect import load_detector
     from arcollide.friction import load_friction
@@ -61,6 +61,11 @@ def test_demo_smoke(tmp_path, capsys):
     assert doc["payload_kg"] > 0
     assert set(doc["friction_rms_nm"]) == set(load_robot(ROBOT).joint_names)
     assert doc["heldout_tuned_with_nominal_model"] is None
+    # the sensitivity step: a 95 % force (or "not reached") per link and kind, and its report pages
+    assert {(r["link"], r["kind"]) for r in doc["sensitivity_force_95"]} == {(k, kind) for k in range(6)
+                                                                              for kind in ("hard", "soft")}
+    manifest = json.loads((out / "report.json").read_text())
+    assert {"sensitivity", "sensitivity_table"} <= set(manifest["pages"])
 
 
 def test_demo_bad_data_dir_exits_2(tmp_path, capsys):

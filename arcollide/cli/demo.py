@@ -18,9 +18,11 @@ from arcollide._serialize import to_json
 @click.option("--format", "formats", default="pdf,png", show_default=True, help="Report formats: pdf, png or pdf,png.")
 @click.option("--max-candidates", type=int, default=1000, show_default=True, help="Tune's candidate budget.")
 @click.option("--no-nominal", is_flag=True, help="Skip tuning with the nominal model (the comparison row).")
+@click.option("--sensitivity-trials", type=click.IntRange(min=0), default=20, show_default=True,
+              help="Virtual collisions per link, kind and force of the sensitivity step (0: skip it).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: one per core).")
-def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_json, jobs):
+def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, sensitivity_trials, as_json, jobs):
     """Run fit-friction, fit-model, tune, evaluate and report on --data.
 
     fit-friction on the sweeps, fit-model on the collision-free time of the
@@ -40,7 +42,8 @@ def demo(out_dir, data_dir, robot_path, formats, max_candidates, no_nominal, as_
     check_output(out_dir, DemoError, "--out", directory=True)
     echo = None if as_json else (lambda s: click.echo(f"[demo] {s}", err=True))
     result = run_demo(out_dir, data_dir, robot_path, jobs=jobs, formats=parse_formats(formats),
-                      max_candidates=max_candidates, compare_nominal=not no_nominal, echo=echo)
+                      max_candidates=max_candidates, compare_nominal=not no_nominal,
+                      sensitivity_trials=sensitivity_trials, echo=echo)
     if as_json:
         click.echo(to_json(result.as_dict()))
     else:
