@@ -8,7 +8,27 @@ from pathlib import Path
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS
-from arcollide.friction.models import MODELS
+
+
+class _ModelChoice(click.Choice):
+    """The friction model names, looked up in :data:`arcollide.friction.models.MODELS` when needed.
+
+    Not at import: `arcollide --help` imports every command module, and the
+    friction package would bring numpy and the fitting code into it.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(())
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        from arcollide.friction.models import MODELS
+
+        return tuple(MODELS)
+
+    @choices.setter
+    def choices(self, _names) -> None:  # click.Choice.__init__ assigns it; the names are MODELS'
+        pass
 
 
 def _split_joints(value: str | None) -> list[str] | None:
@@ -28,7 +48,7 @@ def _split_joints(value: str | None) -> list[str] | None:
               help="Friction TOML to write.")
 @click.option("--joints", default=None,
               help="Comma-separated joints to identify (default: every joint swept in the logs).")
-@click.option("--model", type=click.Choice(list(MODELS)), default=None,
+@click.option("--model", type=_ModelChoice(), default=None,
               help="Use this model for every joint (default: chosen per joint by --criterion).")
 @click.option("--criterion", type=click.Choice(["bic", "aic"]), default="bic", show_default=True,
               help="Information criterion for the model choice.")

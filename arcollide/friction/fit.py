@@ -40,9 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
-from scipy import optimize
 
 from arcollide.errors import FrictionError
 from arcollide.friction.models import MODELS, FrictionModel, get_model
@@ -108,13 +106,17 @@ class _InnerSolver:
     def __init__(self, model: FrictionModel, n: int, robust: bool):
         self.model = model
         self.robust = robust
-        k = len(model.linear)
+        self.n = n
         self.A = model.constraint_matrix
-        self.B = cp.Parameter((n, k))
-        self.f = cp.Parameter(n)
+        self.problem = None  # the convex problem, built when a fit first needs it
+
+    def _build(self, cp) -> None:
+        k = len(self.model.linear)
+        self.B = cp.Parameter((self.n, k))
+        self.f = cp.Parameter(self.n)
         self.theta = cp.Variable(k)
         r = self.B @ self.theta - self.f
-        loss = cp.sum(cp.huber(r, HUBER_K)) if robust else cp.sum_squares(r)
+        loss = cp.sum(cp.huber(r, HUBER_K)) if self.robust else cp.sum_squares(r)
         cons = [self.A @ self.theta >= 0] if self.A.size else []
         self.problem = cp.Problem(cp.Minimize(loss), cons)
 
@@ -130,6 +132,10 @@ class _InnerSolver:
             theta, *_ = np.linalg.lstsq(B, f, rcond=None)
             if not self.A.size or np.all(self.A @ theta >= -1e-10):
                 return theta, self.loss(B @ theta - f)
+        import cvxpy as cp  # here, not at module level: importing cvxpy takes about a second
+
+        if self.problem is None:
+            self._build(cp)
         self.B.value = B
         self.f.value = f
         try:
@@ -267,6 +273,8 @@ def fit_model(
     if not model.nonlinear:
         best_nl = np.array([])
     else:
+        from scipy import optimize  # here: only the models with nonlinear parameters need it
+
         axes = [np.linspace(0.0, 1.0, grid if len(model.nonlinear) == 1 else max(6, grid // 2 if i else grid))
                 for i in range(len(model.nonlinear))]
         mesh = np.meshgrid(*axes, indexing="ij")

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from arcollide._fileio import atomic_path
 from arcollide.errors import LogError
@@ -21,8 +21,15 @@ from arcollide.logs.paths import LABELS_SUFFIX, is_labels_file
 KNOWN_COLUMNS = ("kind", "link", "peak_force", "note")
 _DTYPES = {"kind": "string", "note": "string", "link": "Int64", "peak_force": "float64"}
 
+# pandas is imported where a table is built, not with the logs package: it takes
+# a quarter of a second, which every command paid before reading any label.
+if TYPE_CHECKING:
+    import pandas as pd
+
 
 def _empty_extras() -> pd.DataFrame:
+    import pandas as pd
+
     return pd.DataFrame(index=pd.RangeIndex(0))
 
 
@@ -48,6 +55,8 @@ class Labels:
     source: Path | None = None
 
     def __post_init__(self) -> None:
+        import pandas as pd
+
         start = np.asarray(self.start, dtype=np.float64).reshape(-1)
         end = np.asarray(self.end, dtype=np.float64).reshape(-1)
         where = str(self.source) if self.source is not None else "<labels>"
@@ -83,10 +92,14 @@ class Labels:
         """Values of an extra column (``None`` where empty), or ``None`` if absent."""
         if name not in self.extras.columns:
             return None
+        import pandas as pd
+
         return [None if pd.isna(v) else v for v in self.extras[name].tolist()]
 
     def to_frame(self) -> pd.DataFrame:
         """``start``, ``end`` and the extra columns as one DataFrame."""
+        import pandas as pd
+
         frame = pd.DataFrame({"start": self.start, "end": self.end})
         for col in self.extras.columns:
             frame[col] = self.extras[col].to_numpy()
@@ -94,6 +107,8 @@ class Labels:
 
 
 def _seconds(text) -> float:
+    import pandas as pd
+
     try:
         return float(str(text).strip()) if text is not None and not pd.isna(text) else np.nan
     except ValueError:
@@ -137,6 +152,8 @@ def read_labels(log_path: str | Path) -> Labels | None:
     path = next((p for p in _candidates(log_path) if p.is_file()), None)
     if path is None:
         return None
+    import pandas as pd
+
     try:
         head = pd.read_csv(path, nrows=0)
         dtypes = {c: _DTYPES[c] for c in head.columns if c in _DTYPES}
