@@ -46,6 +46,9 @@ _CHUNK_ROWS = 1 << 14
 # Below this k h the first-order-hold weight uses its Taylor series (the
 # direct formula loses about 2 eps / (k h) relative).
 _SERIES_BELOW = 1e-4
+# Rows per block of the play operator's scan: its temporaries (about four
+# times a block) stay in cache, and log2 of it passes compose a block.
+_PLAY_ROWS = 4096
 
 
 def _as_2d(x: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -574,13 +577,15 @@ def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """
     t = np.asarray(t, dtype=np.float64)
     x = np.asarray(x, dtype=np.float64)
-    out = np.zeros_like(x)
     if t.size < 2:
-        return out
+        return np.zeros_like(x)
     h = np.diff(t)
     if x.ndim == 2:
         h = h[:, None]
-    out[1:] = np.diff(x, axis=0) / h
+    # into the output, no temporaries: an hour of 6 joints is 170 MB an array
+    out = np.empty_like(x)
+    np.subtract(x[1:], x[:-1], out=out[1:])
+    out[1:] /= h
     out[0] = out[1]
     return out
 
@@ -682,22 +687,29 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
     Each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
     clamps is again a clamp, ``clip(clip(y, l1, h1), l2, h2) = clip(y,
     clip(l1, l2, h2), clip(h1, l2, h2))``, so the steps are composed by a
-    prefix scan in ``log2 N`` vectorized passes instead of a loop over samples
-    (temporaries: about four times the input's size).
+    prefix scan in ``log2 B`` vectorized passes instead of a loop over samples,
+    in blocks of ``B`` rows that stay in cache; each block's clamps then act on
+    the output before the block. Clamps only pick among their bounds (no
+    rounding), so the result equals the per-sample loop exactly.
     """
     x2, was_1d = _as_2d(x)
     w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))
     if not np.all(np.isfinite(w) & (w >= 0)):
         raise ValueError(f"play half-width must be finite and >= 0, got {w}")
-    lo = x2 - w
-    hi = x2 + w
-    shift = 1
-    while shift < x2.shape[0]:
-        # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
-        lo_new = np.clip(lo[:-shift], lo[shift:], hi[shift:])
-        hi_new = np.clip(hi[:-shift], lo[shift:], hi[shift:])
-        lo[shift:] = lo_new
-        hi[shift:] = hi_new
-        shift *= 2
-    y = np.clip(x2[:1], lo, hi)
+    y = np.empty_like(x2)
+    before = x2[:1]  # clamping x_0 by its own band leaves it: y_0 = x_0
+    for s in range(0, x2.shape[0], _PLAY_ROWS):
+        xs = x2[s : s + _PLAY_ROWS]
+        lo = xs - w
+        hi = xs + w
+        shift = 1
+        while shift < xs.shape[0]:
+            # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
+            lo_new = np.clip(lo[:-shift], lo[shift:], hi[shift:])
+            hi_new = np.clip(hi[:-shift], lo[shift:], hi[shift:])
+            lo[shift:] = lo_new
+            hi[shift:] = hi_new
+            shift *= 2
+        block = np.clip(before, lo, hi, out=y[s : s + xs.shape[0]])
+        before = block[-1:]
     return y[:, 0] if was_1d else y
