@@ -43,8 +43,10 @@ import numpy as np
 from arcollide.errors import RobotError
 from arcollide.robot.model import RobotModel
 
-BLOCK = 16384
-"""Samples per block: the per-component temporaries of one block stay in cache."""
+BLOCK = 8192
+"""Samples per block: the per-component temporaries of one block stay in cache (a
+block of 16384 samples, 128 KiB per component, was 20 % slower; 4096 pays more
+per-call overhead than it saves)."""
 
 
 # -- component algebra (works on floats and on (N,) arrays alike) ------------------
@@ -334,34 +336,45 @@ def _evaluate(model: RobotModel, kernel, arrays, shape: str, **kwargs):
         out = kernel(model, *[a.tolist() for a in arrays], trig=_MATH_TRIG, **kwargs)
         return _assemble(out, shape, None, n)
     n_samples = arrays[0].shape[0]
-    parts = []
+    result = None
     for start in range(0, max(n_samples, 1), BLOCK):
         block = [np.ascontiguousarray(a[start : start + BLOCK].T) for a in arrays]
         out = kernel(model, *block, trig=_NP_TRIG, **kwargs)
-        parts.append(_assemble(out, shape, block[0].shape[1], n))
-    if len(parts) == 1:
-        return parts[0]
+        if result is None:
+            # the whole result at once, each block written into its rows: no
+            # per-block arrays to concatenate (an hour of samples is 170 MB an array)
+            result = _assemble(out, shape, n_samples, n, fill=False)
+        _store(result, out, shape, slice(start, start + block[0].shape[1]))
+    return result
+
+
+def _assemble(out, shape, n_samples, n, fill=True):
+    """Arrays of the kernel's output ``out`` (``n_samples`` None: one sample); empty unless ``fill``."""
+    lead = () if n_samples is None else (n_samples,)
     if shape == "vecs":
-        return tuple(np.concatenate(p) for p in zip(*parts))
-    return np.concatenate(parts)
+        arr = tuple(np.empty(lead + (n,)) for _ in out)
+    else:
+        arr = np.empty(lead + ((n,) if shape == "vec" else (n, n)))
+    if fill:
+        _store(arr, out, shape, ...)
+    return arr
 
 
-def _assemble(out, shape, n_samples, n):
-    def vec(components):
-        arr = np.empty((n,) if n_samples is None else (n_samples, n))
-        for i, comp in enumerate(components):
-            arr[..., i] = comp
-        return arr
-
+def _store(arr, out, shape, rows) -> None:
+    """Write the kernel's per-joint components ``out`` into ``arr[rows]``."""
+    if shape == "vecs":
+        for a, o in zip(arr, out):
+            _store(a, o, "vec", rows)
+        return
+    dest = arr[rows]
     if shape == "vec":
-        return vec(out)
-    if shape == "vecs":
-        return tuple(vec(o) for o in out)
-    arr = np.empty((n, n) if n_samples is None else (n_samples, n, n))
+        for i, comp in enumerate(out):
+            dest[..., i] = comp
+        return
+    n = len(out)
     for i in range(n):
         for j in range(n):
-            arr[..., i, j] = out[i][j]
-    return arr
+            dest[..., i, j] = out[i][j]
 
 
 # -- public functions -----------------------------------------------------------------
