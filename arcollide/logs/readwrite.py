@@ -36,9 +36,9 @@ def _match_robot(log: JointLog, robot) -> JointLog:
             + (f", not in the model {extra}" if extra else "")
         )
     out = log.reorder(wanted)
-    meta = dict(out.metadata)
-    meta["extra_joints"] = extra
-    return replace(out, metadata=meta)
+    # the reader's own dict, set in place: a replace() would check every array again
+    out.metadata["extra_joints"] = extra
+    return out
 
 
 def _current_to_torque(log: JointLog, robot) -> JointLog:
@@ -126,9 +126,8 @@ def read_log(
         raise LogError(f"No such file: {path}")
     else:
         raise LogError(f"{path}: unknown log format '{suffix}' (expected .mcap, .csv or .parquet)")
-    meta = dict(log.metadata)
-    meta.setdefault("effort_source", "torque")
-    log = replace(log, metadata=meta)
+    # the reader's own dict, set in place: a replace() would check every array again
+    log.metadata.setdefault("effort_source", "torque")
     if effort == "current":
         log = _current_to_torque(log, robot)
     return log

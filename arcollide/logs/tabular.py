@@ -29,6 +29,10 @@ from arcollide.logs.jointlog import JointLog
 from arcollide.logs.timeorder import check_time_order
 
 _SIGNALS = ("q", "dq", "tau", "dq_ref", "q_ref")
+# Rows copied at a time when the joint columns are stacked into an (N, n)
+# array: the block being filled stays in cache, so each value is written to
+# memory once, not once per column.
+_STACK_ROWS = 16384
 
 
 def column_names(log: JointLog) -> list[str]:
@@ -122,17 +126,26 @@ def _split_columns(path: Path, columns: list[str]) -> tuple[list[str], dict[str,
     return names, has, extra
 
 
-def _build(path: Path, fmt: str, columns: dict[str, np.ndarray], meta_in: dict | None,
-           velocity_cutoff_hz: float) -> JointLog:
-    names, has, extra = _split_columns(path, list(columns))
+def _joint_order(path: Path, columns: list[str], meta_in: dict | None) -> tuple[list[str], dict[str, bool], list[str]]:
+    """Joint names (in the file's stored order when it has one), which signals are present, extra columns."""
+    names, has, extra = _split_columns(path, columns)
     if "joint_names" in (meta_in or {}) and sorted(meta_in["joint_names"]) == sorted(names):
         names = list(meta_in["joint_names"])
+    return names, has, extra
+
+
+def _build(path: Path, fmt: str, columns: dict[str, np.ndarray], meta_in: dict | None,
+           velocity_cutoff_hz: float, stacked: dict[str, np.ndarray] | None = None) -> JointLog:
+    """The log of a table's ``columns``; ``stacked`` may give signals already as (N, n) arrays in joint order."""
+    names, has, extra = _joint_order(path, list(columns), meta_in)
     t = columns["t"]
     if t.size == 0:
         raise LogError(f"{path}: log is empty (no samples)")
 
     def stack(sig: str) -> np.ndarray:
-        return np.column_stack([columns[f"{sig}_{n}"] for n in names])
+        if stacked is not None and sig in stacked:
+            return stacked[sig]
+        return _stack([columns[f"{sig}_{n}"] for n in names])
 
     bad_t = ~np.isfinite(t)
     if bad_t.any():
@@ -167,6 +180,16 @@ def _build(path: Path, fmt: str, columns: dict[str, np.ndarray], meta_in: dict |
     meta["target_has_velocity"] = arrays["dq_ref"] is not None
     meta["target_has_position"] = arrays["q_ref"] is not None
     return JointLog(t=t, joint_names=tuple(names), source=path, metadata=meta, **arrays)
+
+
+def _stack(cols: list[np.ndarray]) -> np.ndarray:
+    """``np.column_stack(cols)`` of equal-length float64 columns, block of rows by block."""
+    out = np.empty((cols[0].size, len(cols)))
+    for s in range(0, out.shape[0], _STACK_ROWS):
+        block = out[s : s + _STACK_ROWS]
+        for j, col in enumerate(cols):
+            block[:, j] = col[s : s + _STACK_ROWS]
+    return out
 
 
 def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> JointLog:
@@ -210,7 +233,7 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
         msg = str(exc).splitlines()[0]
         raise LogError(f"{path}: not a numeric CSV log ({msg})") from None
-    columns = {name: table.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
+    columns = {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=np.float64)
                for name in header}
     return _build(path, "csv", columns, None, velocity_cutoff_hz)
 
@@ -231,23 +254,55 @@ def read_parquet(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ
     if not path.is_file():
         raise LogError(f"No such file: {path}")
     try:
-        table = pq.read_table(path)
+        # mapped, not read: pyarrow then decodes from the page cache without
+        # first copying the file into its own buffers
+        pf = pq.ParquetFile(path, memory_map=True)
+        schema = pf.schema_arrow
     except (pa.ArrowInvalid, OSError) as exc:
         msg = str(exc).splitlines()[0]
         raise LogError(f"{path}: not a readable Parquet file ({msg})") from None
     meta_in = None
-    raw_meta = (table.schema.metadata or {}).get(b"arcollide")
+    raw_meta = (schema.metadata or {}).get(b"arcollide")
     if raw_meta:
         try:
             meta_in = json.loads(raw_meta)
         except ValueError:
             meta_in = None
-    columns = {}
-    for name in table.column_names:
-        col = table.column(name)
-        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
-            if name == "t" or name.split("_", 1)[0] in ("q", "dq", "tau"):
-                raise LogError(f"{path}: column {name} has type {col.type}, expected float64")
+    numeric = []
+    for fld in schema:
+        if not (pa.types.is_floating(fld.type) or pa.types.is_integer(fld.type)):
+            if fld.name == "t" or fld.name.split("_", 1)[0] in ("q", "dq", "tau"):
+                raise LogError(f"{path}: column {fld.name} has type {fld.type}, expected float64")
             continue
-        columns[name] = col.to_numpy(zero_copy_only=False).astype(np.float64)
-    return _build(path, "parquet", columns, meta_in, velocity_cutoff_hz)
+        numeric.append(fld.name)
+    names, has, _extra = _joint_order(path, numeric, meta_in)
+    # A block of rows at a time, each column straight into its place in the
+    # (N, n) signal arrays: the data is copied once, the block being filled
+    # stays in cache, and pyarrow's memory for one block is reused for the
+    # next (a whole table, then its columns, then the stacked arrays took
+    # three times the memory and most of the reading time).
+    n_rows = pf.metadata.num_rows
+    stacked = {sig: np.empty((n_rows, len(names))) for sig in _SIGNALS
+               if sig in ("q", "tau") or has.get(sig)}
+    places: dict[str, list[np.ndarray]] = {name: [] for name in numeric}
+    for sig, arr in stacked.items():
+        for j, joint in enumerate(names):
+            places[f"{sig}_{joint}"].append(arr[:, j])
+    columns = {name: where[0] if where else np.empty(n_rows) for name, where in places.items()}
+    dests = [places[name] or [columns[name]] for name in numeric]
+    try:
+        row = 0
+        for batch in pf.iter_batches(batch_size=_STACK_ROWS, columns=numeric):
+            end = row + batch.num_rows
+            for k, where in enumerate(dests):
+                values = batch.column(k).to_numpy(zero_copy_only=False)
+                for dest in where:
+                    dest[row:end] = values
+            row = end
+    except (pa.ArrowInvalid, OSError, ValueError) as exc:
+        msg = str(exc).splitlines()[0]
+        raise LogError(f"{path}: not a readable Parquet file ({msg})") from None
+    if row != n_rows:
+        raise LogError(f"{path}: not a readable Parquet file (row groups hold {row} rows, "
+                       f"the footer says {n_rows})")
+    return _build(path, "parquet", columns, meta_in, velocity_cutoff_hz, stacked=stacked)
