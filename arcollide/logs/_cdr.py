@@ -51,31 +51,70 @@ class Layout:
         Byte order.
     span : int
         Bytes of the message the walk covers (only these are needed).
-    struct_cols : ndarray of int64
-        Offsets of the bytes that determine the layout.
-    struct_bytes : ndarray of uint8
-        Their values in the template message.
     stamp : int
         Offset of ``header.stamp`` (int32 sec, uint32 nanosec).
     names : tuple of str
         Joint names.
     fields : dict
         Field name -> (offset, count) of a ``float64`` sequence.
+    structure : ByteRuns
+        The bytes that determine the layout and the template's values there.
+    outside_numbers : ByteRuns
+        Every byte but the numbers (stamps and float64 values): the
+        structural bytes with the padding between them, in fewer, longer runs.
     """
 
     little: bool
     span: int
-    struct_cols: np.ndarray
-    struct_bytes: np.ndarray
     stamp: int
     names: tuple[str, ...]
     fields: dict[str, tuple[int, int]]
+    structure: ByteRuns
+    outside_numbers: ByteRuns
+
+
+class ByteRuns:
+    """Runs of byte offsets in a message and the template message's bytes there.
+
+    Parameters
+    ----------
+    spans : list of (int, int)
+        Start and end offsets, in order, not overlapping.
+    data : bytes
+        The template message.
+    """
+
+    def __init__(self, spans: list[tuple[int, int]], data: bytes) -> None:
+        self.spans = tuple((a, b) for a, b in spans if b > a)
+        width = sum(b - a for a, b in self.spans)
+        # the bytes packed and zero-padded to whole 8-byte words, compared a word at a time
+        self.width = -(-width // 8) * 8
+        packed = np.zeros(self.width, dtype=np.uint8)
+        at = 0
+        for a, b in self.spans:
+            packed[at : at + b - a] = np.frombuffer(data[a:b], dtype=np.uint8)
+            at += b - a
+        self.words = packed.view("<u8")
+
+    def match(self, rows: np.ndarray) -> np.ndarray:
+        """Which rows (M, width) of message bytes hold the template's bytes in every run, (M,) bool."""
+        packed = np.empty((rows.shape[0], self.width), dtype=np.uint8)
+        at = 0
+        for a, b in self.spans:
+            packed[:, at : at + b - a] = rows[:, a:b]
+            at += b - a
+        packed[:, at:] = 0
+        words = packed.view("<u8")
+        ok = words[:, 0] == self.words[0] if self.width else np.ones(rows.shape[0], dtype=bool)
+        for k in range(1, self.words.size):
+            ok &= words[:, k] == self.words[k]
+        return ok
 
 
 class _Walker:
     """Walks one CDR message, recording its structural bytes and field offsets."""
 
-    __slots__ = ("data", "pos", "little", "_u32", "_struct", "end")
+    __slots__ = ("data", "pos", "little", "_u32", "_struct", "_numbers", "end")
 
     def __init__(self, data: bytes) -> None:
         if len(data) < 4:
@@ -91,6 +130,7 @@ class _Walker:
         self._u32 = struct.Struct("<I" if self.little else ">I").unpack_from
         self.pos = 4
         self._struct: list[tuple[int, int]] = [(0, 2)]
+        self._numbers: list[tuple[int, int]] = []
 
     def _need(self, n: int, what: str) -> None:
         if self.pos + n > self.end:
@@ -134,6 +174,7 @@ class _Walker:
         self._need(8 * k, what)
         off = self.pos
         self.pos += 8 * k
+        self._numbers.append((off, self.pos))
         return off, k
 
     def time(self, what: str) -> int:
@@ -141,12 +182,23 @@ class _Walker:
         self._need(8, what)
         off = self.pos
         self.pos += 8
+        self._numbers.append((off, self.pos))
         return off
 
     def layout(self, stamp: int, names: tuple[str, ...], fields: dict[str, tuple[int, int]]) -> Layout:
-        cols = np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in self._struct])
-        data = np.frombuffer(self.data, dtype=np.uint8)
-        return Layout(self.little, self.pos, cols, data[cols].copy(), stamp, names, fields)
+        runs: list[list[int]] = []
+        for a, b in self._struct:
+            if runs and runs[-1][1] == a:
+                runs[-1][1] = b
+            elif b > a:
+                runs.append([a, b])
+        outside, start = [], 0
+        for a, b in self._numbers + [(self.pos, self.pos)]:
+            outside.append((start, a))
+            start = b
+        data = bytes(self.data)
+        return Layout(self.little, self.pos, stamp, names, fields, ByteRuns(runs, data),
+                      ByteRuns(outside, data))
 
 
 # -- message definitions ----------------------------------------------------
@@ -257,6 +309,18 @@ def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
             base, shape=(m, width), strides=(int(steps[0]), 1), writeable=False
         )
     return buf[starts[:, None] + np.arange(width)]
+
+
+def _same_bytes(rows: np.ndarray, lay: Layout) -> np.ndarray:
+    """Which rows (M, width) of message bytes have the template's structural bytes, (M,) bool."""
+    # first every byte but the numbers (a few long runs); only where that
+    # fails, the structural bytes alone: a message may differ from the
+    # template in padding, which does not steer the walk
+    ok = lay.outside_numbers.match(rows)
+    if not ok.all():
+        differ = np.flatnonzero(~ok)
+        ok[differ] = lay.structure.match(rows[differ])
+    return ok
 
 
 @dataclass
@@ -416,11 +480,17 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
             arr = np.concatenate(g.values[f]) if len(g.values[f]) > 1 else g.values[f][0]
             parts_val[f].append(arr[:, perm] if perm != list(range(n)) else arr)
             parts_present[f].append(np.ones(m, dtype=bool))
-    log_time = np.concatenate(parts_log).astype(np.int64)
+    # uint64 ns as int64: the same bits (log times are below 2^63), no copy
+    log_time = (np.concatenate(parts_log) if len(parts_log) > 1 else parts_log[0]).view(np.int64)
     # recording order (chunk, then place in it), not log time: sorting by log time would hide a
     # clock that jumps back in a file whose log times are its header stamps
-    order = np.lexsort((np.concatenate(parts_rec), np.concatenate(parts_chunk)))
-    identity = bool(np.all(order == np.arange(order.size)))
+    chunk = np.concatenate(parts_chunk)
+    record = np.concatenate(parts_rec)
+    later_chunk = chunk[1:] > chunk[:-1]
+    in_order = bool(np.all(later_chunk | ((chunk[1:] == chunk[:-1]) & (record[1:] > record[:-1]))))
+    # already in recording order (one layout, the usual bag): no sort needed
+    order = np.arange(chunk.size) if in_order else np.lexsort((record, chunk))
+    identity = in_order or bool(np.all(order == np.arange(order.size)))
 
     def arrange(parts):
         a = np.concatenate(parts) if len(parts) > 1 else parts[0]
@@ -452,7 +522,7 @@ def _decode_chunk(raw: RawMessages, plan: MessagePlan, groups: list[_Group],
         if cand.size == 0:
             return idx
         rows = _rows(buf, starts[cand], lay.span)
-        ok = np.all(rows[:, lay.struct_cols] == lay.struct_bytes, axis=1)
+        ok = _same_bytes(rows, lay)
         if not ok.any():
             return idx
         sel = cand[ok]

@@ -402,10 +402,17 @@ def message_spans(raw: RawMessages) -> tuple[np.ndarray, np.ndarray]:
     buf, off = raw.buffer, raw.record_offsets
     if off.size == 0:
         return off, off
-    if np.any(buf[off] != _OP_MESSAGE):
+    steps = np.diff(off)
+    if steps.size and steps[0] > 0 and off[-1] + 9 <= buf.size and np.all(steps == steps[0]):
+        # evenly spaced records (one message size per channel, the usual bag):
+        # a strided view of the record heads instead of gathering them byte by byte
+        head = np.lib.stride_tricks.as_strided(buf[off[0]:], shape=(off.size, 9),
+                                               strides=(int(steps[0]), 1), writeable=False)
+    else:
+        head = buf[off[:, None] + np.arange(9)]
+    if np.any(head[:, 0] != _OP_MESSAGE):
         raise ValueError("message index points at something that is not a message record")
-    idx = off[:, None] + np.arange(1, 9)
-    lengths = buf[idx].view("<u8").ravel().astype(np.int64)
+    lengths = np.ascontiguousarray(head[:, 1:]).view("<u8").ravel().astype(np.int64)
     data_len = lengths - (MESSAGE_DATA_OFFSET - 9)
     if np.any(data_len < 0) or np.any(off + 9 + lengths > buf.size):
         raise ValueError("message record runs past the end of its chunk")

@@ -303,6 +303,9 @@ def read_mcap(
 
 def _check_finite(path: Path, topic: str, t: np.ndarray, arrays: dict, names: Sequence[str]) -> None:
     for key, arr in arrays.items():
+        # a sum is finite exactly when every value is: look closer only when it is not
+        if np.isfinite(arr.sum()):
+            continue
         bad = ~np.isfinite(arr)
         if bad.any():
             i, j = np.argwhere(bad)[0]
@@ -339,6 +342,8 @@ def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_n
     cols = _match_joints(path, topic, dec.names, names)
     tt_ns = _stamps_ns(dec)
     keep = _time_order(path, topic, dec, tt_ns)
+    all_kept = bool(keep.all())
+    tt = tt_ns if all_kept else tt_ns[keep]
     out = []
     for vals, present, key in ((vel, vel_present, vel_key), (pos, pos_present, pos_key)):
         if not present.any():
@@ -347,10 +352,12 @@ def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_n
         if not present.all():
             i = int(np.argmin(present))
             raise LogError(f"{path}: {topic}: {key} is empty in message {i} but not in others")
-        v = vals[:, cols][keep]
-        tt = tt_ns[keep]
-        bad = ~np.isfinite(v)
-        if bad.any():
+        # copies only where joints are picked or repeats dropped (an hour's target is 170 MB)
+        v = vals if cols == list(range(vals.shape[1])) else vals[:, cols]
+        v = v if all_kept else v[keep]
+        # a sum is finite exactly when every value is: look closer only when it is not
+        bad = None if np.isfinite(v.sum()) else ~np.isfinite(v)
+        if bad is not None and bad.any():
             i, j = np.argwhere(bad)[0]
             raise LogError(f"{path}: {topic}: {key} of joint {names[j]} is {v[i, j]} "
                            f"at t={tt[i] / 1e9:.6f} s")
