@@ -323,34 +323,63 @@ def _same_bytes(rows: np.ndarray, lay: Layout) -> np.ndarray:
     return ok
 
 
+class _Rows:
+    """Named arrays filled a block of rows at a time, grown by doubling when full.
+
+    Each block is written straight into place (no per-chunk pieces joined at
+    the end: for an hour of state that is a copy of 500 MB saved).
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.count = 0
+        self.capacity = max(int(capacity), 1)
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def reserve(self, m: int) -> None:
+        """Make room for ``m`` more rows."""
+        if self.count + m <= self.capacity:
+            return
+        self.capacity = max(2 * self.capacity, self.count + m)
+        for name, arr in self.arrays.items():
+            grown = np.empty((self.capacity,) + arr.shape[1:], dtype=arr.dtype)
+            grown[: self.count] = arr[: self.count]
+            self.arrays[name] = grown
+
+    def put(self, name: str, block: np.ndarray, dtype) -> None:
+        """Write ``block`` (m, ...) at the next free rows of array ``name`` (after :meth:`reserve`)."""
+        arr = self.arrays.get(name)
+        if arr is None:
+            arr = self.arrays[name] = np.empty((self.capacity,) + block.shape[1:], dtype=dtype)
+        arr[self.count : self.count + block.shape[0]] = block
+
+    def get(self, name: str) -> np.ndarray:
+        """The filled rows of ``name``; an exact-size copy when most of the room is unused."""
+        arr = self.arrays[name]
+        if self.count < 0.9 * arr.shape[0]:
+            return arr[: self.count].copy()
+        return arr[: self.count]
+
+
 @dataclass
 class _Group:
     layout: Layout
-    log_time: list = field(default_factory=list)
-    chunk: list = field(default_factory=list)
-    record: list = field(default_factory=list)
-    stamp: list = field(default_factory=list)
-    values: dict = field(default_factory=dict)
+    rows: _Rows
 
 
 def _extract(group: _Group, rows: np.ndarray, sel_log, sel_chunk, sel_rec) -> None:
     lay = group.layout
     e = "<" if lay.little else ">"
-    st = np.ascontiguousarray(rows[:, lay.stamp:lay.stamp + 8])
-    sec = st[:, :4].copy().view(e + "i4").ravel().astype(np.int64)
-    nsec = st[:, 4:].copy().view(e + "u4").ravel().astype(np.int64)
-    group.stamp.append((sec, nsec))
-    group.log_time.append(sel_log)
-    group.chunk.append(sel_chunk)
-    group.record.append(sel_rec)
+    out = group.rows
+    out.reserve(rows.shape[0])
+    out.put("sec", rows[:, lay.stamp:lay.stamp + 4].view(e + "i4")[:, 0], np.int64)
+    out.put("nsec", rows[:, lay.stamp + 4:lay.stamp + 8].view(e + "u4")[:, 0], np.int64)
+    out.put("log_time", sel_log, np.uint64)
+    out.put("chunk", sel_chunk, np.int64)
+    out.put("record", sel_rec, np.int64)
     for name, (off, k) in lay.fields.items():
-        if k == 0:
-            arr = np.empty((rows.shape[0], 0))
-        else:
-            arr = np.ascontiguousarray(rows[:, off:off + 8 * k]).view(e + "f8")
-            if not lay.little:
-                arr = arr.astype(np.float64)
-        group.values.setdefault(name, []).append(arr)
+        if k:
+            out.put(name, rows[:, off:off + 8 * k].view(e + "f8"), np.float64)
+    out.count += rows.shape[0]
 
 
 @dataclass
@@ -397,16 +426,20 @@ class TopicDecoder:
     ----------
     plan : MessagePlan
         From :func:`plan_for`.
+    expected : int
+        Messages expected (the file's statistics), room made for them at
+        once; more are taken all the same.
     """
 
-    def __init__(self, plan: MessagePlan) -> None:
+    def __init__(self, plan: MessagePlan, expected: int = 0) -> None:
         self.plan = plan
+        self.expected = expected
         self._groups: list[_Group] = []
         self._singles: list[_Group] = []
 
     def feed(self, raw: RawMessages) -> None:
         """Decode the messages of one chunk."""
-        _decode_chunk(raw, self.plan, self._groups, self._singles)
+        _decode_chunk(raw, self.plan, self._groups, self._singles, self.expected)
 
     def finish(self) -> DecodedTopic:
         """All messages decoded so far, in recording order (their order in the file).
@@ -463,21 +496,21 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
                 f"a message repeats a joint name: {list(names)}"
             )
         perm = [names.index(c) for c in canonical]
-        parts_log += g.log_time
-        parts_chunk += g.chunk
-        parts_rec += g.record
-        parts_sec += [s for s, _ in g.stamp]
-        parts_nsec += [ns for _, ns in g.stamp]
+        parts_log.append(g.rows.get("log_time"))
+        parts_chunk.append(g.rows.get("chunk"))
+        parts_rec.append(g.rows.get("record"))
+        parts_sec.append(g.rows.get("sec"))
+        parts_nsec.append(g.rows.get("nsec"))
+        m = g.rows.count
         for f in field_names:
             off, k = g.layout.fields[f]
-            m = sum(a.shape[0] for a in g.values[f])
             if k == 0:
                 parts_val[f].append(np.full((m, n), np.nan))
                 parts_present[f].append(np.zeros(m, dtype=bool))
                 continue
             if k != len(names):
                 raise CdrFormatError(f"{f} has {k} values for {len(names)} joints")
-            arr = np.concatenate(g.values[f]) if len(g.values[f]) > 1 else g.values[f][0]
+            arr = g.rows.get(f)
             parts_val[f].append(arr[:, perm] if perm != list(range(n)) else arr)
             parts_present[f].append(np.ones(m, dtype=bool))
     # uint64 ns as int64: the same bits (log times are below 2^63), no copy
@@ -508,7 +541,7 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
 
 
 def _decode_chunk(raw: RawMessages, plan: MessagePlan, groups: list[_Group],
-                  singles: list[_Group]) -> None:
+                  singles: list[_Group], expected: int = 0) -> None:
     buf = raw.buffer
     starts, lengths = message_spans(raw)
     remaining = np.arange(starts.size)
@@ -541,13 +574,14 @@ def _decode_chunk(raw: RawMessages, plan: MessagePlan, groups: list[_Group],
         data = buf[starts[i]:starts[i] + lengths[i]].tobytes()
         lay = walk(data, plan)
         if len(groups) < MAX_LAYOUTS:
-            g = _Group(lay)
+            # room for every expected message in the first layout (a regular bag has one)
+            g = _Group(lay, _Rows(expected if not groups else remaining.size))
             groups.append(g)
             remaining = take(g, remaining)
         else:
             # Too many distinct layouts to keep as templates: decode this
             # message on its own (never matched against later messages).
-            g = _Group(lay)
+            g = _Group(lay, _Rows(1))
             rows = np.frombuffer(data, dtype=np.uint8)[None, : lay.span]
             _extract(g, rows, raw.log_times[[i]], chunk_ids[[i]], raw.record_offsets[[i]])
             singles.append(g)

@@ -209,8 +209,9 @@ def read_mcap(
         if len(kinds) > 1:
             raise LogError(f"{path}: target topic {target} mixes message types {sorted(kinds)}")
 
-    state_dec = TopicDecoder(_plan(f, state_chans[0]))
-    target_dec = TopicDecoder(_plan(f, target_chans[0])) if target_chans else None
+    state_dec = TopicDecoder(_plan(f, state_chans[0]), sum(c.message_count for c in state_chans))
+    target_dec = (TopicDecoder(_plan(f, target_chans[0]), sum(c.message_count for c in target_chans))
+                  if target_chans else None)
     state_ids = {c.id for c in state_chans}
     target_ids = {c.id for c in target_chans}
     try:
@@ -588,7 +589,7 @@ def decode_topic(path: str | Path, topic: str = DEFAULT_STATE_TOPIC) -> DecodedT
     path = Path(path)
     f = McapFile(path)
     chans = _topic_channels(f, topic, JOINT_STATE_TYPES + JTC_STATE_TYPES, "requested")
-    dec = TopicDecoder(_plan(f, chans[0]))
+    dec = TopicDecoder(_plan(f, chans[0]), sum(c.message_count for c in chans))
     ids = {c.id for c in chans}
     try:
         for chunk in f.iter_raw(ids):
