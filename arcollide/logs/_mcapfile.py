@@ -11,7 +11,10 @@ by record (slower, still correct).
 
 from __future__ import annotations
 
+import itertools
 import struct
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +28,9 @@ _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_DATA_END, _OP_METADATA = 0x06, 0x07, 0x0F, 0x0
 # opcode (1) + record length (8) + channel id (2) + sequence (4) + log time (8)
 # + publish time (8): the message payload starts this many bytes into the record.
 MESSAGE_DATA_OFFSET = 31
+# Chunks read and decompressed ahead of the one being decoded, each into a
+# buffer of its own that is reused (rosbag2 chunks are 768 KiB uncompressed).
+_CHUNKS_AHEAD = 2
 _U64 = struct.Struct("<Q")
 _U32 = struct.Struct("<I")
 _U16 = struct.Struct("<H")
@@ -118,10 +124,13 @@ def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
     return cid, sid, topic, encoding, meta
 
 
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
+def _decompress(compression: str, data: bytes, size: int, into=None):
+    """Decompressed chunk records; zstd with ``(decompressor, buffer)`` as ``into`` fills that buffer."""
     if compression == "":
         return data
     if compression == "zstd":
+        if into is not None:
+            return _zstd_into(data, size, *into)
         import zstandard
 
         return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
@@ -132,8 +141,27 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression '{compression}'")
 
 
-def _parse_chunk(raw: bytes, pos: int = 0) -> tuple[bytes, int, int]:
-    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times."""
+def _zstd_into(data: bytes, size: int, decompressor, buffer: np.ndarray) -> np.ndarray:
+    """``size`` bytes of the zstd frame ``data`` decompressed into ``buffer`` (reused: no new memory)."""
+    reader = decompressor.stream_reader(data)
+    view = memoryview(buffer)[:size]
+    got = 0
+    while got < size:
+        k = reader.readinto(view[got:])
+        if k == 0:
+            raise ValueError(f"chunk decompressed to {got} bytes, expected {size}")
+        got += k
+    if reader.read(1):
+        raise ValueError(f"chunk decompressed to more than the {size} bytes expected")
+    return buffer[:size]
+
+
+def _parse_chunk(raw: bytes, pos: int = 0, into=None) -> tuple[bytes, int, int]:
+    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times.
+
+    ``into``, a (zstd decompressor, buffer) pair, decompresses zstd chunks
+    into that buffer (see :func:`_decompress`).
+    """
     if raw[pos] != _OP_CHUNK:
         raise ValueError(f"expected a chunk record, found opcode {raw[pos]:#x}")
     start, end, usize, _crc = struct.unpack_from("<QQQI", raw, pos + 9)
@@ -142,7 +170,7 @@ def _parse_chunk(raw: bytes, pos: int = 0) -> tuple[bytes, int, int]:
     p += 8
     if p + n > len(raw):
         raise ValueError("chunk is cut short")
-    records = _decompress(compression, bytes(raw[p:p + n]), usize)
+    records = _decompress(compression, bytes(raw[p:p + n]), usize, into)
     if len(records) != usize:
         raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
     return records, start, end
@@ -309,6 +337,9 @@ class McapFile:
     def iter_raw(self, channel_ids: set[int]):
         """Yield ``{channel_id: RawMessages}`` per chunk, for the given channels.
 
+        A chunk's buffer is reused for a later chunk: copy what is kept of it
+        before asking for the next one.
+
         Raises
         ------
         LogError
@@ -326,34 +357,58 @@ class McapFile:
                 if out:
                     yield out
             return
-        chunks = sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
-        with open(self.path, "rb") as fh:
-            for ci in chunks:
-                indexed = ci.message_index_offsets
-                if indexed and not (channel_ids & set(indexed)):
-                    continue
-                try:
-                    out = self._read_chunk(fh, ci, channel_ids)
-                except LogError:
-                    raise
-                except (ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
-                    raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
-                                   f"{ci.chunk_start_offset} ({exc})") from None
-                except Exception as exc:  # zstd/lz4 errors have no common base class
-                    if isinstance(exc, (MemoryError, KeyboardInterrupt)):
-                        raise
-                    raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
-                                   f"{ci.chunk_start_offset} ({exc})") from None
+        import zstandard
+
+        chunks = [
+            ci for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+            if not ci.message_index_offsets or channel_ids & set(ci.message_index_offsets)
+        ]
+        # One thread reads and decompresses the next chunks while this one is
+        # decoded (file reads and zstd release the GIL): on two cores reading
+        # takes the decoding time alone. Each chunk in flight has a buffer of
+        # its own, made here and reused, and chunks come in file order; a bad
+        # chunk raises when its turn comes.
+        decompressor = zstandard.ZstdDecompressor()
+        buffers = [np.empty(0, dtype=np.uint8) for _ in range(_CHUNKS_AHEAD + 2)]
+        with open(self.path, "rb") as fh, ThreadPoolExecutor(max_workers=1) as pool:
+            ahead = enumerate(chunks)
+
+            def submit(k: int, ci):
+                slot = k % len(buffers)
+                if buffers[slot].size < ci.uncompressed_size:
+                    buffers[slot] = np.empty(ci.uncompressed_size, dtype=np.uint8)
+                return pool.submit(self._load_chunk, fh, ci, channel_ids, (decompressor, buffers[slot]))
+
+            pending = deque(submit(k, ci) for k, ci in itertools.islice(ahead, _CHUNKS_AHEAD))
+            while pending:
+                out = pending.popleft().result()
+                for k, ci in itertools.islice(ahead, 1):
+                    pending.append(submit(k, ci))
                 if out:
                     yield out
 
-    def _read_chunk(self, fh, ci, channel_ids: set[int]) -> dict[int, RawMessages]:
+    def _load_chunk(self, fh, ci, channel_ids: set[int], into) -> dict[int, RawMessages]:
+        """:meth:`_read_chunk`, its failures as one-line LogErrors."""
+        try:
+            return self._read_chunk(fh, ci, channel_ids, into)
+        except LogError:
+            raise
+        except (ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
+            raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
+                           f"{ci.chunk_start_offset} ({exc})") from None
+        except Exception as exc:  # zstd/lz4 errors have no common base class
+            if isinstance(exc, (MemoryError, KeyboardInterrupt)):
+                raise
+            raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
+                           f"{ci.chunk_start_offset} ({exc})") from None
+
+    def _read_chunk(self, fh, ci, channel_ids: set[int], into=None) -> dict[int, RawMessages]:
         fh.seek(ci.chunk_start_offset)
         raw = fh.read(ci.chunk_length + ci.message_index_length)
         if len(raw) < ci.chunk_length:
             raise LogError(f"{self.path}: MCAP file is truncated inside the chunk at byte "
                            f"{ci.chunk_start_offset}")
-        records, _s, _e = _parse_chunk(raw[:ci.chunk_length])
+        records, _s, _e = _parse_chunk(raw[:ci.chunk_length], into=into)
         buf = np.frombuffer(records, dtype=np.uint8)
         out: dict[int, RawMessages] = {}
         if ci.message_index_offsets:
