@@ -216,11 +216,14 @@ def linear_recurrence(
     """
     t = np.asarray(t, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
+    return _recurrence(np.diff(t), k, b, y0, np.empty(b.shape))
+
+
+def _recurrence(h: np.ndarray, k, b: np.ndarray, y0, out: np.ndarray) -> np.ndarray:
+    """:func:`linear_recurrence` on the steps ``h`` (N-1,), into ``out`` (shape of ``b``, any strides)."""
     m, n = b.shape
-    h = np.diff(t)
     k = np.broadcast_to(np.asarray(k, dtype=np.float64), (n,))
     scan = _Scan(n, k, _block_length(h, float(k.max())), y0)
-    out = np.empty((m, n))
     for s in range(0, m, scan.rows):
         e = min(m, s + scan.rows)
         out[s:e] = scan.step(h[s:e], b[s:e])
@@ -644,16 +647,25 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
     out[0] = s0
     if q.shape[0] < 2:
         return out
-    dx = np.diff(q, axis=0)
+    # one joint at a time through buffers reused for every joint, the
+    # elementwise steps in row chunks (an hour of one joint is 29 MB an array)
+    m = q.shape[0] - 1
+    travel, drive, arc, steps = np.empty(m), np.empty(m), np.empty(m + 1), np.empty(m)
+    arc[0] = 0.0
     for j in range(n):
-        travel = np.abs(dx[:, j])
-        drive = np.sign(dx[:, j]) * -np.expm1(-travel / distance[j])
+        for s in range(0, m, _CHUNK_ROWS):
+            e = min(m, s + _CHUNK_ROWS)
+            dx = q[s + 1 : e + 1, j] - q[s:e, j]
+            np.abs(dx, out=travel[s:e])
+            np.multiply(np.sign(dx), -np.expm1(-travel[s:e] / distance[j]), out=drive[s:e])
+        walk, push = travel, drive
         if stuck is not None and stuck[1:, j].any():
             at = stuck[1:, j]
-            travel = np.where(at, 0.0, travel)
-            drive = np.where(at, stuck_step[1:, j], drive)
-        arc = np.concatenate(([0.0], np.cumsum(travel)))
-        out[1:, j] = linear_recurrence(arc, 1.0 / distance[j], drive[:, None], s0[j])[:, 0]
+            walk = np.where(at, 0.0, travel)
+            push = np.where(at, stuck_step[1:, j], drive)
+        np.cumsum(walk, out=arc[1:])
+        np.subtract(arc[1:], arc[:-1], out=steps)  # the recurrence's steps: np.diff(arc)
+        _recurrence(steps, 1.0 / distance[j], push[:, None], s0[j], out[1:, j : j + 1])
     return out
 
 
@@ -697,6 +709,9 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
     if not np.all(np.isfinite(w) & (w >= 0)):
         raise ValueError(f"play half-width must be finite and >= 0, got {w}")
     y = np.empty_like(x2)
+    # clip(a, l, h) as min(max(a, l), h) into reused buffers: the same values, half the time of np.clip
+    lo_new = np.empty((_PLAY_ROWS, x2.shape[1]))
+    hi_new = np.empty_like(lo_new)
     before = x2[:1]  # clamping x_0 by its own band leaves it: y_0 = x_0
     for s in range(0, x2.shape[0], _PLAY_ROWS):
         xs = x2[s : s + _PLAY_ROWS]
@@ -705,11 +720,13 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
         shift = 1
         while shift < xs.shape[0]:
             # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
-            lo_new = np.clip(lo[:-shift], lo[shift:], hi[shift:])
-            hi_new = np.clip(hi[:-shift], lo[shift:], hi[shift:])
-            lo[shift:] = lo_new
-            hi[shift:] = hi_new
+            a, b = lo_new[: xs.shape[0] - shift], hi_new[: xs.shape[0] - shift]
+            np.minimum(np.maximum(lo[:-shift], lo[shift:], out=a), hi[shift:], out=a)
+            np.minimum(np.maximum(hi[:-shift], lo[shift:], out=b), hi[shift:], out=b)
+            lo[shift:] = a
+            hi[shift:] = b
             shift *= 2
-        block = np.clip(before, lo, hi, out=y[s : s + xs.shape[0]])
+        block = y[s : s + xs.shape[0]]
+        np.minimum(np.maximum(before, lo, out=block), hi, out=block)
         before = block[-1:]
     return y[:, 0] if was_1d else y

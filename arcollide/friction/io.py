@@ -61,6 +61,10 @@ from arcollide.friction.models import check_params, get_model
 
 FORMAT = "arcollide-friction"
 FORMAT_VERSION = 1
+# Samples per call of a friction model: its temporaries (the design matrix
+# is three columns) stay in cache. Each sample is evaluated by itself, so
+# the values do not depend on the blocks.
+_ROWS = 16384
 
 
 @dataclass
@@ -202,7 +206,8 @@ class FrictionSet:
             )
         out = np.empty_like(v)
         for i, jf in enumerate(self._select(names)):
-            out[:, i] = jf.torque(v[:, i])
+            for s in range(0, v.shape[0], _ROWS):
+                out[s : s + _ROWS, i] = jf.torque(v[s : s + _ROWS, i])
         return out
 
     def presliding_torque(self, joint_names: Sequence[str], v: np.ndarray, state: np.ndarray) -> np.ndarray:
@@ -228,7 +233,8 @@ class FrictionSet:
             )
         out = np.empty_like(v)
         for i, jf in enumerate(self._select(names)):
-            out[:, i] = jf.presliding_torque(v[:, i], state[:, i])
+            for s in range(0, v.shape[0], _ROWS):
+                out[s : s + _ROWS, i] = jf.presliding_torque(v[s : s + _ROWS, i], state[s : s + _ROWS, i])
         return out
 
     def static_levels(self, joint_names: Sequence[str]) -> np.ndarray:
