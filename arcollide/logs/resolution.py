@@ -8,6 +8,7 @@ QUANTUM_PERCENTILE = 0.1
 """Percentile of the nonzero position steps taken for the encoder count, %."""
 QUANTUM_MULTIPLES = 0.9
 """Share of the nonzero steps that must be whole multiples of that value (within 0.1) for it to be a count."""
+_CHUNK = 1 << 16
 
 
 def position_resolution(q: np.ndarray) -> np.ndarray:
@@ -40,14 +41,19 @@ def position_resolution(q: np.ndarray) -> np.ndarray:
     out = np.zeros(q.shape[1])
     if q.shape[0] < 2:
         return out
-    steps = np.abs(np.diff(q, axis=0))
-    for j in range(steps.shape[1]):
-        moved = steps[:, j][steps[:, j] > 1e-12]
+    for j in range(q.shape[1]):
+        # a joint at a time, and the multiples counted in row chunks: an
+        # hour of six joints at once made (N, 6) temporaries of 170 MB
+        steps = np.abs(np.diff(q[:, j]))
+        moved = steps[steps > 1e-12]
         if not moved.size:
             continue
         quantum = float(np.percentile(moved, QUANTUM_PERCENTILE, method="lower"))
-        ratio = moved / quantum
-        if np.mean(np.abs(ratio - np.round(ratio)) <= 0.1) >= QUANTUM_MULTIPLES:
+        whole = 0
+        for s in range(0, moved.size, _CHUNK):
+            ratio = moved[s : s + _CHUNK] / quantum
+            whole += int(np.count_nonzero(np.abs(ratio - np.round(ratio)) <= 0.1))
+        if whole / moved.size >= QUANTUM_MULTIPLES:
             out[j] = quantum
     return out
 

@@ -2,7 +2,7 @@
 
 Run as a script (not collected by pytest):
 
-    /work/venv/bin/python tests/benchmarks/bench_detect.py [--minutes 60] [--full]
+    python tests/benchmarks/bench_detect.py [--minutes 60] [--full [--data DIR]]
 
 Given the model terms (p, g, C^T dq, friction: computed once per log and
 cached by tuning), it times the detector steps that run per candidate:
@@ -14,8 +14,21 @@ Baseline, measured in the same run: the straightforward per-sample loop
 observer and rate discretization. It is timed on a 20 000-sample slice and
 scaled linearly to the full length (it is O(N) with a constant cost per
 sample); the scaled figure is labelled as such. Reported times are medians
-of repeated runs. ``--full`` also times ``detect`` end to end on a Parquet
-file of that length (reading, model terms, friction, signals, events).
+of repeated runs.
+
+``--full`` also times the whole ``detect`` of one log as
+``arcollide.detect.run.run_one`` does it (read, model terms, friction,
+signals, events) on a Parquet file and on an MCAP bag of that length (the
+bag as arcollide's writer makes it: /joint_states and /joint_commands), for
+two detectors: a rate+residual detector with a velocity-error gate and
+Coulomb-viscous friction, and the bundled configs/ar10-detector.toml
+(presliding friction, rising thresholds). The named baseline is reading the
+same file alone (``read_log`` with the robot model), timed alternately with
+the whole detect in the same run, so the ratio whole / read carries over to
+another machine: the bar, the whole detect of an hour under 5 s, needs a
+ratio under 5 s divided by the read time there. Writing the hour's MCAP
+with mcap-ros2-support takes minutes; ``--data DIR`` keeps both files for
+later runs.
 """
 
 from __future__ import annotations
@@ -103,36 +116,79 @@ def median_time(fn, repeats: int) -> float:
 CPU_TIMES: list[float] = []
 
 
-def full_detect(minutes: float) -> None:
-    from arcollide.detect import DetectorConfig, GateSettings, compute_signals, detect_events, prepare_log
+def _timed(fn) -> tuple[float, float]:
+    """Wall and process CPU time in s of one call of ``fn``."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    fn()
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
+    from arcollide.detect import DetectorConfig, GateSettings, load_detector
+    from arcollide.detect.pipeline import compute_signals, detect_events, friction_for, prepare_log
+    from arcollide.detect.run import run_one
     from arcollide.friction import FrictionSet, JointFriction
     from arcollide.logs import JointLog, read_log, write_log
     from arcollide.robot import load_robot
 
     root = Path(__file__).resolve().parents[2]
     model = load_robot(root / "configs" / "ar10.toml")
-    n = int(minutes * 60_000)
-    t, _, _, dq, dq_ref = make_inputs(n)
-    q = np.cumsum(dq * np.diff(t, prepend=0.0)[:, None], axis=0) * 0.2
-    tau = np.random.default_rng(1).standard_normal(q.shape)
-    log = JointLog(t=t, q=q, dq=dq * 0.2, tau=tau, joint_names=model.joint_names, dq_ref=dq_ref * 0.2)
     fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 2.0, "sigma2": 1.0}) for j in model.joint_names})
-    cfg = DetectorConfig(kind="rate+residual", gain=50.0, thresholds={"rate": 400.0, "residual": 30.0},
-                         gate=GateSettings(kind="velocity_error", threshold=0.05, hold_s=0.2), debounce=3)
+    detectors = {
+        "rate+residual, velocity-error gate": DetectorConfig(
+            kind="rate+residual", gain=50.0, thresholds={"rate": 400.0, "residual": 30.0},
+            gate=GateSettings(kind="velocity_error", threshold=0.05, hold_s=0.2), debounce=3),
+        "bundled configs/ar10-detector.toml": load_detector(root / "configs" / "ar10-detector.toml"),
+    }
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "hour.parquet"
-        write_log(log, path)
-        t0 = time.perf_counter()
-        loaded = read_log(path, robot=model)
-        t1 = time.perf_counter()
-        terms = prepare_log(loaded, model, fs)
-        t2 = time.perf_counter()
-        signals = compute_signals(terms, cfg)
-        events = detect_events(signals, cfg)
-        t3 = time.perf_counter()
-    print(f"full detect on a {minutes:g}-minute Parquet log: read {t1 - t0:.2f} s, "
-          f"model terms (robot layer) {t2 - t1:.2f} s, friction + signals + events {t3 - t2:.2f} s, "
-          f"total {t3 - t0:.2f} s ({len(events)} events)")
+        folder = data or Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = {fmt: folder / f"bench_detect_{minutes:g}min.{fmt}" for fmt in ("parquet", "mcap")}
+        if not all(p.is_file() for p in paths.values()):
+            n = int(minutes * 60_000)
+            t, _, _, dq, dq_ref = make_inputs(n)
+            q = np.cumsum(dq * np.diff(t, prepend=0.0)[:, None], axis=0) * 0.2
+            tau = np.random.default_rng(1).standard_normal(q.shape)
+            log = JointLog(t=t, q=q, dq=dq * 0.2, tau=tau, joint_names=model.joint_names, dq_ref=dq_ref * 0.2)
+            for fmt, path in paths.items():
+                if not path.is_file():
+                    t0 = time.perf_counter()
+                    write_log(log, path)
+                    print(f"wrote {path.name} ({path.stat().st_size / 2**20:.0f} MiB) in "
+                          f"{time.perf_counter() - t0:.0f} s")
+            del log, t, q, dq, dq_ref, tau
+        print(f"\nwhole detect of one {minutes:g}-minute log (run_one: read, model terms, friction, "
+              f"signals, events) against reading it alone; medians of {repeats}, wall (process CPU)")
+        for fmt, path in paths.items():
+            run_one(path, model, fs, next(iter(detectors.values())))  # warm the file cache
+            for name, cfg in detectors.items():
+                reads, wholes = [], []
+                for _ in range(repeats):  # alternately, so load changes hit both alike
+                    reads.append(_timed(lambda: read_log(path, robot=model)))
+                    wholes.append(_timed(lambda: run_one(path, model, fs, cfg)))
+                read_s, read_cpu = (statistics.median(x) for x in zip(*reads))
+                whole_s, whole_cpu = (statistics.median(x) for x in zip(*wholes))
+                t0 = time.perf_counter()
+                log = read_log(path, robot=model)
+                t1 = time.perf_counter()
+                terms = prepare_log(log, model, fs)
+                t2 = time.perf_counter()
+                friction_for(terms, cfg)
+                t3 = time.perf_counter()
+                signals = compute_signals(terms, cfg)
+                t4 = time.perf_counter()
+                events = detect_events(signals, cfg)
+                t5 = time.perf_counter()
+                stage = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
+                del log, terms, signals
+                print(f"{fmt:>7}, {name}: read {read_s:.2f} s ({read_cpu:.2f}), whole detect "
+                      f"{whole_s:.2f} s ({whole_cpu:.2f}) = {whole_s / read_s:.2f} x the read; "
+                      f"{len(events)} events")
+                print(f"         one more run by stage: read {stage[0]:.2f}, model terms {stage[1]:.2f}, "
+                      f"friction {stage[2]:.2f}, observer + rate + gate + thresholds {stage[3]:.2f}, "
+                      f"events {stage[4]:.2f} s")
+                print(f"         bar, whole detect under 5 s: here that is a ratio under "
+                      f"{5.0 / read_s:.2f} x ({'met' if whole_s < 5.0 else 'not met'} here: {whole_s:.2f} s)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -140,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minutes", type=float, default=60.0, help="log length (default 60)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--full", action="store_true", help="also time detect end to end (reading included)")
+    parser.add_argument("--data", type=Path, default=None,
+                        help="with --full: folder for the Parquet and MCAP logs, kept and reused")
     args = parser.parse_args(argv)
     n = int(args.minutes * 60_000)
     t, p, u, dq, dq_ref = make_inputs(n)
@@ -177,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
           f"whole detector step x{t_ref / t_all:.0f}")
     print(f"agreement with the loop on the slice: max relative difference {err:.1e}")
     if args.full:
-        full_detect(args.minutes)
+        full_detect(args.minutes, args.repeats, args.data)
     return 0
 
 
