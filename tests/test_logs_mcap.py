@@ -277,6 +277,20 @@ def test_writer_is_deterministic_and_rosbag2_like(tmp_path):
         assert sum(1 for _ in NonSeekingReader(fh, validate_crcs=True).iter_messages()) == 600
 
 
+def test_many_chunks_decode_like_mcap_ros2(tmp_path):
+    """A bag of many small chunks: more than are read ahead at once, so their buffers are reused."""
+    log = make_log(n_samples=3000, seed=4)
+    path = write_log(log, tmp_path / "chunks.mcap", chunk_size=16 * 1024)
+    from arcollide.logs._mcapfile import McapFile
+
+    assert len(McapFile(path)._summary.chunk_indexes) > 20
+    assert_joint_state_identical(path, "/joint_states")
+    assert_joint_state_identical(path, "/joint_commands")
+    back = read_log(path)
+    for key in ("q", "dq", "tau", "dq_ref", "q_ref"):
+        assert np.array_equal(getattr(back, key), getattr(log, key)), key
+
+
 def test_round_trip_exact_with_and_without_target(tmp_path):
     for target in (True, False):
         log = make_log(target=target, t0=1.7e9)  # epoch-like stamps

@@ -53,6 +53,28 @@ def test_round_trip_exact(tmp_path, suffix, target):
     assert back.metadata["target_has_velocity"] is target
 
 
+def test_parquet_of_many_row_groups_reads_exactly(tmp_path):
+    """Row groups and read blocks that do not line up, a joint order kept in the file,
+    columns in another order than the writer's and an extra column."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from arcollide.logs.tabular import _STACK_ROWS
+
+    names = ("wrist", "base", "elbow")
+    log = make_log(names=names, n_samples=2 * _STACK_ROWS + 1234)
+    path = write_log(log, tmp_path / "w.parquet")
+    table = pq.read_table(path)
+    order = ["t"] + sorted(table.column_names[1:], reverse=True)
+    extra = pa.array(np.arange(log.n_samples, dtype=np.int32))
+    table = table.select(order).append_column("counter", extra)
+    pq.write_table(table, path, row_group_size=7001)
+    assert pq.ParquetFile(path).num_row_groups > 4
+    back = read_log(path)
+    assert_same(back, log)
+    assert back.metadata["extra_columns"] == ["counter"]
+
+
 def test_csv_layout_and_names_from_columns(tmp_path):
     names = ("shoulder pan", "ref_1", "q_odd")  # awkward names still round-trip
     log = make_log(names=names)

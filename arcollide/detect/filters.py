@@ -336,9 +336,18 @@ def observer_input(
 
     All arguments and the result are (N, n) arrays in N m.
     """
-    u = np.subtract(tau_m, tau_f)
-    u += coriolis_t
-    u -= gravity
+    if not all(np.shape(a) == np.shape(tau_m) and np.ndim(a) == 2 for a in (tau_f, coriolis_t, gravity)):
+        u = np.subtract(tau_m, tau_f)
+        u += coriolis_t
+        u -= gravity
+        return u
+    u = np.empty(np.shape(tau_m))
+    # a block of rows at a time, in cache: one pass over memory, not three
+    for s in range(0, u.shape[0], _CHUNK_ROWS):
+        block = u[s : s + _CHUNK_ROWS]
+        np.subtract(tau_m[s : s + _CHUNK_ROWS], tau_f[s : s + _CHUNK_ROWS], out=block)
+        block += coriolis_t[s : s + _CHUNK_ROWS]
+        block -= gravity[s : s + _CHUNK_ROWS]
     return u
 
 

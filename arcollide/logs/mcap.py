@@ -105,6 +105,15 @@ def _plan(f: McapFile, ch: ChannelInfo):
         raise LogError(f"{f.path}: {ch.topic}: {exc}") from None
 
 
+def _expected(f: McapFile, chans: Sequence[ChannelInfo]) -> int:
+    """Messages the file's statistics count on ``chans``, as room for the decoder to make at once.
+
+    Capped at one message per 16 bytes of the file (a message's stamps alone
+    take more, compressed): a damaged count must not ask for terabytes.
+    """
+    return min(sum(c.message_count for c in chans), f.size // 16)
+
+
 def _stamps_ns(dec: DecodedTopic) -> np.ndarray:
     ns = dec.stamp_sec * 1_000_000_000 + dec.stamp_nanosec
     unset = (dec.stamp_sec == 0) & (dec.stamp_nanosec == 0)
@@ -209,9 +218,8 @@ def read_mcap(
         if len(kinds) > 1:
             raise LogError(f"{path}: target topic {target} mixes message types {sorted(kinds)}")
 
-    state_dec = TopicDecoder(_plan(f, state_chans[0]), sum(c.message_count for c in state_chans))
-    target_dec = (TopicDecoder(_plan(f, target_chans[0]), sum(c.message_count for c in target_chans))
-                  if target_chans else None)
+    state_dec = TopicDecoder(_plan(f, state_chans[0]), _expected(f, state_chans))
+    target_dec = TopicDecoder(_plan(f, target_chans[0]), _expected(f, target_chans)) if target_chans else None
     state_ids = {c.id for c in state_chans}
     target_ids = {c.id for c in target_chans}
     try:
@@ -589,7 +597,7 @@ def decode_topic(path: str | Path, topic: str = DEFAULT_STATE_TOPIC) -> DecodedT
     path = Path(path)
     f = McapFile(path)
     chans = _topic_channels(f, topic, JOINT_STATE_TYPES + JTC_STATE_TYPES, "requested")
-    dec = TopicDecoder(_plan(f, chans[0]), sum(c.message_count for c in chans))
+    dec = TopicDecoder(_plan(f, chans[0]), _expected(f, chans))
     ids = {c.id for c in chans}
     try:
         for chunk in f.iter_raw(ids):
