@@ -26,6 +26,17 @@ def max_columns(x: np.ndarray) -> np.ndarray:
     return out
 
 
+def abs_max_columns(x: np.ndarray, rows: int = 1 << 14) -> np.ndarray:
+    """``np.abs(x).max(axis=1)`` for a (N, n) array, as (N,), in blocks of ``rows`` (no (N, n) temporary)."""
+    out = np.empty(x.shape[0])
+    for s in range(0, x.shape[0], rows):
+        part = out[s : s + rows]
+        np.abs(x[s : s + rows, 0], out=part)
+        for j in range(1, x.shape[1]):
+            np.maximum(part, np.abs(x[s : s + rows, j]), out=part)
+    return out
+
+
 def row_block(values: np.ndarray, rows: int) -> np.ndarray:
     """A (rows, n) copy of a per-joint (n,) vector, for same-shape operations."""
     return np.broadcast_to(np.asarray(values, dtype=np.float64), (rows, np.size(values))).copy()

@@ -552,11 +552,12 @@ def threshold_spec(
     slope = np.asarray(slope, dtype=np.float64)
     if not np.any(slope > 0) or target_acc is None:
         return base
-    a = np.abs(target_acc)
     if source == "all":
-        from arcollide.detect._rows import max_columns
+        from arcollide.detect._rows import abs_max_columns
 
-        a = max_columns(a)[:, None]
+        a = abs_max_columns(target_acc)[:, None]
+    else:
+        a = np.abs(target_acc)
     if hold_s > 0 and a.shape[0] > 1:
         from scipy.ndimage import maximum_filter1d
 
