@@ -143,6 +143,8 @@ def _decompress(compression: str, data: bytes, size: int, into=None):
 
 def _zstd_into(data: bytes, size: int, decompressor, buffer: np.ndarray) -> np.ndarray:
     """``size`` bytes of the zstd frame ``data`` decompressed into ``buffer`` (reused: no new memory)."""
+    if buffer.size < size:  # the chunk says it is larger than its index did
+        buffer = np.empty(size, dtype=np.uint8)
     reader = decompressor.stream_reader(data)
     view = memoryview(buffer)[:size]
     got = 0
