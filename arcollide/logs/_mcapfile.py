@@ -11,10 +11,7 @@ by record (slower, still correct).
 
 from __future__ import annotations
 
-import itertools
 import struct
-from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,9 +25,6 @@ _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_DATA_END, _OP_METADATA = 0x06, 0x07, 0x0F, 0x0
 # opcode (1) + record length (8) + channel id (2) + sequence (4) + log time (8)
 # + publish time (8): the message payload starts this many bytes into the record.
 MESSAGE_DATA_OFFSET = 31
-# Chunks read and decompressed ahead of the one being decoded, each into a
-# buffer of its own that is reused (rosbag2 chunks are 768 KiB uncompressed).
-_CHUNKS_AHEAD = 2
 _U64 = struct.Struct("<Q")
 _U32 = struct.Struct("<I")
 _U16 = struct.Struct("<H")
@@ -124,13 +118,13 @@ def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
     return cid, sid, topic, encoding, meta
 
 
-def _decompress(compression: str, data: bytes, size: int, into=None):
-    """Decompressed chunk records; zstd with ``(decompressor, buffer)`` as ``into`` fills that buffer."""
+def _decompress(compression: str, data: bytes, size: int, into: _ZstdBuffer | None = None):
+    """Decompressed chunk records; zstd ones into ``into``'s buffer when given."""
     if compression == "":
         return data
     if compression == "zstd":
         if into is not None:
-            return _zstd_into(data, size, *into)
+            return into.decompress(data, size)
         import zstandard
 
         return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
@@ -141,28 +135,44 @@ def _decompress(compression: str, data: bytes, size: int, into=None):
     raise ValueError(f"unsupported chunk compression '{compression}'")
 
 
-def _zstd_into(data: bytes, size: int, decompressor, buffer: np.ndarray) -> np.ndarray:
-    """``size`` bytes of the zstd frame ``data`` decompressed into ``buffer`` (reused: no new memory)."""
-    if buffer.size < size:  # the chunk says it is larger than its index did
-        buffer = np.empty(size, dtype=np.uint8)
-    reader = decompressor.stream_reader(data)
-    view = memoryview(buffer)[:size]
-    got = 0
-    while got < size:
-        k = reader.readinto(view[got:])
-        if k == 0:
-            raise ValueError(f"chunk decompressed to {got} bytes, expected {size}")
-        got += k
-    if reader.read(1):
-        raise ValueError(f"chunk decompressed to more than the {size} bytes expected")
-    return buffer[:size]
+class _ZstdBuffer:
+    """A zstd decompressor and one buffer it fills, chunk after chunk.
+
+    Reusing the buffer saves a new allocation (768 KiB for a rosbag2 chunk)
+    per chunk; what is decompressed into it lasts until the next chunk.
+    """
+
+    def __init__(self) -> None:
+        import zstandard
+
+        self.decompressor = zstandard.ZstdDecompressor()
+        self.buffer = np.empty(0, dtype=np.uint8)
+
+    def decompress(self, data: bytes, size: int):
+        """The ``size`` bytes the zstd frame ``data`` holds."""
+        if size > 1024 * len(data) + (1 << 20):
+            # more than any chunk of messages compresses to (a damaged size):
+            # as before, let zstd allocate what the frame really holds
+            return self.decompressor.decompress(data, max_output_size=size)
+        if self.buffer.size < size:
+            self.buffer = np.empty(size, dtype=np.uint8)
+        reader = self.decompressor.stream_reader(data)
+        view = memoryview(self.buffer)[:size]
+        got = 0
+        while got < size:
+            k = reader.readinto(view[got:])
+            if k == 0:
+                raise ValueError(f"chunk decompressed to {got} bytes, expected {size}")
+            got += k
+        if reader.read(1):
+            raise ValueError(f"chunk decompressed to more than the {size} bytes expected")
+        return self.buffer[:size]
 
 
-def _parse_chunk(raw: bytes, pos: int = 0, into=None) -> tuple[bytes, int, int]:
+def _parse_chunk(raw: bytes, pos: int = 0, into: _ZstdBuffer | None = None) -> tuple[bytes, int, int]:
     """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times.
 
-    ``into``, a (zstd decompressor, buffer) pair, decompresses zstd chunks
-    into that buffer (see :func:`_decompress`).
+    ``into`` decompresses zstd chunks into its reused buffer.
     """
     if raw[pos] != _OP_CHUNK:
         raise ValueError(f"expected a chunk record, found opcode {raw[pos]:#x}")
@@ -339,7 +349,7 @@ class McapFile:
     def iter_raw(self, channel_ids: set[int]):
         """Yield ``{channel_id: RawMessages}`` per chunk, for the given channels.
 
-        A chunk's buffer is reused for a later chunk: copy what is kept of it
+        A chunk's buffer is reused for the next chunk: copy what is kept of it
         before asking for the next one.
 
         Raises
@@ -359,33 +369,14 @@ class McapFile:
                 if out:
                     yield out
             return
-        import zstandard
-
         chunks = [
             ci for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
             if not ci.message_index_offsets or channel_ids & set(ci.message_index_offsets)
         ]
-        # One thread reads and decompresses the next chunks while this one is
-        # decoded (file reads and zstd release the GIL): on two cores reading
-        # takes the decoding time alone. Each chunk in flight has a buffer of
-        # its own, made here and reused, and chunks come in file order; a bad
-        # chunk raises when its turn comes.
-        decompressor = zstandard.ZstdDecompressor()
-        buffers = [np.empty(0, dtype=np.uint8) for _ in range(_CHUNKS_AHEAD + 2)]
-        with open(self.path, "rb") as fh, ThreadPoolExecutor(max_workers=1) as pool:
-            ahead = enumerate(chunks)
-
-            def submit(k: int, ci):
-                slot = k % len(buffers)
-                if buffers[slot].size < ci.uncompressed_size:
-                    buffers[slot] = np.empty(ci.uncompressed_size, dtype=np.uint8)
-                return pool.submit(self._load_chunk, fh, ci, channel_ids, (decompressor, buffers[slot]))
-
-            pending = deque(submit(k, ci) for k, ci in itertools.islice(ahead, _CHUNKS_AHEAD))
-            while pending:
-                out = pending.popleft().result()
-                for k, ci in itertools.islice(ahead, 1):
-                    pending.append(submit(k, ci))
+        into = _ZstdBuffer()
+        with open(self.path, "rb") as fh:
+            for ci in chunks:
+                out = self._load_chunk(fh, ci, channel_ids, into)
                 if out:
                     yield out
 
