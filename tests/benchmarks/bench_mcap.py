@@ -3,18 +3,26 @@
 Baseline: ``mcap_ros2.decoder.DecoderFactory`` with
 ``mcap.reader.make_reader(...).iter_decoded_messages`` (the generic decoder of
 mcap-ros2-support), collecting stamps and the three float64 arrays into numpy
-arrays. Candidate: ``arcollide.logs.mcap.decode_topic`` on the same file, and
-the full ``read_log`` (decode + time handling + target alignment). Arrays are
-checked to be identical before timing is reported. Medians of the repeats.
+arrays. Candidates: ``arcollide.logs.mcap.decode_topic`` on the same file,
+the full ``read_log`` (decode + time handling + target alignment), and the
+whole ``arcollide info FILE`` command run as a subprocess, start-up
+included (it reads both topics; the baseline decodes /joint_states only).
+Arrays are checked to be identical before timing is reported. Medians of
+the repeats. The bar: ``arcollide info`` at least 30x faster than the
+baseline on the 10-minute bag (600 000 messages on each of the two topics).
 
 Run:  python tests/benchmarks/bench_mcap.py [--seconds 60] [--rate 1000] [--repeats 3]
+      python tests/benchmarks/bench_mcap.py --seconds 600    # the 10-minute bag of the bar
       python tests/benchmarks/bench_mcap.py --seconds 3600   # the one-hour bag
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -65,6 +73,12 @@ def fast_decode(path: Path, topic: str):
             "stamp_nanosec": d.stamp_nanosec, **d.values}
 
 
+def info_command(path: Path) -> None:
+    """Run ``arcollide info path`` (the console script of this environment), output discarded."""
+    exe = shutil.which("arcollide", path=str(Path(sys.executable).parent)) or shutil.which("arcollide")
+    subprocess.run([exe, "info", str(path)], stdout=subprocess.DEVNULL, check=True)
+
+
 def timed(fn, repeats: int):
     times, out = [], None
     for _ in range(repeats):
@@ -98,6 +112,7 @@ def main() -> None:
         t_ref, ref = timed(lambda: reference_decode(path, "/joint_states"), ref_rep)
         t_fast, fast = timed(lambda: fast_decode(path, "/joint_states"), args.repeats)
         t_log, full = timed(lambda: read_log(path), args.repeats)
+        t_info, _ = timed(lambda: info_command(path), args.repeats)
 
         assert ref["names"] == fast["names"], (ref["names"], fast["names"])
         for key in ("log_time", "stamp_sec", "stamp_nanosec", "position", "velocity", "effort"):
@@ -113,8 +128,12 @@ def main() -> None:
               f"(median of {args.repeats})")
         print(f"arcollide read_log (state+target):  {t_log:8.3f} s  {rate_log:12,.0f} msg/s "
               f"of state")
+        print(f"arcollide info FILE (subprocess):   {t_info:8.3f} s  (median of {args.repeats}; the whole "
+              f"command, start-up included)")
         print(f"ratio decode_topic / reference: {rate_fast / rate_ref:.1f}x")
         print(f"ratio read_log / reference:     {rate_log / rate_ref:.1f}x")
+        print(f"ratio reference / arcollide info: {t_ref / t_info:.1f}x "
+              f"(bar on the 10-minute bag: at least 30x)")
 
 
 if __name__ == "__main__":
