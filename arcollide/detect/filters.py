@@ -46,6 +46,9 @@ _CHUNK_ROWS = 1 << 14
 # Below this k h the first-order-hold weight uses its Taylor series (the
 # direct formula loses about 2 eps / (k h) relative).
 _SERIES_BELOW = 1e-4
+# Rows per block of the play operator's scan: its temporaries (about four
+# times a block) stay in cache, and log2 of it passes compose a block.
+_PLAY_ROWS = 4096
 
 
 def _as_2d(x: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -213,11 +216,14 @@ def linear_recurrence(
     """
     t = np.asarray(t, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
+    return _recurrence(np.diff(t), k, b, y0, np.empty(b.shape))
+
+
+def _recurrence(h: np.ndarray, k, b: np.ndarray, y0, out: np.ndarray) -> np.ndarray:
+    """:func:`linear_recurrence` on the steps ``h`` (N-1,), into ``out`` (shape of ``b``, any strides)."""
     m, n = b.shape
-    h = np.diff(t)
     k = np.broadcast_to(np.asarray(k, dtype=np.float64), (n,))
     scan = _Scan(n, k, _block_length(h, float(k.max())), y0)
-    out = np.empty((m, n))
     for s in range(0, m, scan.rows):
         e = min(m, s + scan.rows)
         out[s:e] = scan.step(h[s:e], b[s:e])
@@ -330,9 +336,18 @@ def observer_input(
 
     All arguments and the result are (N, n) arrays in N m.
     """
-    u = np.subtract(tau_m, tau_f)
-    u += coriolis_t
-    u -= gravity
+    if not all(np.shape(a) == np.shape(tau_m) and np.ndim(a) == 2 for a in (tau_f, coriolis_t, gravity)):
+        u = np.subtract(tau_m, tau_f)
+        u += coriolis_t
+        u -= gravity
+        return u
+    u = np.empty(np.shape(tau_m))
+    # a block of rows at a time, in cache: one pass over memory, not three
+    for s in range(0, u.shape[0], _CHUNK_ROWS):
+        block = u[s : s + _CHUNK_ROWS]
+        np.subtract(tau_m[s : s + _CHUNK_ROWS], tau_f[s : s + _CHUNK_ROWS], out=block)
+        block += coriolis_t[s : s + _CHUNK_ROWS]
+        block -= gravity[s : s + _CHUNK_ROWS]
     return u
 
 
@@ -574,13 +589,15 @@ def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """
     t = np.asarray(t, dtype=np.float64)
     x = np.asarray(x, dtype=np.float64)
-    out = np.zeros_like(x)
     if t.size < 2:
-        return out
+        return np.zeros_like(x)
     h = np.diff(t)
     if x.ndim == 2:
         h = h[:, None]
-    out[1:] = np.diff(x, axis=0) / h
+    # into the output, no temporaries: an hour of 6 joints is 170 MB an array
+    out = np.empty_like(x)
+    np.subtract(x[1:], x[:-1], out=out[1:])
+    out[1:] /= h
     out[0] = out[1]
     return out
 
@@ -639,16 +656,25 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
     out[0] = s0
     if q.shape[0] < 2:
         return out
-    dx = np.diff(q, axis=0)
+    # one joint at a time through buffers reused for every joint, the
+    # elementwise steps in row chunks (an hour of one joint is 29 MB an array)
+    m = q.shape[0] - 1
+    travel, drive, arc, steps = np.empty(m), np.empty(m), np.empty(m + 1), np.empty(m)
+    arc[0] = 0.0
     for j in range(n):
-        travel = np.abs(dx[:, j])
-        drive = np.sign(dx[:, j]) * -np.expm1(-travel / distance[j])
+        for s in range(0, m, _CHUNK_ROWS):
+            e = min(m, s + _CHUNK_ROWS)
+            dx = q[s + 1 : e + 1, j] - q[s:e, j]
+            np.abs(dx, out=travel[s:e])
+            np.multiply(np.sign(dx), -np.expm1(-travel[s:e] / distance[j]), out=drive[s:e])
+        walk, push = travel, drive
         if stuck is not None and stuck[1:, j].any():
             at = stuck[1:, j]
-            travel = np.where(at, 0.0, travel)
-            drive = np.where(at, stuck_step[1:, j], drive)
-        arc = np.concatenate(([0.0], np.cumsum(travel)))
-        out[1:, j] = linear_recurrence(arc, 1.0 / distance[j], drive[:, None], s0[j])[:, 0]
+            walk = np.where(at, 0.0, travel)
+            push = np.where(at, stuck_step[1:, j], drive)
+        np.cumsum(walk, out=arc[1:])
+        np.subtract(arc[1:], arc[:-1], out=steps)  # the recurrence's steps: np.diff(arc)
+        _recurrence(steps, 1.0 / distance[j], push[:, None], s0[j], out[1:, j : j + 1])
     return out
 
 
@@ -682,22 +708,34 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
     Each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
     clamps is again a clamp, ``clip(clip(y, l1, h1), l2, h2) = clip(y,
     clip(l1, l2, h2), clip(h1, l2, h2))``, so the steps are composed by a
-    prefix scan in ``log2 N`` vectorized passes instead of a loop over samples
-    (temporaries: about four times the input's size).
+    prefix scan in ``log2 B`` vectorized passes instead of a loop over samples,
+    in blocks of ``B`` rows that stay in cache; each block's clamps then act on
+    the output before the block. Clamps only pick among their bounds (no
+    rounding), so the result equals the per-sample loop exactly.
     """
     x2, was_1d = _as_2d(x)
     w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))
     if not np.all(np.isfinite(w) & (w >= 0)):
         raise ValueError(f"play half-width must be finite and >= 0, got {w}")
-    lo = x2 - w
-    hi = x2 + w
-    shift = 1
-    while shift < x2.shape[0]:
-        # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
-        lo_new = np.clip(lo[:-shift], lo[shift:], hi[shift:])
-        hi_new = np.clip(hi[:-shift], lo[shift:], hi[shift:])
-        lo[shift:] = lo_new
-        hi[shift:] = hi_new
-        shift *= 2
-    y = np.clip(x2[:1], lo, hi)
+    y = np.empty_like(x2)
+    # clip(a, l, h) as min(max(a, l), h) into reused buffers: the same values, half the time of np.clip
+    lo_new = np.empty((_PLAY_ROWS, x2.shape[1]))
+    hi_new = np.empty_like(lo_new)
+    before = x2[:1]  # clamping x_0 by its own band leaves it: y_0 = x_0
+    for s in range(0, x2.shape[0], _PLAY_ROWS):
+        xs = x2[s : s + _PLAY_ROWS]
+        lo = xs - w
+        hi = xs + w
+        shift = 1
+        while shift < xs.shape[0]:
+            # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
+            a, b = lo_new[: xs.shape[0] - shift], hi_new[: xs.shape[0] - shift]
+            np.minimum(np.maximum(lo[:-shift], lo[shift:], out=a), hi[shift:], out=a)
+            np.minimum(np.maximum(hi[:-shift], lo[shift:], out=b), hi[shift:], out=b)
+            lo[shift:] = a
+            hi[shift:] = b
+            shift *= 2
+        block = y[s : s + xs.shape[0]]
+        np.minimum(np.maximum(before, lo, out=block), hi, out=block)
+        before = block[-1:]
     return y[:, 0] if was_1d else y

@@ -120,14 +120,19 @@ def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
     return cid, sid, topic, encoding, meta
 
 
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    """Decompressed chunk records; ValueError (naming the compression) when they do not decompress."""
+def _decompress(compression: str, data: bytes, size: int, into: _ZstdBuffer | None = None):
+    """Decompressed chunk records; zstd ones into ``into``'s buffer when given.
+
+    ValueError, naming the compression, when the records do not decompress.
+    """
     if compression == "":
         return data
     if compression == "zstd":
         import zstandard
 
         try:
+            if into is not None:
+                return into.decompress(data, size)
             return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
         except zstandard.ZstdError as exc:
             raise ValueError(f"zstd chunk does not decompress: {exc}") from None
@@ -141,8 +146,45 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression '{compression}'")
 
 
-def _parse_chunk(raw: bytes, pos: int = 0) -> tuple[bytes, int, int]:
-    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times."""
+class _ZstdBuffer:
+    """A zstd decompressor and one buffer it fills, chunk after chunk.
+
+    Reusing the buffer saves a new allocation (768 KiB for a rosbag2 chunk)
+    per chunk; what is decompressed into it lasts until the next chunk.
+    """
+
+    def __init__(self) -> None:
+        import zstandard
+
+        self.decompressor = zstandard.ZstdDecompressor()
+        self.buffer = np.empty(0, dtype=np.uint8)
+
+    def decompress(self, data: bytes, size: int):
+        """The ``size`` bytes the zstd frame ``data`` holds."""
+        if size > 1024 * len(data) + (1 << 20):
+            # more than any chunk of messages compresses to (a damaged size):
+            # as before, let zstd allocate what the frame really holds
+            return self.decompressor.decompress(data, max_output_size=size)
+        if self.buffer.size < size:
+            self.buffer = np.empty(size, dtype=np.uint8)
+        reader = self.decompressor.stream_reader(data)
+        view = memoryview(self.buffer)[:size]
+        got = 0
+        while got < size:
+            k = reader.readinto(view[got:])
+            if k == 0:
+                raise ValueError(f"chunk decompressed to {got} bytes, expected {size}")
+            got += k
+        if reader.read(1):
+            raise ValueError(f"chunk decompressed to more than the {size} bytes expected")
+        return self.buffer[:size]
+
+
+def _parse_chunk(raw: bytes, pos: int = 0, into: _ZstdBuffer | None = None) -> tuple[bytes, int, int]:
+    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times.
+
+    ``into`` decompresses zstd chunks into its reused buffer.
+    """
     if raw[pos] != _OP_CHUNK:
         raise ValueError(f"expected a chunk record, found opcode {raw[pos]:#x}")
     start, end, usize, _crc = struct.unpack_from("<QQQI", raw, pos + 9)
@@ -151,7 +193,7 @@ def _parse_chunk(raw: bytes, pos: int = 0) -> tuple[bytes, int, int]:
     p += 8
     if p + n > len(raw):
         raise ValueError("chunk is cut short")
-    records = _decompress(compression, bytes(raw[p:p + n]), usize)
+    records = _decompress(compression, bytes(raw[p:p + n]), usize, into)
     if len(records) != usize:
         raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
     return records, start, end
@@ -324,6 +366,9 @@ class McapFile:
     def iter_raw(self, channel_ids: set[int]):
         """Yield ``{channel_id: RawMessages}`` per chunk, for the given channels.
 
+        A chunk's buffer is reused for the next chunk: copy what is kept of it
+        before asking for the next one.
+
         Raises
         ------
         LogError
@@ -341,29 +386,34 @@ class McapFile:
                 if out:
                     yield out
             return
-        chunks = sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        chunks = [
+            ci for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+            if not ci.message_index_offsets or channel_ids & set(ci.message_index_offsets)
+        ]
+        into = _ZstdBuffer()
         with open(self.path, "rb") as fh:
             for ci in chunks:
-                indexed = ci.message_index_offsets
-                if indexed and not (channel_ids & set(indexed)):
-                    continue
-                try:
-                    out = self._read_chunk(fh, ci, channel_ids)
-                except LogError:
-                    raise
-                except (ValueError, struct.error, IndexError) as exc:
-                    raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
-                                   f"{ci.chunk_start_offset} ({exc})") from None
+                out = self._load_chunk(fh, ci, channel_ids, into)
                 if out:
                     yield out
 
-    def _read_chunk(self, fh, ci, channel_ids: set[int]) -> dict[int, RawMessages]:
+    def _load_chunk(self, fh, ci, channel_ids: set[int], into) -> dict[int, RawMessages]:
+        """:meth:`_read_chunk`, its failures as one-line LogErrors."""
+        try:
+            return self._read_chunk(fh, ci, channel_ids, into)
+        except LogError:
+            raise
+        except (ValueError, struct.error, IndexError) as exc:
+            raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
+                           f"{ci.chunk_start_offset} ({exc})") from None
+
+    def _read_chunk(self, fh, ci, channel_ids: set[int], into=None) -> dict[int, RawMessages]:
         fh.seek(ci.chunk_start_offset)
         raw = fh.read(ci.chunk_length + ci.message_index_length)
         if len(raw) < ci.chunk_length:
             raise LogError(f"{self.path}: MCAP file is truncated inside the chunk at byte "
                            f"{ci.chunk_start_offset}")
-        records, _s, _e = _parse_chunk(raw[:ci.chunk_length])
+        records, _s, _e = _parse_chunk(raw[:ci.chunk_length], into=into)
         buf = np.frombuffer(records, dtype=np.uint8)
         out: dict[int, RawMessages] = {}
         if ci.message_index_offsets:
@@ -412,10 +462,17 @@ def message_spans(raw: RawMessages) -> tuple[np.ndarray, np.ndarray]:
     buf, off = raw.buffer, raw.record_offsets
     if off.size == 0:
         return off, off
-    if np.any(buf[off] != _OP_MESSAGE):
+    steps = np.diff(off)
+    if steps.size and steps[0] > 0 and off[-1] + 9 <= buf.size and np.all(steps == steps[0]):
+        # evenly spaced records (one message size per channel, the usual bag):
+        # a strided view of the record heads instead of gathering them byte by byte
+        head = np.lib.stride_tricks.as_strided(buf[off[0]:], shape=(off.size, 9),
+                                               strides=(int(steps[0]), 1), writeable=False)
+    else:
+        head = buf[off[:, None] + np.arange(9)]
+    if np.any(head[:, 0] != _OP_MESSAGE):
         raise ValueError("message index points at something that is not a message record")
-    idx = off[:, None] + np.arange(1, 9)
-    lengths = buf[idx].view("<u8").ravel().astype(np.int64)
+    lengths = np.ascontiguousarray(head[:, 1:]).view("<u8").ravel().astype(np.int64)
     data_len = lengths - (MESSAGE_DATA_OFFSET - 9)
     if np.any(data_len < 0) or np.any(off + 9 + lengths > buf.size):
         raise ValueError("message record runs past the end of its chunk")

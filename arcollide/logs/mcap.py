@@ -105,6 +105,15 @@ def _plan(f: McapFile, ch: ChannelInfo):
         raise LogError(f"{f.path}: {ch.topic}: {exc}") from None
 
 
+def _expected(f: McapFile, chans: Sequence[ChannelInfo]) -> int:
+    """Messages the file's statistics count on ``chans``, as room for the decoder to make at once.
+
+    Capped at one message per 16 bytes of the file (a message's stamps alone
+    take more, compressed): a damaged count must not ask for terabytes.
+    """
+    return min(sum(c.message_count for c in chans), f.size // 16)
+
+
 def _stamps_ns(dec: DecodedTopic) -> np.ndarray:
     ns = dec.stamp_sec * 1_000_000_000 + dec.stamp_nanosec
     unset = (dec.stamp_sec == 0) & (dec.stamp_nanosec == 0)
@@ -209,8 +218,8 @@ def read_mcap(
         if len(kinds) > 1:
             raise LogError(f"{path}: target topic {target} mixes message types {sorted(kinds)}")
 
-    state_dec = TopicDecoder(_plan(f, state_chans[0]))
-    target_dec = TopicDecoder(_plan(f, target_chans[0])) if target_chans else None
+    state_dec = TopicDecoder(_plan(f, state_chans[0]), _expected(f, state_chans))
+    target_dec = TopicDecoder(_plan(f, target_chans[0]), _expected(f, target_chans)) if target_chans else None
     state_ids = {c.id for c in state_chans}
     target_ids = {c.id for c in target_chans}
     try:
@@ -303,6 +312,9 @@ def read_mcap(
 
 def _check_finite(path: Path, topic: str, t: np.ndarray, arrays: dict, names: Sequence[str]) -> None:
     for key, arr in arrays.items():
+        # a sum is finite exactly when every value is: look closer only when it is not
+        if np.isfinite(arr.sum()):
+            continue
         bad = ~np.isfinite(arr)
         if bad.any():
             i, j = np.argwhere(bad)[0]
@@ -339,6 +351,8 @@ def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_n
     cols = _match_joints(path, topic, dec.names, names)
     tt_ns = _stamps_ns(dec)
     keep = _time_order(path, topic, dec, tt_ns)
+    all_kept = bool(keep.all())
+    tt = tt_ns if all_kept else tt_ns[keep]
     out = []
     for vals, present, key in ((vel, vel_present, vel_key), (pos, pos_present, pos_key)):
         if not present.any():
@@ -347,10 +361,12 @@ def _target(path: Path, topic: str, dec: DecodedTopic, names: Sequence[str], t_n
         if not present.all():
             i = int(np.argmin(present))
             raise LogError(f"{path}: {topic}: {key} is empty in message {i} but not in others")
-        v = vals[:, cols][keep]
-        tt = tt_ns[keep]
-        bad = ~np.isfinite(v)
-        if bad.any():
+        # copies only where joints are picked or repeats dropped (an hour's target is 170 MB)
+        v = vals if cols == list(range(vals.shape[1])) else vals[:, cols]
+        v = v if all_kept else v[keep]
+        # a sum is finite exactly when every value is: look closer only when it is not
+        bad = None if np.isfinite(v.sum()) else ~np.isfinite(v)
+        if bad is not None and bad.any():
             i, j = np.argwhere(bad)[0]
             raise LogError(f"{path}: {topic}: {key} of joint {names[j]} is {v[i, j]} "
                            f"at t={tt[i] / 1e9:.6f} s")
@@ -561,7 +577,7 @@ def decode_topic(path: str | Path, topic: str = DEFAULT_STATE_TOPIC) -> DecodedT
     path = Path(path)
     f = McapFile(path)
     chans = _topic_channels(f, topic, JOINT_STATE_TYPES + JTC_STATE_TYPES, "requested")
-    dec = TopicDecoder(_plan(f, chans[0]))
+    dec = TopicDecoder(_plan(f, chans[0]), _expected(f, chans))
     ids = {c.id for c in chans}
     try:
         for chunk in f.iter_raw(ids):
