@@ -9,8 +9,7 @@ import sys
 import click
 
 from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
-from arcollide.detect.config import SATURATION_HOLD_S
-from arcollide.logs.saturation import DEFAULT_MARGIN
+from arcollide._defaults import SATURATION_HOLD_S, SATURATION_MARGIN
 from arcollide._serialize import to_json
 
 
@@ -66,7 +65,7 @@ from arcollide._serialize import to_json
               help="Crossings closer than this merge into one event [s].")
 @click.option("--settle", type=FINITE_FLOAT, default=0.5, show_default=True,
               help="Start-up time of each log without alarms (observer at rest, arm settling) [s].")
-@click.option("--saturation-margin", type=FINITE_FLOAT, default=DEFAULT_MARGIN, show_default=True,
+@click.option("--saturation-margin", type=FINITE_FLOAT, default=SATURATION_MARGIN, show_default=True,
               help="A drive is at its torque limit where |tau| >= (1 - margin) x the robot model's effort limit; "
                    "while any is, every criterion is suppressed and no threshold is set.")
 @click.option("--saturation-hold", type=FINITE_FLOAT, default=SATURATION_HOLD_S, show_default=True,

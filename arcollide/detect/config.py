@@ -147,13 +147,7 @@ class GateSettings:
         return self.kind in ("velocity_error", "target")
 
 
-SATURATION_HOLD_S = 0.3
-"""Default hold of the saturation condition, s. The observer forgets with time constant 1/K (10-40 ms at
-the gains tune searches), the rate filter with T (10-20 ms), and the controller catches up its lag at
-its bandwidth (about 0.1 s at 8 Hz). On the simulated AR10 with its base drive limited to 18 or 22 N m
-(three trajectories; gains 25, 50 and 100/s; no gate, or a target gate held 0.05 or 0.3 s), every
-rate or residual sample over 1.2 x the same motion's maximum without the limit came at most 0.21 s
-after the drive left it."""
+from arcollide._defaults import SATURATION_HOLD_S  # noqa: E402  (why 0.3 s: there)
 
 
 @dataclass

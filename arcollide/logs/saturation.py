@@ -11,11 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-DEFAULT_MARGIN = 0.02
-"""A joint is at its limit where ``|tau| >= (1 - margin) tau_max``. 2 % of the limit: twenty times the
-torque noise of the simulated drives (0.1 % of the limit) and above the 1 % a current-limited drive
-typically holds its limit to, yet far above the few N m a contact has to add to cross a detector's
-threshold."""
+from arcollide._defaults import SATURATION_MARGIN as DEFAULT_MARGIN  # noqa: E402  (why 2 %: there)
 
 
 def has_limits(tau_max: np.ndarray | None) -> bool:
