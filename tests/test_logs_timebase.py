@@ -48,6 +48,26 @@ def test_ahead_min_matches_a_per_sample_loop():
         np.testing.assert_array_equal(ahead_min(x, size), expected)
 
 
+def test_numpy_window_filters_match_scipy_ndimage():
+    """The timebase's window filters are numpy (info reads logs without scipy's start-up): against scipy's."""
+    from scipy.ndimage import median_filter, minimum_filter1d, uniform_filter1d
+
+    from arcollide.logs.timebase import _centred, _running_median
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 14, 15, 16, 200):
+        x = rng.standard_normal(n)
+        for size in {1, 2, 5, 14, 15, min(n, 15)}:
+            size = min(size, n)
+            np.testing.assert_array_equal(_running_median(x, size), median_filter(x, size=size, mode="nearest"))
+        for size in (1, 3, 8, 40):
+            np.testing.assert_array_equal(ahead_min(x, size),
+                                          minimum_filter1d(x, min(size, n), origin=-(min(size, n) // 2),
+                                                           mode="nearest"))
+    z = rng.standard_normal((300, 3))
+    np.testing.assert_allclose(_centred(z), z - uniform_filter1d(z, 5, axis=0, mode="nearest"), rtol=0, atol=1e-14)
+
+
 def test_dropped_samples_keep_their_gap():
     k, grid, stamps = _grid_and_stamps(5000, seed=1, drops=(100, 2000, 2001, 4000))
     counts = elapsed_periods(stamps)

@@ -73,12 +73,29 @@ def ahead_min(x: np.ndarray, size: int) -> np.ndarray:
     size : int
         Window length in samples, >= 1.
     """
-    from scipy.ndimage import minimum_filter1d
+    x = np.asarray(x)
+    n = x.size
+    size = int(max(1, min(size, n)))
+    if size == 1:
+        return x.copy()
+    # van Herk / Gil-Werman: in blocks of `size`, the window [k, k + size - 1] is the suffix of k's block
+    # and the prefix of the next, so two running minima give every window (numpy only: `info` reads a
+    # log without scipy's start-up). Repeating the last value past the end leaves a shortened window's
+    # minimum as it is.
+    blocks = np.concatenate([x, np.full(size - n % size + size, x[-1])]).reshape(-1, size)
+    prefix = np.minimum.accumulate(blocks, axis=1).ravel()
+    suffix = np.minimum.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
+    return np.minimum(suffix[:n], prefix[size - 1:size - 1 + n])
 
-    size = int(max(1, min(size, x.size)))
-    # scipy centres the window at k - origin; origin -(size // 2) puts it at [k, k + size - 1], and
-    # "nearest" repeats the last value, which leaves a shortened window's minimum as it is
-    return minimum_filter1d(x, size, origin=-(size // 2), mode="nearest")
+
+def _running_median(x: np.ndarray, size: int) -> np.ndarray:
+    """Median of the centred window ``[k - size // 2, k + (size - 1) // 2]``, the edges repeated outside
+    (as ``scipy.ndimage.median_filter`` with mode "nearest"; for an even size the upper middle value)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    padded = np.concatenate([np.full(size // 2, x[0]), x, np.full((size - 1) // 2, x[-1])])
+    windows = sliding_window_view(padded, size)
+    return np.partition(windows, size // 2, axis=1)[:, size // 2]
 
 
 def _block_phases(u: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -135,8 +152,6 @@ def elapsed_periods(t: np.ndarray, period: float | None = None,
         0 for the first sample, strictly increasing by one per sample plus
         one per dropped sample.
     """
-    from scipy.ndimage import median_filter
-
     t = np.asarray(t, dtype=np.float64)
     n = t.size
     index = np.arange(n, dtype=np.int64)
@@ -150,7 +165,7 @@ def elapsed_periods(t: np.ndarray, period: float | None = None,
         period *= 1.0 + slope
         u = (t - t[0]) / period - index
         centres, phase = _block_phases(u, PHASE_BLOCK)
-    level = median_filter(phase, size=min(PHASE_SMOOTH_BLOCKS, phase.size), mode="nearest")
+    level = _running_median(phase, min(PHASE_SMOOTH_BLOCKS, phase.size))
     offset = u - np.interp(index, centres, level)
     size = round(window_s / period)
     dropped = _dropped(offset, size, -0.5)
@@ -240,10 +255,11 @@ def nominal_times(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
 
 
 def _centred(z: np.ndarray) -> np.ndarray:
-    """z minus its centred 5-sample mean along axis 0: removes what changes slowly (acceleration)."""
-    from scipy.ndimage import uniform_filter1d
-
-    return z - uniform_filter1d(z, 5, axis=0, mode="nearest")
+    """z minus its centred 5-sample mean along axis 0 (the edges repeated): removes what changes slowly
+    (acceleration)."""
+    padded = np.concatenate([z[:1], z[:1], z, z[-1:], z[-1:]], axis=0)
+    mean = (padded[:-4] + padded[1:-3] + padded[2:-2] + padded[3:-1] + padded[4:]) / 5.0
+    return z - mean
 
 
 def followed_share(t: np.ndarray, q: np.ndarray, counts: np.ndarray) -> tuple[float, float, int]:
@@ -289,10 +305,9 @@ def followed_share(t: np.ndarray, q: np.ndarray, counts: np.ndarray) -> tuple[fl
     y = q[2:] - 2.0 * q[1:-1] + q[:-2]
     v = (q[2:] - q[:-2]) / (h[1:] + h[:-1])[:, None]
     x = v * (h[1:] - h[:-1])[:, None]
-    from scipy.ndimage import minimum_filter1d
-
     # a triple is usable when it and its two neighbours on each side are (the 5-sample mean spans them)
-    ok = minimum_filter1d((unit[1:] & unit[:-1]).astype(np.uint8), 5, mode="constant", cval=0).astype(bool)
+    good = np.concatenate([[False, False], unit[1:] & unit[:-1], [False, False]])
+    ok = good[:-4] & good[1:-3] & good[2:-2] & good[3:-1] & good[4:]
     xf = _centred(x)[ok]
     yf = _centred(y)[ok]
     sxx = float(np.sum(xf * xf))

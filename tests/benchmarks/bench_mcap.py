@@ -80,12 +80,24 @@ def info_command(path: Path) -> None:
 
 
 def timed(fn, repeats: int):
-    times, out = [], None
+    """Median wall time (s), median CPU time (s: this process and its children, user + system), last result.
+
+    On a machine shared with other jobs a process waits for a core, and wall
+    time grows with the load; its CPU time does not, so both are printed.
+    """
+    import resource
+
+    def cpu() -> float:
+        own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+    walls, cpus, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        walls.append(time.perf_counter() - t0)
+        cpus.append(cpu() - c0)
+    return statistics.median(walls), statistics.median(cpus), out
 
 
 def main() -> None:
@@ -109,10 +121,10 @@ def main() -> None:
               f"{path.stat().st_size / 2**20:.1f} MiB (written in {t_write:.1f} s)")
 
         ref_rep = args.reference_repeats or args.repeats
-        t_ref, ref = timed(lambda: reference_decode(path, "/joint_states"), ref_rep)
-        t_fast, fast = timed(lambda: fast_decode(path, "/joint_states"), args.repeats)
-        t_log, full = timed(lambda: read_log(path), args.repeats)
-        t_info, _ = timed(lambda: info_command(path), args.repeats)
+        t_ref, c_ref, ref = timed(lambda: reference_decode(path, "/joint_states"), ref_rep)
+        t_fast, c_fast, fast = timed(lambda: fast_decode(path, "/joint_states"), args.repeats)
+        t_log, c_log, full = timed(lambda: read_log(path), args.repeats)
+        t_info, c_info, _ = timed(lambda: info_command(path), args.repeats)
 
         assert ref["names"] == fast["names"], (ref["names"], fast["names"])
         for key in ("log_time", "stamp_sec", "stamp_nanosec", "position", "velocity", "effort"):
@@ -120,21 +132,16 @@ def main() -> None:
             assert np.array_equal(ref[key], fast[key]), f"{key} differs from the reference decoder"
         assert np.array_equal(full.q, ref["position"]) and np.array_equal(full.tau, ref["effort"])
         print("arrays identical to the reference decoder: yes")
-
-        rate_ref, rate_fast, rate_log = n / t_ref, n / t_fast, n / t_log
-        print(f"reference mcap_ros2 DecoderFactory: {t_ref:8.3f} s  {rate_ref:12,.0f} msg/s  "
-              f"(median of {ref_rep})")
-        print(f"arcollide decode_topic:             {t_fast:8.3f} s  {rate_fast:12,.0f} msg/s  "
-              f"(median of {args.repeats})")
-        print(f"arcollide read_log (state+target):  {t_log:8.3f} s  {rate_log:12,.0f} msg/s "
-              f"of state")
-        print(f"arcollide info FILE (subprocess):   {t_info:8.3f} s  (median of {args.repeats}; the whole "
-              f"command, start-up included)")
-        print(f"ratio decode_topic / reference: {rate_fast / rate_ref:.1f}x")
-        print(f"ratio read_log / reference:     {rate_log / rate_ref:.1f}x")
-        print(f"ratio reference / arcollide info: {t_ref / t_info:.1f}x "
+        print(f"medians: reference of {ref_rep} runs, the others of {args.repeats}; wall time, CPU time in brackets")
+        print(f"reference mcap_ros2 DecoderFactory: {t_ref:8.3f} s ({c_ref:7.3f})  {n / t_ref:12,.0f} msg/s")
+        print(f"arcollide decode_topic:             {t_fast:8.3f} s ({c_fast:7.3f})  {n / t_fast:12,.0f} msg/s")
+        print(f"arcollide read_log (state+target):  {t_log:8.3f} s ({c_log:7.3f})  {n / t_log:12,.0f} msg/s of state")
+        print(f"arcollide info FILE (subprocess):   {t_info:8.3f} s ({c_info:7.3f})  the whole command, start-up "
+              f"included")
+        print(f"ratio reference / decode_topic: {t_ref / t_fast:.1f}x wall, {c_ref / c_fast:.1f}x CPU")
+        print(f"ratio reference / read_log:     {t_ref / t_log:.1f}x wall, {c_ref / c_log:.1f}x CPU")
+        print(f"ratio reference / arcollide info: {t_ref / t_info:.1f}x wall, {c_ref / c_info:.1f}x CPU "
               f"(bar on the 10-minute bag: at least 30x)")
-
 
 if __name__ == "__main__":
     main()
