@@ -81,4 +81,5 @@ def test_reading_an_mcap_log_for_info_imports_no_heavy_package(tmp_path):
         f"info = inspect_log({str(path)!r})\n"
         "assert info['samples'] == 200\n"
     )
-    assert imported_after(code) & set(HEAVY) == set()
+    # nor scipy: its start-up (scipy.ndimage alone) costs more than decoding a 10-minute bag's state
+    assert imported_after(code) & set(HEAVY + ("scipy",)) == set()
