@@ -1,4 +1,8 @@
-"""Small file helpers shared by every writer: atomic writes and file hashes."""
+"""Small file helpers shared by every writer: atomic writes and file hashes.
+
+Paths may be fsspec URLs (see :mod:`arcollide._storage`): a URL output is
+written to a local temporary file and uploaded in one piece when complete.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +19,20 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it into place on success.
 
     A writer that fails half way leaves no partial file behind: the temporary
-    file is removed and ``path`` keeps whatever it held before.
+    file is removed and ``path`` keeps whatever it held before. For a URL
+    the temporary file is local and uploaded when the writer is done, so
+    the object appears only complete.
     """
+    from arcollide._storage import is_url, upload
+
+    if is_url(path):
+        remote = str(path)
+        name = Path(remote.rsplit("/", 1)[-1])
+        with tempfile.TemporaryDirectory(prefix=".arcollide-upload-") as scratch:
+            tmp_path = Path(scratch) / f".{name.stem}.part{name.suffix}"
+            yield tmp_path
+            upload(tmp_path, remote)
+        return
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -40,8 +56,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
     """Hex SHA-256 of a file's bytes."""
+    from arcollide._storage import as_path
+
     digest = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with as_path(path).open("rb") as fh:
         while block := fh.read(chunk):
             digest.update(block)
     return digest.hexdigest()
@@ -61,9 +79,11 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dic
     """
     import tomllib
 
-    path = Path(path)
+    from arcollide._storage import as_path
+
+    path = as_path(path)
     try:
-        with open(path, "rb") as fh:
+        with path.open("rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise error(f"{path}: {what} not found") from None
@@ -93,7 +113,15 @@ def check_output(path: str | os.PathLike, error: type[Exception], option: str, d
     Returns
     -------
     Path
+        (the URL itself for a URL: only the local checks are made here)
     """
+    from arcollide._storage import is_url
+
+    if is_url(path):
+        for item in inputs:
+            if str(item) == str(path):
+                raise error(f"{option} {path}: is also an input; writing it would overwrite that input")
+        return path
     path = Path(path)
     if directory and path.exists() and not path.is_dir():
         raise error(f"{option} {path}: exists and is not a directory")
@@ -117,7 +145,9 @@ def write_toml(path: str | os.PathLike, doc: dict) -> Path:
     """Write a TOML document atomically (no partial file on failure); returns ``path``."""
     import tomli_w
 
-    path = Path(path)
+    from arcollide._storage import as_path
+
+    path = as_path(path)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             tomli_w.dump(doc, fh)

@@ -19,6 +19,7 @@ import numpy as np
 from arcollide import __version__
 from arcollide._fileio import sha256_file
 from arcollide._parallel import parallel_map
+from arcollide._storage import as_path
 from arcollide.detect.filters import presliding_state
 from arcollide.detect.pipeline import presliding_travel
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
@@ -52,7 +53,7 @@ class LoadedLog:
 
 def load_logs(paths: Sequence[Path], robot: RobotModel, jobs: int = 1) -> list[LoadedLog]:
     """Read logs in the model's joint order, with their label windows."""
-    return parallel_map(_load_one, [(Path(p), robot) for p in paths], jobs=jobs, progress="reading logs")
+    return parallel_map(_load_one, [(as_path(p), robot) for p in paths], jobs=jobs, progress="reading logs")
 
 
 def _load_one(args) -> LoadedLog:
@@ -317,7 +318,7 @@ def fit_model(
         raise IdentificationError("fit-model: every log is held apart; nothing left to fit on")
     fit_logs = load_logs(fit_paths, nominal, jobs)
     held_logs = load_logs(held_paths, nominal, jobs) if held_paths else []
-    unloaded_paths = [Path(p) for p in unloaded]
+    unloaded_paths = [as_path(p) for p in unloaded]
     overlap = sorted(set(unloaded_paths) & (set(fit_paths) | set(held_paths)))
     if overlap:
         raise IdentificationError(f"{overlap[0]}: given both as a log with the payload and as --unloaded")

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import click
 
-from arcollide.cli.types import JOBS, robot_option
+from arcollide.cli.types import JOBS, report_failed, robot_option, scheduler_option
 
 
 def common_options(fn):
-    """--robot, --friction, --detector, --jobs."""
+    """--robot, --friction, --detector, --jobs, --scheduler."""
+    fn = scheduler_option()(fn)
     fn = click.option("--jobs", type=JOBS, default=1, show_default=True,
                       help="Worker processes over logs (0: one per core).")(fn)
     fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
@@ -24,23 +26,30 @@ def common_options(fn):
 @click.argument("logs", nargs=-1, required=True)
 @common_options
 @click.option("--json", "as_json", is_flag=True, help="Print {\"logs\": [{\"path\", \"events\"}]} on stdout.")
-def detect(logs, robot_path, friction_path, detector_path, jobs, as_json):
+def detect(logs, robot_path, friction_path, detector_path, jobs, scheduler, as_json):
     """Detect collisions in LOGS (files, directories or globs) with a detector file.
 
     Prints the events of each log: time, criterion that fired, peak, joints
     over threshold and the isolated link (0-based: contact on that link or
-    beyond).
+    beyond). A log that cannot be read is reported at the end (exit code 2);
+    the others are still printed.
     """
+    from arcollide._parallel import using_scheduler
     from arcollide.detect.run import format_event_table, json_default, run_files
     from arcollide.logs import expand_log_paths
 
     paths = expand_log_paths(list(logs))
-    outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs)
+    with using_scheduler(scheduler, jobs):
+        outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs)
+    ok = [o for o in outcomes if o.error is None]
     if as_json:
-        doc = {"logs": [{"path": str(o.path), "events": o.events} for o in outcomes]}
+        doc = {"logs": [{"path": str(o.path), "events": o.events} for o in ok],
+               "failed": [{"path": str(o.path), "error": o.error} for o in outcomes if o.error is not None]}
         click.echo(json.dumps(doc, indent=2, allow_nan=False, default=json_default))
-        return
-    for o in outcomes:
-        click.echo(f"{o.path}: {len(o.events)} event(s) in {o.duration_s:.1f} s")
-        if o.events:
-            click.echo(format_event_table(o.events))
+    else:
+        for o in ok:
+            click.echo(f"{o.path}: {len(o.events)} event(s) in {o.duration_s:.1f} s")
+            if o.events:
+                click.echo(format_event_table(o.events))
+    if report_failed(outcomes):
+        sys.exit(2)

@@ -8,7 +8,7 @@ import sys
 import click
 
 from arcollide.cli.detect import common_options
-from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE
+from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE, report_failed
 
 
 def _fmt(value, spec: str) -> str:
@@ -30,14 +30,17 @@ def _row(name: str, m) -> str:
 @click.option("--max-false-alarms-per-hour", type=NON_NEGATIVE, default=None,
               help="CI gate: exit 1 if false alarms per hour of free motion exceed this.")
 @click.option("--json", "as_json", is_flag=True, help="Print totals, per-log and per-label figures as JSON.")
-def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, min_recall,
+def evaluate(logs, robot_path, friction_path, detector_path, jobs, scheduler, tolerance, min_recall,
              max_false_alarms_per_hour, as_json):
     """Score a detector on labeled LOGS (files, directories or globs).
 
     Each log's <stem>.labels.csv gives its collision windows (a header-only
     sidecar: collision-free). Logs without a sidecar are listed and skipped.
-    Exit code 1 when a --min-recall or --max-false-alarms-per-hour gate fails.
+    Exit code 1 when a --min-recall or --max-false-alarms-per-hour gate fails;
+    a log that cannot be read is reported at the end with exit code 2 (the
+    totals are those of the others).
     """
+    from arcollide._parallel import using_scheduler
     from arcollide.detect.run import evaluate_outcomes, json_default, run_files
     from arcollide.errors import DetectError
     from arcollide.logs import expand_log_paths
@@ -45,8 +48,12 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, mi
     if tolerance < 0:
         raise DetectError(f"--tolerance must not be negative, got {tolerance}")
     paths = expand_log_paths(list(logs))
-    outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
-                         tolerance=tolerance, jobs=jobs)
+    with using_scheduler(scheduler, jobs):
+        outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
+                             tolerance=tolerance, jobs=jobs)
+    if all(o.error is not None for o in outcomes):
+        report_failed(outcomes)
+        sys.exit(2)
     ev = evaluate_outcomes(outcomes, min_recall, max_false_alarms_per_hour)
     if as_json:
         click.echo(json.dumps(ev.as_dict(), indent=2, allow_nan=False, default=json_default))
@@ -58,10 +65,12 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, tolerance, mi
                 click.echo(_row(o.path.name, o.metrics))
         click.echo(_row("TOTAL", ev.totals))
         for o in outcomes:
-            if o.metrics is None:
+            if o.metrics is None and o.error is None:
                 click.echo(f"skipped (no labels sidecar): {o.path}")
         for g in ev.gates:
             value = "-" if g["value"] is None else f"{g['value']:.4g}"
             click.echo(f"gate {g['name']}: {value} vs {g['limit']:.4g}: {'pass' if g['passed'] else 'FAIL'}")
+    if report_failed(outcomes):
+        sys.exit(2)
     if not ev.passed:
         sys.exit(1)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS
+from arcollide.cli.types import FINITE_FLOAT, JOBS, scheduler_option
 
 
 @click.command("fit-model")
@@ -33,8 +33,9 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (the report reads it).")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: one per core).")
+@scheduler_option()
 def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robust, window_s, regularization,
-              as_json, summary_path, jobs):
+              as_json, summary_path, jobs, scheduler):
     """Identify payload, rotor inertia and link corrections from collision-free LOGS.
 
     Labeled logs may be given: their label windows are left out. The dynamics
@@ -45,6 +46,8 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     what differs between the two sets.
     """
     from arcollide._fileio import atomic_path, check_output
+    from arcollide._parallel import using_scheduler
+    from arcollide._storage import as_path
     from arcollide.errors import IdentificationError
     from arcollide.fitmodel import fit_model as run
     from arcollide.fitmodel import write_fitted_model
@@ -62,8 +65,9 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     check_output(out_path, IdentificationError, "--out", inputs=[*paths, *unloaded_paths, robot_path, friction_path])
     if summary_path:
         check_output(summary_path, IdentificationError, "--summary", inputs=[*paths, out_path])
-    report = run(paths, Path(robot_path), Path(friction_path), holdout=held, unloaded=unloaded_paths, robust=robust,
-                 window_s=window_s, regularization=regularization, jobs=jobs)
+    with using_scheduler(scheduler, jobs):
+        report = run(paths, as_path(robot_path), as_path(friction_path), holdout=held, unloaded=unloaded_paths,
+                     robust=robust, window_s=window_s, regularization=regularization, jobs=jobs)
     summary = report.summary()
     summary["model_file"] = str(out_path)
     text = json.dumps(summary, indent=2, allow_nan=False)
@@ -71,7 +75,7 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     with atomic_path(out_path) as tmp_model, contextlib.ExitStack() as stack:
         if summary_path:
             stack.enter_context(atomic_path(summary_path)).write_text(text + "\n")
-        write_fitted_model(report, tmp_model, Path(friction_path))
+        write_fitted_model(report, tmp_model, as_path(friction_path))
     if as_json:
         click.echo(text)
         return

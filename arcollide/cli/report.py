@@ -6,7 +6,7 @@ import json
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_option
 
 
 @click.command("report")
@@ -38,8 +38,10 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
               help="Zoom pages per log for collisions, and again for false alarms.")
 @click.option("--json", "as_json", is_flag=True, help="Print pages, files and metrics as JSON.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@scheduler_option()
 def report(logs, robot_path, friction_path, detector_path, out_dir, formats, sweeps, tune_summary,
-           fit_model_summary, baseline_detector, baseline_robot, baseline_name, tolerance, max_zooms, as_json, jobs):
+           fit_model_summary, baseline_detector, baseline_robot, baseline_name, tolerance, max_zooms, as_json, jobs,
+           scheduler):
     """Draw the report of LOGS (files, directories or globs) run through a detector.
 
     A summary page (inputs with sha256, robot, friction, detector, metrics
@@ -79,14 +81,20 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
         from arcollide.report.fitmodel_page import load_fit_model_summary
 
         base_robot = load_fit_model_summary(fit_model_summary).get("robot")
+    from arcollide._storage import as_path
+
     inputs = ReportInputs(
-        logs=paths, robot=Path(robot_path), friction=Path(friction_path), detector=Path(detector_path),
+        logs=paths, robot=as_path(robot_path), friction=as_path(friction_path), detector=as_path(detector_path),
         sweeps=sweep_paths, tune_summary=Path(tune_summary) if tune_summary else None,
         fit_model_summary=Path(fit_model_summary) if fit_model_summary else None,
         baseline_detector=Path(baseline_detector) if baseline_detector else None,
         baseline_robot=Path(base_robot) if base_robot else None, baseline_name=baseline_name, tolerance=tolerance,
     )
-    result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
+    from arcollide._parallel import using_scheduler
+
+    # the data pass (every log through the detector) runs on the cluster; the pages are drawn here
+    with using_scheduler(scheduler, jobs):
+        result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
     if as_json:
         click.echo(json.dumps(result.as_dict(), indent=2, allow_nan=False))
         return

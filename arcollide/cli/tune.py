@@ -9,7 +9,7 @@ import sys
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_option
 
 
 @click.command("tune")
@@ -65,6 +65,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
               help="Start-up time of each log without alarms (observer at rest, arm settling) [s].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@scheduler_option()
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (for arcollide report).")
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
@@ -72,7 +73,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
-         tolerance, refractory, settle, seed, jobs, summary_path, note, as_json):
+         tolerance, refractory, settle, seed, jobs, scheduler, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
@@ -88,6 +89,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     gate).
     """
     from arcollide._fileio import atomic_path, check_output
+    from arcollide._parallel import using_scheduler
     from arcollide.detect.run import json_default
     from arcollide.errors import TuneError
     from arcollide.logs import expand_log_paths
@@ -141,7 +143,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     command = "arcollide tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else None
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True, prune=not watch_all_joints)
-    result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
+    with using_scheduler(scheduler, jobs):
+        result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note
     text = json.dumps(result.summary, indent=2, allow_nan=False, default=json_default)

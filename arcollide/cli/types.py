@@ -47,3 +47,21 @@ def robot_option(help_text: str = "Robot model (URDF or DH TOML)."):
     return click.option("--robot", "robot_path", default=None, callback=_bundled_robot_if_none,
                         show_default="bundled configs/ar10.toml", type=click.Path(dir_okay=False),
                         help=help_text)
+
+
+def scheduler_option():
+    """``--scheduler``: run the parallel work on a dask.distributed cluster."""
+    return click.option(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="Run on a dask.distributed cluster: 'local' starts one on this machine with --jobs workers, "
+             "an address (tcp://host:8786) joins a running one. Needs arcollide[cluster].")
+
+
+def report_failed(outcomes) -> bool:
+    """Print the one-line error of every failed log on stderr; whether there was one."""
+    failed = [o for o in outcomes if getattr(o, "error", None) is not None]
+    for o in failed:
+        click.echo(f"arcollide: error: {o.error}", err=True)
+    if failed:
+        click.echo(f"arcollide: error: {len(failed)} of {len(outcomes)} log(s) failed (listed above)", err=True)
+    return bool(failed)

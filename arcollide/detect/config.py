@@ -65,6 +65,7 @@ import numpy as np
 
 from arcollide import __version__
 from arcollide._fileio import read_toml, toml_ready, write_toml
+from arcollide._storage import as_path
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
 
@@ -449,7 +450,7 @@ def load_detector(path: str | os.PathLike) -> DetectorConfig:
         kind or gate, missing threshold table, a gain or threshold that is not
         positive, per-joint tables naming different joints.
     """
-    path = Path(path)
+    path = as_path(path)
     doc = read_toml(path, DetectError, "detector file")
     return detector_from_dict(doc, source=path)
 

@@ -2,8 +2,11 @@
 
 Each log is read, run through :func:`arcollide.detect.pipeline.detect_log`
 and (for evaluation) scored against its labels sidecar. With ``jobs > 1``
-logs run in worker processes; every worker reloads the model, friction and
-detector files (cheap) instead of pickling them.
+logs run in worker processes (or on a dask cluster, see
+:func:`arcollide._parallel.using_scheduler`); every worker reloads the model,
+friction and detector files (cheap) instead of pickling them. A log that
+cannot be read or served fails alone: its outcome carries the one-line
+error and the other logs go on.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from arcollide._parallel import parallel_map
+from arcollide._parallel import parallel_map, runs_elsewhere
+from arcollide._storage import as_path
 from arcollide.detect.config import DetectorConfig, load_detector
 from arcollide.detect.metrics import (
     LogMetrics,
@@ -22,7 +26,7 @@ from arcollide.detect.metrics import (
     total_metrics,
 )
 from arcollide.detect.pipeline import detect_log
-from arcollide.errors import DetectError
+from arcollide.errors import ArcollideError, DetectError
 
 
 @dataclass
@@ -40,6 +44,8 @@ class LogOutcome:
         Evaluation figures (None when not evaluated or unlabeled).
     labeled : bool
         Whether the log has a labels sidecar.
+    error : str or None
+        Why the log failed (one line naming it); None when it was run.
     """
 
     path: Path
@@ -47,6 +53,7 @@ class LogOutcome:
     duration_s: float
     metrics: LogMetrics | None = None
     labeled: bool = False
+    error: str | None = None
 
 
 def _load_inputs(robot_path, friction_path, detector_path):
@@ -68,7 +75,7 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     """
     from arcollide.logs import read_labels, read_log
 
-    path = Path(path)
+    path = as_path(path)
     log = read_log(path, robot=model)
     labels = read_labels(path) if evaluate else None
     table = None
@@ -84,10 +91,22 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     return outcome
 
 
+def run_one_or_error(path, model, friction, config: DetectorConfig, evaluate: bool = False,
+                     tolerance: float = 0.1) -> LogOutcome:
+    """:func:`run_one`, with a user error (unreadable log, ...) as the outcome's ``error`` instead."""
+    try:
+        return run_one(path, model, friction, config, evaluate, tolerance)
+    except ArcollideError as exc:
+        return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(exc))
+    except OSError as exc:  # storage behind a URL: no such object, no access, connection lost
+        return LogOutcome(path=as_path(path), events=[], duration_s=0.0,
+                          error=f"{path}: cannot read ({exc.strerror or exc})")
+
+
 def _worker(args) -> LogOutcome:
     path, robot_path, friction_path, detector_path, evaluate, tolerance = args
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
-    return run_one(path, model, friction, config, evaluate, tolerance)
+    return run_one_or_error(path, model, friction, config, evaluate, tolerance)
 
 
 def run_files(
@@ -102,7 +121,8 @@ def run_files(
     """Run detection (and evaluation) on every log, in input order.
 
     Model, friction and detector files are loaded (and validated) once up
-    front so a bad file fails before any log is read.
+    front so a bad file fails before any log is read. A log that fails
+    comes back with its ``error`` set; the others are run.
     """
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
     missing = [j for j in model.joint_names if j not in friction.joints]
@@ -112,9 +132,9 @@ def run_files(
             f"the robot {robot_path} has {list(model.joint_names)} (no friction for {missing})"
         )
     config.check_joints(model.joint_names, f"the logs (joints of robot {robot_path})")
-    paths = [Path(p) for p in paths]
-    if jobs == 1 or len(paths) <= 1:
-        return [run_one(p, model, friction, config, evaluate, tolerance) for p in paths]
+    paths = [as_path(p) for p in paths]
+    if not runs_elsewhere(jobs) or len(paths) <= 1:
+        return [run_one_or_error(p, model, friction, config, evaluate, tolerance) for p in paths]
     args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance) for p in paths]
     return parallel_map(_worker, args, jobs=jobs, progress="detect")
 
@@ -144,7 +164,8 @@ class Evaluation:
         return {
             "totals": self.totals.as_dict(with_labels=False),
             "logs": logs,
-            "unlabeled": [str(o.path) for o in self.outcomes if o.metrics is None],
+            "unlabeled": [str(o.path) for o in self.outcomes if o.metrics is None and o.error is None],
+            "failed": [{"path": str(o.path), "error": o.error} for o in self.outcomes if o.error is not None],
             "gates": self.gates,
             "passed": self.passed,
         }
@@ -164,6 +185,7 @@ def evaluate_outcomes(
     """
     labeled = [o for o in outcomes if o.metrics is not None]
     if not labeled:
+        outcomes = [o for o in outcomes if o.error is None] or outcomes
         names = ", ".join(str(o.path) for o in outcomes[:3])
         raise DetectError(f"no labeled log among the inputs ({names}{', ...' if len(outcomes) > 3 else ''}): "
                           "evaluate needs <log stem>.labels.csv sidecars")

@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from arcollide._fileio import read_toml, toml_ready, write_toml
+from arcollide._storage import as_path
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
 
@@ -309,7 +310,7 @@ def load_friction(path: str | os.PathLike) -> FrictionSet:
         One line naming the file: missing, not TOML, no joints, unknown model,
         missing or non-numeric parameter.
     """
-    path = Path(path)
+    path = as_path(path)
     doc = read_toml(path, FrictionError, "friction file")
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from mcap.exceptions import McapError
 
+from arcollide._storage import as_path
 from arcollide.errors import ArcollideWarning, LogError
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -167,8 +168,9 @@ class McapFile:
 
     Parameters
     ----------
-    path : Path
-        The ``.mcap`` file.
+    path : Path or RemotePath
+        The ``.mcap`` file, local or behind a URL (read through its
+        ``open()``: the summary, then chunk by chunk, never copied whole).
 
     Raises
     ------
@@ -178,11 +180,11 @@ class McapFile:
     """
 
     def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
+        self.path = as_path(path)
         if not self.path.is_file():
             raise LogError(f"No such file: {self.path}")
         self.size = self.path.stat().st_size
-        with open(self.path, "rb") as fh:
+        with self.path.open("rb") as fh:
             head = fh.read(len(MAGIC))
             if head != MAGIC:
                 raise LogError(f"{self.path}: not an MCAP file (bad magic bytes at the start)")
@@ -216,7 +218,7 @@ class McapFile:
     def _load_summary(self) -> None:
         from mcap.reader import SeekingReader
 
-        with open(self.path, "rb") as fh:
+        with self.path.open("rb") as fh:
             reader = SeekingReader(fh)
             summary = reader.get_summary()
             if summary is None:
@@ -246,7 +248,7 @@ class McapFile:
 
     def _count_from_indexes(self, summary) -> dict[int, int]:
         counts: dict[int, int] = {}
-        with open(self.path, "rb") as fh:
+        with self.path.open("rb") as fh:
             for ci in summary.chunk_indexes:
                 for cid, off in ci.message_index_offsets.items():
                     fh.seek(off + 9 + 2)
@@ -342,7 +344,7 @@ class McapFile:
                     yield out
             return
         chunks = sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
-        with open(self.path, "rb") as fh:
+        with self.path.open("rb") as fh:
             for ci in chunks:
                 indexed = ci.message_index_offsets
                 if indexed and not (channel_ids & set(indexed)):

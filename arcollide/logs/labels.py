@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from arcollide._fileio import atomic_path
+from arcollide._storage import as_path, source_of
 from arcollide.errors import LogError
 from arcollide.logs.paths import LABELS_SUFFIX, is_labels_file
 
@@ -69,7 +70,7 @@ class Labels:
         object.__setattr__(self, "end", end)
         object.__setattr__(self, "extras", extras.reset_index(drop=True))
         if self.source is not None:
-            object.__setattr__(self, "source", Path(self.source))
+            object.__setattr__(self, "source", as_path(self.source))
 
     def __len__(self) -> int:
         return int(self.start.size)
@@ -102,7 +103,7 @@ def _seconds(text) -> float:
 
 def labels_path_for(log_path: str | Path) -> Path:
     """The sidecar path of a log: ``<dir>/<stem>.labels.csv``."""
-    log_path = Path(log_path)
+    log_path = as_path(log_path)
     if is_labels_file(log_path):
         return log_path
     return log_path.with_name(log_path.stem + LABELS_SUFFIX)
@@ -133,17 +134,19 @@ def read_labels(log_path: str | Path) -> Labels | None:
         Unreadable sidecar, no ``start``/``end`` columns, non-numeric bounds,
         or a window that ends before it starts.
     """
-    log_path = Path(log_path)
+    log_path = as_path(log_path)
     path = next((p for p in _candidates(log_path) if p.is_file()), None)
     if path is None:
         return None
     try:
-        head = pd.read_csv(path, nrows=0)
+        with source_of(path) as src:
+            head = pd.read_csv(src, nrows=0)
         dtypes = {c: _DTYPES[c] for c in head.columns if c in _DTYPES}
         # Bounds are parsed by Python's float(), which rounds correctly, so a
         # written-and-read sidecar gives back the same float64 on any pandas.
         dtypes.update({c: "string" for c in head.columns if str(c).strip() in ("start", "end")})
-        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True)
+        with source_of(path) as src:
+            frame = pd.read_csv(src, dtype=dtypes, skipinitialspace=True)
     except pd.errors.EmptyDataError:
         raise LogError(f"{path}: empty labels file (needs at least the header start,end)") from None
     except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from arcollide._fileio import atomic_path
+from arcollide._storage import as_path
 from arcollide.errors import LogError
 from arcollide.logs import _cdrwrite, msgdefs
 from arcollide.logs._cdr import CdrFormatError, DecodedTopic, TopicDecoder, plan_for
@@ -195,7 +196,7 @@ def read_mcap(
         present), wrong message type, joints not matching ``joints``, empty
         topic, time going backwards, or NaN/Inf values; one line naming the file.
     """
-    path = Path(path)
+    path = as_path(path)
     state_topic = state_topic or DEFAULT_STATE_TOPIC
     f = McapFile(path)
     state_chans = _topic_channels(f, state_topic, JOINT_STATE_TYPES, "state")
@@ -558,7 +559,7 @@ def decode_topic(path: str | Path, topic: str = DEFAULT_STATE_TOPIC) -> DecodedT
         ``reference.positions``... (controller state), NaN where a message
         left a field empty.
     """
-    path = Path(path)
+    path = as_path(path)
     f = McapFile(path)
     chans = _topic_channels(f, topic, JOINT_STATE_TYPES + JTC_STATE_TYPES, "requested")
     dec = TopicDecoder(_plan(f, chans[0]))

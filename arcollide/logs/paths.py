@@ -6,6 +6,7 @@ import glob
 from collections.abc import Iterable
 from pathlib import Path
 
+from arcollide._storage import as_path, glob_urls, is_url
 from arcollide.errors import LogError
 
 LOG_SUFFIXES = (".mcap", ".csv", ".parquet")
@@ -50,7 +51,9 @@ def expand_log_paths(patterns: Iterable[str | Path],
       ``.mcap`` files of rosbag2 bag directories directly inside it; a rosbag2
       directory itself (``metadata.yaml`` + ``.mcap``) stands for its ``.mcap``;
     * a pattern with ``*``, ``?`` or ``[`` is expanded (``**`` recurses) and
-      each match treated as above.
+      each match treated as above;
+    * a URL (``s3://bucket/logs/``, ``gs://b/day1/*.mcap``, ``file://``,
+      ``memory://``) is treated the same way through fsspec.
 
     Labels sidecars (``*.labels.csv``) and hidden files are never logs.
 
@@ -78,8 +81,9 @@ def expand_log_paths(patterns: Iterable[str | Path],
     for pattern in patterns:
         given = True
         text = str(pattern)
-        if any(ch in text for ch in "*?[") and not Path(text).exists():
-            matches = [Path(m) for m in sorted(glob.glob(text, recursive=True))]
+        if any(ch in text for ch in "*?[") and not as_path(text).exists():
+            matches = (glob_urls(text) if is_url(text)
+                       else [Path(m) for m in sorted(glob.glob(text, recursive=True))])
             found: list[Path] = []
             for m in matches:
                 if m.is_dir():
@@ -89,7 +93,7 @@ def expand_log_paths(patterns: Iterable[str | Path],
             if not found:
                 raise LogError(f"No log file ({wanted}) matches {text}")
         else:
-            path = Path(text)
+            path = as_path(text)
             if not path.exists():
                 raise LogError(f"No such file: {path}")
             if path.is_dir():

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arcollide._storage import as_path
 from arcollide.errors import LogError
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ
 from arcollide.logs.jointlog import JointLog
@@ -99,7 +100,7 @@ def read_log(
     LogError
         Any problem with the file, with one line naming it.
     """
-    path = _resolve(Path(path))
+    path = _resolve(as_path(path))
     if effort not in EFFORT_KINDS:
         raise LogError(f"{path}: effort must be 'torque' or 'current', not {effort!r}")
     if effort == "current" and robot is None:

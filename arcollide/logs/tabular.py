@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from arcollide._fileio import atomic_path
+from arcollide._storage import as_path, source_of
 from arcollide.errors import LogError
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
 from arcollide.logs.jointlog import JointLog
@@ -189,11 +190,11 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    path = Path(path)
+    path = as_path(path)
     if not path.is_file():
         raise LogError(f"No such file: {path}")
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
+        with path.open("r", newline="", encoding="utf-8-sig") as fh:
             header = next(csv.reader(fh), None)
     except UnicodeDecodeError:
         raise LogError(f"{path}: not a text CSV file") from None
@@ -202,11 +203,12 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     header = [h.strip() for h in header]
     _split_columns(path, header)
     try:
-        table = pacsv.read_csv(
-            path,
-            read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
-            convert_options=pacsv.ConvertOptions(column_types={h: pa.float64() for h in header}),
-        )
+        with source_of(path) as src:
+            table = pacsv.read_csv(
+                src,
+                read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+                convert_options=pacsv.ConvertOptions(column_types={h: pa.float64() for h in header}),
+            )
     except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
         msg = str(exc).splitlines()[0]
         raise LogError(f"{path}: not a numeric CSV log ({msg})") from None
@@ -227,11 +229,12 @@ def read_parquet(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    path = Path(path)
+    path = as_path(path)
     if not path.is_file():
         raise LogError(f"No such file: {path}")
     try:
-        table = pq.read_table(path)
+        with source_of(path) as src:
+            table = pq.read_table(src)
     except (pa.ArrowInvalid, OSError) as exc:
         msg = str(exc).splitlines()[0]
         raise LogError(f"{path}: not a readable Parquet file ({msg})") from None

@@ -31,6 +31,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from arcollide import __version__  # noqa: E402
 from arcollide._fileio import sha256_file  # noqa: E402
 from arcollide._parallel import parallel_map  # noqa: E402
+from arcollide._storage import as_path  # noqa: E402
 from arcollide.errors import ReportError  # noqa: E402
 from arcollide.report import figures, style  # noqa: E402
 from arcollide.report.logdata import MAX_ZOOMS_PER_KIND, LogData, analyse_log  # noqa: E402
@@ -156,7 +157,7 @@ def _analyse_worker(args) -> LogData:
 def analyse_logs(paths: Sequence[Path], robot: Path, friction: Path, detector: Path, tolerance: float = 0.1,
                  jobs: int = 1, max_zooms: int = MAX_ZOOMS_PER_KIND) -> list[LogData]:
     """:func:`~arcollide.report.logdata.analyse_log` for every log, in worker processes when ``jobs > 1``."""
-    args = [(Path(p), robot, friction, detector, tolerance, max_zooms) for p in paths]
+    args = [(as_path(p), robot, friction, detector, tolerance, max_zooms) for p in paths]
     return parallel_map(_analyse_worker, args, jobs=jobs, progress="report: logs")
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from arcollide._storage import as_path
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, Joint, RobotModel
 
@@ -23,7 +24,7 @@ def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotMo
     RobotError
         With one line naming the file and what is wrong.
     """
-    path = Path(path)
+    path = as_path(path)
     if path.is_dir():
         raise RobotError(f"{path}: is a directory, expected a robot model file (.urdf or .toml)")
     if not path.is_file():

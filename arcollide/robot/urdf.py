@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arcollide._storage import source_of
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, Joint, RobotModel
 
@@ -36,7 +37,8 @@ _MOVABLE = ("revolute", "continuous")
 
 def _drive_data(path: Path) -> dict[str, dict[str, float]]:
     """Per joint name: gear_ratio, rotor_inertia, torque_constant from the XML."""
-    root = ET.parse(path).getroot()
+    with source_of(path) as src:
+        root = ET.parse(src).getroot()
     out: dict[str, dict[str, float]] = {}
     for trans in root.iter("transmission"):
         joint = trans.find("joint")
@@ -72,10 +74,11 @@ def load_urdf(path: Path, base: str | None = None, tip: str | None = None) -> Ro
     # below is the one line the user gets.
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
-        urdf = yourdfpy.URDF.load(
-            str(path), build_scene_graph=False, load_meshes=False,
-            build_collision_scene_graph=False, load_collision_meshes=False,
-        )
+        with source_of(path) as src:
+            urdf = yourdfpy.URDF.load(
+                str(src) if isinstance(src, Path) else src, build_scene_graph=False, load_meshes=False,
+                build_collision_scene_graph=False, load_collision_meshes=False,
+            )
         drive = _drive_data(path)
     except RobotError:
         raise

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arcollide._storage import as_path
 from arcollide.detect.metrics import LabelTable, label_table
 from arcollide.detect.pipeline import LogTerms, prepare_log
 from arcollide.errors import DetectError, TuneError
@@ -74,7 +75,7 @@ def _truth_rows(log_path: Path | None) -> list[dict] | None:
     if not truth.is_file():
         return None
     try:
-        with open(truth, "rb") as fh:
+        with truth.open("rb") as fh:
             doc = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError):
         return None  # the truth file is optional extra information
@@ -138,7 +139,7 @@ def make_tune_log(log, labels, model, friction, path: Path | None = None, sha256
     check_labels(table, log.t, where)
     terms = prepare_log(log, model, friction)
     peak, phase, kind = collision_info(table, path if path is not None else log.source)
-    return TuneLog(terms, table, peak, phase, kind, sha256, Path(path) if path is not None else log.source)
+    return TuneLog(terms, table, peak, phase, kind, sha256, as_path(path) if path is not None else log.source)
 
 
 def read_tune_log(path: Path, model, friction) -> TuneLog | None:
@@ -150,4 +151,4 @@ def read_tune_log(path: Path, model, friction) -> TuneLog | None:
     if labels is None:
         return None
     log = read_log(path, robot=model)
-    return make_tune_log(log, labels, model, friction, Path(path), sha256_file(path))
+    return make_tune_log(log, labels, model, friction, as_path(path), sha256_file(path))

@@ -24,11 +24,13 @@ from typing import Any
 import numpy as np
 
 from arcollide import __version__
-from arcollide._parallel import parallel_map
+from arcollide._parallel import active_cluster, grouped_map, parallel_map, runs_elsewhere
+from arcollide._storage import as_path
 from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, write_detector
 from arcollide.detect.metrics import LogMetrics
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
+from arcollide.tune.blocks import MAX_BLOCKS_PER_LOG, candidate_blocks, merge_statistics
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
 from arcollide.tune.search import (
     CandidateScore,
@@ -76,6 +78,10 @@ class TuneOptions:
         Switch off each joint's criterion that no training collision reaches
         (threshold ``inf``): it can only raise false alarms. False watches
         every joint.
+    candidate_blocks : int or None
+        Blocks each log's candidates are cut into on a dask cluster (each a
+        task beside the log's model terms); None: enough for two tasks per
+        worker. Results do not depend on it.
     """
 
     tolerance: float = 0.1
@@ -86,6 +92,7 @@ class TuneOptions:
     jobs: int = 1
     progress: bool = True
     prune: bool = True
+    candidate_blocks: int | None = None
 
 
 @dataclass
@@ -120,14 +127,38 @@ def _load_models(robot_path, friction_path):
 def _stats_worker(args) -> LogStatistics:
     path, robot_path, friction_path, candidates, tolerance, settle_s, after_s = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = read_tune_log(Path(path), model, friction)
+    tlog = read_tune_log(as_path(path), model, friction)
     return log_statistics(tlog, candidates, tolerance, settle_s, after_s)
+
+
+def _load_tune_log(args) -> TuneLog:
+    path, robot_path, friction_path = args
+    model, friction = _load_models(robot_path, friction_path)
+    return read_tune_log(as_path(path), model, friction)
+
+
+def _block_worker(tlog: TuneLog, args) -> LogStatistics:
+    block, tolerance, settle_s, after_s = args
+    return log_statistics(tlog, block, tolerance, settle_s, after_s)
+
+
+def _check_worker(args) -> dict:
+    """Labels against their log, whether it has a target, and the file hashes (on a worker)."""
+    from arcollide.detect.metrics import label_table
+    from arcollide.logs import read_labels, read_log
+    from arcollide.robot import load_robot
+    from arcollide.tune.data import check_labels
+
+    path, robot_path = args
+    log = read_log(path, robot=load_robot(robot_path))
+    check_labels(label_table(read_labels(path), source=str(path)), log.t, str(path))
+    return {"has_target": log.dq_ref is not None, "entry": _log_entry(path)}
 
 
 def _exact_worker(args) -> list[LogMetrics]:
     path, robot_path, friction_path, configs, tolerance = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = read_tune_log(Path(path), model, friction)
+    tlog = read_tune_log(as_path(path), model, friction)
     return [exact_metrics(tlog, c, tolerance) for c in configs]
 
 
@@ -135,10 +166,11 @@ class _LogSet:
     """Training or held-out logs: in memory, or files reloaded by workers."""
 
     def __init__(self, logs: Sequence[TuneLog] | None = None, paths: Sequence[Path] | None = None,
-                 robot_path=None, friction_path=None, jobs: int = 1):
+                 robot_path=None, friction_path=None, jobs: int = 1, blocks: int | None = None):
         self.logs = list(logs) if logs is not None else None
         self.paths = list(paths) if paths is not None else [l.path for l in self.logs]
         self.robot_path, self.friction_path, self.jobs = robot_path, friction_path, jobs
+        self.blocks = blocks
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -146,23 +178,34 @@ class _LogSet:
     def statistics(self, candidates, tolerance, settle_s, after_s, progress) -> list[LogStatistics]:
         if self.logs is not None:
             return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s), self.logs,
-                                jobs=1, progress="tune: logs" if progress else None)
-        args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s) for p in self.paths]
-        return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
+                                jobs=1, progress="tune: logs" if progress else None, local=True)
+        cluster = active_cluster()
+        if cluster is None:
+            args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s)
+                    for p in self.paths]
+            return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
+        # on a cluster: per (log, candidate block), beside the log's model terms; only statistics travel
+        n_blocks = self.blocks or min(MAX_BLOCKS_PER_LOG, -(-2 * cluster.workers // max(1, len(self.paths))))
+        ranges = candidate_blocks(candidates, n_blocks)
+        work = [(list(candidates[a:b]), tolerance, settle_s, after_s) for a, b in ranges]
+        shared = [(p, self.robot_path, self.friction_path) for p in self.paths]
+        per_log = grouped_map(_load_tune_log, shared, _block_worker, [work] * len(shared),
+                              progress="tune: log x candidate block" if progress else None)
+        return [merge_statistics([(a, st) for (a, _), st in zip(ranges, parts)]) for parts in per_log]
 
     def load(self, i: int) -> TuneLog:
         """Log ``i`` with its model terms (read from its file when not in memory)."""
         if self.logs is not None:
             return self.logs[i]
         model, friction = _load_models(self.robot_path, self.friction_path)
-        return read_tune_log(Path(self.paths[i]), model, friction)
+        return read_tune_log(as_path(self.paths[i]), model, friction)
 
     def subset(self, indices: Sequence[int]) -> "_LogSet":
         """The logs at ``indices``, same loading rules."""
         if self.logs is not None:
             return _LogSet([self.logs[i] for i in indices])
         return _LogSet(paths=[self.paths[i] for i in indices], robot_path=self.robot_path,
-                       friction_path=self.friction_path, jobs=self.jobs)
+                       friction_path=self.friction_path, jobs=self.jobs, blocks=self.blocks)
 
     def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
         if self.logs is not None:
@@ -483,17 +526,19 @@ def _toml_safe(value):
     return value
 
 
-def _log_inputs(paths: Sequence[Path], stats_names=None) -> list[dict]:
+def _log_entry(p) -> dict:
+    """Path and hashes of a log and its labels sidecar, for the provenance."""
     from arcollide._fileio import sha256_file
 
-    out = []
-    for p in paths:
-        entry = {"path": str(p), "sha256": sha256_file(p)}
-        side = p.with_name(p.stem + ".labels.csv")
-        if side.is_file():
-            entry["labels_sha256"] = sha256_file(side)
-        out.append(entry)
-    return out
+    entry = {"path": str(p), "sha256": sha256_file(p)}
+    side = p.with_name(p.stem + ".labels.csv")
+    if side.is_file():
+        entry["labels_sha256"] = sha256_file(side)
+    return entry
+
+
+def _log_inputs(paths: Sequence[Path], stats_names=None) -> list[dict]:
+    return [_log_entry(p) for p in paths]
 
 
 def tune_logs(train: Sequence[TuneLog], space: SearchSpace | None = None, holdout: Sequence[TuneLog] | None = None,
@@ -550,37 +595,38 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
     names = tuple(model.joint_names)
     labeled, unlabeled = [], []
     for p in paths:
-        (labeled if read_labels(p) is not None else unlabeled).append(Path(p))
+        (labeled if read_labels(p) is not None else unlabeled).append(as_path(p))
     if not labeled:
         shown = ", ".join(str(p) for p in list(paths)[:3])
         raise TuneError(f"no labeled log among the inputs ({shown}{', ...' if len(paths) > 3 else ''}): "
                         "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log)")
-    holdout_labeled = [Path(p) for p in holdout_paths if read_labels(p) is not None]
+    holdout_labeled = [as_path(p) for p in holdout_paths if read_labels(p) is not None]
     if holdout_paths and not holdout_labeled:
         raise TuneError(f"no labeled log among the --holdout logs ({holdout_paths[0]}, ...)")
     # cheap checks first: labels against their logs, and the target velocity
     has_target = True
-    keep_in_memory = opts.jobs == 1
+    keep_in_memory = not runs_elsewhere(opts.jobs)
     train_logs: list[TuneLog] = []
     hold_logs: list[TuneLog] = []
-    for group, store in ((labeled, train_logs), (holdout_labeled, hold_logs)):
-        for p in group:
-            if keep_in_memory:
+    if keep_in_memory:
+        for group, store in ((labeled, train_logs), (holdout_labeled, hold_logs)):
+            for p in group:
                 tl = read_tune_log(p, model, friction)
                 has_target &= tl.terms.dq_ref is not None
                 store.append(tl)
-            else:
-                from arcollide.detect.metrics import label_table
-                from arcollide.tune.data import check_labels
-
-                log = read_log(p, robot=model)
-                check_labels(label_table(read_labels(p), source=str(p)), log.t, str(p))
-                has_target &= log.dq_ref is not None
+        log_inputs, hold_inputs = _log_inputs(labeled), _log_inputs(holdout_labeled)
+    else:
+        # every log is read where the work runs: only what the checks found comes back
+        checked = parallel_map(_check_worker, [(p, robot_path) for p in labeled + holdout_labeled],
+                               jobs=opts.jobs, progress="tune: check logs" if opts.progress else None)
+        has_target = all(c["has_target"] for c in checked)
+        entries = [c["entry"] for c in checked]
+        log_inputs, hold_inputs = entries[:len(labeled)], entries[len(labeled):]
     inputs = {
         "robot": {"path": str(robot_path), "sha256": sha256_file(robot_path)},
         "friction": {"path": str(friction_path), "sha256": sha256_file(friction_path)},
-        "logs": _log_inputs(labeled),
-        "holdout": _log_inputs(holdout_labeled),
+        "logs": log_inputs,
+        "holdout": hold_inputs,
         "unlabeled_skipped": [str(p) for p in unlabeled],
     }
     if command:
@@ -589,9 +635,10 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
         train = _LogSet(train_logs)
         hold = _LogSet(hold_logs) if hold_logs else None
     else:
-        train = _LogSet(paths=labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs)
-        hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs)
-                if holdout_labeled else None)
+        train = _LogSet(paths=labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
+                        blocks=opts.candidate_blocks)
+        hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
+                        blocks=opts.candidate_blocks) if holdout_labeled else None)
     return _run(train, hold, names, has_target, space, opts, inputs)
 
 

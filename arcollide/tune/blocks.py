@@ -1,0 +1,135 @@
+"""The search of one log in candidate blocks: cut the candidate list, merge the blocks' statistics.
+
+:func:`arcollide.tune.search.log_statistics` of a log over the whole
+candidate list is what the search needs; on a cluster a log's candidates
+are split into blocks, each block's statistics computed where the log's
+model terms are, and the blocks merged here into the one
+:class:`~arcollide.tune.search.LogStatistics` the whole list gives:
+
+* ``quiet_max`` is keyed by candidate index: a block's keys shift by the
+  block's first index;
+* the label-window arrays (``wt``, ``seg``, ``in_window`` and the window
+  signals, gates and rise factors) start each window ``d - 1`` samples
+  early, d the largest debounce of the candidates asked for, so a block
+  without the largest debounce has shorter lead-ins. Its arrays are placed
+  at the end of each window of the longest block's, and the earlier
+  lead-in samples filled with a signal of 0 (an open gate, no rise). No
+  candidate of that block looks back further than its own lead-in (a run
+  of d samples ending in the window), so its detection, delays and label
+  peaks are those of the unsplit run;
+* blocks are cut where the signal key (detector kind, gain, rate filter,
+  standstill friction) changes, so each signal is computed once, from the
+  same criteria, as the unsplit run computes it.
+
+Every other field (quiet time, label bounds, duration, start-up end) is the
+log's and the same in every block.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from arcollide.tune.search import LogStatistics
+from arcollide.tune.space import Candidate
+
+MAX_BLOCKS_PER_LOG = 16
+"""Most blocks a log's candidates are cut into: each block recomputes the
+log's gate masks and rise factors (a few percent of a block's work at 1000
+candidates in 16 blocks)."""
+
+
+def candidate_blocks(candidates: Sequence[Candidate], blocks: int) -> list[tuple[int, int]]:
+    """Cut the candidate list into about ``blocks`` contiguous ranges of similar size.
+
+    Cuts fall only where the signal key changes (each signal is computed
+    in one block). Fewer ranges come back when there are fewer signal keys.
+
+    Returns
+    -------
+    list of (start, stop)
+        Index ranges covering ``range(len(candidates))`` in order.
+    """
+    n = len(candidates)
+    if n == 0:
+        return []
+    cuts = [i for i in range(1, n) if candidates[i].signal_key != candidates[i - 1].signal_key]
+    blocks = max(1, min(int(blocks), len(cuts) + 1))
+    out, start = [], 0
+    for b in range(1, blocks):
+        target = round(b * n / blocks)
+        # the first cut at or after the target that leaves the current block non-empty
+        cut = next((c for c in cuts if c >= target and c > start), None)
+        if cut is None:
+            break
+        out.append((start, cut))
+        start = cut
+    out.append((start, n))
+    return out
+
+
+def _placement(ref: LogStatistics, part: LogStatistics) -> np.ndarray:
+    """Row of ``ref``'s window arrays for each row of ``part``'s (each window's last rows)."""
+    if part.wt.size == ref.wt.size:
+        return np.arange(ref.wt.size)
+    labels = np.arange(ref.n_labels)
+    ref_end = np.searchsorted(ref.seg, labels, side="right")
+    part_end = np.searchsorted(part.seg, labels, side="right")
+    rows = ref_end[part.seg] - (part_end[part.seg] - np.arange(part.seg.size))
+    if not (np.array_equal(ref.seg[rows], part.seg) and np.array_equal(ref.wt[rows], part.wt)):
+        raise ValueError(f"{ref.name}: candidate blocks disagree on the label-window samples")
+    return rows
+
+
+def _place(values: np.ndarray, rows: np.ndarray, size: int, fill) -> np.ndarray:
+    if values.shape[0] == size:
+        return values
+    out = np.full((size,) + values.shape[1:], fill, dtype=values.dtype)
+    out[rows] = values
+    return out
+
+
+def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistics:
+    """The statistics of a log over the whole candidate list, from its blocks' statistics.
+
+    Parameters
+    ----------
+    parts : sequence of (int, LogStatistics)
+        Per block, in candidate order: the index of its first candidate in
+        the whole list, and :func:`~arcollide.tune.search.log_statistics`
+        of the block.
+
+    Returns
+    -------
+    LogStatistics
+        What ``log_statistics`` over the whole list returns (same quiet
+        maxima, same window samples up to lead-in samples no candidate
+        reads).
+    """
+    parts = list(parts)
+    if len(parts) == 1 and parts[0][0] == 0:
+        return parts[0][1]
+    ref = max((p for _, p in parts), key=lambda p: p.wt.size)
+    size = ref.wt.size
+    quiet_max: dict = {}
+    signals: dict = {}
+    gates: dict = {}
+    rise: dict = {}
+    for offset, part in parts:
+        rows = _placement(ref, part)
+        quiet_max.update({offset + k: v for k, v in part.quiet_max.items()})
+        # a signal key in two blocks (candidates not sorted by it): the later one wins, as in one run
+        for key, per_crit in part.window_signals.items():
+            signals[key] = {c: _place(v, rows, size, 0.0) for c, v in per_crit.items()}
+        for key, mask in part.window_gates.items():
+            if key not in gates or part is ref:
+                gates[key] = _place(mask, rows, size, False)
+        for c, factor in part.window_rise.items():
+            if c not in rise or part is ref:
+                rise[c] = _place(factor, rows, size, 1.0)
+    return LogStatistics(
+        name=ref.name, quiet_max=quiet_max, quiet_s=ref.quiet_s, n_labels=ref.n_labels, starts=ref.starts,
+        ends=ref.ends, window_signals=signals, window_gates=gates, window_rise=rise, seg=ref.seg,
+        in_window=ref.in_window, wt=ref.wt, duration_s=ref.duration_s, settle_until=ref.settle_until,
+    )
