@@ -55,7 +55,7 @@ class Cluster:
         try:
             if address == "local":
                 self._local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                                           dashboard_address=None, silence_logs=logging.ERROR)
+                                           dashboard_address=":0", silence_logs=logging.ERROR)
                 self.client = Client(self._local, set_as_default=False)
             else:
                 self.client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
@@ -78,6 +78,11 @@ class Cluster:
         self.close()
 
     @property
+    def scheduler_address(self) -> str:
+        """The address other clients join (``tcp://127.0.0.1:PORT`` for a LocalCluster)."""
+        return self.client.scheduler.address
+
+    @property
     def workers(self) -> int:
         """Workers connected now (at least 1)."""
         return max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {})))
@@ -92,7 +97,7 @@ class Cluster:
         futures = self.client.map(fn, items, pure=False)
         bar = tqdm(total=len(items), desc=progress, disable=progress is None or None, leave=False)
         try:
-            for fut in as_completed(futures):
+            for fut in as_completed(futures, loop=self.client.loop, raise_errors=False):
                 if fut.status == "error":
                     fut.result()  # raises the task's own exception (an ArcollideError stays one)
                 bar.update()
@@ -123,7 +128,7 @@ class Cluster:
         where: dict = {}
         left: dict[int, int] = {}
         loads: dict = {}
-        done = as_completed()
+        done = as_completed(loop=self.client.loop, raise_errors=False)
 
         submitted: list = []
 

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from arcollide._storage import as_path
 from arcollide.errors import LogError
 
 
@@ -69,7 +70,7 @@ class JointLog:
         names = tuple(str(n) for n in self.joint_names)
         object.__setattr__(self, "joint_names", names)
         if self.source is not None:
-            object.__setattr__(self, "source", Path(self.source))
+            object.__setattr__(self, "source", as_path(self.source))
         if len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
             raise LogError(f"{where}: duplicate joint names {dup}")

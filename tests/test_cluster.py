@@ -1,0 +1,301 @@
+"""--scheduler (dask.distributed) and fsspec URLs: the same results as in this process, and the faults.
+
+One LocalCluster of two worker processes serves the module (a few seconds to
+start); the CLI joins it by address, as it would join a cluster of many
+hosts. The logs are tiny simulated ones.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+fsspec = pytest.importorskip("fsspec")
+
+from arcollide.cli import main  # noqa: E402
+from arcollide.friction import FrictionSet, JointFriction, write_friction  # noqa: E402
+from arcollide.robot import load_robot  # noqa: E402
+from arcollide.sim import make_true_robot, simulate_collision_log, write_simulated  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOT = ROOT / "configs" / "ar10.toml"
+# a small space with every family, two debounce values (the candidate blocks then
+# differ in their window lead-ins) and more signal keys than blocks
+SPACE = ["--gains", "25,50", "--rate-filters", "0.02", "--standstill", "deadband",
+         "--velocity-error-thresholds", "0.01", "--target-accel-thresholds", "0.05",
+         "--holds", "0.3", "--debounce", "1,3", "--rises", "0,1", "--max-candidates", "60"]
+
+
+def _run(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return exc.value.code, out, err
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    """Two short collision logs (one MCAP, one Parquet) and a collision-free one, labelled."""
+    root = tmp_path_factory.mktemp("cluster_logs")
+    nominal = load_robot(ROBOT)
+    robot = make_true_robot(nominal, robot_seed=0)
+    fr = robot.friction
+    joints = {name: JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
+                                                     "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
+              for j, name in enumerate(nominal.joint_names)}
+    write_friction(root / "friction.toml", FrictionSet(joints))
+    d = root / "logs"
+    paths = []
+    for i, fmt in enumerate(("mcap", "parquet")):
+        sim = simulate_collision_log(robot, duration=10.0, n_collisions=2, seed=11, index=i,
+                                     force_range=(40.0, 150.0))
+        paths.append(write_simulated(sim, d, f"collisions_{i + 1:02d}", fmt, labeled=True))
+    sim = simulate_collision_log(robot, duration=6.0, n_collisions=0, seed=12, index=0)
+    paths.append(write_simulated(sim, d, "free_01", "mcap", labeled=True))
+    return {"root": root, "dir": d, "paths": [Path(p) for p in paths], "friction": root / "friction.toml"}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from arcollide._cluster import Cluster
+
+    with Cluster("local", workers=2) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def detector(logs, tmp_path_factory):
+    """A detector tuned in this process (the reference every cluster run is compared with)."""
+    out = tmp_path_factory.mktemp("tuned") / "detector.toml"
+    with pytest.raises(SystemExit) as exc:
+        main([str(a) for a in ["tune", *logs["paths"], "--robot", ROBOT, "--friction", logs["friction"],
+                               "--out", out, "--json", *SPACE]])
+    assert exc.value.code == 0
+    return out
+
+
+def _url(path: Path) -> str:
+    return "file://" + str(path)
+
+
+def _strip_paths(doc):
+    """The evaluate document without the log names (a URL there, a path here)."""
+    doc = json.loads(json.dumps(doc))
+    for entry in doc["logs"]:
+        entry["path"] = Path(entry["path"].removeprefix("file://")).name
+    return doc
+
+
+def _selected(text: str) -> dict:
+    doc = json.loads(text)
+    sel = doc["selected"]
+    return {k: sel[k] for k in ("candidate", "thresholds", "closed_factor", "training", "cross_validation")}
+
+
+def test_tune_on_a_cluster_with_file_urls_writes_the_same_detector(logs, cluster, detector, tmp_path, capsys):
+    from arcollide.detect import load_detector
+
+    ref_code, ref_text, err = _run(["tune", *logs["paths"], "--robot", ROBOT, "--friction", logs["friction"],
+                                    "--out", tmp_path / "ref.toml", "--json", *SPACE], capsys)
+    assert ref_code == 0, err
+    out_url = _url(tmp_path / "out" / "detector.toml")
+    code, text, err = _run(["tune", _url(logs["dir"]) + "/*.*", "--robot", _url(ROBOT),
+                            "--friction", _url(logs["friction"]), "--out", out_url, "--json",
+                            "--scheduler", cluster.scheduler_address, *SPACE], capsys)
+    assert code == 0, err
+    assert _selected(text) == _selected(ref_text)
+    got, ref = load_detector(tmp_path / "out" / "detector.toml"), load_detector(detector)
+    assert got.thresholds == ref.thresholds and got.gate == ref.gate and got.kind == ref.kind
+    assert [e["path"] for e in json.loads(text)["inputs"]["logs"]] == [_url(p) for p in sorted(logs["paths"])]
+    assert not list((tmp_path / "out").glob(".*"))  # no temporary file left beside the output
+
+
+def test_evaluate_on_a_cluster_with_file_urls_gives_the_same_json(logs, cluster, detector, capsys):
+    common = ["--robot", ROBOT, "--friction", logs["friction"], "--detector", detector, "--json"]
+    code, ref, err = _run(["evaluate", *logs["paths"], *common], capsys)
+    assert code == 0, err
+    code, got, err = _run(["evaluate", _url(logs["dir"]), *common, "--scheduler", cluster.scheduler_address],
+                          capsys)
+    assert code == 0, err
+    assert _strip_paths(json.loads(got)) == _strip_paths(json.loads(ref))
+    assert json.loads(got)["totals"]["collisions"] == 4
+
+
+def test_memory_urls_on_a_threaded_cluster(logs, detector):
+    """memory:// lives in one process: a LocalCluster of threads shares it."""
+    from arcollide._parallel import using_scheduler
+    from arcollide.detect.run import evaluate_outcomes, run_files
+    from arcollide.logs import expand_log_paths
+    from arcollide.tune import SearchSpace, TuneOptions, tune_files
+
+    fs = fsspec.filesystem("memory")
+    for p in logs["dir"].iterdir():
+        fs.pipe(f"/cluster-test/{p.name}", p.read_bytes())
+    fs.pipe("/cluster-test/friction.toml", logs["friction"].read_bytes())
+    urls = expand_log_paths(["memory://cluster-test/"])
+    assert sorted(u.name for u in urls) == sorted(p.name for p in logs["paths"])
+    space = SearchSpace(gains=[50.0], rate_filters_s=[0.02], standstill=["deadband"], gates=["none", "target"],
+                        target_accel_thresholds=[0.05], hold_s=[0.3], debounce=[1, 3], rise=[0.0])
+    opts = TuneOptions(max_candidates=30, progress=False)
+    ref = tune_files(logs["paths"], ROBOT, logs["friction"], space=space, options=opts)
+    with using_scheduler("local", 2, processes=False):
+        got = tune_files(urls, ROBOT, "memory://cluster-test/friction.toml", space=space,
+                         options=TuneOptions(max_candidates=30, progress=False, candidate_blocks=3))
+        outcomes = run_files(urls, ROBOT, "memory://cluster-test/friction.toml", detector, evaluate=True)
+    assert got.config.thresholds == ref.config.thresholds
+    assert got.summary["selected"]["training"] == ref.summary["selected"]["training"]
+    local = run_files(logs["paths"], ROBOT, logs["friction"], detector, evaluate=True)
+    assert _strip_paths(evaluate_outcomes(outcomes).as_dict()) == _strip_paths(evaluate_outcomes(local).as_dict())
+    fs.rm("/cluster-test", recursive=True)
+
+
+@pytest.mark.parametrize("where", ["here", "cluster"])
+def test_an_unreadable_log_fails_alone_with_exit_2(logs, cluster, detector, tmp_path, capsys, where):
+    bad = tmp_path / "broken.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n" + b"\0" * 200)  # the magic, then no footer: a recording cut off
+    shutil.copy(logs["dir"] / "collisions_01.labels.csv", tmp_path / "broken.labels.csv")
+    extra = ["--scheduler", cluster.scheduler_address] if where == "cluster" else []
+    common = ["--robot", ROBOT, "--friction", logs["friction"], "--detector", detector, *extra]
+    code, out, err = _run(["evaluate", *logs["paths"], bad, *common], capsys)
+    assert code == 2
+    assert "TOTAL" in out and "collisions_02" in out and "free_01" in out  # the others are reported
+    lines = [line for line in err.splitlines() if line.startswith("arcollide: error:")]
+    assert any(str(bad) in line and "truncated" in line for line in lines)
+    assert lines[-1] == "arcollide: error: 1 of 4 log(s) failed (listed above)"
+    code, out, err = _run(["detect", *logs["paths"], bad, *common, "--json"], capsys)
+    assert code == 2
+    doc = json.loads(out)
+    assert [Path(e["path"]).name for e in doc["logs"]] == [p.name for p in sorted(logs["paths"])]
+    assert doc["failed"][0]["path"] == str(bad) and "truncated" in doc["failed"][0]["error"]
+
+
+def test_a_worker_killed_mid_run_gives_the_same_result(logs, cluster, detector, tmp_path, capsys):
+    """The first task to start kills its worker process: the scheduler runs it again elsewhere."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    marker = tmp_path / "killed"
+
+    class KillOnce(WorkerPlugin):
+        def transition(self, key, start, finish, **kwargs):
+            if finish == "executing" and not marker.exists():
+                marker.write_text(str(os.getpid()))
+                os._exit(1)
+
+    common = ["--robot", ROBOT, "--friction", logs["friction"], "--detector", detector, "--json"]
+    code, ref, err = _run(["evaluate", *logs["paths"], *common], capsys)
+    assert code == 0, err
+    cluster.client.register_plugin(KillOnce(), name="kill-once")
+    try:
+        code, got, err = _run(["evaluate", *logs["paths"], *common, "--scheduler", cluster.scheduler_address],
+                              capsys)
+    finally:
+        cluster.client.unregister_worker_plugin("kill-once")
+    assert marker.exists()  # a worker did die
+    assert code == 0, err
+    assert json.loads(got) == json.loads(ref)
+
+
+def test_blocks_merge_to_the_statistics_of_the_whole_candidate_list(logs):
+    """Every block cut gives the quiet maxima, detections and scores of one unsplit pass."""
+    from arcollide.friction import load_friction
+    from arcollide.tune.blocks import candidate_blocks, merge_statistics
+    from arcollide.tune.data import read_tune_log
+    from arcollide.tune.search import log_statistics, score_candidates
+    from arcollide.tune.space import SearchSpace, enumerate_candidates
+
+    model, friction = load_robot(ROBOT), load_friction(logs["friction"])
+    tlogs = [read_tune_log(p, model, friction) for p in logs["paths"]]
+    space = SearchSpace(gains=[25.0, 50.0], rate_filters_s=[0.02], standstill=["deadband"], debounce=[1, 3, 5],
+                        hold_s=[0.3], velocity_error_thresholds=[0.01], target_accel_thresholds=[0.05])
+    candidates = enumerate_candidates(space, 80, 0)
+    whole = [log_statistics(t, candidates, 0.1, 0.5, 0.2) for t in tlogs]
+    ref = score_candidates(whole, candidates)
+    for n in (2, 3, 7):
+        ranges = candidate_blocks(candidates, n)
+        assert ranges[0][0] == 0 and ranges[-1][1] == len(candidates) and len(ranges) > 1
+        assert all(a < b for a, b in ranges) and all(r[1] == s[0] for r, s in zip(ranges, ranges[1:]))
+        merged = [merge_statistics([(a, log_statistics(t, candidates[a:b], 0.1, 0.5, 0.2)) for a, b in ranges])
+                  for t in tlogs]
+        for m, w in zip(merged, whole):
+            assert m.quiet_max.keys() == w.quiet_max.keys()
+            for k in w.quiet_max:
+                for crit in w.quiet_max[k]:
+                    np.testing.assert_array_equal(m.quiet_max[k][crit], w.quiet_max[k][crit])
+            np.testing.assert_array_equal(m.wt, w.wt)
+        got = score_candidates(merged, candidates)
+        assert [s.index for s in got] == [s.index for s in ref]
+        for g, r in zip(got, ref):
+            assert (g.detected, g.collisions, g.loo_alarm_logs) == (r.detected, r.collisions, r.loo_alarm_logs)
+            np.testing.assert_array_equal(g.delays_s, r.delays_s)
+            np.testing.assert_array_equal(g.peak_ratio, r.peak_ratio)
+
+
+def test_blocks_are_cut_only_where_the_signal_changes():
+    from types import SimpleNamespace
+
+    from arcollide.tune.blocks import candidate_blocks
+
+    keys = ["a"] * 5 + ["b"] * 1 + ["c"] * 4 + ["d"] * 2
+    cands = [SimpleNamespace(signal_key=k) for k in keys]
+    assert candidate_blocks(cands, 1) == [(0, 12)]
+    assert candidate_blocks(cands, 2) == [(0, 6), (6, 12)]
+    assert candidate_blocks(cands, 3) == [(0, 5), (5, 10), (10, 12)]
+    assert candidate_blocks(cands, 10) == [(0, 5), (5, 6), (6, 10), (10, 12)]  # no more than the signal keys
+    assert candidate_blocks([], 3) == []
+
+
+def test_url_outputs_appear_only_complete():
+    from arcollide._fileio import atomic_path
+
+    fs = fsspec.filesystem("memory")
+    with pytest.raises(RuntimeError):
+        with atomic_path("memory://out-test/result.toml") as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("the writer fails")
+    assert not fs.exists("/out-test/result.toml")
+    with atomic_path("memory://out-test/result.toml") as tmp:
+        tmp.write_text("whole")
+    assert fs.cat("/out-test/result.toml") == b"whole"
+    fs.rm("/out-test", recursive=True)
+
+
+def test_url_log_lists(logs):
+    from arcollide.errors import LogError
+    from arcollide.logs import expand_log_paths
+
+    names = sorted(p.name for p in logs["paths"])
+    assert [p.name for p in expand_log_paths([_url(logs["dir"])])] == names
+    assert [p.name for p in expand_log_paths([_url(logs["dir"]) + "/*.mcap"])] == [n for n in names
+                                                                                    if n.endswith(".mcap")]
+    with pytest.raises(LogError, match="No such file: file://"):
+        expand_log_paths([_url(logs["dir"] / "missing.mcap")])
+    with pytest.raises(LogError, match="No log file"):
+        expand_log_paths([_url(logs["dir"]) + "/*.bag"])
+
+
+def test_a_scheduler_that_is_not_there_is_one_line_exit_2(logs, detector, capsys, monkeypatch):
+    import arcollide._cluster
+
+    monkeypatch.setattr(arcollide._cluster, "CONNECT_TIMEOUT_S", 1.0)
+    code, out, err = _run(["detect", logs["paths"][0], "--robot", ROBOT, "--friction", logs["friction"],
+                           "--detector", detector, "--scheduler", "tcp://127.0.0.1:1"], capsys)
+    assert code == 2
+    assert err.startswith("arcollide: error: --scheduler tcp://127.0.0.1:1: cannot connect")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_help_does_not_import_dask():
+    code = ("import sys\nfrom arcollide.cli import main\n"
+            "try:\n    main(['tune', '--help'])\nexcept SystemExit:\n    pass\n"
+            "assert not any(m.split('.')[0] in ('dask', 'distributed', 'fsspec') for m in sys.modules), "
+            "sorted(m for m in sys.modules if m.startswith(('dask', 'distributed', 'fsspec')))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
