@@ -18,7 +18,7 @@ import numpy as np
 
 from arcollide import __version__
 from arcollide._fileio import sha256_file
-from arcollide._parallel import parallel_map
+from arcollide._parallel import active_cluster, grouped_map, parallel_map
 from arcollide._storage import as_path
 from arcollide.detect.filters import presliding_state
 from arcollide.detect.pipeline import presliding_travel
@@ -142,6 +142,63 @@ def _equations(args) -> WindowData:
         # The arm without its payload: the same link and rotor parameters, no payload term.
         data.a[:, PARAMS_PER_BODY * model.n : PARAMS_PER_BODY * (model.n + 1)] = 0.0
     return data
+
+
+EQUATION_MARGIN_S = 0.5
+"""Time left out around label windows by the equations, s (``window_equations``' default)."""
+MAX_BATCHES_PER_LOG = 16
+"""Most window batches a log's equations are cut into on a cluster."""
+
+
+def _log_friction(args) -> tuple[JointLog, np.ndarray]:
+    """A log and its friction torque (N, n) in N m: what its window batches share on a worker."""
+    item, friction, presliding = args
+    log = item.log
+    if presliding is None:
+        return log, friction.torque(log.joint_names, log.dq)
+    return log, friction.presliding_torque(log.joint_names, log.dq,
+                                           presliding_state(presliding_travel(log.q), presliding))
+
+
+def _batch_equations(shared, args) -> list[WindowData]:
+    """The equations of a batch of collision-free segments of one log, one WindowData per segment.
+
+    Windows start at each segment's start, so a segment's equations are the
+    same alone as inside its whole log.
+    """
+    log, tau_f = shared
+    model, segments, window_s, regressor_step, unloaded = args
+    out = []
+    for seg in segments:
+        data = window_equations(model, log.take(seg), tau_f[seg], None, window_s=window_s,
+                                margin_s=EQUATION_MARGIN_S, regressor_step=regressor_step)
+        if unloaded:
+            data.a[:, PARAMS_PER_BODY * model.n : PARAMS_PER_BODY * (model.n + 1)] = 0.0
+        out.append(data)
+    return out
+
+
+def _equations_on_cluster(cluster, model, friction, items: Sequence[LoadedLog], unloaded: Sequence[bool],
+                          window_s: float, regressor_step: int, presliding) -> list[WindowData]:
+    """Per log, what :func:`_equations` gives, built per batch of segments on the cluster."""
+    batches_per_log = min(MAX_BATCHES_PER_LOG, -(-2 * cluster.workers // max(1, len(items))))
+    work = []
+    for item, bare in zip(items, unloaded):
+        segments = free_segments(item.log, item.windows, EQUATION_MARGIN_S)
+        size = -(-len(segments) // batches_per_log) if segments else 1
+        work.append([(model, segments[i:i + size], window_s, regressor_step, bare)
+                     for i in range(0, len(segments), size)])
+    parts = grouped_map(_log_friction, [(it, friction, presliding) for it in items], _batch_equations, work,
+                        progress="building equations: log x window batch")
+    out = []
+    for item, per_log in zip(items, parts):
+        if per_log:
+            # per log first, in segment order: the rows and the summed duration of one pass over the log
+            out.append(WindowData.concatenate([d for batch in per_log for d in batch]))
+        else:  # no collision-free segment: the log's (empty) equations, as one pass gives them
+            out.append(window_equations(model, item.log, np.zeros_like(item.log.tau), item.windows,
+                                        window_s=window_s, margin_s=EQUATION_MARGIN_S, regressor_step=regressor_step))
+    return out
 
 
 def _stats(model, friction, items: Sequence[LoadedLog], presliding=None) -> dict[str, list[float]] | None:
@@ -327,7 +384,13 @@ def fit_model(
     distance = presliding.distance if presliding is not None else None
     jobs_args = [(nominal, friction, it, window_s, regressor_step, distance, False) for it in fit_logs]
     jobs_args += [(nominal, friction, it, window_s, regressor_step, distance, True) for it in unloaded_logs]
-    parts = parallel_map(_equations, jobs_args, jobs=jobs, progress="building equations")
+    cluster = active_cluster()
+    if cluster is None:
+        parts = parallel_map(_equations, jobs_args, jobs=jobs, progress="building equations")
+    else:
+        parts = _equations_on_cluster(cluster, nominal, friction, fit_logs + unloaded_logs,
+                                      [False] * len(fit_logs) + [True] * len(unloaded_logs), window_s,
+                                      regressor_step, distance)
     data = WindowData.concatenate(parts)
     result = identify(nominal, data, robust=robust, regularization=regularization)
     unidentified = _unidentified_key_parameters(result, nominal)

@@ -299,3 +299,16 @@ def test_help_does_not_import_dask():
             "sorted(m for m in sys.modules if m.startswith(('dask', 'distributed', 'fsspec')))\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_fit_model_on_a_cluster_gives_the_same_model(logs, cluster, tmp_path, capsys):
+    """The equations built per window batch on the workers are those of one pass per log."""
+    common = [*logs["paths"], "--robot", ROBOT, "--friction", logs["friction"], "--json"]
+    code, ref, err = _run(["fit-model", *common, "--out", tmp_path / "ref.toml"], capsys)
+    assert code == 0, err
+    code, got, err = _run(["fit-model", *common, "--out", tmp_path / "got.toml",
+                           "--scheduler", cluster.scheduler_address], capsys)
+    assert code == 0, err
+    ref_doc, got_doc = json.loads(ref), json.loads(got)
+    ref_doc.pop("model_file"), got_doc.pop("model_file")
+    assert got_doc == ref_doc

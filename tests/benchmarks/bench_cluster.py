@@ -1,0 +1,278 @@
+"""Benchmark of ``--scheduler``: tune and evaluate on a dask LocalCluster of this machine.
+
+Run as a script (not collected by pytest)::
+
+    python tests/benchmarks/bench_cluster.py [--data DIR] [--hours 8] [--log-minutes 10]
+        [--eval-logs 50] [--eval-seconds 60] [--candidates 1000] [--part tune,evaluate]
+
+Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0,
+and reused by every later run with the same sizes):
+
+* ``train/``: ``--hours`` of 1 kHz logs, ``--log-minutes`` each, half with
+  collisions (3 per minute, seed 31), half collision-free (seed 32);
+* ``eval/``: ``--eval-logs`` logs of ``--eval-seconds`` each, half with
+  collisions (seed 41), half collision-free (seed 42);
+* friction: ``fit-friction`` on the bundled ``data/`` sweeps (same true arm).
+
+Tune (``--part tune``): ``tune`` over ``train/`` with ``--candidates``
+candidates, run four ways in this one run: in this process (``--jobs 1``,
+the baseline the overhead is measured against), with ``--jobs 2``
+(process pool), and on a LocalCluster of 1 and of 2 workers. Printed: the
+wall time of each, the speed-up of 2 workers over 1 (bar: >= 1.7), whether
+the cluster's detector files are the same as the ``--jobs 2`` one (bar),
+and the scheduler's overhead two ways: (a) one minus the tasks' summed
+compute time over the cluster phases' wall time x workers (the scheduler,
+serialization and idle workers between tasks; bar: under 5 %), and (b) the
+1-worker cluster run against the in-process run (which also counts reading
+each log again for the exact evaluation, which a cluster must do).
+
+Evaluate (``--part evaluate``): ``evaluate --json`` over ``eval/`` in this
+process, on a 2-worker LocalCluster undisturbed, and again with one worker
+killed (SIGKILL) half way through; bar: the three JSON documents are
+identical. Also the evaluation cost per hour of log.
+
+Last, the costs per hour of log and what a nightly evaluation of 800 hours
+and a monthly retune of 240 hours cost in cores and minutes on N workers,
+on paper, from the measured per-hour figures.
+
+Generating the data is the slow part: about 18 s of one core per simulated
+minute (8 h: about 2.4 core-hours, 6 GB of MCAP).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+ROBOT = ROOT / "configs" / "ar10.toml"
+FLEET_NIGHTLY_H = 800.0
+"""100 cobots x 8 hours a day."""
+RETUNE_H = 240.0
+"""One cell's month of logs (8 hours x 30 days)."""
+
+
+def make_data(data: Path, hours: float, log_minutes: float, eval_logs: int, eval_seconds: float, jobs: int) -> None:
+    from arcollide.robot import load_robot
+    from arcollide.sim import make_true_robot, simulate_collisions
+
+    robot = make_true_robot(load_robot(ROBOT), robot_seed=0)
+    n_train = max(2, round(hours * 60 / log_minutes))
+    duration = log_minutes * 60.0
+    plan = [
+        (data / "train", (n_train + 1) // 2, n_train // 2, duration, max(1, int(3 * log_minutes)), 31),
+        (data / "eval", (eval_logs + 1) // 2, eval_logs // 2, eval_seconds,
+         max(1, min(3, int((eval_seconds - 4.5) // 3))), 41),
+    ]
+    for out, n_coll, n_free, dur, n_per_log, seed in plan:
+        if len(list(out.glob("collisions_*.mcap"))) < n_coll:
+            print(f"simulating {n_coll} x {dur:.0f} s collision logs into {out} ...", flush=True)
+            simulate_collisions(robot, out, n_logs=n_coll, duration=dur, n_collisions=n_per_log, seed=seed,
+                                force_range=(20.0, 150.0), jobs=jobs)
+        if len(list(out.glob("free_*.mcap"))) < n_free:
+            print(f"simulating {n_free} x {dur:.0f} s collision-free logs into {out} ...", flush=True)
+            simulate_collisions(robot, out, n_logs=n_free, duration=dur, seed=seed + 1, free=True, jobs=jobs)
+    friction = data / "friction.toml"
+    if not friction.is_file():
+        sweeps = sorted(str(p) for p in (ROOT / "data").glob("sweep_joint_*.mcap"))
+        exe = Path(sys.executable).parent / "arcollide"
+        subprocess.run([str(exe), "fit-friction", *sweeps, "--robot", str(ROBOT), "--out", str(friction)],
+                       check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def logs_in(directory: Path) -> list[Path]:
+    return sorted(directory.glob("*.mcap"))
+
+
+def hours_of(paths) -> float:
+    from arcollide.logs import read_log
+
+    return sum(read_log(p).duration for p in paths) / 3600.0
+
+
+class TaskClock:
+    """Summed compute time of the cluster's tasks and the wall time of its parallel phases."""
+
+    def __init__(self, cluster) -> None:
+        self.cluster = cluster
+        self.start = time.time()
+        self.phase_s = 0.0
+        for name in ("map", "grouped_map"):
+            self._wrap(name)
+
+    def _wrap(self, name: str) -> None:
+        inner = getattr(self.cluster, name)
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.phase_s += time.perf_counter() - t0
+
+        setattr(self.cluster, name, timed)
+
+    def compute_s(self) -> float:
+        total = 0.0
+        for task in self.cluster.client.get_task_stream(start=self.start):
+            for ss in task.get("startstops", ()):
+                if ss["action"] == "compute":
+                    total += ss["stop"] - ss["start"]
+        return total
+
+
+def tune_once(paths, friction: Path, out: Path, candidates: int, jobs: int = 1, scheduler: str | None = None,
+              clock: list | None = None) -> float:
+    """Wall seconds of one tune run writing ``out``."""
+    from arcollide._parallel import active_cluster, using_scheduler
+    from arcollide.tune import TuneOptions, tune_files, write_result
+
+    opts = TuneOptions(max_candidates=candidates, jobs=jobs, progress=False)
+    t0 = time.perf_counter()
+    with using_scheduler(scheduler, jobs):
+        tc = TaskClock(active_cluster()) if scheduler is not None else None
+        result = tune_files(paths, ROBOT, friction, options=opts)
+        if tc is not None and clock is not None:
+            clock.append((tc.compute_s(), tc.phase_s, active_cluster().workers))
+    wall = time.perf_counter() - t0
+    write_result(result, out)
+    return wall
+
+
+def part_tune(data: Path, candidates: int, hours: float) -> dict:
+    from arcollide._cluster import Cluster
+
+    paths = logs_in(data / "train")
+    friction = data / "friction.toml"
+    res = {}
+    print(f"tune: {len(paths)} logs, {hours:.2f} h, {candidates} candidates", flush=True)
+    res["inprocess_s"] = tune_once(paths, friction, data / "det_inprocess.toml", candidates, jobs=1)
+    print(f"  in this process (--jobs 1):  {res['inprocess_s']:8.1f} s", flush=True)
+    res["jobs2_s"] = tune_once(paths, friction, data / "det_jobs2.toml", candidates, jobs=2)
+    print(f"  --jobs 2 (process pool):     {res['jobs2_s']:8.1f} s", flush=True)
+    clocks = {}
+    for workers in (1, 2):
+        with Cluster("local", workers=workers) as cluster:
+            clock: list = []
+            res[f"cluster{workers}_s"] = tune_once(paths, friction, data / f"det_cluster{workers}.toml", candidates,
+                                                   scheduler=cluster.scheduler_address, clock=clock)
+            clocks[workers] = clock[0]
+        print(f"  LocalCluster, {workers} worker(s):  {res[f'cluster{workers}_s']:8.1f} s", flush=True)
+    same = {w: (data / f"det_cluster{w}.toml").read_bytes() == (data / "det_jobs2.toml").read_bytes() for w in (1, 2)}
+    res["same_detector"] = all(same.values())
+    res["speedup_2_over_1"] = res["cluster1_s"] / res["cluster2_s"]
+    compute, phase, workers = clocks[2]
+    res["overhead_tasks"] = 1.0 - compute / (phase * workers)
+    res["overhead_vs_inprocess"] = res["cluster1_s"] / res["inprocess_s"] - 1.0
+    res["tune_core_s_per_hour"] = res["inprocess_s"] / hours
+    print(f"  detector files of the cluster runs == --jobs 2: {same}  [bar: True] "
+          f"{'PASS' if res['same_detector'] else 'FAIL'}")
+    print(f"  speed-up 2 workers over 1: {res['speedup_2_over_1']:.2f}x  [bar: >= 1.7] "
+          f"{'PASS' if res['speedup_2_over_1'] >= 1.7 else 'FAIL'}")
+    print(f"  scheduler overhead (a) 1 - task compute / (phase wall x workers), 2 workers: "
+          f"{100 * res['overhead_tasks']:.1f} %  [bar: < 5 %] {'PASS' if res['overhead_tasks'] < 0.05 else 'FAIL'}")
+    print(f"      (tasks {compute:.1f} s of compute in {phase:.1f} s of cluster phases x {workers} workers)")
+    print(f"  overhead (b) 1-worker cluster vs in this process: {100 * res['overhead_vs_inprocess']:+.1f} % "
+          "(includes reading logs again for the exact evaluation)")
+    return res
+
+
+def evaluate_json(paths, friction: Path, detector: Path, scheduler: str | None = None,
+                  during=None) -> tuple[dict, float]:
+    from arcollide._parallel import using_scheduler
+    from arcollide.detect.run import evaluate_outcomes, json_default, run_files
+
+    t0 = time.perf_counter()
+    with using_scheduler(scheduler, 1):
+        if during is not None:
+            during()
+        outcomes = run_files(paths, ROBOT, friction, detector, evaluate=True)
+    wall = time.perf_counter() - t0
+    doc = evaluate_outcomes(outcomes).as_dict()
+    return json.loads(json.dumps(doc, allow_nan=False, default=json_default)), wall
+
+
+def part_evaluate(data: Path) -> dict:
+    from arcollide._cluster import Cluster
+
+    paths = logs_in(data / "eval")
+    friction = data / "friction.toml"
+    detector = next((data / n for n in ("det_jobs2.toml", "det_inprocess.toml") if (data / n).is_file()), None)
+    if detector is None:
+        detector = data / "det_eval.toml"
+        tune_once(logs_in(data / "train"), friction, detector, 200, jobs=2)
+    hours = hours_of(paths)
+    print(f"evaluate: {len(paths)} logs, {hours:.2f} h", flush=True)
+    ref, t_here = evaluate_json(paths, friction, detector)
+    print(f"  in this process:              {t_here:8.1f} s", flush=True)
+    res = {"evaluate_core_s_per_hour": t_here / hours}
+    with Cluster("local", workers=2) as cluster:
+        address = cluster.scheduler_address
+        calm, t_calm = evaluate_json(paths, friction, detector, address)
+        print(f"  LocalCluster, 2 workers:      {t_calm:8.1f} s", flush=True)
+        pids = list(cluster.client.run(os.getpid).values())
+        killed = []
+
+        def kill_half_way():
+            def kill():
+                time.sleep(t_calm / 2)
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+            threading.Thread(target=kill, daemon=True).start()
+
+        hit, t_hit = evaluate_json(paths, friction, detector, address, during=kill_half_way)
+        print(f"  the same, worker {pids[0]} killed after {t_calm / 2:.1f} s: {t_hit:8.1f} s", flush=True)
+    res["identical"] = bool(killed) and hit == calm == ref
+    print(f"  JSON identical (in process, cluster, cluster with a killed worker): {hit == calm == ref} "
+          f"(killed: {bool(killed)})  [bar: True] {'PASS' if res['identical'] else 'FAIL'}")
+    res["speedup_eval_2"] = t_here / t_calm
+    return res
+
+
+def on_paper(res: dict, candidates: int) -> None:
+    print("on paper, from the measured per-hour figures (one core each; N workers, perfect split):")
+    ev = res.get("evaluate_core_s_per_hour")
+    tu = res.get("tune_core_s_per_hour")
+    if ev is not None:
+        core_h = FLEET_NIGHTLY_H * ev / 3600
+        print(f"  evaluate: {ev:.1f} core-s per hour of log -> nightly {FLEET_NIGHTLY_H:.0f} h: {core_h:.2f} core-hours; "
+              + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
+    if tu is not None:
+        core_h = RETUNE_H * tu / 3600
+        print(f"  tune ({candidates} candidates): {tu:.1f} core-s per hour of log -> retune of {RETUNE_H:.0f} h: "
+              f"{core_h:.1f} core-hours; " + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=Path("/tmp/arcollide-bench-cluster"))
+    ap.add_argument("--hours", type=float, default=8.0)
+    ap.add_argument("--log-minutes", type=float, default=10.0)
+    ap.add_argument("--eval-logs", type=int, default=50)
+    ap.add_argument("--eval-seconds", type=float, default=60.0)
+    ap.add_argument("--candidates", type=int, default=1000)
+    ap.add_argument("--jobs", type=int, default=2, help="processes for making the data")
+    ap.add_argument("--part", default="tune,evaluate")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    make_data(args.data, args.hours, args.log_minutes, args.eval_logs, args.eval_seconds, args.jobs)
+    print(f"data ready in {time.perf_counter() - t0:.0f} s: {args.data}", flush=True)
+    parts = set(args.part.split(","))
+    res: dict = {}
+    if "tune" in parts:
+        res.update(part_tune(args.data, args.candidates, hours_of(logs_in(args.data / "train"))))
+    if "evaluate" in parts:
+        res.update(part_evaluate(args.data))
+    on_paper(res, args.candidates)
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()
