@@ -138,7 +138,8 @@ class Cluster:
                 g = next(pending, None)
             if g is None:
                 return False
-            loads[g] = self.client.submit(load, shared[g], pure=False)
+            # scattered, not put in the task: a large input (a log in memory) goes straight to a worker
+            loads[g] = self.client.submit(load, self.client.scatter(shared[g], hash=False), pure=False)
             left[g] = len(items[g])
             for k, x in enumerate(items[g]):
                 fut = self.client.submit(work, loads[g], x, pure=False)

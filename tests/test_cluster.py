@@ -312,3 +312,18 @@ def test_fit_model_on_a_cluster_gives_the_same_model(logs, cluster, tmp_path, ca
     ref_doc, got_doc = json.loads(ref), json.loads(got)
     ref_doc.pop("model_file"), got_doc.pop("model_file")
     assert got_doc == ref_doc
+
+
+def test_report_data_pass_on_a_cluster_to_a_url_directory(logs, cluster, detector, capsys):
+    fs = fsspec.filesystem("memory")
+    code, out, err = _run(["report", logs["paths"][0], "--robot", ROBOT, "--friction", logs["friction"],
+                           "--detector", detector, "--out", "memory://report-test/day1", "--format", "png",
+                           "--max-zooms", "0", "--json", "--scheduler", cluster.scheduler_address], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["out"] == "memory://report-test/day1" and doc["png"]
+    for url in doc["png"]:
+        assert fs.cat(url.removeprefix("memory://")).startswith(b"\x89PNG")
+    manifest = json.loads(fs.cat("/report-test/day1/report.json"))
+    assert manifest["png"] == doc["png"]
+    fs.rm("/report-test", recursive=True)

@@ -92,9 +92,20 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
     )
     from arcollide._parallel import using_scheduler
 
+    from arcollide._storage import is_url
+
     # the data pass (every log through the detector) runs on the cluster; the pages are drawn here
     with using_scheduler(scheduler, jobs):
-        result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
+        if is_url(out_dir):  # drawn locally, then uploaded file by file
+            import tempfile
+
+            from arcollide.report.build import upload_report
+
+            with tempfile.TemporaryDirectory(prefix=".arcollide-report-") as scratch:
+                result = upload_report(build_report(inputs, scratch, formats, jobs=jobs, max_zooms=max_zooms),
+                                       out_dir)
+        else:
+            result = build_report(inputs, out_dir, formats, jobs=jobs, max_zooms=max_zooms)
     if as_json:
         click.echo(json.dumps(result.as_dict(), indent=2, allow_nan=False))
         return

@@ -179,7 +179,7 @@ def _evaluate_baseline(inputs: ReportInputs, jobs: int) -> MetricRow | None:
 
 def _read_json(path: Path, what: str) -> dict[str, Any]:
     try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+        doc = json.loads(as_path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ReportError(f"{path}: {what} not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -368,7 +368,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
                        (inputs.detector, "detector file"), (inputs.tune_summary, "tune summary"),
                        (inputs.fit_model_summary, "fit-model summary"),
                        (inputs.baseline_detector, "baseline detector"), (inputs.baseline_robot, "baseline robot")):
-        if path is not None and not Path(path).is_file():
+        if path is not None and not as_path(path).is_file():
             raise ReportError(f"{path}: {what} not found")
     model, friction, config = _load(inputs)
     tune_doc = _read_json(inputs.tune_summary, "tune summary") if inputs.tune_summary else None
@@ -434,3 +434,34 @@ def _json_default(v):
     if isinstance(v, np.generic):
         return v.item()
     raise TypeError(type(v).__name__)
+
+
+def upload_report(result: ReportResult, url) -> ReportResult:
+    """Put a report built in a local directory under a URL (``s3://bucket/reports/day1``).
+
+    Each file is uploaded whole (an object appears only complete): the PNG
+    pages first, then the PDF, then ``report.json`` naming the URLs, so a
+    reader that sees the new manifest sees the new pages. Pages of an
+    earlier report at the URL that this one no longer has are left there.
+
+    Returns
+    -------
+    ReportResult
+        The same result, its paths the uploaded URLs.
+    """
+    import dataclasses
+
+    from arcollide._storage import as_path, upload
+
+    base = as_path(url)
+    for p in result.pngs:
+        upload(p, base / p.name)
+    if result.pdf is not None:
+        upload(result.pdf, base / result.pdf.name)
+    out = dataclasses.replace(result, out_dir=base, pdf=base / result.pdf.name if result.pdf is not None else None,
+                              pngs=[base / p.name for p in result.pngs])
+    with tempfile.TemporaryDirectory(prefix=".report-") as scratch:
+        manifest = Path(scratch) / MANIFEST_NAME
+        manifest.write_text(json.dumps(out.as_dict(), indent=2, default=_json_default) + "\n")
+        upload(manifest, base / MANIFEST_NAME)
+    return out
