@@ -22,7 +22,6 @@ from types import SimpleNamespace
 from arcollide.errors import ArcollideError
 
 _URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")
-GLOB_CHARS = "*?["
 
 
 def is_url(path) -> bool:
@@ -199,20 +198,6 @@ def glob_urls(pattern: str) -> list[RemotePath]:
     """The URLs a glob URL (``s3://b/logs/*.mcap``, ``**`` recurses) names, sorted."""
     base = RemotePath(pattern)
     return [base._child(p) for p in sorted(base.fs.glob(base.fs_path))]
-
-
-def fetch_local(path, directory: str | os.PathLike) -> Path:
-    """A local copy of a small file behind a URL (or the local path itself).
-
-    For files a library wants on disk by name (a URDF, whose meshes it
-    resolves beside it). The copy keeps the file's name.
-    """
-    if not is_url(path):
-        return Path(path)
-    remote = as_path(path)
-    local = Path(directory) / remote.name
-    local.write_bytes(remote.read_bytes())
-    return local
 
 
 def upload(local: str | os.PathLike, url) -> None:

@@ -586,7 +586,7 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
         no collision-free time, a bad search space.
     """
     from arcollide._fileio import sha256_file
-    from arcollide.logs import read_labels, read_log
+    from arcollide.logs import read_labels
 
     opts = options or TuneOptions()
     space = space or SearchSpace()
