@@ -7,6 +7,7 @@ hosts. The logs are tiny simulated ones.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -72,14 +73,25 @@ def cluster():
 
 
 @pytest.fixture(scope="module")
-def detector(logs, tmp_path_factory):
-    """A detector tuned in this process (the reference every cluster run is compared with)."""
+def tuned_here(logs, tmp_path_factory):
+    """A detector tuned in this process and its --json summary (the reference of the cluster runs)."""
     out = tmp_path_factory.mktemp("tuned") / "detector.toml"
-    with pytest.raises(SystemExit) as exc:
-        main([str(a) for a in ["tune", *logs["paths"], "--robot", ROBOT, "--friction", logs["friction"],
-                               "--out", out, "--json", *SPACE]])
+    argv = ["tune", *logs["paths"], "--robot", ROBOT, "--friction", logs["friction"], "--out", out, "--json", *SPACE]
+    capture = pytest.MonkeyPatch()
+    buffer = io.StringIO()
+    capture.setattr(sys, "stdout", buffer)
+    try:
+        with pytest.raises(SystemExit) as exc:
+            main([str(a) for a in argv])
+    finally:
+        capture.undo()
     assert exc.value.code == 0
-    return out
+    return out, buffer.getvalue()
+
+
+@pytest.fixture(scope="module")
+def detector(tuned_here):
+    return tuned_here[0]
 
 
 def _url(path: Path) -> str:
@@ -100,12 +112,10 @@ def _selected(text: str) -> dict:
     return {k: sel[k] for k in ("candidate", "thresholds", "closed_factor", "training", "cross_validation")}
 
 
-def test_tune_on_a_cluster_with_file_urls_writes_the_same_detector(logs, cluster, detector, tmp_path, capsys):
+def test_tune_on_a_cluster_with_file_urls_writes_the_same_detector(logs, cluster, tuned_here, tmp_path, capsys):
     from arcollide.detect import load_detector
 
-    ref_code, ref_text, err = _run(["tune", *logs["paths"], "--robot", ROBOT, "--friction", logs["friction"],
-                                    "--out", tmp_path / "ref.toml", "--json", *SPACE], capsys)
-    assert ref_code == 0, err
+    detector, ref_text = tuned_here
     out_url = _url(tmp_path / "out" / "detector.toml")
     code, text, err = _run(["tune", _url(logs["dir"]) + "/*.*", "--robot", _url(ROBOT),
                             "--friction", _url(logs["friction"]), "--out", out_url, "--json",
