@@ -20,6 +20,14 @@ CONNECT_TIMEOUT_S = 20.0
 """How long joining a running scheduler may take before it is an error, s
 (a scheduler on another host answers in well under a second; a wrong
 address otherwise hangs)."""
+WORKER_ENVIRON = {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}
+"""Environment of LocalCluster workers: dask's default without ``MALLOC_TRIM_THRESHOLD_``.
+
+dask sets that variable to hand freed memory back to the system sooner;
+it also switches off glibc's adaptive mmap threshold, so every large numpy
+temporary becomes a fresh mapping and page faults: the tune search ran
+about 1.5-2x slower on such a worker than in a plain process. One BLAS
+thread per worker (dask's default) keeps workers from oversubscribing cores."""
 GROUPS_IN_FLIGHT_PER_WORKER = 2
 """Shared inputs (a tuning log's model terms, hundreds of MB for an hour of
 log) alive at once per worker: one being worked on and one ready, so a
@@ -54,8 +62,11 @@ class Cluster:
         self._local = None
         try:
             if address == "local":
-                self._local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                                           dashboard_address=":0", silence_logs=logging.ERROR)
+                import dask
+
+                with dask.config.set({"distributed.nanny.pre-spawn-environ": WORKER_ENVIRON}):
+                        self._local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                                               dashboard_address=":0", silence_logs=logging.ERROR)
                 self.client = Client(self._local, set_as_default=False)
             else:
                 self.client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)

@@ -20,9 +20,10 @@ the baseline the overhead is measured against), with ``--jobs 2``
 (process pool), and on a LocalCluster of 1 and of 2 workers. Printed: the
 wall time of each, the speed-up of 2 workers over 1 (bar: >= 1.7), whether
 the cluster's detector files are the same as the ``--jobs 2`` one (bar),
-and the scheduler's overhead two ways: (a) one minus the tasks' summed
-compute time over the cluster phases' wall time x workers (the scheduler,
-serialization and idle workers between tasks; bar: under 5 %), and (b) the
+and the scheduler's overhead two ways: (a) the wall time of the cluster
+phases beyond the least their tasks could take on the workers (the larger
+of summed compute / workers and the longest task, per phase; what is left
+is the scheduler, serialization and transfers; bar: under 5 %), and (b) the
 1-worker cluster run against the in-process run (which also counts reading
 each log again for the exact evaluation, which a cluster must do).
 
@@ -98,12 +99,21 @@ def hours_of(paths) -> float:
 
 
 class TaskClock:
-    """Summed compute time of the cluster's tasks and the wall time of its parallel phases."""
+    """The cluster's parallel phases (wall clock) and the compute time of the tasks in each.
+
+    The scheduler's overhead of a phase is its wall time beyond the least
+    any scheduler could take for its tasks on its workers: the larger of
+    their summed compute time / workers and the longest task (a phase of
+    fewer tasks than workers leaves workers idle whatever schedules it).
+    """
 
     def __init__(self, cluster) -> None:
+        from distributed import get_task_stream
+
         self.cluster = cluster
-        self.start = time.time()
-        self.phase_s = 0.0
+        self.stream = get_task_stream(client=cluster.client)
+        self.stream.__enter__()
+        self.phases: list[tuple[float, float]] = []
         for name in ("map", "grouped_map"):
             self._wrap(name)
 
@@ -111,26 +121,36 @@ class TaskClock:
         inner = getattr(self.cluster, name)
 
         def timed(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0 = time.time()
             try:
                 return inner(*args, **kwargs)
             finally:
-                self.phase_s += time.perf_counter() - t0
+                self.phases.append((t0, time.time()))
 
         setattr(self.cluster, name, timed)
 
-    def compute_s(self) -> float:
-        total = 0.0
-        for task in self.cluster.client.get_task_stream(start=self.start):
+    def summary(self, workers: int) -> dict:
+        """Phase wall, task compute, the least possible wall and the overhead share, s."""
+        self.stream.__exit__(None, None, None)
+        computes = []
+        for task in self.stream.data:
             for ss in task.get("startstops", ()):
                 if ss["action"] == "compute":
-                    total += ss["stop"] - ss["start"]
-        return total
+                    computes.append((ss["start"], ss["stop"] - ss["start"]))
+        wall = compute = least = 0.0
+        for t0, t1 in self.phases:
+            inside = [d for s, d in computes if t0 <= s <= t1]
+            wall += t1 - t0
+            compute += sum(inside)
+            least += max(sum(inside) / workers, max(inside, default=0.0))
+        return {"phase_wall_s": wall, "compute_s": compute, "least_wall_s": least,
+                "overhead": (wall - least) / wall if wall > 0 else 0.0,
+                "busy": compute / (wall * workers) if wall > 0 else 0.0}
 
 
 def tune_once(paths, friction: Path, out: Path, candidates: int, jobs: int = 1, scheduler: str | None = None,
-              clock: list | None = None) -> float:
-    """Wall seconds of one tune run writing ``out``."""
+              clock: list | None = None, phases: dict | None = None) -> float:
+    """Wall seconds of one tune run writing ``out`` (its own phase times into ``phases``)."""
     from arcollide._parallel import active_cluster, using_scheduler
     from arcollide.tune import TuneOptions, tune_files, write_result
 
@@ -140,9 +160,11 @@ def tune_once(paths, friction: Path, out: Path, candidates: int, jobs: int = 1, 
         tc = TaskClock(active_cluster()) if scheduler is not None else None
         result = tune_files(paths, ROBOT, friction, options=opts)
         if tc is not None and clock is not None:
-            clock.append((tc.compute_s(), tc.phase_s, active_cluster().workers))
+            clock.append(tc.summary(active_cluster().workers))
     wall = time.perf_counter() - t0
     write_result(result, out)
+    if phases is not None:
+        phases.update(result.summary["search"]["time_s"])
     return wall
 
 
@@ -153,32 +175,43 @@ def part_tune(data: Path, candidates: int, hours: float) -> dict:
     friction = data / "friction.toml"
     res = {}
     print(f"tune: {len(paths)} logs, {hours:.2f} h, {candidates} candidates", flush=True)
-    res["inprocess_s"] = tune_once(paths, friction, data / "det_inprocess.toml", candidates, jobs=1)
-    print(f"  in this process (--jobs 1):  {res['inprocess_s']:8.1f} s", flush=True)
-    res["jobs2_s"] = tune_once(paths, friction, data / "det_jobs2.toml", candidates, jobs=2)
-    print(f"  --jobs 2 (process pool):     {res['jobs2_s']:8.1f} s", flush=True)
+    def show(name: str, wall: float, ph: dict) -> None:
+        print(f"  {name:<30} {wall:8.1f} s  (" + ", ".join(f"{k} {v:.1f}" for k, v in ph.items()) + ")",
+              flush=True)
+
+    res["phases"] = {}
+    for name, jobs in (("inprocess", 1), ("jobs2", 2)):
+        ph: dict = {}
+        res[f"{name}_s"] = tune_once(paths, friction, data / f"det_{name}.toml", candidates, jobs=jobs, phases=ph)
+        res["phases"][name] = ph
+        show("in this process (--jobs 1):" if jobs == 1 else "--jobs 2 (process pool):", res[f"{name}_s"], ph)
     clocks = {}
     for workers in (1, 2):
         with Cluster("local", workers=workers) as cluster:
             clock: list = []
+            ph = {}
             res[f"cluster{workers}_s"] = tune_once(paths, friction, data / f"det_cluster{workers}.toml", candidates,
-                                                   scheduler=cluster.scheduler_address, clock=clock)
+                                                   scheduler=cluster.scheduler_address, clock=clock, phases=ph)
             clocks[workers] = clock[0]
-        print(f"  LocalCluster, {workers} worker(s):  {res[f'cluster{workers}_s']:8.1f} s", flush=True)
+            res["phases"][f"cluster{workers}"] = ph
+        show(f"LocalCluster, {workers} worker(s):", res[f"cluster{workers}_s"], ph)
     same = {w: (data / f"det_cluster{w}.toml").read_bytes() == (data / "det_jobs2.toml").read_bytes() for w in (1, 2)}
     res["same_detector"] = all(same.values())
     res["speedup_2_over_1"] = res["cluster1_s"] / res["cluster2_s"]
-    compute, phase, workers = clocks[2]
-    res["overhead_tasks"] = 1.0 - compute / (phase * workers)
+    clock = clocks[2]
+    res["overhead_tasks"] = clock["overhead"]
+    res["cluster2_phases"] = clock
     res["overhead_vs_inprocess"] = res["cluster1_s"] / res["inprocess_s"] - 1.0
     res["tune_core_s_per_hour"] = res["inprocess_s"] / hours
     print(f"  detector files of the cluster runs == --jobs 2: {same}  [bar: True] "
           f"{'PASS' if res['same_detector'] else 'FAIL'}")
     print(f"  speed-up 2 workers over 1: {res['speedup_2_over_1']:.2f}x  [bar: >= 1.7] "
           f"{'PASS' if res['speedup_2_over_1'] >= 1.7 else 'FAIL'}")
-    print(f"  scheduler overhead (a) 1 - task compute / (phase wall x workers), 2 workers: "
+    print(f"  scheduler overhead (a), 2 workers: cluster phases' wall beyond the least their tasks need: "
           f"{100 * res['overhead_tasks']:.1f} %  [bar: < 5 %] {'PASS' if res['overhead_tasks'] < 0.05 else 'FAIL'}")
-    print(f"      (tasks {compute:.1f} s of compute in {phase:.1f} s of cluster phases x {workers} workers)")
+    print(f"      ({clock['compute_s']:.1f} s of task compute in {clock['phase_wall_s']:.1f} s of cluster phases, "
+          f"least possible {clock['least_wall_s']:.1f} s; workers busy {100 * clock['busy']:.0f} % of the phases; "
+          f"the rest of the {res['cluster2_s']:.1f} s run is on the client)")
     print(f"  overhead (b) 1-worker cluster vs in this process: {100 * res['overhead_vs_inprocess']:+.1f} % "
           "(includes reading logs again for the exact evaluation)")
     return res
