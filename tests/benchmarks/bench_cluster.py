@@ -245,7 +245,12 @@ def part_evaluate(data: Path) -> dict:
     print(f"evaluate: {len(paths)} logs, {hours:.2f} h", flush=True)
     ref, t_here = evaluate_json(paths, friction, detector)
     print(f"  in this process:              {t_here:8.1f} s", flush=True)
-    res = {"evaluate_core_s_per_hour": t_here / hours}
+    res = {"evaluate_short_logs_core_s_per_hour": t_here / hours}
+    train = logs_in(data / "train")
+    _, t_train = evaluate_json(train, friction, detector)
+    res["evaluate_core_s_per_hour"] = t_train / hours_of(train)
+    print(f"  per hour of log: {res['evaluate_core_s_per_hour']:.1f} s over train/ "
+          f"({res['evaluate_short_logs_core_s_per_hour']:.1f} s over these short logs)", flush=True)
     with Cluster("local", workers=2) as cluster:
         address = cluster.scheduler_address
         calm, t_calm = evaluate_json(paths, friction, detector, address)
