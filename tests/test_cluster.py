@@ -337,3 +337,17 @@ def test_report_data_pass_on_a_cluster_to_a_url_directory(logs, cluster, detecto
     manifest = json.loads(fs.cat("/report-test/day1/report.json"))
     assert manifest["png"] == doc["png"]
     fs.rm("/report-test", recursive=True)
+
+
+def test_library_callers_still_get_the_error_of_an_unreadable_log(logs, detector, tmp_path):
+    """Only the commands keep going: run_files raises the log's own error unless asked not to."""
+    from arcollide.detect.run import run_files
+    from arcollide.errors import LogError
+
+    bad = tmp_path / "broken.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    with pytest.raises(LogError, match="not an MCAP file"):
+        run_files([*logs["paths"], bad], ROBOT, logs["friction"], detector, evaluate=True)
+    outcomes = run_files([*logs["paths"], bad], ROBOT, logs["friction"], detector, evaluate=True, keep_going=True)
+    assert [o.error is None for o in outcomes] == [True, True, True, False]
+    assert isinstance(outcomes[-1].exception, LogError)

@@ -40,7 +40,7 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, scheduler, as_j
 
     paths = expand_log_paths(list(logs))
     with using_scheduler(scheduler, jobs):
-        outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs)
+        outcomes = run_files(paths, robot_path, friction_path, detector_path, jobs=jobs, keep_going=True)
     ok = [o for o in outcomes if o.error is None]
     if as_json:
         doc = {"logs": [{"path": str(o.path), "events": o.events} for o in ok],

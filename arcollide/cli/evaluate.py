@@ -50,7 +50,7 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, scheduler, to
     paths = expand_log_paths(list(logs))
     with using_scheduler(scheduler, jobs):
         outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
-                             tolerance=tolerance, jobs=jobs)
+                             tolerance=tolerance, jobs=jobs, keep_going=True)
     if all(o.error is not None for o in outcomes):
         report_failed(outcomes)
         sys.exit(2)

@@ -26,7 +26,7 @@ from arcollide.detect.metrics import (
     total_metrics,
 )
 from arcollide.detect.pipeline import detect_log
-from arcollide.errors import ArcollideError, DetectError
+from arcollide.errors import ArcollideError, DetectError, LogError
 
 
 @dataclass
@@ -46,6 +46,8 @@ class LogOutcome:
         Whether the log has a labels sidecar.
     error : str or None
         Why the log failed (one line naming it); None when it was run.
+    exception : ArcollideError or None
+        The error itself (what :func:`run_files` raises without ``keep_going``).
     """
 
     path: Path
@@ -54,6 +56,7 @@ class LogOutcome:
     metrics: LogMetrics | None = None
     labeled: bool = False
     error: str | None = None
+    exception: ArcollideError | None = field(default=None, repr=False, compare=False)
 
 
 def _load_inputs(robot_path, friction_path, detector_path):
@@ -97,10 +100,10 @@ def run_one_or_error(path, model, friction, config: DetectorConfig, evaluate: bo
     try:
         return run_one(path, model, friction, config, evaluate, tolerance)
     except ArcollideError as exc:
-        return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(exc))
+        return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(exc), exception=exc)
     except OSError as exc:  # storage behind a URL: no such object, no access, connection lost
-        return LogOutcome(path=as_path(path), events=[], duration_s=0.0,
-                          error=f"{path}: cannot read ({exc.strerror or exc})")
+        error = LogError(f"{path}: cannot read ({exc.strerror or exc})")
+        return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(error), exception=error)
 
 
 def _worker(args) -> LogOutcome:
@@ -117,12 +120,14 @@ def run_files(
     evaluate: bool = False,
     tolerance: float = 0.1,
     jobs: int = 1,
+    keep_going: bool = False,
 ) -> list[LogOutcome]:
     """Run detection (and evaluation) on every log, in input order.
 
     Model, friction and detector files are loaded (and validated) once up
-    front so a bad file fails before any log is read. A log that fails
-    comes back with its ``error`` set; the others are run.
+    front so a bad file fails before any log is read. With ``keep_going`` a
+    log that fails comes back with its ``error`` set and the others are
+    run; without, the first failure is raised once every log has run.
     """
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
     missing = [j for j in model.joint_names if j not in friction.joints]
@@ -134,9 +139,14 @@ def run_files(
     config.check_joints(model.joint_names, f"the logs (joints of robot {robot_path})")
     paths = [as_path(p) for p in paths]
     if not runs_elsewhere(jobs) or len(paths) <= 1:
-        return [run_one_or_error(p, model, friction, config, evaluate, tolerance) for p in paths]
-    args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance) for p in paths]
-    return parallel_map(_worker, args, jobs=jobs, progress="detect")
+        outcomes = [run_one_or_error(p, model, friction, config, evaluate, tolerance) for p in paths]
+    else:
+        args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance) for p in paths]
+        outcomes = parallel_map(_worker, args, jobs=jobs, progress="detect")
+    failed = next((o for o in outcomes if o.exception is not None), None)
+    if failed is not None and not keep_going:
+        raise failed.exception
+    return outcomes
 
 
 @dataclass
