@@ -37,7 +37,10 @@ and a monthly retune of 240 hours cost in cores and minutes on N workers,
 on paper, from the measured per-hour figures.
 
 Generating the data is the slow part: about 18 s of one core per simulated
-minute (8 h: about 2.4 core-hours, 6 GB of MCAP).
+minute (8 h and the 50 evaluation logs: about 80 min on two idle cores, 6 GB
+of MCAP); the runs then take about 30 min. The in-process tune keeps every
+log's model terms in memory (about 1.2 GB per hour of log: 10 GB for 8 h);
+``--no-inprocess`` leaves it out (and overhead (b) with it).
 """
 
 from __future__ import annotations
@@ -168,7 +171,7 @@ def tune_once(paths, friction: Path, out: Path, candidates: int, jobs: int = 1, 
     return wall
 
 
-def part_tune(data: Path, candidates: int, hours: float) -> dict:
+def part_tune(data: Path, candidates: int, hours: float, inprocess: bool = True) -> dict:
     from arcollide._cluster import Cluster
 
     paths = logs_in(data / "train")
@@ -180,7 +183,7 @@ def part_tune(data: Path, candidates: int, hours: float) -> dict:
               flush=True)
 
     res["phases"] = {}
-    for name, jobs in (("inprocess", 1), ("jobs2", 2)):
+    for name, jobs in (("inprocess", 1), ("jobs2", 2))[0 if inprocess else 1:]:
         ph: dict = {}
         res[f"{name}_s"] = tune_once(paths, friction, data / f"det_{name}.toml", candidates, jobs=jobs, phases=ph)
         res["phases"][name] = ph
@@ -201,8 +204,8 @@ def part_tune(data: Path, candidates: int, hours: float) -> dict:
     clock = clocks[2]
     res["overhead_tasks"] = clock["overhead"]
     res["cluster2_phases"] = clock
-    res["overhead_vs_inprocess"] = res["cluster1_s"] / res["inprocess_s"] - 1.0
-    res["tune_core_s_per_hour"] = res["inprocess_s"] / hours
+    res["tune_core_s_per_hour"] = res["cluster1_s"] / hours
+    res["train_hours"] = hours
     print(f"  detector files of the cluster runs == --jobs 2: {same}  [bar: True] "
           f"{'PASS' if res['same_detector'] else 'FAIL'}")
     print(f"  speed-up 2 workers over 1: {res['speedup_2_over_1']:.2f}x  [bar: >= 1.7] "
@@ -212,8 +215,10 @@ def part_tune(data: Path, candidates: int, hours: float) -> dict:
     print(f"      ({clock['compute_s']:.1f} s of task compute in {clock['phase_wall_s']:.1f} s of cluster phases, "
           f"least possible {clock['least_wall_s']:.1f} s; workers busy {100 * clock['busy']:.0f} % of the phases; "
           f"the rest of the {res['cluster2_s']:.1f} s run is on the client)")
-    print(f"  overhead (b) 1-worker cluster vs in this process: {100 * res['overhead_vs_inprocess']:+.1f} % "
-          "(includes reading logs again for the exact evaluation)")
+    if inprocess:
+        res["overhead_vs_inprocess"] = res["cluster1_s"] / res["inprocess_s"] - 1.0
+        print(f"  overhead (b) 1-worker cluster vs in this process: {100 * res['overhead_vs_inprocess']:+.1f} % "
+              "(includes reading logs again for the exact evaluation)")
     return res
 
 
@@ -237,7 +242,7 @@ def part_evaluate(data: Path) -> dict:
 
     paths = logs_in(data / "eval")
     friction = data / "friction.toml"
-    detector = next((data / n for n in ("det_jobs2.toml", "det_inprocess.toml") if (data / n).is_file()), None)
+    detector = next((data / n for n in ("det_jobs2.toml", "det_cluster2.toml") if (data / n).is_file()), None)
     if detector is None:
         detector = data / "det_eval.toml"
         tune_once(logs_in(data / "train"), friction, detector, 200, jobs=2)
@@ -284,8 +289,15 @@ def on_paper(res: dict, candidates: int) -> None:
               + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
     if tu is not None:
         core_h = RETUNE_H * tu / 3600
-        print(f"  tune ({candidates} candidates): {tu:.1f} core-s per hour of log -> retune of {RETUNE_H:.0f} h: "
-              f"{core_h:.1f} core-hours; " + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
+        print(f"  tune ({candidates} candidates, a 1-worker cluster's cost): {tu:.1f} core-s per hour of log -> "
+              f"retune of {RETUNE_H:.0f} h: {core_h:.1f} core-hours; "
+              + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
+        ph = res["phases"]["cluster1"]
+        hours = res["train_hours"]
+        floor = RETUNE_H * ph["scoring"] / hours + ph["presliding"]
+        print(f"  plus on the client alone: presliding {ph['presliding']:.0f} s (fixed) and scoring "
+              f"{ph['scoring'] / hours:.1f} s per hour of log: {floor / 60:.0f} min for {RETUNE_H:.0f} h "
+              "on any number of workers")
 
 
 def main() -> None:
@@ -298,6 +310,7 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=2, help="processes for making the data")
     ap.add_argument("--part", default="tune,evaluate")
+    ap.add_argument("--no-inprocess", action="store_true", help="skip the in-process tune (memory)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     make_data(args.data, args.hours, args.log_minutes, args.eval_logs, args.eval_seconds, args.jobs)
@@ -305,7 +318,8 @@ def main() -> None:
     parts = set(args.part.split(","))
     res: dict = {}
     if "tune" in parts:
-        res.update(part_tune(args.data, args.candidates, hours_of(logs_in(args.data / "train"))))
+        res.update(part_tune(args.data, args.candidates, hours_of(logs_in(args.data / "train")),
+                             inprocess=not args.no_inprocess))
     if "evaluate" in parts:
         res.update(part_evaluate(args.data))
     on_paper(res, args.candidates)
