@@ -85,10 +85,10 @@ def report(logs, robot_path, friction_path, detector_path, out_dir, formats, swe
 
     inputs = ReportInputs(
         logs=paths, robot=as_path(robot_path), friction=as_path(friction_path), detector=as_path(detector_path),
-        sweeps=sweep_paths, tune_summary=Path(tune_summary) if tune_summary else None,
+        sweeps=sweep_paths, tune_summary=as_path(tune_summary) if tune_summary else None,
         fit_model_summary=Path(fit_model_summary) if fit_model_summary else None,
-        baseline_detector=Path(baseline_detector) if baseline_detector else None,
-        baseline_robot=Path(base_robot) if base_robot else None, baseline_name=baseline_name, tolerance=tolerance,
+        baseline_detector=as_path(baseline_detector) if baseline_detector else None,
+        baseline_robot=as_path(base_robot) if base_robot else None, baseline_name=baseline_name, tolerance=tolerance,
     )
     from arcollide._parallel import using_scheduler
 

@@ -258,6 +258,7 @@ def part_evaluate(data: Path) -> dict:
           f"({res['evaluate_short_logs_core_s_per_hour']:.1f} s over these short logs)", flush=True)
     with Cluster("local", workers=2) as cluster:
         address = cluster.scheduler_address
+        evaluate_json(paths[:2], friction, detector, address)  # warm-up: imports on the workers
         calm, t_calm = evaluate_json(paths, friction, detector, address)
         print(f"  LocalCluster, 2 workers:      {t_calm:8.1f} s", flush=True)
         pids = list(cluster.client.run(os.getpid).values())
