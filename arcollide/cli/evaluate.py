@@ -7,8 +7,8 @@ import sys
 import click
 
 from arcollide.cli.detect import common_options
-from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE
 from arcollide._serialize import to_json
+from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE, report_failed
 
 
 def _fmt(value, spec: str) -> str:
@@ -32,17 +32,20 @@ def _row(name: str, m, saturation: bool = False) -> str:
 @click.option("--max-false-alarms-per-hour", type=NON_NEGATIVE, default=None,
               help="CI gate: exit 1 if false alarms per hour of free motion exceed this.")
 @click.option("--json", "as_json", is_flag=True, help="Print totals, per-log and per-label figures as JSON.")
-def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, tolerance, min_recall,
+def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, scheduler, tolerance, min_recall,
              max_false_alarms_per_hour, as_json):
     """Score a detector on labeled LOGS (files, directories or globs).
 
     Each log's <stem>.labels.csv gives its collision windows (a header-only
     sidecar: collision-free). Logs without a sidecar are listed and skipped.
-    Exit code 1 when a --min-recall or --max-false-alarms-per-hour gate fails.
-    Drive saturation episodes (columns sat and sat %: the share of the time
-    they suppress the detector; shown when the robot model has effort
-    limits) count neither as detections nor as false alarms.
+    Exit code 1 when a --min-recall or --max-false-alarms-per-hour gate fails;
+    a log that cannot be read is reported at the end with exit code 2 (the
+    totals are those of the others). Drive saturation episodes (columns sat
+    and sat %: the share of the time they suppress the detector; shown when
+    the robot model has effort limits) count neither as detections nor as
+    false alarms.
     """
+    from arcollide._parallel import using_scheduler
     from arcollide.detect.run import evaluate_outcomes, run_files
     from arcollide.errors import DetectError
     from arcollide.logs import expand_log_paths
@@ -50,8 +53,12 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, to
     if tolerance < 0:
         raise DetectError(f"--tolerance must not be negative, got {tolerance}")
     paths = expand_log_paths(list(logs))
-    outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
-                         tolerance=tolerance, jobs=jobs, time_base=time_base)
+    with using_scheduler(scheduler, jobs):
+        outcomes = run_files(paths, robot_path, friction_path, detector_path, evaluate=True,
+                             tolerance=tolerance, jobs=jobs, time_base=time_base, keep_going=True)
+    if all(o.error is not None for o in outcomes):
+        report_failed(outcomes)
+        sys.exit(2)
     ev = evaluate_outcomes(outcomes, min_recall, max_false_alarms_per_hour)
     if as_json:
         click.echo(to_json(ev.as_dict()))
@@ -65,10 +72,12 @@ def evaluate(logs, robot_path, friction_path, detector_path, jobs, time_base, to
                 click.echo(_row(o.path.name, o.metrics, sat))
         click.echo(_row("TOTAL", ev.totals, sat))
         for o in outcomes:
-            if o.metrics is None:
+            if o.metrics is None and o.error is None:
                 click.echo(f"skipped (no labels sidecar): {o.path}")
         for g in ev.gates:
             value = "-" if g["value"] is None else f"{g['value']:.4g}"
             click.echo(f"gate {g['name']}: {value} vs {g['limit']:.4g}: {'pass' if g['passed'] else 'FAIL'}")
+    if report_failed(outcomes):
+        sys.exit(2)
     if not ev.passed:
         sys.exit(1)

@@ -8,9 +8,9 @@ import sys
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
 from arcollide._defaults import SATURATION_HOLD_S, SATURATION_MARGIN
 from arcollide._serialize import to_json
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_option
 
 
 @click.command("tune")
@@ -72,6 +72,7 @@ from arcollide._serialize import to_json
               help="Time after a drive leaves its limit during which the criteria stay suppressed [s].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
+@scheduler_option()
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (for arcollide report).")
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
@@ -79,7 +80,8 @@ from arcollide._serialize import to_json
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
-         tolerance, refractory, settle, saturation_margin, saturation_hold, seed, jobs, summary_path, note, as_json):
+         tolerance, refractory, settle, saturation_margin, saturation_hold, seed, jobs, scheduler, summary_path,
+         note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
@@ -95,6 +97,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     gate).
     """
     from arcollide._fileio import atomic_path, check_output
+    from arcollide._parallel import using_scheduler
     from arcollide.detect.config import SaturationSettings
     from arcollide.errors import TuneError
     from arcollide.logs import expand_log_paths
@@ -153,7 +156,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True, prune=not watch_all_joints,
                        saturation=SaturationSettings(margin=saturation_margin, hold_s=saturation_hold))
-    result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
+    with using_scheduler(scheduler, jobs):
+        result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note
     text = to_json(result.summary)

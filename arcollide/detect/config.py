@@ -73,6 +73,7 @@ import numpy as np
 from arcollide import __version__
 from arcollide._fileio import check_format, read_toml, write_toml
 from arcollide._serialize import toml_ready
+from arcollide._storage import as_path
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import DetectError
 from arcollide.logs.saturation import DEFAULT_MARGIN
@@ -491,7 +492,7 @@ def load_detector(path: str | os.PathLike) -> DetectorConfig:
         kind or gate, missing threshold table, a gain or threshold that is not
         positive, per-joint tables naming different joints.
     """
-    path = Path(path)
+    path = as_path(path)
     doc = read_toml(path, DetectError, "detector file")
     return detector_from_dict(doc, source=path)
 

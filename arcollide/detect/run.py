@@ -2,8 +2,11 @@
 
 Each log is read, run through :func:`arcollide.detect.pipeline.detect_log`
 and (for evaluation) scored against its labels sidecar. With ``jobs > 1``
-logs run in worker processes; every worker reloads the model, friction and
-detector files (cheap) instead of pickling them.
+logs run in worker processes (or on a dask cluster, see
+:func:`arcollide._parallel.using_scheduler`); every worker reloads the model,
+friction and detector files (cheap) instead of pickling them. A log that
+cannot be read or served fails alone: its outcome carries the one-line
+error and the other logs go on.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from arcollide._parallel import parallel_map
+from arcollide._parallel import parallel_map, runs_elsewhere
+from arcollide._storage import as_path
 from arcollide.detect.config import DetectorConfig, load_detector
 from arcollide.detect.metrics import (
     LogMetrics,
@@ -23,7 +27,7 @@ from arcollide.detect.metrics import (
 )
 from arcollide.detect.pipeline import detect_log
 from arcollide.detect.saturation import collision_events
-from arcollide.errors import DetectError
+from arcollide.errors import ArcollideError, DetectError, LogError
 
 
 @dataclass
@@ -41,6 +45,10 @@ class LogOutcome:
         Evaluation figures (None when not evaluated or unlabeled).
     labeled : bool
         Whether the log has a labels sidecar.
+    error : str or None
+        Why the log failed (one line naming it); None when it was run.
+    exception : ArcollideError or None
+        The error itself (what :func:`run_files` raises without ``keep_going``).
     """
 
     path: Path
@@ -48,6 +56,8 @@ class LogOutcome:
     duration_s: float
     metrics: LogMetrics | None = None
     labeled: bool = False
+    error: str | None = None
+    exception: ArcollideError | None = field(default=None, repr=False, compare=False)
 
 
 def _load_inputs(robot_path, friction_path, detector_path):
@@ -72,7 +82,7 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     """
     from arcollide.logs import read_labels, read_log
 
-    path = Path(path)
+    path = as_path(path)
     log = read_log(path, robot=model)
     labels = read_labels(path) if evaluate else None
     table = None
@@ -91,10 +101,22 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     return outcome
 
 
+def run_one_or_error(path, model, friction, config: DetectorConfig, evaluate: bool = False,
+                     tolerance: float = 0.1, time_base: str = "stamps") -> LogOutcome:
+    """:func:`run_one`, with a user error (unreadable log, ...) as the outcome's ``error`` instead."""
+    try:
+        return run_one(path, model, friction, config, evaluate, tolerance, time_base)
+    except ArcollideError as exc:
+        return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(exc), exception=exc)
+    except OSError as exc:  # storage behind a URL: no such object, no access, connection lost
+        error = LogError(f"{path}: cannot read ({exc.strerror or exc})")
+        return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(error), exception=error)
+
+
 def _worker(args) -> LogOutcome:
     path, robot_path, friction_path, detector_path, evaluate, tolerance, time_base = args
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
-    return run_one(path, model, friction, config, evaluate, tolerance, time_base)
+    return run_one_or_error(path, model, friction, config, evaluate, tolerance, time_base)
 
 
 def run_files(
@@ -106,13 +128,16 @@ def run_files(
     tolerance: float = 0.1,
     jobs: int = 1,
     time_base: str = "stamps",
+    keep_going: bool = False,
 ) -> list[LogOutcome]:
     """Run detection (and evaluation) on every log, in input order.
 
     Model, friction and detector files are loaded (and validated) once up
     front so a bad file fails before any log is read. ``time_base``:
     ``stamps``, ``nominal`` or ``auto`` (see
-    :func:`arcollide.detect.pipeline.prepare_log`).
+    :func:`arcollide.detect.pipeline.prepare_log`). With ``keep_going`` a
+    log that fails comes back with its ``error`` set and the others are
+    run; without, the first failure is raised once every log has run.
     """
     from arcollide.logs.timebase import TIME_BASES
 
@@ -126,11 +151,16 @@ def run_files(
             f"the robot {robot_path} has {list(model.joint_names)} (no friction for {missing})"
         )
     config.check_joints(model.joint_names, f"the logs (joints of robot {robot_path})")
-    paths = [Path(p) for p in paths]
-    if jobs == 1 or len(paths) <= 1:
-        return [run_one(p, model, friction, config, evaluate, tolerance, time_base) for p in paths]
-    args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance, time_base) for p in paths]
-    return parallel_map(_worker, args, jobs=jobs, progress="detect")
+    paths = [as_path(p) for p in paths]
+    if not runs_elsewhere(jobs) or len(paths) <= 1:
+        outcomes = [run_one_or_error(p, model, friction, config, evaluate, tolerance, time_base) for p in paths]
+    else:
+        args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance, time_base) for p in paths]
+        outcomes = parallel_map(_worker, args, jobs=jobs, progress="detect")
+    failed = next((o for o in outcomes if o.exception is not None), None)
+    if failed is not None and not keep_going:
+        raise failed.exception
+    return outcomes
 
 
 @dataclass
@@ -158,7 +188,8 @@ class Evaluation:
         return {
             "totals": self.totals.as_dict(with_labels=False),
             "logs": logs,
-            "unlabeled": [str(o.path) for o in self.outcomes if o.metrics is None],
+            "unlabeled": [str(o.path) for o in self.outcomes if o.metrics is None and o.error is None],
+            "failed": [{"path": str(o.path), "error": o.error} for o in self.outcomes if o.error is not None],
             "gates": self.gates,
             "passed": self.passed,
         }
@@ -178,6 +209,7 @@ def evaluate_outcomes(
     """
     labeled = [o for o in outcomes if o.metrics is not None]
     if not labeled:
+        outcomes = [o for o in outcomes if o.error is None] or outcomes
         names = ", ".join(str(o.path) for o in outcomes[:3])
         raise DetectError(f"no labeled log among the inputs ({names}{', ...' if len(outcomes) > 3 else ''}): "
                           "evaluate needs <log stem>.labels.csv sidecars")

@@ -57,6 +57,7 @@ import numpy as np
 
 from arcollide._fileio import check_format, read_toml, write_toml
 from arcollide._serialize import toml_ready
+from arcollide._storage import as_path
 from arcollide.errors import FrictionError
 from arcollide.friction.models import check_params, get_model
 
@@ -315,7 +316,7 @@ def load_friction(path: str | os.PathLike) -> FrictionSet:
         One line naming the file: missing, not TOML, no joints, unknown model,
         missing or non-numeric parameter.
     """
-    path = Path(path)
+    path = as_path(path)
     doc = read_toml(path, FrictionError, "friction file")
     check_format(doc, FORMAT, FORMAT_VERSION, FrictionError, str(path))
     joints_doc = doc.get("joints")

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from arcollide._fileio import atomic_path
+from arcollide._storage import as_path, source_of
 from arcollide.errors import LogError
 from arcollide.logs.paths import LABELS_SUFFIX, is_labels_file
 
@@ -78,7 +79,7 @@ class Labels:
         object.__setattr__(self, "end", end)
         object.__setattr__(self, "extras", extras.reset_index(drop=True))
         if self.source is not None:
-            object.__setattr__(self, "source", Path(self.source))
+            object.__setattr__(self, "source", as_path(self.source))
 
     def __len__(self) -> int:
         return int(self.start.size)
@@ -117,7 +118,7 @@ def _seconds(text) -> float:
 
 def labels_path_for(log_path: str | Path) -> Path:
     """The sidecar path of a log: ``<dir>/<stem>.labels.csv``."""
-    log_path = Path(log_path)
+    log_path = as_path(log_path)
     if is_labels_file(log_path):
         return log_path
     return log_path.with_name(log_path.stem + LABELS_SUFFIX)
@@ -148,14 +149,15 @@ def read_labels(log_path: str | Path) -> Labels | None:
         Unreadable sidecar, no ``start``/``end`` columns, non-numeric bounds,
         or a window that ends before it starts.
     """
-    log_path = Path(log_path)
+    log_path = as_path(log_path)
     path = next((p for p in _candidates(log_path) if p.is_file()), None)
     if path is None:
         return None
     import pandas as pd
 
     try:
-        head = pd.read_csv(path, nrows=0)
+        with source_of(path) as src:
+            head = pd.read_csv(src, nrows=0)
         dtypes = {c: _DTYPES[c] for c in head.columns if c in _DTYPES}
         # Bounds are parsed by Python's float(), which rounds correctly, so a
         # written-and-read sidecar gives back the same float64 on any pandas.
@@ -164,7 +166,8 @@ def read_labels(log_path: str | Path) -> Labels | None:
         # correctly rounding (2.1 moves a peak force by an ulp) and needs "round_trip"; pandas 3
         # rounds correctly by default and deprecates the argument
         exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
-        frame = pd.read_csv(path, dtype=dtypes, skipinitialspace=True, **exact)
+        with source_of(path) as src:
+            frame = pd.read_csv(src, dtype=dtypes, skipinitialspace=True, **exact)
     except pd.errors.EmptyDataError:
         raise LogError(f"{path}: empty labels file (needs at least the header start,end)") from None
     except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:

@@ -24,6 +24,7 @@ import numpy as np
 
 from arcollide._fileio import atomic_path
 from arcollide._serialize import json_ready
+from arcollide._storage import as_path, source_of
 from arcollide.errors import LogError
 from arcollide.logs.derivative import DEFAULT_CUTOFF_HZ, differentiate
 from arcollide.logs.jointlog import JointLog
@@ -203,11 +204,11 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    path = Path(path)
+    path = as_path(path)
     if not path.is_file():
         raise LogError(f"No such file: {path}")
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
+        with path.open("r", newline="", encoding="utf-8-sig") as fh:
             header = next(csv.reader(fh), None)
     except UnicodeDecodeError:
         raise LogError(f"{path}: not a text CSV file") from None
@@ -216,11 +217,12 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     header = [h.strip() for h in header]
     _split_columns(path, header)
     try:
-        table = pacsv.read_csv(
-            path,
-            read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
-            convert_options=pacsv.ConvertOptions(column_types={h: pa.float64() for h in header}),
-        )
+        with source_of(path) as src:
+            table = pacsv.read_csv(
+                src,
+                read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+                convert_options=pacsv.ConvertOptions(column_types={h: pa.float64() for h in header}),
+            )
     except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
         msg = str(exc).splitlines()[0]
         raise LogError(f"{path}: not a numeric CSV log ({msg})") from None
@@ -241,17 +243,25 @@ def read_parquet(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    path = Path(path)
+    path = as_path(path)
     if not path.is_file():
         raise LogError(f"No such file: {path}")
-    try:
-        # mapped, not read: pyarrow then decodes from the page cache without
-        # first copying the file into its own buffers
-        pf = pq.ParquetFile(path, memory_map=True)
-        schema = pf.schema_arrow
-    except (pa.ArrowInvalid, OSError) as exc:
-        msg = str(exc).splitlines()[0]
-        raise LogError(f"{path}: not a readable Parquet file ({msg})") from None
+    # a local file mapped, not read: pyarrow then decodes from the page cache without first
+    # copying the file into its own buffers; a URL through an fsspec file, read as it goes
+    with source_of(path) as src:
+        try:
+            pf = pq.ParquetFile(src, memory_map=isinstance(src, Path))
+        except (pa.ArrowInvalid, OSError) as exc:
+            msg = str(exc).splitlines()[0]
+            raise LogError(f"{path}: not a readable Parquet file ({msg})") from None
+        return _parquet_log(pf, path, velocity_cutoff_hz)
+
+
+def _parquet_log(pf, path, velocity_cutoff_hz: float) -> JointLog:
+    """The log of an open ``pyarrow.parquet.ParquetFile`` (see :func:`read_parquet`)."""
+    import pyarrow as pa
+
+    schema = pf.schema_arrow
     meta_in = None
     raw_meta = (schema.metadata or {}).get(b"arcollide")
     if raw_meta:

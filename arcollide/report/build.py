@@ -32,6 +32,7 @@ from arcollide import __version__  # noqa: E402
 from arcollide._fileio import read_json, sha256_file  # noqa: E402
 from arcollide._parallel import parallel_map  # noqa: E402
 from arcollide._serialize import to_json  # noqa: E402
+from arcollide._storage import as_path  # noqa: E402
 from arcollide.errors import ReportError  # noqa: E402
 from arcollide.report import figures, style  # noqa: E402
 from arcollide.report.logdata import MAX_ZOOMS_PER_KIND, LogData, analyse_log  # noqa: E402
@@ -160,7 +161,7 @@ def _analyse_worker(args) -> LogData:
 def analyse_logs(paths: Sequence[Path], robot: Path, friction: Path, detector: Path, tolerance: float = 0.1,
                  jobs: int = 1, max_zooms: int = MAX_ZOOMS_PER_KIND) -> list[LogData]:
     """:func:`~arcollide.report.logdata.analyse_log` for every log, in worker processes when ``jobs > 1``."""
-    args = [(Path(p), robot, friction, detector, tolerance, max_zooms) for p in paths]
+    args = [(as_path(p), robot, friction, detector, tolerance, max_zooms) for p in paths]
     return parallel_map(_analyse_worker, args, jobs=jobs, progress="report: logs")
 
 
@@ -364,7 +365,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
                        (inputs.detector, "detector file"), (inputs.tune_summary, "tune summary"),
                        (inputs.fit_model_summary, "fit-model summary"),
                        (inputs.baseline_detector, "baseline detector"), (inputs.baseline_robot, "baseline robot")):
-        if path is not None and not Path(path).is_file():
+        if path is not None and not as_path(path).is_file():
             raise ReportError(f"{path}: {what} not found")
     model, friction, config = _load(inputs)
     tune_doc = read_json(inputs.tune_summary, ReportError, "tune summary") if inputs.tune_summary else None
@@ -428,3 +429,34 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, formats: Sequence[st
         shutil.rmtree(stage, ignore_errors=True)
     result.seconds = time.perf_counter() - t_start
     return result
+
+
+def upload_report(result: ReportResult, url) -> ReportResult:
+    """Put a report built in a local directory under a URL (``s3://bucket/reports/day1``).
+
+    Each file is uploaded whole (an object appears only complete): the PNG
+    pages first, then the PDF, then ``report.json`` naming the URLs, so a
+    reader that sees the new manifest sees the new pages. Pages of an
+    earlier report at the URL that this one no longer has are left there.
+
+    Returns
+    -------
+    ReportResult
+        The same result, its paths the uploaded URLs.
+    """
+    import dataclasses
+
+    from arcollide._storage import as_path, upload
+
+    base = as_path(url)
+    for p in result.pngs:
+        upload(p, base / p.name)
+    if result.pdf is not None:
+        upload(result.pdf, base / result.pdf.name)
+    out = dataclasses.replace(result, out_dir=base, pdf=base / result.pdf.name if result.pdf is not None else None,
+                              pngs=[base / p.name for p in result.pngs])
+    with tempfile.TemporaryDirectory(prefix=".report-") as scratch:
+        manifest = Path(scratch) / MANIFEST_NAME
+        manifest.write_text(to_json(out.as_dict()) + "\n")
+        upload(manifest, base / MANIFEST_NAME)
+    return out

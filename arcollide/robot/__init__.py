@@ -6,6 +6,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from arcollide._storage import as_path
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, Joint, RobotModel
 
@@ -21,12 +22,13 @@ class RobotFile(os.PathLike):
 
     Attributes
     ----------
-    path : Path
+    path : Path or str
+        The file, or an fsspec URL.
     base, tip : str or None
         URDF link names (None: the chain's own root, or its single end).
     """
 
-    path: Path
+    path: Path | str
     base: str | None = None
     tip: str | None = None
 
@@ -56,7 +58,8 @@ def load_robot(path, base: str | None = None, tip: str | None = None) -> RobotMo
     if isinstance(path, RobotFile):
         base = base if base is not None else path.base
         tip = tip if tip is not None else path.tip
-    path = Path(path)
+        path = path.path
+    path = as_path(path)
     if path.is_dir():
         raise RobotError(f"{path}: is a directory, expected a robot model file (.urdf or .toml)")
     if not path.is_file():
