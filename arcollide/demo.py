@@ -184,7 +184,7 @@ def run_demo(out_dir: str | Path = "reports/demo", data_dir: str | Path | None =
         From any step, naming the file at fault.
     """
     from arcollide._fileio import file_record
-    from arcollide.fitmodel import fit_model, write_fitted_model
+    from arcollide.identify import fit_model, write_fitted_model
     from arcollide.friction import fit_friction, robot_gravity, write_friction
     from arcollide.logs import read_log
     from arcollide.report import ReportInputs, build_report

@@ -168,9 +168,9 @@ def test_inconsistent_nominal_model_is_named(sim_set, capsys, tmp_path):
 def test_unidentified_parameters_say_what_motion_would_excite_them():
     from types import SimpleNamespace
 
-    from arcollide.fitmodel import _unidentified_key_parameters
-    from arcollide.robot.identify import KeyParameter, key_parameter_indices
-    from arcollide.robot.regressor import parameter_labels
+    from arcollide.identify.run import _unidentified_key_parameters
+    from arcollide.identify.fit import KeyParameter, key_parameter_indices
+    from arcollide.identify.regressor import parameter_labels
 
     model = load_robot(CONFIGS / "ar10.toml")
     labels = parameter_labels(model)
@@ -186,7 +186,7 @@ def test_rotor_inertia_seen_only_with_its_link_is_reported_as_that_group(sim_set
     """The shoulder lift's rotor trades one for one with link 2's inertia about the joint axis: fit-model
     flags the rotor as not identified and reports the group, which the logs recover within three of its
     standard errors (the elbow's rotor is identified on its own, within three standard errors too)."""
-    from arcollide.robot.regressor import nominal_parameters, parameter_labels
+    from arcollide.identify.regressor import nominal_parameters, parameter_labels
     from arcollide.sim.sets import SAMPLE_ROBOT_SEED
 
     root, nominal_path, paths, friction_path, truth = sim_set

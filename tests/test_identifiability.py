@@ -7,7 +7,7 @@ import pytest
 
 from arcollide.robot import Inertial, Joint, RobotModel, load_robot
 from arcollide.robot.dh import translation
-from arcollide.robot.regressor import (
+from arcollide.identify.regressor import (
     COEFFICIENT_TOLERANCE,
     nominal_parameters,
     parameter_labels,
@@ -114,7 +114,7 @@ def test_standard_error_matches_the_spread_of_the_estimate_over_noise_draws():
     """Equations along a smooth motion whose errors neighbouring windows share (AR(1), 0.4 per window):
     the stated standard error of the first rotor's group matches the spread of its least-squares
     estimate over 400 noise draws (9 % smaller), where errors taken as independent make it 40 % too small."""
-    from arcollide.robot.identify import base_covariance, combination_standard_error
+    from arcollide.identify.fit import base_covariance, combination_standard_error
 
     model = _planar_arm()
     labels = parameter_labels(model)

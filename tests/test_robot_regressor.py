@@ -6,13 +6,8 @@ import numpy as np
 
 from arcollide.robot import Inertial
 from arcollide.robot import dynamics as dyn
-from arcollide.robot.regressor import (
-    body_parameters,
-    inertial_from_parameters,
-    nominal_parameters,
-    pseudo_inertia,
-    regressors,
-)
+from arcollide.identify.regressor import nominal_parameters, regressors
+from arcollide.robot.parameters import body_parameters, inertial_from_parameters, pseudo_inertia
 
 
 def test_regressors_match_dynamics_with_payload(ar10, ur5e):

@@ -47,8 +47,8 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     from arcollide._parallel import using_scheduler
     from arcollide._storage import as_path
     from arcollide.errors import IdentificationError
-    from arcollide.fitmodel import fit_model as run
-    from arcollide.fitmodel import format_key_parameters, write_fitted_model
+    from arcollide.identify import fit_model as run
+    from arcollide.identify import format_key_parameters, write_fitted_model
     from arcollide.logs import expand_log_paths
 
     if window_s <= 0:

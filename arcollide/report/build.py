@@ -281,7 +281,7 @@ def _pages(inputs: ReportInputs, logs: list[LogData], model, friction, config, r
 
 def fit_model_page_for(inputs: ReportInputs, friction, rows: Sequence[MetricRow]) -> tuple[str, Figure]:
     """The fit-model page of a report (held-apart log, nominal vs identified)."""
-    from arcollide.fitmodel import RESIDUAL_GAIN
+    from arcollide.identify import RESIDUAL_GAIN
     from arcollide.report.fitmodel_page import (
         fit_model_inputs,
         fit_model_page,

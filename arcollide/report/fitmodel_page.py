@@ -76,10 +76,10 @@ def model_residual(log_path: Path, nominal, identified, friction, gain: float,
     The drawn residual is the whole log's r with fit-model's friction
     setting (``presliding`` distances in rad from its summary, else the
     friction of the measured velocity). RMS and max are over the samples
-    fit-model counts (:func:`arcollide.fitmodel.residual_with_mask`), so they
+    fit-model counts (:func:`arcollide.identify.residual_with_mask`), so they
     equal the summary's before/after figures.
     """
-    from arcollide.fitmodel import LoadedLog, residual_with_mask
+    from arcollide.identify import LoadedLog, residual_with_mask
     from arcollide.logs import read_labels, read_log
 
     log = read_log(log_path, robot=nominal)

@@ -17,7 +17,7 @@ import numpy as np
 from arcollide._fileio import atomic_path, write_toml
 from arcollide.errors import RobotError
 from arcollide.robot.model import Inertial, RobotModel
-from arcollide.robot.regressor import body_parameters, inertial_from_parameters
+from arcollide.robot.parameters import body_parameters, inertial_from_parameters
 
 
 def _fmt(x: float) -> float:

@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from arcollide import fitmodel  # noqa: E402
+from arcollide import identify as fitmodel  # noqa: E402
 
 
 def run(paths, robot, friction, step, unloaded=()):
@@ -83,7 +83,7 @@ def main() -> None:
 def true_theta(truth: dict, nominal) -> np.ndarray:
     """The true parameter vector from a truth file: links without the payload, the payload, the rotors."""
     from arcollide.robot import Inertial
-    from arcollide.robot.regressor import body_parameters
+    from arcollide.robot.parameters import body_parameters
 
     parts = []
     for joint in nominal.joints:

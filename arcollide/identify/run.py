@@ -1,7 +1,7 @@
 """``fit-model``: a less wrong robot model from the robot's own collision-free logs.
 
 Reads logs, leaves out labelled collision windows, builds the momentum-form
-equations of :mod:`arcollide.robot.identify` per log, solves them on the
+equations of :mod:`arcollide.identify.fit` per log, solves them on the
 fitting logs and measures the momentum observer's collision-free residual r
 before (nominal model) and after (identified model) on the fitting logs and
 on held-apart logs.
@@ -24,9 +24,7 @@ from arcollide.detect.pipeline import presliding_travel
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, IdentificationError
 from arcollide.friction import FrictionSet, load_friction
-from arcollide.logs import JointLog, read_labels, read_log, validate_labels
-from arcollide.robot import RobotModel, load_robot
-from arcollide.robot.identify import (
+from arcollide.identify.fit import (
     MIN_DURATION_S,
     IdentificationResult,
     KeyParameter,
@@ -35,6 +33,8 @@ from arcollide.robot.identify import (
     identify,
     window_equations,
 )
+from arcollide.logs import JointLog, read_labels, read_log, validate_labels
+from arcollide.robot import RobotModel, load_robot
 from arcollide.robot.write import write_model
 
 RESIDUAL_GAIN = 25.0
@@ -489,7 +489,7 @@ def fit_model(
         Worker processes for reading logs and building equations.
     regressor_step : int
         Evaluate the regressor on every ``regressor_step``-th sample (see
-        :func:`arcollide.robot.identify.window_equations`).
+        :func:`arcollide.identify.fit.window_equations`).
     unloaded : sequence of Path
         Logs of the same arm without its payload (collision-free, or
         labelled): they share every link and rotor parameter, so the

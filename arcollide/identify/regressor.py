@@ -35,38 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arcollide.robot.model import Inertial, RobotModel
-
-PARAMS_PER_BODY = 10
-PARAM_NAMES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
-
-
-def body_parameters(inertial: Inertial) -> np.ndarray:
-    """The ten standard parameters of a body (inertia about its frame origin)."""
-    m, c = inertial.mass, inertial.com
-    i_o = inertial.inertia + m * (c @ c * np.eye(3) - np.outer(c, c))
-    return np.array([m, *(m * c), i_o[0, 0], i_o[0, 1], i_o[0, 2], i_o[1, 1], i_o[1, 2], i_o[2, 2]])
-
-
-def inertial_from_parameters(pi: np.ndarray) -> Inertial:
-    """Mass, COM and COM inertia from ten standard parameters (mass must be > 0)."""
-    m = float(pi[0])
-    c = np.asarray(pi[1:4], dtype=float) / m
-    i_o = np.array([[pi[4], pi[5], pi[6]], [pi[5], pi[7], pi[8]], [pi[6], pi[8], pi[9]]])
-    return Inertial(m, c, i_o - m * (c @ c * np.eye(3) - np.outer(c, c)))
-
-
-def pseudo_inertia(pi) -> np.ndarray:
-    """4x4 pseudo-inertia matrix of ten parameters (PSD iff physically consistent).
-
-    Wensing, Kim and Slotine (2017): ``[[Sigma, h], [h^T, m]]`` with
-    ``Sigma = tr(I_O)/2 * 1 - I_O`` and ``h = m c``.
-    """
-    i_o = np.array([[pi[4], pi[5], pi[6]], [pi[5], pi[7], pi[8]], [pi[6], pi[8], pi[9]]])
-    out = np.zeros((4, 4))
-    out[:3, :3] = 0.5 * np.trace(i_o) * np.eye(3) - i_o
-    out[:3, 3] = out[3, :3] = pi[1:4]
-    out[3, 3] = pi[0]
-    return out
+from arcollide.robot.parameters import PARAM_NAMES, PARAMS_PER_BODY, body_parameters
 
 
 def n_parameters(model: RobotModel) -> int:

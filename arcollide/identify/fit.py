@@ -6,7 +6,7 @@ over a window ``[t1, t2]`` of collision-free motion,
     p(t2) - p(t1) - integral (C^T q' - g) dt  =  integral (tau_m - tau_F) dt
 
 and the left side is linear in the inertial parameters theta
-(:mod:`arcollide.robot.regressor`). Windows are cut from the collision-free
+(:mod:`arcollide.identify.regressor`). Windows are cut from the collision-free
 time of every log (outside label windows, with a margin), one row per window
 and joint. A joint's row is dropped where that joint stands still inside the
 window, because friction at standstill is not a function of velocity and
@@ -30,7 +30,7 @@ barely regularized least-squares fit), so every joint counts by its precision.
 What the data determine: some parameter directions change no joint torque on
 any motion (a rotor and the link inertia its joint turns the same way; a
 payload and the last link without logs of the arm without it), so only
-combinations, the base parameters of :func:`arcollide.robot.regressor.structure`,
+combinations, the base parameters of :func:`arcollide.identify.regressor.structure`,
 are identifiable. Each parameter is reported either as identified on its own,
 with the least-squares standard error, or as the group (a determined
 combination) it belongs to, with that group's standard error. The standard
@@ -52,19 +52,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from arcollide.errors import IdentificationError
-from arcollide.logs.jointlog import JointLog
-from arcollide.robot.model import Inertial, RobotModel
-from arcollide.robot.regressor import (
-    PARAMS_PER_BODY,
+from arcollide.identify.regressor import (
     ParameterGroup,
     Structure,
-    inertial_from_parameters,
     n_parameters,
     nominal_parameters,
     parameter_labels,
     regressors,
     structure,
 )
+from arcollide.logs.jointlog import JointLog
+from arcollide.robot.model import Inertial, RobotModel
+from arcollide.robot.parameters import PARAMS_PER_BODY, inertial_from_parameters
 
 
 @dataclass
@@ -266,7 +265,7 @@ class KeyParameter:
     name : str
         What it is, for people ("rotor inertia of joint_2").
     label : str
-        Its label in theta (:func:`arcollide.robot.regressor.parameter_labels`).
+        Its label in theta (:func:`arcollide.identify.regressor.parameter_labels`).
     index : int
         Its index in theta.
     unit : str
@@ -362,7 +361,7 @@ class IdentificationResult:
     links : list of Inertial
         Identified link parameters without the payload, link frames.
     theta : ndarray, shape (P,)
-        Identified parameter vector (see :mod:`arcollide.robot.regressor`).
+        Identified parameter vector (see :mod:`arcollide.identify.regressor`).
     theta_nominal : ndarray, shape (P,)
     std : ndarray, shape (P,)
         Posterior standard deviation of each parameter (same units).
@@ -474,7 +473,7 @@ def identify(
     """
     import cvxpy as cp
 
-    from arcollide.robot.regressor import pseudo_inertia
+    from arcollide.robot.parameters import pseudo_inertia
 
     where = model.where
     source = source or "the logs"
