@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from arcollide.detect import filters
+from arcollide.friction.standstill import play
 
 
 # ---------------------------------------------------------------- references
@@ -288,12 +289,12 @@ def test_play_matches_the_per_sample_loop():
     # random walks on 4 columns, 5001 rows (not a power of two), band 0 to wider than most steps
     x = np.cumsum(rng.standard_normal((5001, 4)), axis=0) * 1e-3
     w = np.array([0.0, 1e-4, 1e-3, 5e-3])
-    got = filters.play(x, w)
+    got = play(x, w)
     assert np.array_equal(got, reference_play(x, w))
     assert np.array_equal(got[:, 0], x[:, 0])                # zero band: the input itself
-    assert np.array_equal(filters.play(x[:, 2], 1e-3), got[:, 2])   # 1-D in, 1-D out
+    assert np.array_equal(play(x[:, 2], 1e-3), got[:, 2])   # 1-D in, 1-D out
     with pytest.raises(ValueError):
-        filters.play(x, -1e-3)
+        play(x, -1e-3)
 
 
 def test_play_holds_through_dither_and_passes_motion():
@@ -302,7 +303,7 @@ def test_play_holds_through_dither_and_passes_motion():
     ramp = np.arange(41) * count
     dither = ramp[-1] - count * (np.arange(200) % 2)
     x = np.concatenate([ramp, dither, ramp[-1] - ramp])
-    y = filters.play(x, count)
+    y = play(x, count)
     assert np.all(y[41:241] == y[40])                        # the dither is not motion
     assert np.max(np.abs(y - x)) <= count * (1 + 1e-9)       # real motion passes, at most a count late
     assert y[-1] == pytest.approx(x[-1] + count)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from arcollide.detect import filters
-from arcollide.detect.pipeline import FrictionSetting, LogTerms, TermCache, presliding_travel
+from arcollide.detect.pipeline import FrictionSetting, LogTerms, TermCache
+from arcollide.friction.standstill import presliding_travel
 from arcollide.logs.resolution import velocity_resolution
 from arcollide.friction import FrictionSet, JointFriction
 from arcollide.logs.resolution import position_resolution
@@ -152,7 +153,8 @@ def _stick_plant():
 
 def test_stiction_friction_balances_a_stuck_joint():
     from arcollide.detect import filters
-    from arcollide.detect.pipeline import STICK_BALANCE_FILTER_S, STICK_TRAVEL, sticking
+    from arcollide.detect.pipeline import STICK_BALANCE_FILTER_S
+    from arcollide.friction.standstill import STICK_TRAVEL, sticking
 
     terms, distance, params = _stick_plant()
     d = np.array([distance])

@@ -46,9 +46,6 @@ _CHUNK_ROWS = 1 << 14
 # Below this k h the first-order-hold weight uses its Taylor series (the
 # direct formula loses about 2 eps / (k h) relative).
 _SERIES_BELOW = 1e-4
-# Rows per block of the play operator's scan: its temporaries (about four
-# times a block) stay in cache, and log2 of it passes compose a block.
-_PLAY_ROWS = 4096
 
 
 def _as_2d(x: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -676,66 +673,3 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
         np.subtract(arc[1:], arc[:-1], out=steps)  # the recurrence's steps: np.diff(arc)
         _recurrence(steps, 1.0 / distance[j], push[:, None], s0[j], out[1:, j : j + 1])
     return out
-
-
-def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
-    """Play (backlash) operator: ``y_i = clip(y_i-1, x_i - w, x_i + w)``, ``y_0 = x_0``.
-
-    The output follows the input only once it has moved more than ``w``
-    away, so a position that dithers between adjacent encoder counts at
-    standstill reads as standing still, while any motion beyond the band
-    passes through, lagging by at most ``w``.
-
-    Parameters
-    ----------
-    x : ndarray, shape (N, n) or (N,)
-        Input, unit U (e.g. joint position in rad).
-    half_width : float or ndarray, shape (n,)
-        Half-width ``w`` of the band per column, U, >= 0 (0 passes ``x`` through).
-
-    Returns
-    -------
-    ndarray, same shape as ``x``
-        U.
-
-    Raises
-    ------
-    ValueError
-        A half-width that is negative, not finite or not one per column.
-
-    Notes
-    -----
-    Each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
-    clamps is again a clamp, ``clip(clip(y, l1, h1), l2, h2) = clip(y,
-    clip(l1, l2, h2), clip(h1, l2, h2))``, so the steps are composed by a
-    prefix scan in ``log2 B`` vectorized passes instead of a loop over samples,
-    in blocks of ``B`` rows that stay in cache; each block's clamps then act on
-    the output before the block. Clamps only pick among their bounds (no
-    rounding), so the result equals the per-sample loop exactly.
-    """
-    x2, was_1d = _as_2d(x)
-    w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))
-    if not np.all(np.isfinite(w) & (w >= 0)):
-        raise ValueError(f"play half-width must be finite and >= 0, got {w}")
-    y = np.empty_like(x2)
-    # clip(a, l, h) as min(max(a, l), h) into reused buffers: the same values, half the time of np.clip
-    lo_new = np.empty((_PLAY_ROWS, x2.shape[1]))
-    hi_new = np.empty_like(lo_new)
-    before = x2[:1]  # clamping x_0 by its own band leaves it: y_0 = x_0
-    for s in range(0, x2.shape[0], _PLAY_ROWS):
-        xs = x2[s : s + _PLAY_ROWS]
-        lo = xs - w
-        hi = xs + w
-        shift = 1
-        while shift < xs.shape[0]:
-            # compose each clamp with the one `shift` steps earlier (Hillis-Steele)
-            a, b = lo_new[: xs.shape[0] - shift], hi_new[: xs.shape[0] - shift]
-            np.minimum(np.maximum(lo[:-shift], lo[shift:], out=a), hi[shift:], out=a)
-            np.minimum(np.maximum(hi[:-shift], lo[shift:], out=b), hi[shift:], out=b)
-            lo[shift:] = a
-            hi[shift:] = b
-            shift *= 2
-        block = y[s : s + xs.shape[0]]
-        np.minimum(np.maximum(before, lo, out=block), hi, out=block)
-        before = block[-1:]
-    return y[:, 0] if was_1d else y

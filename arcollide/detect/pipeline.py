@@ -35,7 +35,8 @@ from arcollide.detect.events import (
 )
 from arcollide.detect.saturation import Saturation, saturation, saturation_events
 from arcollide.errors import DetectError
-from arcollide.logs.resolution import position_resolution, velocity_resolution
+from arcollide.friction import standstill
+from arcollide.logs.resolution import velocity_resolution
 
 
 def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
@@ -48,30 +49,8 @@ def _target_looked_for(metadata: dict[str, Any], source: Path | None) -> str:
             "none in the bag")
 
 
-def presliding_travel(q: np.ndarray) -> np.ndarray:
-    """Joint position as presliding friction sees it: encoder dither removed.
-
-    A joint resting between two encoder counts reads as toggling between
-    them. Taken as travel, every toggle would move the presliding state, and
-    since a step against the state's sign moves it more than a step with it
-    (``ds/dx = (sign(dx) - s) / distance``), the toggling ratchets a resting
-    joint's friction toward zero: on the simulated wrist (presliding distance
-    about 0.05 mrad, 0.5 urad per count) from 0.7 to 0.15 N m in 1.5 s. The
-    play operator (:func:`arcollide.detect.filters.play`) with a half-width
-    of one count (:func:`position_resolution`) holds through toggling that
-    spans up to two counts and passes real motion, at most a count late.
-
-    Parameters
-    ----------
-    q : ndarray, shape (N, n)
-        Joint position in rad.
-
-    Returns
-    -------
-    ndarray, shape (N, n)
-        rad.
-    """
-    return filters.play(q, position_resolution(q))
+STICK_BALANCE_FILTER_S = 0.02
+"""Time constant in s of the low-pass on the torque a stuck joint's friction takes up (``stiction``)."""
 
 
 @dataclass(frozen=True)
@@ -215,8 +194,8 @@ class LogTerms:
                             lambda: gates.target_acceleration(self.t, self.require_target("target acceleration")))
 
     def presliding_travel(self) -> np.ndarray:
-        """See :func:`presliding_travel`; cached, rad (N, n)."""
-        return self._signal("presliding_travel", lambda: presliding_travel(self.q))
+        """See :func:`arcollide.friction.standstill.presliding_travel`; cached, rad (N, n)."""
+        return self._signal("presliding_travel", lambda: standstill.presliding_travel(self.q))
 
     def velocity_resolution(self) -> np.ndarray:
         """See :func:`velocity_resolution`; cached, rad/s (n,)."""
@@ -275,37 +254,30 @@ class LogTerms:
         return self.cache.friction[key]
 
     def _friction_torque(self, key: FrictionSetting) -> np.ndarray:
+        # the modes are friction's (arcollide.friction.standstill); what they need from the log and the
+        # dynamics (travel, stuck samples, the torque a stuck joint's friction holds) is computed here
         names = list(self.joint_names)
         if key.mode == "velocity":
             return self.friction.torque(names, self.dq)
-        if key.mode == "presliding":
-            state = filters.presliding_state(self.presliding_travel(), np.array(key.presliding))
-            return self.friction.presliding_torque(names, self.dq, state)
-        if key.mode == "stiction":
-            presliding = np.array(key.presliding)
-            stuck = sticking(self.t, self.q, presliding, key.stick_s)
-            level = self.friction.presliding_torque(names, np.zeros((1, len(names))), np.ones((1, len(names))))[0]
-            # what friction must be for the model to hold with no external torque; dp/dt, not 0:
-            # the arm's other joints accelerate through the stuck one's inertia coupling
-            balance = self.tau_m + self.coriolis_t - self.gravity - filters.derivative(self.t, self.p)
-            # low-passed, or the residual would settle on one sample's differentiated-momentum noise
-            balance = filters.first_order_lowpass(self.t, balance, STICK_BALANCE_FILTER_S)
-            step = np.zeros_like(balance)
-            step[1:] = np.diff(balance, axis=0) / np.where(level > 0, level, np.inf)
-            state = filters.presliding_state(self.presliding_travel(), presliding, stuck=stuck, stuck_step=step)
-            return self.friction.presliding_torque(names, self.dq, np.clip(state, -1.0, 1.0))
-        # deadband and target: the plain (velocity) friction outside the deadband, shared through the cache
-        db = np.array(key.deadband)
-        edge = self.friction.torque(names, db[None, :])[0]
-        plain = self.friction_of(FrictionSetting.of("velocity"))
-        slow = np.abs(self.dq) < db
-        line = self.dq * (edge / db)
-        if key.mode == "target":
+        if key.mode in ("deadband", "target"):
+            plain = self.friction_of(FrictionSetting.of("velocity"))  # the plain friction, shared through the cache
+            if key.mode == "deadband":
+                return standstill.deadband_friction(self.friction, names, self.dq, np.array(key.deadband), plain)
             ref = self.require_target("standstill friction mode 'target'")
-            moving = np.abs(ref) >= db
-            breakaway = np.sign(ref) * edge
-            line = np.where(moving, breakaway, line)
-        return np.where(slow, line, plain)
+            return standstill.target_friction(self.friction, names, self.dq, ref, np.array(key.deadband), plain)
+        distance = np.array(key.presliding)
+        if key.mode == "presliding":
+            state = filters.presliding_state(self.presliding_travel(), distance)
+            return self.friction.presliding_torque(names, self.dq, state)
+        # stiction: what friction must be for the model to hold with no external torque; dp/dt, not 0:
+        # the arm's other joints accelerate through the stuck one's inertia coupling
+        balance = self.tau_m + self.coriolis_t - self.gravity - filters.derivative(self.t, self.p)
+        # low-passed, or the residual would settle on one sample's differentiated-momentum noise
+        balance = filters.first_order_lowpass(self.t, balance, STICK_BALANCE_FILTER_S)
+        stuck = standstill.sticking(self.t, self.q, distance, key.stick_s)
+        state = filters.presliding_state(self.presliding_travel(), distance, stuck=stuck,
+                                         stuck_step=standstill.stuck_step(self.friction, names, balance))
+        return self.friction.presliding_torque(names, self.dq, np.clip(state, -1.0, 1.0))
 
     def rigid_torque(self, accel_filter_s: float) -> np.ndarray:
         """Inverse dynamics without friction, with a filtered acceleration; N m (N, n), cached.
@@ -336,56 +308,6 @@ class LogTerms:
     def clear_cache(self) -> None:
         """Drop cached friction/inverse-dynamics arrays (memory)."""
         self.cache.clear()
-
-
-STICK_TRAVEL = 0.02
-"""A joint sticks while it travels less than this fraction of its presliding distance in ``stick_s``:
-a few encoder counts. A joint crawling under a push travels more, and its friction is not taken to
-balance the push (which would freeze the residual at the push's value when it ends)."""
-STICK_BALANCE_FILTER_S = 0.02
-"""Time constant in s of the low-pass on the torque a stuck joint's friction takes up."""
-
-
-def sticking(t: np.ndarray, q: np.ndarray, distance: np.ndarray, stick_s: float,
-             travel: float = STICK_TRAVEL) -> np.ndarray:
-    """Samples where a joint sticks: its position spans less than ``travel x distance`` over the trailing ``stick_s``.
-
-    Judged from the position, not the velocity: a joint dragged along by a
-    target creeping at a few encoder steps per second toggles in and out of
-    any velocity deadband, but its presliding state hardly moves.
-
-    Parameters
-    ----------
-    t : ndarray, shape (N,)
-        Sample times, s.
-    q : ndarray, shape (N, n)
-        Joint position, rad.
-    distance : ndarray, shape (n,)
-        Presliding distance per joint, rad.
-    stick_s : float
-        Window in s, > 0 (in samples of the median step; at least two
-        samples, or no sample is stuck).
-    travel : float
-        Fraction of the presliding distance.
-
-    Returns
-    -------
-    ndarray of bool, shape (N, n)
-        True from the end of the first full window on.
-    """
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
-
-    n_rows = q.shape[0]
-    dt = float(np.median(np.diff(t[: min(t.size, 100_000)]))) if t.size > 1 else 1.0
-    size = round(stick_s / dt) + 1
-    if size < 2 or size > n_rows:  # a one-sample window has no travel; a window longer than the log is never full
-        return np.zeros(q.shape, dtype=bool)
-    origin = (size - 1) // 2  # trailing window [k - size + 1, k]
-    span = maximum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
-    span -= minimum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
-    out = span < travel * np.asarray(distance, dtype=np.float64)
-    out[: size - 1] = False  # the window reaches back before the log
-    return out
 
 
 def prepare_log(log, model, friction, time_base: str = "stamps") -> LogTerms:

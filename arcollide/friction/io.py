@@ -223,7 +223,7 @@ class FrictionSet:
             Joint velocities in rad/s.
         state : ndarray, shape (N, n)
             Presliding state in [-1, 1] (see
-            :func:`arcollide.detect.filters.presliding_state`).
+            :func:`arcollide.detect.filters.presliding_state` of :func:`arcollide.friction.standstill.presliding_travel`).
         """
         v = np.asarray(v, dtype=np.float64)
         state = np.asarray(state, dtype=np.float64)

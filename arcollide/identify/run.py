@@ -20,7 +20,7 @@ from arcollide._fileio import file_record, provenance
 from arcollide._parallel import active_cluster, grouped_map, parallel_map
 from arcollide._storage import as_path
 from arcollide.detect.filters import presliding_state
-from arcollide.detect.pipeline import presliding_travel
+from arcollide.friction.standstill import presliding_travel
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, IdentificationError
 from arcollide.friction import FrictionSet, load_friction

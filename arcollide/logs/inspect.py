@@ -182,7 +182,7 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
     if "velocity_filter" in meta:
         info["velocity_filter"] = meta["velocity_filter"]
     info["effort_source"] = meta.get("effort_source", "torque")
-    # the dither presliding friction ignores (arcollide.detect.pipeline.presliding_travel)
+    # the dither presliding friction ignores (arcollide.friction.standstill.presliding_travel)
     info["position_step_rad"] = dict(zip(log.joint_names, position_resolution(log.q).tolist()))
     # a drive at its limit: the detectors suppress every criterion there (arcollide.detect.saturation)
     info["saturation"] = saturation_summary(log.t, log.tau, log.joint_names, robot)

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from arcollide.detect.config import PRESLIDING_MODES
-from arcollide.detect.pipeline import STICK_TRAVEL
+from arcollide.friction.standstill import STICK_TRAVEL
 from arcollide.detect.presliding import edge_warning
 from arcollide.report import style
 
