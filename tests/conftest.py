@@ -26,6 +26,14 @@ def ur5e():
 
 
 @pytest.fixture(scope="session")
+def true_ar10(ar10):
+    """The simulator's default true AR10 (masses, inertias, payload and rotors perturbed; robot seed 0)."""
+    from arcollide.sim import Perturbation, make_true_robot
+
+    return make_true_robot(ar10, Perturbation(), robot_seed=0)
+
+
+@pytest.fixture(scope="session")
 def sensor_model_logs(ar10):
     """6 s of collision-free motion of the default true AR10, one log per sensor model (clean, realistic)."""
     from arcollide.sim import SimSettings, make_true_robot, sensor_model, simulate_collision_log

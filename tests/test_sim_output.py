@@ -12,12 +12,9 @@ from click.testing import CliRunner
 from arcollide.cli import cli
 from arcollide.logs.labels import read_labels
 from arcollide.logs.readwrite import read_log
-from arcollide.robot import load_robot
 from arcollide.sim import (
     PHASES,
-    Perturbation,
     make_sample_data,
-    make_true_robot,
     read_manifest,
     read_truth,
     simulate_collisions,
@@ -32,13 +29,13 @@ def _sha(path: Path) -> str:
 
 
 @pytest.fixture(scope="module")
-def nominal():
-    return load_robot(ROOT / "configs" / "ar10.toml")
+def nominal(ar10):
+    return ar10
 
 
 @pytest.fixture(scope="module")
-def robot(nominal):
-    return make_true_robot(nominal, Perturbation(), robot_seed=0)
+def robot(true_ar10):
+    return true_ar10
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from arcollide.errors import SimError
-from arcollide.robot import load_robot
 from arcollide.robot import dynamics as rd
 from arcollide.sim import (
     Collision,
@@ -18,7 +17,6 @@ from arcollide.sim import (
     SensorConfig,
     bristle_step,
     default_lugre,
-    make_true_robot,
     perturb_model,
     run_closed_loop,
     simulate_collision_log,
@@ -32,13 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def nominal():
-    return load_robot(ROOT / "configs" / "ar10.toml")
+def nominal(ar10):
+    return ar10
 
 
 @pytest.fixture(scope="module")
-def robot(nominal):
-    return make_true_robot(nominal, Perturbation(), robot_seed=0)
+def robot(true_ar10):
+    return true_ar10
 
 
 def _still_reference(q, seconds, dt=1e-3):

@@ -206,11 +206,7 @@ class FrictionSet:
                 f"{self._where()}: velocity has shape {v.shape}, expected (N, {len(names)}) "
                 f"for joints {names}"
             )
-        out = np.empty_like(v)
-        for i, jf in enumerate(self._select(names)):
-            for s in range(0, v.shape[0], _ROWS):
-                out[s : s + _ROWS, i] = jf.torque(v[s : s + _ROWS, i])
-        return out
+        return self._per_joint(names, lambda jf, rows: jf.torque(v[rows]), v)
 
     def presliding_torque(self, joint_names: Sequence[str], v: np.ndarray, state: np.ndarray) -> np.ndarray:
         """Friction torque [N m] (N, n) of each named joint from velocity [rad/s] and presliding state.
@@ -233,10 +229,15 @@ class FrictionSet:
                 f"{self._where()}: velocity {v.shape} and state {state.shape} must both be "
                 f"(N, {len(names)}) for joints {names}"
             )
+        return self._per_joint(names, lambda jf, rows: jf.presliding_torque(v[rows], state[rows]), v)
+
+    def _per_joint(self, names: list[str], torque, v: np.ndarray) -> np.ndarray:
+        """(N, n) of ``torque(joint friction, (row slice, column))`` per joint, in row blocks of ``_ROWS``
+        (the model's temporaries stay in cache)."""
         out = np.empty_like(v)
         for i, jf in enumerate(self._select(names)):
             for s in range(0, v.shape[0], _ROWS):
-                out[s : s + _ROWS, i] = jf.presliding_torque(v[s : s + _ROWS, i], state[s : s + _ROWS, i])
+                out[s : s + _ROWS, i] = torque(jf, (slice(s, s + _ROWS), i))
         return out
 
     def static_levels(self, joint_names: Sequence[str]) -> np.ndarray:
