@@ -41,6 +41,27 @@ def test_round_trip_keeps_every_setting(tmp_path):
     assert load_detector(write_detector(tmp_path / "s.toml", soft)).gate.closed_factor == {"j1": 4.0, "j2": 1.0}
 
 
+def test_per_joint_rate_filter_and_second_order_round_trip(tmp_path):
+    cfg = DetectorConfig(kind="rate", thresholds={"rate": 1.0}, rate_filter_s={"j1": 0.01, "j2": 0.1},
+                         rate_estimate="second_order")
+    back = load_detector(write_detector(tmp_path / "d.toml", cfg))
+    assert (back.rate_filter_s, back.rate_estimate) == ({"j1": 0.01, "j2": 0.1}, "second_order")
+    assert back.rate_filters(("j2", "j1")).tolist() == [0.1, 0.01]
+    assert back.rate_order == 2 and back.rate_delay_s() == pytest.approx(0.2)  # two poles: 2 T
+    with pytest.raises(DetectError, match=r"\[observer\] rate_filter_s has no entry for joint\(s\) \['j3'\]"):
+        back.rate_filters(("j1", "j3"))
+
+
+def test_a_file_with_one_rate_filter_is_written_as_before(tmp_path):
+    # no rate_estimate key unless it is second order, the number as a number: the file as it was written
+    text = ('format = "arcollide-detector"\n[detector]\nkind = "rate"\n[observer]\ngain = 25.0\nrate_filter_s = 0.02\n'
+            '[thresholds]\nrate = 30.0\n')
+    first = write_detector(tmp_path / "a.toml", load_detector(_write(tmp_path, text))).read_text()
+    assert "rate_estimate" not in first and "rate_filter_s = 0.02\n" in first
+    assert load_detector(tmp_path / "a.toml").rate_order == 1
+    assert write_detector(tmp_path / "b.toml", load_detector(tmp_path / "a.toml")).read_text() == first
+
+
 def test_round_trip_of_stiction_settings(tmp_path):
     cfg = DetectorConfig(kind="residual", thresholds={"residual": 5.0}, standstill="stiction",
                          presliding={"j1": 2e-4, "j2": 3e-4}, stick_s=0.05)
@@ -72,8 +93,12 @@ def test_round_trip_of_stiction_settings(tmp_path):
      "[observer] stick_s must be positive"),
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nstick_s = { j1 = 0.03 }\n',
      "[observer] stick_s must be a number"),
-    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nrate_filter_s = { j1 = 0.01 }\n',
-     "[observer] rate_filter_s must be a number"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nrate_filter_s = { j1 = -0.01 }\n',
+     "[observer] rate_filter_s.j1 must not be negative"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = { j1 = 1.0, j2 = 1.0 }\n[observer]\nrate_filter_s = { j1 = 0.01 }\n',
+     "names joints ['j1', 'j2'], other tables name ['j1']"),
+    ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[observer]\nrate_estimate = "third_order"\n',
+     "[observer] rate_estimate 'third_order' is unknown"),
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\nclosed_factor = 0.5\n',
      "[gate] closed_factor must be a number >= 1 or inf"),
     ('[detector]\nkind = "rate"\n[thresholds]\nrate = 1.0\n[gate]\nclosed_factor = "big"\n',

@@ -52,6 +52,47 @@ def reference_rate(t, p, u, r, gains, tc):
     return y
 
 
+def expm_stack(a):
+    """Matrix exponentials of a stack (N, m, m): Taylor series after scaling by 2^-s, squared back s times.
+
+    Element-wise numpy (einsum) rather than scipy's expm, whose threaded BLAS crawls on a busy machine.
+    """
+    norm = float(np.abs(a).sum(axis=2).max())
+    s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0 else 0
+    a = a / 2.0**s
+    out = np.broadcast_to(np.eye(a.shape[1]), a.shape).copy()
+    term = out.copy()
+    for i in range(1, 18):  # |a| <= 0.5: the remainder is below 0.5^18 / 18!
+        term = np.einsum("nij,njk->nik", term, a) / i
+        out += term
+    for _ in range(s):
+        out = np.einsum("nij,njk->nik", out, out)
+    return out
+
+
+def reference_second_order(t, x, tc, y0):
+    """Per-sample loop of y1' = (x - y1)/T, y2' = (y1 - y2)/T with x linear on each step: the state
+    (y1, y2, x, x') advanced by the matrix exponential of its (constant) system matrix, column by column."""
+    out = np.empty_like(x, dtype=float)
+    for j in range(x.shape[1]):
+        if tc[j] == 0:
+            out[:, j] = x[:, j]
+            continue
+        k = 1.0 / tc[j]
+        system = np.array([[-k, 0.0, k, 0.0], [k, -k, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
+        h = np.diff(t)
+        # one transition matrix per step; its first two rows advance (y1, y2)
+        steps = expm_stack(system[None] * h[:, None, None])[:, :2, :].tolist()
+        y1 = y2 = float(y0[j])
+        out[0, j] = y0[j]
+        xs, hs = x[:, j].tolist(), h.tolist()
+        for i, ((a0, a1, a2, a3), (b0, b1, b2, b3)) in enumerate(steps):
+            slope = (xs[i + 1] - xs[i]) / hs[i]
+            y1, y2 = (a0 * y1 + a1 * y2 + a2 * xs[i] + a3 * slope, b0 * y1 + b1 * y2 + b2 * xs[i] + b3 * slope)
+            out[i + 1, j] = y2
+    return out
+
+
 def jittery_time(rng, n, dt=1e-3, jitter=0.15, drop=0.02, gaps=()):
     h = dt * np.clip(1.0 + jitter * rng.standard_normal(n - 1), 0.2, None)
     h[rng.random(n - 1) < drop] *= 2.0  # dropped samples: a double step
@@ -97,6 +138,65 @@ def test_rate_matches_per_sample_loop(rough_log):
         assert rel_err(rate[:, j], rate_ref[:, j]) < 1e-9
         assert rel_err(rate_sep[:, j], rate_ref[:, j]) < 1e-9
     assert rel_err(r, r_ref) < 1e-9
+
+
+def test_second_order_lowpass_matches_a_matrix_exponential_loop():
+    rng = np.random.default_rng(21)
+    # steps around the series threshold of the weights (h/T near 0.035 for T = 28.6 ms), long gaps
+    t = jittery_time(rng, 1500, jitter=0.3, gaps=[(700, 0.3), (1200, 4.0)])
+    x = np.cumsum(rng.standard_normal((t.size, 4)), axis=0) + np.sin(7 * t)[:, None]
+    tc = np.array([0.0286, 0.002, 0.1, 0.0])  # T = 0: passed through
+    y = filters.second_order_lowpass(t, x, tc)
+    ref = reference_second_order(t, x, tc, x[0])
+    for j in range(tc.size):
+        assert rel_err(y[:, j], ref[:, j]) < 1e-10, f"T {tc[j]}"
+    assert np.array_equal(y[:, 3], x[:, 3])
+    with pytest.raises(ValueError):
+        filters.second_order_lowpass(t, x, -0.01)
+
+
+def test_second_order_lowpass_of_a_ramp_lags_by_two_time_constants():
+    # 1/(1 + sT)^2 of a ramp started at rest: t - 2T + (2T + t) exp(-t/T), exact for a linear input
+    rng = np.random.default_rng(4)
+    t = jittery_time(rng, 3000, jitter=0.4)
+    tc = 0.02
+    y = filters.second_order_lowpass(t, t, tc, y0=0.0)
+    exact = t - 2 * tc + (2 * tc + t) * np.exp(-t / tc)
+    assert np.abs(y - exact).max() < 1e-12 * t.max()
+
+
+def test_second_order_rate_matches_per_sample_loop(rough_log):
+    t, p, u = rough_log
+    r_ref = reference_observer(t, p, u, GAINS)
+    raw = reference_rate(t, p, u, r_ref, GAINS, 1e-300)  # T -> 0: the raw rate itself
+    tc = np.array([0.01, 0.05, 0.002, 0.02])
+    checked = [1, 3]  # a moderate gain, and the gain whose gaps take the loop fallback
+    rate_ref = reference_second_order(t, raw[:, checked], tc[checked], np.zeros(len(checked)))
+    r, rate = filters.observer_and_rate(t, p, u, GAINS, tc, order=2)
+    rate_sep = filters.rate_residual(t, p, u, r, GAINS, tc, order=2)
+    for i, j in enumerate(checked):
+        assert rel_err(rate[:, j], rate_ref[:, i]) < 1e-9, f"gain {GAINS[j]}"
+        assert rel_err(rate_sep[:, j], rate_ref[:, i]) < 1e-9
+    with pytest.raises(ValueError):
+        filters.observer_and_rate(t, p, u, GAINS, tc, order=3)
+
+
+def test_several_rate_filters_in_one_pass_equal_one_pass_each(rough_log):
+    t, p, u = rough_log
+    specs = [(0.01, 1), (0.05, 2), (np.array([0.0, 0.02, 0.1, 0.01]), 1), (np.array([0.1, 0.0, 0.02, 0.05]), 2)]
+    r, rates = filters.observer_and_rates(t, p, u, GAINS, specs)
+    assert len(rates) == len(specs)
+    for (tc, order), rate in zip(specs, rates):
+        r_one, rate_one = filters.observer_and_rate(t, p, u, GAINS, tc, order=order)
+        assert np.array_equal(r, r_one)
+        assert rel_err(rate, rate_one) < 1e-13
+    # per-joint T: each column as if that T were every joint's
+    tc = specs[3][0]
+    for j in range(GAINS.size):
+        _, alone = filters.observer_and_rate(t, p, u, GAINS, tc[j], order=2)
+        assert rel_err(rates[3][:, j], alone[:, j]) < 1e-12
+    r_only, none = filters.observer_and_rates(t, p, u, GAINS, [])
+    assert none == [] and np.array_equal(r_only, r)
 
 
 def test_many_gaps_in_one_block_use_the_loop_and_stay_exact():
@@ -170,6 +270,10 @@ def test_pendulum_residual_is_filtered_external_torque():
     late = t > 1.0
     gain = amp * w * k / math.sqrt(k**2 + w**2) / math.sqrt(1 + (w * tc) ** 2)
     assert abs(np.abs(rate[late, 0]).max() / gain - 1.0) < 0.02
+    # and the band-limited one s K / ((s + K)(1 + s T)^2): one more factor 1 / |1 + i w T|
+    _, rate2 = filters.observer_and_rate(t, p, u, k, tc, order=2)
+    ratio = np.abs(rate2[late, 0]).max() / np.abs(rate[late, 0]).max()
+    assert abs(ratio * math.sqrt(1 + (w * tc) ** 2) - 1.0) < 0.005
 
 
 def test_linear_recurrence_against_loop():

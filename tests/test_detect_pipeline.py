@@ -203,3 +203,29 @@ def test_friction_for_a_stiction_config():
     want = terms.friction_torque("stiction", presliding=np.array([distance]), stick_s=0.05)
     assert friction_for(terms, cfg) is want  # the same cached array
     assert not np.array_equal(want, terms.friction_torque("stiction", presliding=np.array([distance]), stick_s=0.03))
+
+
+def test_signals_with_a_rate_filter_per_joint_and_of_second_order():
+    """A per-joint rate filter runs each joint on its own T; a table of one value is the number itself."""
+    from arcollide.detect.config import DetectorConfig
+    from arcollide.detect.pipeline import compute_signals
+
+    rng = np.random.default_rng(2)
+    n = 3000
+    names = ("j1", "j2")
+    zero = np.zeros((n, 2))
+    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 0.0, "sigma2": 0.0}) for j in names})
+    t = np.cumsum(rng.uniform(0.0008, 0.0012, n))
+    terms = LogTerms(t=t, q=zero, dq=zero, tau_m=rng.normal(size=(n, 2)), dq_ref=None,
+                     p=np.cumsum(rng.normal(size=(n, 2)), axis=0) * 1e-3, gravity=zero, coriolis_t=zero,
+                     joint_names=names, source=None, metadata={}, model=None, friction=fs)
+    base = dict(kind="rate", gain=30.0, thresholds={"rate": 1e9})
+    one = compute_signals(terms, DetectorConfig(**base, rate_filter_s=0.02))
+    table = compute_signals(terms, DetectorConfig(**base, rate_filter_s={"j1": 0.02, "j2": 0.02}))
+    assert np.array_equal(one.rate, table.rate)
+    mixed = compute_signals(terms, DetectorConfig(**base, rate_filter_s={"j1": 0.1, "j2": 0.02},
+                                                  rate_estimate="second_order"))
+    u = terms.tau_m  # no friction, gravity or C^T q': the observer input is the motor torque
+    for j, tc in enumerate((0.1, 0.02)):
+        _, want = filters.observer_and_rate(t, terms.p, u, 30.0, tc, order=2)
+        np.testing.assert_allclose(mixed.rate[:, j], want[:, j], rtol=0, atol=1e-12 * np.abs(want[:, j]).max())

@@ -16,7 +16,8 @@ for every joint)::
 
     [observer]
     gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
-    rate_filter_s = 0.01         # T of the rate low-pass 1/(1+sT) [s], 0 = none
+    rate_filter_s = 0.01         # T of the rate low-pass [s], 0 = none; number or per-joint table
+    rate_estimate = "first_order"  # low-pass 1/(1+sT), or "second_order": 1/(1+sT)^2 (band-limited)
     standstill = "deadband"      # velocity | deadband | target | presliding | stiction
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
@@ -81,6 +82,9 @@ FORMAT_VERSION = 1
 DETECTOR_KINDS = ("torque", "residual", "rate", "rate+residual")
 CRITERIA = ("rate", "residual", "torque")
 STANDSTILL_MODES = ("velocity", "deadband", "target", "presliding", "stiction")
+RATE_ESTIMATES = ("first_order", "second_order")
+"""Rate estimates: the rate residual through ``1/(1 + sT)`` or through the critically damped
+``1/(1 + sT)^2`` (band-limited: the velocity noise the momentum carries is cut twice as steeply)."""
 PRESLIDING_MODES = ("presliding", "stiction")
 """Standstill modes that need the presliding distance per joint."""
 RISE_SOURCES = ("joint", "all")
@@ -189,7 +193,8 @@ class DetectorConfig:
     kind: str
     gain: PerJoint = 50.0
     thresholds: dict[str, PerJoint] = field(default_factory=dict)
-    rate_filter_s: float = 0.01
+    rate_filter_s: PerJoint = 0.01
+    rate_estimate: str = "first_order"
     standstill: str = "velocity"
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
@@ -256,7 +261,10 @@ class DetectorConfig:
             self._check_per_joint(f"[thresholds] {name}", value, allow_inf=True)
         if self.uses_observer:
             self._check_per_joint("[observer] gain", self.gain)
-        self._check_scalar("[observer] rate_filter_s", self.rate_filter_s)
+        self._check_per_joint("[observer] rate_filter_s", self.rate_filter_s, positive=False)
+        if self.rate_estimate not in RATE_ESTIMATES:
+            raise self._fail("[observer] rate_estimate", f"{self.rate_estimate!r} is unknown (expected one of "
+                             f"{', '.join(RATE_ESTIMATES)})")
         self._check_scalar("[observer] stick_s", self.stick_s, positive=True)
         if self.standstill not in STANDSTILL_MODES:
             raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
@@ -316,6 +324,7 @@ class DetectorConfig:
         items: list[tuple[str, Any]] = []
         if self.uses_observer:
             items.append(("[observer] gain", self.gain))
+            items.append(("[observer] rate_filter_s", self.rate_filter_s))
         items += [(f"[thresholds] {k}", v) for k, v in self.thresholds.items()]
         items += [(f"[threshold_rise] {k}", v) for k, v in self.threshold_rise.items()]
         if not isinstance(self.deadband, str):
@@ -349,6 +358,20 @@ class DetectorConfig:
         if self.gate.kind == "none":
             return ()
         return tuple(c for c in self.criteria if c in self.gate.applies_to)
+
+    @property
+    def rate_order(self) -> int:
+        """Order of the rate low-pass: 1 (``first_order``) or 2 (``second_order``)."""
+        return RATE_ESTIMATES.index(self.rate_estimate) + 1
+
+    def rate_filters(self, joint_names: Sequence[str], log_where: str = "the log") -> np.ndarray:
+        """T of the rate low-pass per joint in s, (n,) in ``joint_names`` order."""
+        return self.per_joint("[observer] rate_filter_s", self.rate_filter_s, joint_names, log_where)
+
+    def rate_delay_s(self) -> float:
+        """Longest low-pass lag of the rate over joints, s: ``order x T`` (the filter's delay at low frequency)."""
+        tc = self.rate_filter_s.values() if isinstance(self.rate_filter_s, Mapping) else [self.rate_filter_s]
+        return self.rate_order * max(float(v) for v in tc)
 
     def closed_factors(self, joint_names: Sequence[str], log_where: str = "the log") -> np.ndarray:
         """Threshold factor per joint of the gated criteria while the gate is closed, (n,).
@@ -459,7 +482,8 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             kind=det["kind"],
             gain=_per_joint_from_doc(get(obs, "gain", defaults["gain"].default)),
             thresholds={str(k): _per_joint_from_doc(v) for k, v in thr.items()},
-            rate_filter_s=get(obs, "rate_filter_s", defaults["rate_filter_s"].default),
+            rate_filter_s=_per_joint_from_doc(get(obs, "rate_filter_s", defaults["rate_filter_s"].default)),
+            rate_estimate=get(obs, "rate_estimate", "first_order"),
             standstill=get(obs, "standstill", "velocity"),
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
@@ -534,6 +558,8 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
         "observer": {
             "gain": config.gain,
             "rate_filter_s": config.rate_filter_s,
+            # written only when it is not the default, so files from before it are written as they were
+            **({"rate_estimate": config.rate_estimate} if config.rate_estimate != "first_order" else {}),
             "standstill": config.standstill,
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,

@@ -24,9 +24,44 @@ cancellation.) The interval inputs may jump at samples (``x_end`` of one
 interval need not equal ``x_start`` of the next), which the momentum observer
 needs. The recursion ``y_i+1 = a_i y_i + b_i`` with variable ``a_i`` is solved
 by :func:`linear_recurrence`, a blocked scan (see there), not a Python loop.
+
+Second-order low-pass
+---------------------
+The band-limited rate estimate low-passes with ``1 / (1 + s T)^2``, the
+critically damped second-order system (two equal real poles ``k = 1/T``: no
+overshoot, so an impact's rate pulse keeps one sign). As two first-order
+stages,
+
+    y1' = k (x - y1),    y2' = k (y1 - y2),    output y2,
+
+it is solved exactly over each interval with the input linear in it, as the
+first-order system. The first stage is the step above. The second stage's
+response over ``[0, h]`` is that of its own start value, ``a y2_i``, plus
+that of the first stage's start value, whose free motion
+``y1_i exp(-k s)`` reaches y2 as ``k h exp(-k h) y1_i``, plus the input's
+through the cascade's impulse response ``g(u) = k^2 u exp(-k u)``: with
+``x(h - u) = x_end - (x_end - x_start) u / h``,
+
+    int_0^h g(u) x(h - u) du = I1 x_end - I2 (x_end - x_start),
+    I1 = int_0^h g(u) du       = 1 - a (1 + x)            = P(2, x),
+    I2 = int_0^h g(u) u/h du   = (2/x) (1 - a (1 + x + x^2/2)) = (2/x) P(3, x),
+
+(``P`` the regularized lower incomplete gamma function, ``x = k h``), so
+
+    y2_i+1 = a y2_i + x a y1_i + v0 x_start + v1 x_end,
+    v0 = I2,   v1 = I1 - I2.
+
+A constant input ``X`` with ``y1 = y2 = X`` stays there (``a + x a + I1 =
+1``). Both weights start as ``x^2`` (``v0 = x^2 (1/3 - x/4 + ...)``, ``v1 =
+x^2 (1/6 - x/12 + ...)``) and come from those series for small ``k h``,
+where the direct formulas cancel. The second stage is the same recursion
+``y2_i+1 = a_i y2_i + b_i`` with ``b_i`` known once the first stage is, so it
+runs on the same blocked scan.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -46,6 +81,12 @@ _CHUNK_ROWS = 1 << 14
 # Below this k h the first-order-hold weight uses its Taylor series (the
 # direct formula loses about 2 eps / (k h) relative).
 _SERIES_BELOW = 1e-4
+# Below this k h the second stage's weights use their Taylor series: the direct
+# formulas lose about 6 eps / (k h)^2 relative, the series through (k h)^5
+# leaves (k h)^6 / 2000 relative; both are about 1e-12 at 0.035.
+_SERIES2_BELOW = 0.035
+RATE_ORDERS = (1, 2)
+"""Orders of the rate low-pass: ``1 / (1 + s T)`` or ``1 / (1 + s T)^2``."""
 
 
 def _as_2d(x: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -242,6 +283,83 @@ def _hold_weights(h: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return one_minus_a, w0, w1
 
 
+def _second_stage_weights(h: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Second-stage weights ``(x a, v0, v1)`` of the critically damped step (module docstring).
+
+    ``h`` (C,) steps in s, ``k`` the compacted poles in 1/s; shapes (C, len(k)).
+    """
+    kh = h[:, None] * k
+    a = np.exp(-kh)
+    one_minus_a = -np.expm1(-kh)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        i1 = one_minus_a - kh * a
+        v0 = (2.0 / kh) * (one_minus_a - a * kh * (1.0 + 0.5 * kh))
+    v1 = i1 - v0
+    if kh.min() < _SERIES2_BELOW:
+        small = kh < _SERIES2_BELOW
+        x = kh[small]
+        x2 = x * x
+        # P(2, x) - (2/x) P(3, x) and (2/x) P(3, x): x^2 sum (-x)^j / (j! (j + 2)) and x^2 sum (-x)^j / (j! (j + 3))
+        v0[small] = x2 * (1 / 3 - x * (1 / 4 - x * (1 / 10 - x * (1 / 36 - x * (1 / 168 - x / 960)))))
+        v1[small] = x2 * (1 / 6 - x * (1 / 12 - x * (1 / 40 - x * (1 / 180 - x * (1 / 1008 - x / 6720)))))
+    return kh * a, v0, v1
+
+
+def second_order_lowpass(
+    t: np.ndarray, x: np.ndarray, time_constant: np.ndarray | float, y0: np.ndarray | float | None = None
+) -> np.ndarray:
+    """Critically damped low-pass ``1 / (1 + s T)^2`` of a sampled signal, exact for linear interpolation.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s, strictly increasing (any spacing).
+    x : ndarray, shape (N, n) or (N,)
+        Input, unit U, taken as linear between samples.
+    time_constant : float or ndarray, shape (n,)
+        T of each of the two poles in s, >= 0; columns with T = 0 are
+        returned unchanged (no filter).
+    y0 : float or ndarray, optional
+        Initial output, both stages settled there; default ``x[0]``.
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        Filtered signal, unit U.
+
+    Notes
+    -----
+    Two first-order stages solved exactly per interval (module docstring,
+    Second-order low-pass); each is a blocked scan, no loop per sample.
+    """
+    x2, squeeze = _as_2d(x)
+    n = x2.shape[1]
+    tc = np.broadcast_to(np.asarray(time_constant, dtype=np.float64), (n,))
+    if np.any(tc < 0) or not np.all(np.isfinite(tc)):
+        raise ValueError(f"time constant must be finite and >= 0, got {tc}")
+    if np.all(tc == 0.0):
+        return np.array(x, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    k = 1.0 / np.where(tc > 0.0, tc, 1.0)
+    start = np.broadcast_to(np.asarray(x2[0] if y0 is None else y0, dtype=np.float64), (n,))
+    y1 = first_order_lowpass_segments(t, x2[:-1], x2[1:], k, start)
+    out = np.empty((t.size, n))
+    out[0] = start
+    if t.size > 1:
+        h = np.diff(t)
+        scan = _Scan(n, k, _block_length(h, float(k.max())), start)
+        for s in range(0, h.size, scan.rows):
+            e = min(h.size, s + scan.rows)
+            c1, v0, v1 = _second_stage_weights(h[s:e], scan.k)
+            b = c1 * y1[s:e]
+            b += v0 * x2[s:e]
+            b += v1 * x2[s + 1 : e + 1]
+            out[s + 1 : e + 1] = scan.step(h[s:e], b)
+    if np.any(tc == 0.0):
+        out[:, tc == 0.0] = x2[:, tc == 0.0]
+    return out[:, 0] if squeeze else out
+
+
 def first_order_lowpass_segments(
     t: np.ndarray,
     x_start: np.ndarray,
@@ -336,54 +454,65 @@ def observer_input(
     return u
 
 
-def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate, out=None):
-    """Observer (and optionally the filtered rate), chunk by chunk over the log.
+def _rate_specs(n: int, rate_filters) -> list[tuple[np.ndarray, np.ndarray, int]]:
+    """(filtered columns, poles 1/T in 1/s, order) of each (time constant, order) of ``rate_filters``."""
+    out = []
+    for time_constant, order in rate_filters:
+        tc = np.broadcast_to(np.asarray(time_constant, dtype=np.float64), (n,))
+        if np.any(tc < 0) or not np.all(np.isfinite(tc)):
+            raise ValueError(f"time constant must be finite and >= 0, got {tc}")
+        if order not in RATE_ORDERS:
+            raise ValueError(f"rate low-pass order must be one of {RATE_ORDERS}, got {order!r}")
+        filtered = tc > 0.0
+        out.append((filtered, 1.0 / np.where(filtered, tc, 1.0), int(order)))
+    return out
 
-    One pass over the data keeps every temporary in cache: per chunk the
-    momentum difference, the observer step, the raw rate and its low-pass.
+
+def _observer_chunks(t, p, u, gains, rate_filters, r0, out=None):
+    """Observer and, for each ``(time constant, order)`` of ``rate_filters``, the filtered rate.
+
+    Chunk by chunk over the log: one pass over the data keeps every
+    temporary in cache (the momentum difference, the observer step, the raw
+    rate and its low-passes, every filter of the list fed by the same raw
+    rate). Returns ``(r, [rate, ...])``.
     """
     t = np.asarray(t, dtype=np.float64)
     p = np.asarray(p, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)
     n = p.shape[1]
     gains = np.broadcast_to(np.asarray(gains, dtype=np.float64), (n,))
+    specs = _rate_specs(n, rate_filters)
     if out is not None:
         # caller's buffers (tuning reruns the filters many times: reusing
         # memory saves the page faults of fresh arrays)
-        r, rate = out
-        if r.shape != (t.size, n) or not r.flags.c_contiguous or (
-            with_rate and (rate is None or rate.shape != (t.size, n) or not rate.flags.c_contiguous)
+        r, *rates = out
+        if len(rates) != len(specs) or any(
+            a is None or a.shape != (t.size, n) or not a.flags.c_contiguous for a in (r, *rates)
         ):
             raise ValueError(f"out buffers must be C-contiguous arrays of shape {(t.size, n)}")
-        if with_rate:
-            rate[0] = 0.0
     else:
         r = np.empty((t.size, n))
-        rate = np.empty((t.size, n)) if with_rate else None
-        if with_rate:
-            rate[0] = 0.0
+        rates = [np.empty((t.size, n)) for _ in specs]
+    for rate in rates:
+        rate[0] = 0.0
     r[0] = r0
     if t.size < 2:
-        return r, rate
+        return r, rates
     h = np.diff(t)
     k_max = float(gains.max())
-    if with_rate:
-        tc = np.broadcast_to(np.asarray(time_constant, dtype=np.float64), (n,))
-        if np.any(tc < 0) or not np.all(np.isfinite(tc)):
-            raise ValueError(f"time constant must be finite and >= 0, got {tc}")
-        filtered = tc > 0.0
-        k_lp = 1.0 / np.where(filtered, tc, 1.0)
+    for filtered, k_lp, _ in specs:
         if filtered.any():
             k_max = max(k_max, float(k_lp[filtered].max()))
-    # one block length for both scans (the faster pole sets it), so a chunk
-    # of the observer is exactly one call of the low-pass scan
+    # one block length for every scan (the fastest pole sets it), so a chunk
+    # of the observer is exactly one call of each low-pass scan
     block = _block_length(h, k_max)
     # a shared gain multiplies as a scalar (a per-joint row broadcasts slowly)
     gain_factor = float(gains[0]) if np.all(gains == gains[0]) else gains
     obs = _Scan(n, gains, block, r[0])
-    if with_rate:
-        lp = _Scan(n, k_lp, block, 0.0)
-        raw_prev = np.zeros(n)
+    # per filter: the first stage's scan, the second stage's (order 2) and the first stage's last state
+    stages = [[_Scan(n, k_lp, block, 0.0), _Scan(n, k_lp, block, 0.0) if order == 2 else None, np.zeros(n)]
+              for _, k_lp, order in specs]
+    raw_prev = np.zeros(n)
     for s in range(0, h.size, obs.rows):
         e = min(h.size, s + obs.rows)
         hc = h[s:e]
@@ -403,25 +532,40 @@ def _observer_chunks(t, p, u, gains, time_constant, r0, with_rate, out=None):
         b = one_minus_a * tau_raw
         b += du
         r_c = obs.step(hc, b, out=r[s + 1 : e + 1])
-        if not with_rate:
+        if not specs:
             continue
         # raw rate at the samples ending each interval: K (tau_raw - r)
         raw = tau_raw
         raw -= r_c
         raw *= gain_factor
-        if not filtered.any():
-            rate[s + 1 : e + 1] = raw
-            continue
-        _, v0, v1 = _hold_weights(hc, lp.k)
-        # first-order-hold input of the low-pass: v0 raw_(i-1) + v1 raw_i
-        b_lp = v1 * raw
-        b_lp[1:] += v0[1:] * raw[:-1]
-        b_lp[0] += v0[0] * raw_prev
-        y = lp.step(hc, b_lp, out=rate[s + 1 : e + 1])
-        if not filtered.all():
-            y[:, ~filtered] = raw[:, ~filtered]
+        for (filtered, _, order), stage, rate in zip(specs, stages, rates):
+            dest = rate[s + 1 : e + 1]
+            if not filtered.any():
+                dest[...] = raw
+                continue
+            lp, lp2, y1_prev = stage
+            _, v0, v1 = _hold_weights(hc, lp.k)
+            # first-order-hold input of the low-pass: v0 raw_(i-1) + v1 raw_i
+            b_lp = v1 * raw
+            b_lp[1:] += v0[1:] * raw[:-1]
+            b_lp[0] += v0[0] * raw_prev
+            if order == 1:
+                y = lp.step(hc, b_lp, out=dest)
+            else:
+                y1 = lp.step(hc, b_lp)
+                # second stage: x a y1_(i-1) + v0 raw_(i-1) + v1 raw_i (module docstring)
+                c1, x0w, x1w = _second_stage_weights(hc, lp2.k)
+                b2 = x1w * raw
+                b2[1:] += x0w[1:] * raw[:-1]
+                b2[0] += x0w[0] * raw_prev
+                b2[1:] += c1[1:] * y1[:-1]
+                b2[0] += c1[0] * y1_prev
+                stage[2] = y1[-1].copy()
+                y = lp2.step(hc, b2, out=dest)
+            if not filtered.all():
+                y[:, ~filtered] = raw[:, ~filtered]
         raw_prev = raw[-1].copy()
-    return r, rate
+    return r, rates
 
 
 def momentum_observer(
@@ -461,7 +605,7 @@ def momentum_observer(
     the step, the observer needs no acceleration and no differentiated
     velocity (the momentum form).
     """
-    r, _ = _observer_chunks(t, p, u, gains, 0.0, r0, with_rate=False)
+    r, _ = _observer_chunks(t, p, u, gains, (), r0)
     return r
 
 
@@ -473,6 +617,7 @@ def observer_and_rate(
     time_constant: np.ndarray | float,
     r0: np.ndarray | float = 0.0,
     out: tuple[np.ndarray, np.ndarray] | None = None,
+    order: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residual r and filtered rate residual r' in one pass (see the two functions).
 
@@ -482,7 +627,37 @@ def observer_and_rate(
     both (N, n), in N m and N m/s; identical to calling the two separately,
     about twice as fast.
     """
-    return _observer_chunks(t, p, u, gains, time_constant, r0, with_rate=True, out=out)
+    r, rates = _observer_chunks(t, p, u, gains, [(time_constant, order)], r0, out=out)
+    return r, rates[0]
+
+
+def observer_and_rates(
+    t: np.ndarray,
+    p: np.ndarray,
+    u: np.ndarray,
+    gains: np.ndarray | float,
+    rate_filters: Sequence[tuple[np.ndarray | float, int]],
+    r0: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Residual r and the rate residual through each of several low-passes, in one pass.
+
+    Parameters
+    ----------
+    t, p, u, gains, r0
+        As for :func:`momentum_observer`.
+    rate_filters : sequence of (time constant, order)
+        Time constant T in s (float or (n,) per joint, >= 0, 0: none) and
+        order (1: ``1/(1 + sT)``, 2: ``1/(1 + sT)^2``) of each low-pass.
+
+    Returns
+    -------
+    r : ndarray, shape (N, n)
+        N m.
+    rates : list of ndarray, shape (N, n)
+        N m/s, one per filter, each identical to :func:`observer_and_rate`
+        with that filter; the observer and the raw rate are computed once.
+    """
+    return _observer_chunks(t, p, u, gains, list(rate_filters), r0)
 
 
 def raw_disturbance(t: np.ndarray, p: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -520,8 +695,9 @@ def rate_residual(
     r: np.ndarray,
     gains: np.ndarray | float,
     time_constant: np.ndarray | float,
+    order: int = 1,
 ) -> np.ndarray:
-    """Change rate of the residual, ``r' = K (tau_raw - r)``, low-passed by ``1/(1+sT)``.
+    """Change rate of the residual, ``r' = K (tau_raw - r)``, low-passed by ``1/(1+sT)`` (or its square).
 
     Parameters
     ----------
@@ -535,12 +711,15 @@ def rate_residual(
         K_O in 1/s.
     time_constant : float or ndarray, shape (n,)
         T of the extra low-pass in s, >= 0 (0: none).
+    order : int
+        1: the low-pass ``1/(1 + s T)``; 2: the critically damped
+        ``1/(1 + s T)^2`` (the band-limited rate estimate).
 
     Returns
     -------
     ndarray, shape (N, n)
         Filtered r' in N m/s: tau_ext through the band-pass
-        ``s K / ((s + K)(1 + s T))``.
+        ``s K / ((s + K)(1 + s T)^order)``.
 
     Notes
     -----
@@ -548,13 +727,17 @@ def rate_residual(
     from :func:`raw_disturbance` (interval mean of ``p' - u`` over the step
     ending at i); at sample 0 it is 0 (the observer starts at rest). It is
     then low-passed by the first-order-hold exact step with pole ``1/T``
-    (the rate taken as linear between samples), starting from 0.
+    (the rate taken as linear between samples), starting from 0, or by the
+    two-stage exact step of :func:`second_order_lowpass`.
     """
     n = np.asarray(p).shape[1]
     gains = np.broadcast_to(np.asarray(gains, dtype=np.float64), (n,))
     raw = gains * (raw_disturbance(t, p, u) - r)
     raw[0] = 0.0
-    return first_order_lowpass(t, raw, time_constant, y0=0.0)
+    if order not in RATE_ORDERS:
+        raise ValueError(f"rate low-pass order must be one of {RATE_ORDERS}, got {order!r}")
+    lowpass = first_order_lowpass if order == 1 else second_order_lowpass
+    return lowpass(t, raw, time_constant, y0=0.0)
 
 
 def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:

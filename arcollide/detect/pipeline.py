@@ -636,7 +636,9 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         gains = config.per_joint("[observer] gain", config.gain, names, terms.where)
         u = observer_input_for(terms, config)
         if "rate" in config.criteria:
-            residual, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, config.rate_filter_s)
+            residual, rate = filters.observer_and_rate(terms.t, terms.p, u, gains,
+                                                       config.rate_filters(names, terms.where),
+                                                       order=config.rate_order)
         else:
             residual = filters.momentum_observer(terms.t, terms.p, u, gains)
     if "torque" in config.criteria:

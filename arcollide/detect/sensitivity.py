@@ -466,7 +466,7 @@ def trial_margin_s(config: DetectorConfig, joint_names: Sequence[str], tolerance
     decay = 0.0
     if config.uses_observer:
         gains = config.per_joint("[observer] gain", config.gain, joint_names)
-        decay = SETTLE_DECAYS / float(np.min(gains)) + config.rate_filter_s
+        decay = SETTLE_DECAYS / float(np.min(gains)) + config.rate_delay_s()
     return max(MIN_MARGIN_S, config.refractory_s + tolerance + decay)
 
 

@@ -200,7 +200,9 @@ def display_signals(terms, signals, config) -> dict[str, np.ndarray]:
     if residual is None or rate is None:
         gains = config.per_joint("[observer] gain", config.gain, terms.joint_names, terms.where)
         u = observer_input_for(terms, config)
-        residual, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, config.rate_filter_s)
+        residual, rate = filters.observer_and_rate(terms.t, terms.p, u, gains,
+                                                   config.rate_filters(terms.joint_names, terms.where),
+                                                   order=config.rate_order)
     if signals.torque_error is not None:
         out["torque"] = signals.torque_error
     out["residual"] = residual

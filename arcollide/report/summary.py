@@ -139,7 +139,7 @@ def ablation_rows(doc: Mapping[str, Any] | None, source: str) -> list[MetricRow]
     elif isinstance(abl, Sequence):
         for i, v in enumerate(abl):
             if isinstance(v, Mapping):
-                items.append((str(v.get("family") or v.get("name") or v.get("label") or v.get("kind")
+                items.append((str(v.get("name") or v.get("family") or v.get("label") or v.get("kind")
                                   or f"row {i + 1}"), v))
     rows = []
     for name, entry in items:
@@ -243,7 +243,9 @@ def detector_lines(config, names) -> list[str]:
              f"refractory {config.refractory_s} s"]
     if config.uses_observer:
         lines.append(f"observer gain K_O [1/s]: {_per_joint_text(config.gain, names)}")
-        friction = f"rate filter T {config.rate_filter_s} s; standstill friction '{config.standstill}'"
+        estimate = "1/(1+sT)" if config.rate_order == 1 else "1/(1+sT)^2"
+        friction = (f"rate filter {estimate}, T [s] {_per_joint_text(config.rate_filter_s, names)}; "
+                    f"standstill friction '{config.standstill}'")
         if config.standstill in ("deadband", "target"):
             friction += f", deadband {_per_joint_text(config.deadband, names)}"
         elif config.standstill in PRESLIDING_MODES:
