@@ -19,7 +19,8 @@ from arcollide.sim import make_true_robot, simulate_collision_log, write_simulat
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "configs" / "ar10.toml"
 # small, fast search space: every family, a few values each
-SPACE = ["--gains", "25,50", "--rate-filters", "0.02", "--standstill", "presliding,deadband",
+SPACE = ["--gains", "25,50", "--rate-filters", "0.02,0.05", "--rate-estimates", "first_order,second_order",
+         "--standstill", "presliding,deadband",
          "--velocity-error-thresholds", "0.01", "--target-accel-thresholds", "0.05",
          "--holds", "0.3", "--debounce", "1,3", "--rises", "0,1", "--max-candidates", "200"]
 
@@ -84,6 +85,19 @@ def test_output_file_has_provenance_metrics_and_ablation(tuned, simset):
     families = {row["family"] for row in cfg.training["ablation"]}
     assert {"torque", "residual", "rate-ungated"} <= families
     assert {row["family"] for row in summary["ablation"]} == families
+    # the rate filter choices within the selected family: one T or one per joint, first or second order
+    choices = [row for row in summary["ablation"] if "name" in row]
+    selected = summary["selected"]["candidate"]
+    assert bool(choices) == (selected["kind"] in ("rate", "rate+residual"))
+    for row in choices:
+        assert row["family"] == selected["family"] and row["name"].startswith(selected["family"] + ", ")
+        assert row["rate_estimate"] == row["candidate"]["rate_estimate"]
+        per_joint = row["candidate"]["rate_filter_s"]
+        assert row["per_joint_filters"] == isinstance(per_joint, list)
+        if row["per_joint_filters"]:
+            assert len(per_joint) == len(load_robot(ROBOT).joint_names) and set(per_joint) <= {0.02, 0.05}
+    assert len({(row["rate_estimate"], row["per_joint_filters"]) for row in choices}) == len(choices)
+    assert summary["search"]["per_joint_filter_candidates"] > 0
     assert cfg.settle_s > 0
     # every threshold positive and per joint
     for crit, thr in cfg.thresholds.items():
@@ -159,6 +173,7 @@ def test_json_summary_and_text(simset, tmp_path, capsys):
     out = tmp_path / "d.toml"
     base = ["tune", *simset["train"][:1], simset["train"][2], "--robot", ROBOT, "--friction", simset["friction"],
             "--out", out, "--detectors", "rate", "--gates", "none", "--gains", "50", "--rate-filters", "0.01",
+            "--rate-estimates", "first_order",
             "--standstill", "deadband", "--deadbands", "auto", "--debounce", "1", "--rises", "0",
             "--margin", "1.2"]
     code, text, err = _run([*base, "--json"], capsys)

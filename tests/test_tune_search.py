@@ -129,6 +129,87 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
     assert label_peaks(st, 0, cand, closed)["residual"] is got  # cached per candidate and factor
 
 
+@pytest.mark.parametrize("debounce", [1, 3])
+def test_joint_detections_match_a_per_sample_loop(debounce):
+    from arcollide.tune.perjoint import joint_detections
+
+    rng = np.random.default_rng(30 + debounce)
+    t = np.cumsum(rng.uniform(0.0009, 0.0011, 9000))
+    sig = rng.normal(0.0, 1.0, (t.size, 3))
+    starts, ends = [1.0, 1.06, 5.0, 7.5], [1.05, 1.3, 5.2, 7.6]
+    for s, e in zip(starts, ends):
+        w = (t >= s) & (t <= e)
+        sig[w, 1] += 4.0 * np.sin(np.linspace(0, np.pi, w.sum()))
+    gate = np.zeros(t.size, bool)
+    gate[(t > 5.0) & (t < 5.1)] = True
+    st, cand = _stats(sig, starts, ends, t, gate=gate)
+    cand = _candidate(cand.kind, gate=cand.gate, rate_filter_s=0.0, debounce=debounce)
+    thr = np.array([2.5, 3.0, 9.0])
+    got = joint_detections(st, cand, CriterionLevels({"residual": thr}), "residual")
+    # plain loop: the first window sample whose debounce run (same window, hard gate open) is over
+    x = np.abs(st.window_signals[cand.signals]["residual"])
+    g = st.window_gates[cand.gate.mask]
+    want = np.full((4, 3), np.nan)
+    for k in range(x.shape[0]):
+        lab = st.window_label[k]
+        if not st.in_window[k]:
+            continue
+        for j in range(3):
+            run = [x[k - b, j] if k - b >= 0 and st.window_label[k - b] == lab and not g[k - b] else 0.0
+                   for b in range(debounce)]
+            if min(run) > thr[j] and np.isnan(want[lab, j]):
+                want[lab, j] = st.window_t[k] - starts[lab]
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    np.testing.assert_allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=0, atol=1e-12)
+    assert np.isnan(got[:, 2]).all() and not np.isnan(got[:, 1]).any()
+
+
+def test_per_joint_filter_takes_each_joints_best_filter():
+    """Two candidates differing only in T: joint 0 detects more with the short filter, joint 1 with the
+    long one; the composite takes each joint's and its statistics column by column."""
+    import dataclasses
+
+    from arcollide.tune.perjoint import compose_per_joint, filter_variants
+    from arcollide.tune.thresholds import candidate_thresholds
+
+    rng = np.random.default_rng(8)
+    t = np.arange(12000) * 1e-3
+    starts = [1.0, 3.0, 5.0, 7.0, 9.0]
+    ends = [s + 0.05 for s in starts]
+    short, long_ = (_candidate("rate", rate_filter_s=tf) for tf in (0.01, 0.05))
+    signals = {}
+    for cand, strong in ((short, 0), (long_, 1)):
+        sig = rng.normal(0.0, 0.3, (t.size, 2))
+        for s, e in zip(starts, ends):
+            w = (t >= s) & (t <= e)
+            sig[w, strong] += 5.0  # every label on this joint
+            sig[w, 1 - strong] += 5.0 if s < 4 else 0.0  # two labels on the other
+        signals[cand] = sig
+    st, _ = _stats(signals[short], starts, ends, t)
+    widx = np.concatenate([np.arange(max(0, np.searchsorted(t, s) - 4), np.searchsorted(t, e + 0.1, side="right"))
+                           for s, e in zip(starts, ends)])
+    st.quiet_s = 60.0
+    st.window_signals = {c.signals: {"rate": signals[c][widx]} for c in (short, long_)}
+    st.quiet_max = [CriterionLevels({"rate": np.array([1.0, 1.1])}), CriterionLevels({"rate": np.array([1.2, 0.9])})]
+    cands = [short, long_]
+    assert filter_variants(cands, [0.01, 0.05]) == []  # both filters already there
+    assert filter_variants([short], [0.01, 0.05, 0.1]) == [dataclasses.replace(short, rate_filter_s=f)
+                                                            for f in (0.05, 0.1)]
+    (composite,) = compose_per_joint([st], cands)
+    assert composite.rate_filter_s == (0.01, 0.05) and composite.filter_base == short.filter_base
+    assert np.array_equal(st.quiet_max[2].open["rate"], [1.0, 0.9])
+    np.testing.assert_array_equal(st.window_signals[composite.signals]["rate"][:, 0], signals[short][widx, 0])
+    np.testing.assert_array_equal(st.window_signals[composite.signals]["rate"][:, 1], signals[long_][widx, 1])
+    thr = candidate_thresholds([st], 2, composite)
+    detected, _, _ = window_detection(st, composite, thr)
+    assert detected.all()
+    # the short filter as good on joint 1 too: a tie in collisions and delay goes to the shorter filter,
+    # every joint takes it, and that composite is the member itself: none is added
+    st.quiet_max = st.quiet_max[:2]
+    st.window_signals[short.signals]["rate"][:, 1] = st.window_signals[long_.signals]["rate"][:, 1] * 2
+    assert compose_per_joint([st], cands) == []
+
+
 def test_prune_switches_off_only_joints_no_label_reaches():
     thr = CriterionLevels({"rate": np.array([10.0, 10.0, 10.0]), "residual": np.array([2.0, 2.0, 2.0])},
                           {"rate": np.array([30.0, 30.0, 30.0])})
@@ -204,7 +285,9 @@ def test_rate_residual_candidates_are_the_drawn_rate_ones_with_a_backstop():
                                          ({"margins": [0.5]}, "margin"),
                                          ({"debounce": [0]}, "--debounce"),
                                          ({"gains": [-1.0]}, "--gains"),
-                                         ({"gate_modes": ["hard", "squishy"]}, "--gate-modes: unknown mode")])
+                                         ({"gate_modes": ["hard", "squishy"]}, "--gate-modes: unknown mode"),
+                                         ({"rate_estimates": ["third_order"]}, "--rate-estimates: unknown estimate"),
+                                         ({"rate_estimates": []}, "--rate-estimates: empty list")])
 def test_search_space_validation(change, word):
     space = SearchSpace(**change)
     with pytest.raises(TuneError, match=word):
@@ -237,6 +320,13 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
              for per_joint in ((False,) if kind == "none" else (False, True))
              for soft in ((False,) if kind == "none" else (False, True))
              for d, rise in ((1, 0.0), (3, 1.0))]
+    import dataclasses
+
+    # other rate filters, the second-order estimate and a filter per joint, from one observer run
+    gated = GateChoice("target", 0.5, 0.1, False, True)
+    cands += [dataclasses.replace(_candidate("rate+residual", rate_filter_s=tf, gate=gate, debounce=d), rate_estimate=est)
+              for tf, est, gate, d in ((0.1, "first_order", GateChoice("none"), 3), (0.05, "second_order", gated, 1),
+                                       ((0.01, 0.1, 0.02, 0.05, 0.01, 0.1), "second_order", GateChoice("none"), 1))]
     tolerance, settle, after = 0.1, 0.5, 0.2
     stats = log_statistics(tlog, cands, tolerance, settle, after)
     t = tlog.terms.t

@@ -28,8 +28,14 @@ from arcollide.logs.saturation import DEFAULT_MARGIN
                    "rate candidate is scored with and without it.")
 @click.option("--gates", default="none,velocity_error,target", show_default=True, help="Gate kinds searched.")
 @click.option("--gains", default="25,50,100", show_default=True, help="Observer gains K_O searched [1/s].")
-@click.option("--rate-filters", default="0.01,0.02", show_default=True,
+@click.option("--rate-filters", default="0.01,0.02,0.05,0.1", show_default=True,
               help="Rate low-pass time constants T searched [s].")
+@click.option("--rate-estimates", default="first_order,second_order", show_default=True,
+              help="Rate low-passes searched: first_order 1/(1+sT) and/or second_order 1/(1+sT)^2 (critically "
+                   "damped: band-limited, for a real arm's velocity noise).")
+@click.option("--per-joint-rate-filters/--one-rate-filter", default=True, show_default=True,
+              help="Also choose the rate filter per joint among --rate-filters (each joint the one whose threshold "
+                   "detects the most training collisions on it), or keep one T for every joint.")
 @click.option("--standstill", default="presliding,deadband", show_default=True,
               help="Standstill friction settings searched (velocity, deadband, target, presliding, stiction; "
                    "presliding distances are estimated from the training logs; stiction is presliding whose "
@@ -76,7 +82,8 @@ from arcollide.logs.saturation import DEFAULT_MARGIN
               help="Also write the JSON summary to this file (for arcollide report).")
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
+def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, rate_estimates,
+         per_joint_rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
          tolerance, refractory, settle, saturation_margin, saturation_hold, seed, jobs, summary_path, note, as_json):
@@ -116,6 +123,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         gates=words(gates, "--gates"),
         gains=parse_list(gains, float, "--gains"),
         rate_filters_s=parse_list(rate_filters, float, "--rate-filters"),
+        rate_estimates=words(rate_estimates, "--rate-estimates"),
+        per_joint_rate_filters=per_joint_rate_filters,
         standstill=words(standstill, "--standstill"),
         deadbands=parse_list(",".join("0" if w == "auto" else w for w in words(deadbands, "--deadbands")),
                              float, "--deadbands"),

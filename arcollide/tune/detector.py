@@ -92,7 +92,8 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
         kind=cand.kind,
         gain=float(cand.gain) if cand.kind != "torque" else 50.0,
         thresholds=thr,
-        rate_filter_s=float(cand.rate_filter_s) if cand.kind in ("rate", "rate+residual") else 0.01,
+        rate_filter_s=_rate_filter(cand, names),
+        rate_estimate=cand.rate_estimate if cand.uses_rate else "first_order",
         standstill=cand.standstill,
         deadband=float(cand.deadband) if cand.deadband > 0 else "auto",
         presliding=dict(cand.presliding) if cand.standstill in PRESLIDING_MODES and cand.presliding else None,
@@ -106,6 +107,17 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
         settle_s=float(settle_s),
         saturation=saturation if saturation is not None else SaturationSettings(),
     )
+
+
+def _rate_filter(cand: Candidate, names: Sequence[str]) -> float | dict[str, float]:
+    """The detector file's ``rate_filter_s``: one number, or a table when the candidate has one per joint."""
+    if not cand.uses_rate:
+        return 0.01
+    if cand.per_joint_filters:
+        if len(cand.rate_filter_s) != len(names):
+            raise ValueError(f"{len(cand.rate_filter_s)} rate filters for {len(names)} joints")
+        return {j: float(v) for j, v in zip(names, cand.rate_filter_s)}
+    return float(cand.rate_filter_s)
 
 
 def needs_target(cand: Candidate) -> bool:

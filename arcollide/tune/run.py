@@ -31,6 +31,7 @@ from arcollide.detect.pipeline import saturation_for
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
+from arcollide.tune.perjoint import compose_per_joint, filter_variants
 from arcollide.tune.detector import candidate_config, needs_target
 from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidates, totals
 from arcollide.tune.statistics import LogStatistics, log_statistics
@@ -38,6 +39,11 @@ from arcollide.tune.thresholds import loo_thresholds
 from arcollide.tune.space import SearchSpace, enumerate_candidates
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
+RATE_FILTER_CHOICES = (("first_order", False, "one T, first order"), ("first_order", True, "T per joint, first order"),
+                       ("second_order", False, "one T, second order"),
+                       ("second_order", True, "T per joint, second order"))
+"""(rate estimate, per-joint filter, label) of the rate filter ablation: within the selected family, the best
+candidate of each choice."""
 MAX_FA_FIX_STEPS = 60
 NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
                  "label windows (plus the tolerance); add collision-free logs")
@@ -274,12 +280,30 @@ def _closed_factor_doc(cfg: DetectorConfig, names: Sequence[str]) -> dict | None
 
 def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics], train: _LogSet,
                        holdout: _LogSet | None, names: Sequence[str], opts: TuneOptions) -> list[dict]:
-    """Exact training check (thresholds raised until no training false alarm), LOO and held-out."""
-    picked: list[tuple[str, CandidateScore]] = [("selected", scores[0])]
+    """Exact training check (thresholds raised until no training false alarm), LOO and held-out.
+
+    The selected detector, the best of each family and the best of the
+    selected family with each rate filter choice (:data:`RATE_FILTER_CHOICES`);
+    a candidate with several of these roles is evaluated once.
+    """
+    wanted: list[tuple[str, CandidateScore]] = [("selected", scores[0])]
     for fam in ABLATION_FAMILIES:
         best = next((s for s in scores if s.candidate.family == fam), None)
         if best is not None:
-            picked.append((fam, best))
+            wanted.append((fam, best))
+    if scores[0].candidate.uses_rate:
+        fam = scores[0].candidate.family
+        for estimate, per_joint, label in RATE_FILTER_CHOICES:
+            best = next((s for s in scores if s.candidate.family == fam and s.candidate.rate_estimate == estimate
+                         and s.candidate.per_joint_filters == per_joint), None)
+            if best is not None:
+                wanted.append((f"{fam}, {label}", best))
+    position: dict[int, int] = {}
+    picked: list[tuple[str, CandidateScore]] = []
+    for role, s in wanted:
+        if s.index not in position:
+            position[s.index] = len(picked)
+            picked.append((role, s))
     configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s, opts.settle_s,
                                 opts.saturation) for _, s in picked]
     factors = [1.0] * len(configs)
@@ -356,7 +380,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         det = s.peak_ratio[s.peak_ratio > 1.0]
         entry["detection_margin_median"] = float(np.median(det)) if det.size else None
         out.append(entry)
-    return out
+    return [{**out[position[s.index]], "role": role} for role, s in wanted]
 
 
 def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
@@ -408,13 +432,19 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         if not candidates:
             raise TuneError("every candidate of the search space needs the target velocity, and some training "
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
-    stats = train.statistics(candidates, opts.tolerance, opts.settle_s, opts.refractory_s, opts.saturation,
-                             opts.progress)
+    # the per-joint rate filter choice needs every filter of each drawn rate candidate: statistics only
+    helpers = filter_variants(candidates, space.rate_filters_s) if space.per_joint_rate_filters else []
+    stats = train.statistics(candidates + helpers, opts.tolerance, opts.settle_s, opts.refractory_s,
+                             opts.saturation, opts.progress)
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
+    composites = compose_per_joint(stats, candidates + helpers) if space.per_joint_rate_filters else []
+    n_drawn = len(candidates)
+    candidates = candidates + helpers + composites
     t_search = time.perf_counter()
-    scores = score_candidates(stats, candidates, opts.prune)
+    scores = score_candidates(stats, candidates, opts.prune,
+                              indices=[*range(n_drawn), *range(n_drawn + len(helpers), len(candidates))])
     if not scores:
         raise TuneError("no candidate has quiet (ungated, collision-free) samples to set thresholds on; "
                         "use shorter gate hold times or add collision-free logs")
@@ -426,6 +456,10 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     for p in picked[1:]:
         row = {k: p[k] for k in ("family", "candidate", "threshold_factor", "training", "cross_validation",
                                  "holdout", "detection_margin_median")}
+        if p["role"] != p["family"]:  # a rate filter choice within the selected family
+            row["name"] = p["role"]
+            row["rate_estimate"] = p["candidate"]["rate_estimate"]
+            row["per_joint_filters"] = isinstance(p["candidate"]["rate_filter_s"], list)
         row["thresholds"] = _thresholds_doc(p["config"])
         ablation.append(row)
     top = []
@@ -441,7 +475,9 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),
-            "candidates": len(candidates),
+            "candidates": n_drawn + len(composites),
+            "per_joint_filter_candidates": len(composites),
+            "filter_variants_for_the_per_joint_choice": len(helpers),
             "candidates_needing_target_dropped": dropped,
             "scored": len(scores),
             "max_candidates": opts.max_candidates,
@@ -480,7 +516,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     }
     config = sel["config"]
     provenance = {"toolkit_version": __version__, "created_by": "arcollide tune", "inputs": inputs,
-                  "search_space": space.as_dict(), "candidates": len(candidates)}
+                  "search_space": space.as_dict(), "candidates": n_drawn + len(composites)}
     if inputs.get("command"):
         provenance["command"] = inputs["command"]
     training = {

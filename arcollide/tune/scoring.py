@@ -170,15 +170,17 @@ def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
     return count
 
 
-def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate], prune: bool = True
-                     ) -> list[CandidateScore]:
+def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate], prune: bool = True,
+                     indices: Sequence[int] | None = None) -> list[CandidateScore]:
     """Thresholds and training figures of every candidate, best first (see :meth:`CandidateScore.rank_key`).
 
     ``prune``: switch off the joints no training collision reaches
-    (:func:`arcollide.tune.thresholds.prune_unreached`).
+    (:func:`arcollide.tune.thresholds.prune_unreached`). ``indices``: the
+    positions of the candidates to score (default: all).
     """
     scores = []
-    for k, cand in enumerate(candidates):
+    for k in range(len(candidates)) if indices is None else indices:
+        cand = candidates[k]
         thr = candidate_thresholds(stats, k, cand, prune)
         if thr is None:
             continue

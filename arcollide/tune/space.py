@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from arcollide.detect.config import DETECTOR_KINDS, PRESLIDING_MODES, STANDSTILL_MODES
+from arcollide.detect.config import DETECTOR_KINDS, PRESLIDING_MODES, RATE_ESTIMATES, STANDSTILL_MODES
 from arcollide.detect.gates import GATE_KINDS
 from arcollide.errors import TuneError
 
@@ -68,8 +68,11 @@ class SignalSetting:
         ``observer`` (residual and rate) or ``torque``.
     gain : float
         Observer gain in 1/s (0 for ``torque``).
-    rate_filter_s : float
-        T of the rate low-pass in s (0 for ``torque``).
+    rate_filter_s : float or tuple of float
+        T of the rate low-pass in s (0 for ``torque``), one for every joint
+        or one per joint (model order).
+    rate_estimate : str
+        ``first_order`` or ``second_order`` (:data:`arcollide.detect.config.RATE_ESTIMATES`).
     standstill : str
         Standstill friction setting.
     deadband : float
@@ -80,17 +83,26 @@ class SignalSetting:
 
     kind: str
     gain: float = 0.0
-    rate_filter_s: float = 0.0
+    rate_filter_s: float | tuple[float, ...] = 0.0
+    rate_estimate: str = "first_order"
     standstill: str
     deadband: float
     presliding: tuple[tuple[str, float], ...]
 
     @property
+    def observer(self) -> SignalSetting:
+        """What the residual depends on: this setting without its rate filter (settings that share it
+        share one observer run, every rate filter computed from its raw rate)."""
+        return replace(self, rate_filter_s=0.0, rate_estimate="first_order")
+
+    @property
     def order(self) -> str:
-        """Sort key: the text of the fields that matter for the kind, so the search meets each setting once."""
+        """Sort key: the text of the fields that matter for the kind, so the search meets each setting
+        once and the settings of one observer one after the other."""
         if self.kind == "torque":
             return str((self.kind, self.standstill, self.deadband, self.presliding))
-        return str((self.kind, self.gain, self.rate_filter_s, self.standstill, self.deadband, self.presliding))
+        return str((self.kind, self.gain, self.standstill, self.deadband, self.presliding, self.rate_estimate,
+                    self.rate_filter_s))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -103,8 +115,9 @@ class Candidate:
         ``torque``, ``residual``, ``rate`` or ``rate+residual``.
     gain : float
         Observer gain K_O in 1/s (shared by every joint; ignored by ``torque``).
-    rate_filter_s : float
-        T of the rate low-pass in s.
+    rate_filter_s : float or tuple of float
+        T of the rate low-pass in s, one for every joint, or one per joint
+        (model order: chosen per joint by :mod:`arcollide.tune.perjoint`).
     standstill : str
         Standstill friction setting (``velocity``, ``deadband``, ``target``,
         ``presliding``).
@@ -124,11 +137,14 @@ class Candidate:
     presliding : tuple of (str, float)
         ``(joint, distance in rad)`` for the ``presliding`` setting, estimated
         once per tuning run from the training logs (not searched).
+    rate_estimate : str
+        The rate's low-pass: ``first_order`` ``1/(1 + sT)`` or ``second_order``
+        ``1/(1 + sT)^2`` (:data:`arcollide.detect.config.RATE_ESTIMATES`).
     """
 
     kind: str
     gain: float
-    rate_filter_s: float
+    rate_filter_s: float | tuple[float, ...]
     standstill: str
     gate: GateChoice
     debounce: int
@@ -136,6 +152,22 @@ class Candidate:
     margin: float
     deadband: float = 0.0
     presliding: tuple[tuple[str, float], ...] = ()
+    rate_estimate: str = "first_order"
+
+    @property
+    def uses_rate(self) -> bool:
+        """Whether the kind watches the rate residual (``rate``, ``rate+residual``)."""
+        return self.kind in ("rate", "rate+residual")
+
+    @property
+    def per_joint_filters(self) -> bool:
+        """Whether the rate filter is one per joint (a tuple) rather than one for every joint."""
+        return isinstance(self.rate_filter_s, tuple)
+
+    @property
+    def filter_base(self) -> Candidate:
+        """This candidate without its rate filter: candidates that differ only in T share it."""
+        return replace(self, rate_filter_s=0.0)
 
     @property
     def criteria(self) -> tuple[str, ...]:
@@ -156,7 +188,10 @@ class Candidate:
         if self.kind == "torque":
             return SignalSetting(kind="torque", standstill=self.standstill, deadband=float(self.deadband),
                                  presliding=self.presliding)
-        return SignalSetting(kind="observer", gain=float(self.gain), rate_filter_s=float(self.rate_filter_s),
+        tc = self.rate_filter_s
+        tc = tuple(float(v) for v in tc) if isinstance(tc, tuple) else float(tc)
+        return SignalSetting(kind="observer", gain=float(self.gain), rate_filter_s=tc,
+                             rate_estimate=self.rate_estimate if self.uses_rate else "first_order",
                              standstill=self.standstill, deadband=float(self.deadband), presliding=self.presliding)
 
     def is_backstop(self, criterion: str) -> bool:
@@ -185,6 +220,8 @@ class Candidate:
         d = asdict(self)
         if not self.gate.soft:
             del d["gate"]["soft"]  # a hard gate: as before there were soft ones
+        if isinstance(self.rate_filter_s, tuple):
+            d["rate_filter_s"] = list(self.rate_filter_s)
         d["presliding"] = {j: v for j, v in self.presliding}
         d["family"] = self.family
         return d
@@ -203,12 +240,18 @@ class SearchSpace:
     Attributes are lists; see the module docstring for units. ``gates`` names
     the gate kinds; their thresholds come from ``velocity_error_thresholds``
     and ``target_accel_thresholds``, hold times from ``hold_s``, scopes
-    (:data:`GATE_SCOPES`) from ``gate_scopes``.
+    (:data:`GATE_SCOPES`) from ``gate_scopes``. ``rate_estimates`` names the
+    rate's low-passes searched (:data:`arcollide.detect.config.RATE_ESTIMATES`);
+    with ``per_joint_rate_filters`` every drawn rate candidate is also scored
+    with the filter chosen per joint among ``rate_filters_s``
+    (:mod:`arcollide.tune.perjoint`).
     """
 
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
-    rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02])
+    rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05, 0.1])
+    rate_estimates: list[str] = field(default_factory=lambda: list(RATE_ESTIMATES))
+    per_joint_rate_filters: bool = True
     standstill: list[str] = field(default_factory=lambda: ["presliding", "deadband"])
     deadbands: list[float] = field(default_factory=lambda: [0.0, 0.03])
     gates: list[str] = field(default_factory=lambda: list(GATE_KINDS))
@@ -232,6 +275,9 @@ class SearchSpace:
         for name in self.gate_scopes:
             if name not in GATE_SCOPES:
                 raise TuneError(f"--gate-scopes: unknown scope {name!r} (expected {', '.join(GATE_SCOPES)})")
+        for name in self.rate_estimates:
+            if name not in RATE_ESTIMATES:
+                raise TuneError(f"--rate-estimates: unknown estimate {name!r} (expected {', '.join(RATE_ESTIMATES)})")
         for name in self.standstill:
             if name not in STANDSTILL_MODES:
                 raise TuneError(f"--standstill: unknown setting {name!r} (expected {', '.join(STANDSTILL_MODES)})")
@@ -258,7 +304,8 @@ class SearchSpace:
             if name not in GATE_MODES:
                 raise TuneError(f"--gate-modes: unknown mode {name!r} (expected {', '.join(GATE_MODES)})")
         for opt, values in {"--detectors": self.detectors, "--gates": self.gates, "--gains": self.gains,
-                            "--rate-filters": self.rate_filters_s, "--standstill": self.standstill,
+                            "--rate-filters": self.rate_filters_s, "--rate-estimates": self.rate_estimates,
+                            "--standstill": self.standstill,
                             "--debounce": self.debounce, "--rises": self.rise, "--margin": self.margins,
                             "--deadbands": self.deadbands}.items():
             if len(values) == 0:
@@ -272,7 +319,7 @@ class SearchSpace:
 
     def as_dict(self) -> dict:
         """Plain dict for provenance."""
-        return {k: list(v) for k, v in asdict(self).items()}
+        return {k: list(v) if isinstance(v, list) else v for k, v in asdict(self).items()}
 
     def gate_choices(self) -> list[GateChoice]:
         """Every gate setting of the space."""
@@ -312,12 +359,14 @@ def _grid(space: SearchSpace, kind: str, presliding: tuple[tuple[str, float], ..
                           margin=m, deadband=db, presliding=distances(ss))
                 for (ss, db), g, d, c, m in itertools.product(friction, gates, space.debounce, space.rise,
                                                               space.margins)]
-    filters = space.rate_filters_s if kind in ("rate", "rate+residual") else [0.0]
+    rate = kind in ("rate", "rate+residual")
+    filters = space.rate_filters_s if rate else [0.0]
+    estimates = space.rate_estimates if rate else ["first_order"]
     out = []
-    for gain, tf, (ss, db), g, d, c, m in itertools.product(space.gains, filters, friction, gates,
-                                                            space.debounce, space.rise, space.margins):
+    for gain, tf, est, (ss, db), g, d, c, m in itertools.product(space.gains, filters, estimates, friction, gates,
+                                                                 space.debounce, space.rise, space.margins):
         out.append(Candidate(kind=kind, gain=gain, rate_filter_s=tf, standstill=ss, gate=g, debounce=d, rise=c,
-                             margin=m, deadband=db, presliding=distances(ss)))
+                             margin=m, deadband=db, presliding=distances(ss), rate_estimate=est))
     return out
 
 
@@ -336,8 +385,10 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     ``rate+residual`` candidates are the drawn ``rate`` candidates with the
     residual backstop added (:meth:`Candidate.is_backstop`), so each
     drawn ``rate`` setting is scored with and without it (each rate family's
-    share counts twice). Candidates sharing signals are kept together in the
-    returned order so the search computes each filter setting once.
+    share counts twice). The per-joint rate filter choice adds each drawn
+    rate candidate's other filters beyond the budget
+    (:func:`arcollide.tune.perjoint.filter_variants`). Candidates sharing
+    signals are kept together in the returned order.
     """
     space.validate()
     with_backstop = "rate" in space.detectors and "rate+residual" in space.detectors

@@ -1,9 +1,10 @@
 """What the search needs of one log for every candidate: quiet maxima and the label-window samples.
 
 Per log (:func:`log_statistics`), for every candidate, two things are
-computed on cached arrays (model terms once per log; observer/rate signals
-once per :class:`~arcollide.tune.space.SignalSetting`; gate masks once per
-gate setting; threshold rise factors once per rise):
+computed on cached arrays (model terms once per log; the observer once per
+gain and friction setting, with the rate of each
+:class:`~arcollide.tune.space.SignalSetting` from its raw rate; gate masks
+once per gate setting; threshold rise factors once per rise):
 
 * the *quiet maximum* per criterion and joint: the largest value of
   ``min over the last d samples of |signal| / (1 + c |a(t)|)`` over the
@@ -34,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from arcollide.detect import filters
-from arcollide.detect.config import SaturationSettings
+from arcollide.detect.config import RATE_ESTIMATES, SaturationSettings
 from arcollide.detect.pipeline import friction_for, gate_mask, observer_input_for, saturation_for, threshold_spec
 from arcollide.logs.saturation import episodes, mask_time
 from arcollide.tune import kernels
@@ -123,22 +124,38 @@ def signals_of(tlog: TuneLog, cand: Candidate, criteria: set[str]) -> dict[str, 
     ``torque``: the measured minus the model torque, N m; otherwise the
     observer residual (N m) and, if asked for, the filtered rate (N m/s).
     """
+    if cand.signals.kind == "torque":
+        return {"torque": _torque_error(tlog, cand)}
+    if "rate" not in criteria:
+        return {"residual": observer_signals(tlog, cand, [])[0]}
+    r, (rate,) = observer_signals(tlog, cand, [cand.signals])
+    return {"rate": rate, "residual": r}
+
+
+def _torque_error(tlog: TuneLog, cand: Candidate) -> np.ndarray:
     terms = tlog.terms
     cfg = candidate_config(cand, None, terms.joint_names)
-    out: dict[str, np.ndarray] = {}
-    if cand.signals.kind == "torque":
-        model = terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + friction_for(terms, cfg)
-        out["torque"] = terms.tau_m - model
-        return out
-    u = observer_input_for(terms, cfg)
-    gains = np.full(len(terms.joint_names), float(cand.gain))
-    if "rate" in criteria:
-        r, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, float(cand.rate_filter_s))
-        out["rate"] = rate
-        out["residual"] = r
-    else:
-        out["residual"] = filters.momentum_observer(terms.t, terms.p, u, gains)
-    return out
+    return terms.tau_m - (terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + friction_for(terms, cfg))
+
+
+def observer_signals(tlog: TuneLog, cand: Candidate, settings: Sequence[SignalSetting]
+                     ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The residual (N m) of a candidate's observer and the rate (N m/s) of each signal setting of it.
+
+    Every setting in ``settings`` shares the candidate's observer (gain and
+    friction: :attr:`SignalSetting.observer`); the observer and the raw rate
+    run once, each setting's low-pass on the same raw rate
+    (:func:`arcollide.detect.filters.observer_and_rates`).
+    """
+    terms = tlog.terms
+    n = len(terms.joint_names)
+    u = observer_input_for(terms, candidate_config(cand, None, terms.joint_names))
+    gains = np.full(n, float(cand.gain))
+    specs = [(np.broadcast_to(np.asarray(st.rate_filter_s, dtype=np.float64), (n,)),
+              RATE_ESTIMATES.index(st.rate_estimate) + 1) for st in settings]
+    if not specs:
+        return filters.momentum_observer(terms.t, terms.p, u, gains), []
+    return filters.observer_and_rates(terms.t, terms.p, u, gains, specs)
 
 
 class _LogMasks:
@@ -201,48 +218,56 @@ class _LogMasks:
 
 
 class _SignalPass:
-    """One signal setting's normalized signals on a log, each form computed once."""
+    """One signal's normalized forms on a log, each computed once (the residual's pass serves every
+    rate filter of its observer)."""
 
-    def __init__(self, signals: dict[str, np.ndarray], masks: _LogMasks) -> None:
+    def __init__(self, signal: np.ndarray, masks: _LogMasks) -> None:
         self.masks = masks
-        self.magnitude = {c: np.abs(s).T.astype(np.float32) for c, s in signals.items()}
+        self.magnitude = np.abs(signal).T.astype(np.float32)
         self.quiet_runs = functools.cache(self._quiet_runs)
         self.single_samples = functools.cache(self._single_samples)
         self.closed_max = functools.cache(self._closed_max)
+        # candidates that differ in margin only, or in kind (rate, rate+residual), share it
+        self.quiet_max = functools.cache(self._quiet_max)
 
-    def normalized(self, crit: str, c: float) -> np.ndarray:
+    def normalized(self, c: float) -> np.ndarray:
         """|signal| / (1 + c a(t)), joints as rows, float32: every pass below is contiguous
         (the margin >= 1 and the exact check cover the rounding)."""
-        mag = self.magnitude[crit]
+        mag = self.magnitude
         return mag / self.masks.rise(c)[:, 0].astype(np.float32) if c > 0 else mag.copy()
 
-    def _quiet_runs(self, crit: str, c: float, debounce: int) -> tuple[np.ndarray, np.ndarray]:
+    def _quiet_runs(self, c: float, debounce: int) -> tuple[np.ndarray, np.ndarray]:
         """The smallest normalized value of each run of ``debounce`` samples (inf where excluded), and its block maxima."""
-        x = self.normalized(crit, c)
+        x = self.normalized(c)
         x[:, self.masks.excluded] = np.inf
         x = kernels.trailing_min_rows(x, debounce)
         return x, kernels.block_max_rows(x)
 
-    def _single_samples(self, crit: str, c: float) -> tuple[np.ndarray, np.ndarray]:
-        x = self.normalized(crit, c)
+    def _single_samples(self, c: float) -> tuple[np.ndarray, np.ndarray]:
+        x = self.normalized(c)
         return x, kernels.block_max_rows(x)
 
-    def _closed_max(self, crit: str, c: float, gate: GateChoice) -> np.ndarray:
+    def _closed_max(self, c: float, gate: GateChoice) -> np.ndarray:
         """The largest single sample where a soft gate is closed: a closed threshold above it lets
         no run with a closed sample fire (the open samples are covered by the open maximum)."""
-        return kernels.max_over(*self.single_samples(crit, c), self.masks.closed_split(gate))
+        return kernels.max_over(*self.single_samples(c), self.masks.closed_split(gate))
 
-    def quiet_maxima(self, cand: Candidate) -> CriterionLevels:
-        """The candidate's quiet maximum per criterion (and closed maximum for a soft gate), (n,) each."""
-        open_, closed = {}, {}
-        for crit in cand.criteria:
-            c_rise = cand.rise_of(crit)
-            gate = cand.gate.mask if cand.gated(crit) else None
-            x, bmax = self.quiet_runs(crit, c_rise, cand.debounce)
-            open_[crit] = kernels.max_over(x, bmax, self.masks.quiet_split(gate, cand.debounce))
-            if gate is not None and cand.gate.soft:
-                closed[crit] = self.closed_max(crit, c_rise, gate)
-        return CriterionLevels(open_, closed)
+    def _quiet_max(self, c: float, debounce: int, gate: GateChoice | None) -> np.ndarray:
+        """The largest run of ``debounce`` normalized samples in quiet time, ungated by ``gate`` (n,)."""
+        x, bmax = self.quiet_runs(c, debounce)
+        return kernels.max_over(x, bmax, self.masks.quiet_split(gate, debounce))
+
+
+def _quiet_maxima(cand: Candidate, passes: dict[str, _SignalPass]) -> CriterionLevels:
+    """The candidate's quiet maximum per criterion (and closed maximum for a soft gate), (n,) each."""
+    open_, closed = {}, {}
+    for crit in cand.criteria:
+        c_rise = cand.rise_of(crit)
+        gate = cand.gate.mask if cand.gated(crit) else None
+        open_[crit] = passes[crit].quiet_max(c_rise, cand.debounce, gate)
+        if gate is not None and cand.gate.soft:
+            closed[crit] = passes[crit].closed_max(c_rise, gate)
+    return CriterionLevels(open_, closed)
 
 
 def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: float = 0.1,
@@ -254,8 +279,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     ----------
     tlog : TuneLog
     candidates : sequence of Candidate
-        Sorted by signal setting (as :func:`~arcollide.tune.space.enumerate_candidates`
-        returns them), so each filter setting runs once.
+        In any order: each observer setting (gain, friction) runs once, with
+        every rate filter its candidates use, and each signal's quiet-time
+        forms are computed once.
     tolerance : float
         Matching tolerance after each label end, s (as ``evaluate``).
     settle_s : float
@@ -307,17 +333,38 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         stats.saturated_s = mask_time(t, sat)
         stats.saturation_episodes = int(episodes(sat)[0].size)
     masks = _LogMasks(tlog, stats, window_index, excluded, n_settle, sat)
-    i = 0
-    while i < len(candidates):
-        setting = candidates[i].signals
-        j = i
-        crits: set[str] = set()
-        while j < len(candidates) and candidates[j].signals == setting:
-            crits.update(candidates[j].criteria)
-            j += 1
-        sig = signals_of(tlog, candidates[i], crits)
-        stats.window_signals[setting] = {c: s[window_index] for c, s in sig.items()}
-        signal_pass = _SignalPass(sig, masks)
-        stats.quiet_max += [signal_pass.quiet_maxima(cand) for cand in candidates[i:j]]
-        i = j
+    quiet_max: list[CriterionLevels | None] = [None] * len(candidates)
+    # one observer run per observer setting (gain, friction), every rate filter of it from its raw rate
+    groups: dict[SignalSetting, dict[SignalSetting, list[int]]] = {}
+    for k, cand in enumerate(candidates):
+        setting = cand.signals
+        key = setting.observer if setting.kind == "observer" else setting
+        groups.setdefault(key, {}).setdefault(setting, []).append(k)
+    for key, settings in groups.items():
+        first = candidates[next(iter(settings.values()))[0]]
+        if key.kind == "torque":
+            torque = _torque_error(tlog, first)
+            stats.window_signals[key] = {"torque": torque[window_index]}
+            passes = {"torque": _SignalPass(torque, masks)}
+            del torque
+            for k in settings[key]:
+                quiet_max[k] = _quiet_maxima(candidates[k], passes)
+            continue
+        rated = [st for st, ks in settings.items() if any("rate" in candidates[k].criteria for k in ks)]
+        r, rates = observer_signals(tlog, first, rated)
+        residual = _SignalPass(r, masks)
+        rate_of = dict(zip(rated, rates))
+        del rates
+        for setting, members in settings.items():
+            window = {"residual": r[window_index]}
+            passes = {"residual": residual}
+            if setting in rate_of:
+                rate = rate_of.pop(setting)
+                window["rate"] = rate[window_index]
+                passes["rate"] = _SignalPass(rate, masks)
+                del rate
+            stats.window_signals[setting] = window
+            for k in members:
+                quiet_max[k] = _quiet_maxima(candidates[k], passes)
+    stats.quiet_max = quiet_max
     return stats

@@ -39,6 +39,13 @@ def _saturation(doc: dict | None, n_logs: int) -> list[str]:
 
 
 MAX_SATURATION_LOGS = 10
+
+
+def _rate_filter(cand: dict) -> str:
+    """A candidate's rate filter as text: ``T 0.02 s`` or ``T [s] 0.1,0.1,0.05,...``, and its order."""
+    tc = cand["rate_filter_s"]
+    text = f"T [s] {','.join(f'{v:g}' for v in tc)}" if isinstance(tc, list) else f"T {tc:g} s"
+    return text + (" (second order)" if cand.get("rate_estimate") == "second_order" else "")
 """Training logs with saturation listed by name in the text summary; the rest are counted."""
 
 
@@ -71,7 +78,7 @@ def format_summary(summary: dict) -> str:
         f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
         f"({s['quiet_s'] / 60:.1f} min quiet time) in "
         f"{sum(s['time_s'].values()):.1f} s",
-        f"selected: {c['kind']}  gain {c['gain']:g} 1/s  T {c['rate_filter_s']:g} s  standstill {c['standstill']}  "
+        f"selected: {c['kind']}  gain {c['gain']:g} 1/s  {_rate_filter(c)}  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s"
         f"{' per joint' if c['gate'].get('per_joint') else ''}"
         f"{' soft' if c['gate'].get('soft') else ''}"
@@ -117,6 +124,12 @@ def format_summary(summary: dict) -> str:
     which = "held-out" if sel["holdout"] else "leave-one-log-out"
     lines.append(f"ablation (best of each family; figures {which}):")
     for row in summary["ablation"]:
-        fig = row["holdout"] or row["cross_validation"]
-        lines.append(_line(row["family"], fig))
+        if "name" not in row:
+            lines.append(_line(row["family"], row["holdout"] or row["cross_validation"]))
+    choices = [row for row in summary["ablation"] if "name" in row]
+    if choices:
+        lines.append(f"rate filter (best {choices[0]['family']} of each choice; figures {which}):")
+        for row in choices:
+            lines.append(_line(row["name"].split(", ", 1)[-1], row["holdout"] or row["cross_validation"])
+                         + f"  {_rate_filter(row['candidate'])}")
     return "\n".join(l for l in lines if l)

@@ -45,15 +45,50 @@ def thresholds_from(quiet: Sequence[CriterionLevels], cand: Candidate) -> Criter
     return CriterionLevels(open_, closed)
 
 
+def window_runs(stats: LogStatistics, cand: Candidate, crit: str, closed: np.ndarray | None = None
+                ) -> np.ndarray | None:
+    """Per label-window sample and joint, the smallest value of the debounce run ending there.
+
+    ``min over the last d samples of |signal| / (1 + c a(t))`` (0 where a hard
+    gate is closed, divided by ``closed`` where a soft one is; 0 before the
+    start-up time and where a drive saturates; runs do not reach across
+    windows): a joint's criterion fires at a window sample on its own exactly
+    when this exceeds its base threshold.
+
+    Returns
+    -------
+    ndarray, shape (M, n), or None
+        Signal unit; None when the log has no label or no such signal.
+    """
+    sig = stats.window_signals.get(cand.signals, {}) if stats.n_labels else {}
+    if crit not in sig:
+        return None
+    gmask = stats.window_gates.get(cand.gate.mask)
+    live = stats.window_t >= stats.settle_until
+    if stats.window_saturated is not None:
+        live = live & ~stats.window_saturated
+    x = np.abs(sig[crit]) / stats.window_rise.get(cand.rise_of(crit), 1.0)
+    off = ~live[:, None]
+    if cand.gated(crit) and gmask is not None:
+        if closed is not None:  # a soft gate: relative to the raised thresholds
+            x = np.where(kernels.joint_mask(gmask), x / closed, x)
+        else:
+            off = off | kernels.joint_mask(gmask)
+    x = np.where(off, 0.0, x)
+    run = x.copy()
+    for j in range(1, cand.debounce):
+        same = stats.window_label[j:] == stats.window_label[:-j]
+        np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
+    return run
+
+
 def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
                 closed: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Per label and joint, the largest value a criterion holds for a debounce run in the label's window.
 
-    ``max over the window of min over the last d samples of |signal| / (1 + c a(t))``
-    (0 where a hard gate is closed, divided by ``closed`` where a soft one is;
-    after the start-up time; runs do not reach across windows):
-    a joint's criterion detects the label on its own exactly when this
-    exceeds its base threshold. Memoized on ``stats``.
+    The maximum over the window proper of :func:`window_runs`: a joint's
+    criterion detects the label on its own exactly when this exceeds its
+    base threshold. Memoized on ``stats``.
 
     Returns
     -------
@@ -66,26 +101,11 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
     out = {}
     L = stats.n_labels
     sig = stats.window_signals.get(cand.signals, {}) if L else {}
-    gmask = stats.window_gates.get(cand.gate.mask)
-    live = stats.window_t >= stats.settle_until
-    if stats.window_saturated is not None:
-        live = live & ~stats.window_saturated
     for crit in cand.criteria:
-        if not L or crit not in sig:
+        run = window_runs(stats, cand, crit, closed)
+        if run is None:
             out[crit] = np.zeros((L, 0 if crit not in sig else sig[crit].shape[1]))
             continue
-        x = np.abs(sig[crit]) / stats.window_rise.get(cand.rise_of(crit), 1.0)
-        off = ~live[:, None]
-        if cand.gated(crit) and gmask is not None:
-            if closed is not None:  # a soft gate: relative to the raised thresholds
-                x = np.where(kernels.joint_mask(gmask), x / closed, x)
-            else:
-                off = off | kernels.joint_mask(gmask)
-        x = np.where(off, 0.0, x)
-        run = x.copy()
-        for j in range(1, cand.debounce):
-            same = stats.window_label[j:] == stats.window_label[:-j]
-            np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
         inw = stats.in_window
         out[crit] = kernels.segment_max(run[inw], stats.window_label[inw], L)
     stats.label_peaks[key] = out
