@@ -3,8 +3,11 @@
 Run as a script (not collected by pytest)::
 
     python tests/benchmarks/bench_tune.py [--data DIR] [--jobs 2] [--candidates 1000] [--part speed,bar]
+                                          [--sensors clean|realistic]
 
-Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0):
+Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0,
+with the ``--sensors`` model: ``clean``, or ``realistic``, a real arm's
+velocity noise, late stamps and dropped samples, :mod:`arcollide.sim.sensors`):
 
 * ``train``: 12 x 60 s logs with 6 collisions each (seed 11) and 30 x 120 s
   collision-free logs (seed 11; 72 min in all, 71 min of quiet time). The
@@ -45,18 +48,21 @@ ROOT = Path(__file__).resolve().parents[2]
 ROBOT = ROOT / "configs" / "ar10.toml"
 
 
-def make_data(data: Path, jobs: int) -> None:
+def make_data(data: Path, jobs: int, sensors: str = "clean") -> None:
     from arcollide.robot import load_robot
-    from arcollide.sim import make_true_robot, simulate_collisions
+    from arcollide.sim import SimSettings, make_true_robot, sensor_model, simulate_collisions
 
     robot = make_true_robot(load_robot(ROBOT), robot_seed=0)
+    settings = SimSettings(sensors=sensor_model(sensors))
     plan = [("train", 11, 12, 30), ("test", 22, 8, 16)]
     for split, seed, n_coll, n_free in plan:
         out = data / split
         if len(list(out.glob("collisions_*.mcap"))) < n_coll:
-            simulate_collisions(robot, out, n_logs=n_coll, duration=60.0, n_collisions=6, seed=seed, jobs=jobs)
+            simulate_collisions(robot, out, n_logs=n_coll, duration=60.0, n_collisions=6, seed=seed, jobs=jobs,
+                                settings=settings)
         if len(list(out.glob("free_*.mcap"))) < n_free:
-            simulate_collisions(robot, out, n_logs=n_free, duration=120.0, seed=seed, free=True, jobs=jobs)
+            simulate_collisions(robot, out, n_logs=n_free, duration=120.0, seed=seed, free=True, jobs=jobs,
+                                settings=settings)
     friction = data / "friction.toml"
     if not friction.is_file():
         sweeps = sorted(str(p) for p in (ROOT / "data").glob("sweep_joint_*.mcap"))
@@ -96,25 +102,36 @@ def naive_per_candidate(paths, friction_path, candidates) -> float:
     return float(np.median(times))
 
 
-def speed(data: Path, jobs: int, n_candidates: int) -> None:
-    from arcollide.tune import SearchSpace, TuneOptions, enumerate_candidates, tune_files
+def search_space(name: str):
+    """``default``: tune's own; ``one-filter``: the rate searched as before the second-order estimate and the
+    per-joint choice (first order, T of 10 and 20 ms, one K and T for every joint)."""
+    from arcollide.tune import SearchSpace
+
+    if name == "one-filter":
+        return SearchSpace(rate_filters_s=[0.01, 0.02], rate_estimates=["first_order"], per_joint_rate_filters=False)
+    return SearchSpace()
+
+
+def speed(data: Path, jobs: int, n_candidates: int, space: str = "default") -> None:
+    from arcollide.tune import TuneOptions, enumerate_candidates, tune_files
 
     paths = logs_of(data, "train")
     hours = duration_of(paths) / 3600.0
     t0 = time.perf_counter()
-    result = tune_files(paths, ROBOT, data / "friction.toml", (), SearchSpace(),
+    result = tune_files(paths, ROBOT, data / "friction.toml", (), search_space(space),
                         TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False))
     total = time.perf_counter() - t0
     ts = result.summary["search"]["time_s"]
     n = result.summary["search"]["candidates"]
     search = ts["statistics"] + ts["scoring"]
-    print(f"speed: {n} candidates over {hours * 60:.1f} min of 1 kHz 6-joint logs ({len(paths)} logs), jobs={jobs}")
+    print(f"speed: {n} candidates ({space} search space) over {hours * 60:.1f} min of 1 kHz 6-joint logs "
+          f"({len(paths)} logs), jobs={jobs}")
     print(f"  search (model terms once per log + every candidate's quiet maxima and window detection): {search:.1f} s"
           f"  = {search / hours:.1f} s per hour of log (bar: < 60 s)")
     print(f"  presliding distances estimated once before the search: {ts.get('presliding', 0.0):.1f} s")
     print(f"  exact check, leave-one-log-out and ablation: {ts['exact_evaluation']:.1f} s; whole run {total:.1f} s")
     # the presliding distances tune estimated, as the search used them
-    cands = enumerate_candidates(SearchSpace(), n_candidates,
+    cands = enumerate_candidates(search_space(space), n_candidates,
                                  presliding=result.summary["search"]["presliding"]["distance_rad"].items())
     sample = [cands[i] for i in np.linspace(0, len(cands) - 1, 3).astype(int)]
     naive = naive_per_candidate(paths, data / "friction.toml", sample) * n
@@ -133,8 +150,9 @@ def identified_model(data: Path, jobs: int) -> Path:
     return out
 
 
-def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, save: Path | None = None) -> None:
-    from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files, write_result
+def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, save: Path | None = None,
+        space: str = "default") -> None:
+    from arcollide.tune import TuneOptions, format_summary, tune_files, write_result
 
     train, test = logs_of(data, "train"), logs_of(data, "test")
     if robot is None:
@@ -142,7 +160,7 @@ def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, sav
         print(f"bar: robot model {robot} (fit-model on the train logs)", flush=True)
     else:
         print(f"bar: robot model {robot}", flush=True)
-    result = tune_files(train, robot, data / "friction.toml", test, SearchSpace(),
+    result = tune_files(train, robot, data / "friction.toml", test, search_space(space),
                         TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False))
     s = result.summary
     if save is not None:
@@ -177,6 +195,12 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--candidates", type=int, default=1000)
     ap.add_argument("--part", default="speed,bar")
+    ap.add_argument("--space", choices=("default", "one-filter"), default="default",
+                    help="Search space: tune's default, or the rate as searched before the second-order estimate "
+                         "and the per-joint choice (first order, 10 and 20 ms, one K and T).")
+    ap.add_argument("--sensors", choices=("clean", "realistic"), default="clean",
+                    help="Sensor model of the logs made into --data (a set made with the other model is not remade: "
+                         "keep one --data per model).")
     ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
     ap.add_argument("--save", type=Path, help="Write the bar's tuned detector TOML here (summary JSON beside it).")
     ap.add_argument("--robot", type=Path, default=None,
@@ -184,12 +208,12 @@ def main() -> None:
                          "--data; configs/ar10.toml for the nominal model).")
     args = ap.parse_args()
     if not args.no_generate:
-        make_data(args.data, args.jobs)
+        make_data(args.data, args.jobs, args.sensors)
     parts = args.part.split(",")
     if "bar" in parts:
-        bar(args.data, args.jobs, args.candidates, args.robot, args.save)
+        bar(args.data, args.jobs, args.candidates, args.robot, args.save, args.space)
     if "speed" in parts:
-        speed(args.data, args.jobs, args.candidates)
+        speed(args.data, args.jobs, args.candidates, args.space)
 
 
 if __name__ == "__main__":
