@@ -109,7 +109,8 @@ def test_detect_json_events(setup, capsys):
             assert start <= ev["t"] <= start + 0.02  # rate fires within a few ms
             assert ev["signal"] == "rate" and "joint_2" in ev["joints"]
             assert ev["link"] == 1  # joints past joint_2 see nothing: contact on link 1 or beyond
-            assert set(ev) == {"t", "joints", "signal", "peak", "link", "t_end"}
+            assert set(ev) == {"t", "joints", "signal", "peak", "link", "links", "t_end"}
+            assert ev["links"] == [1]  # a file without [isolation] noise: the one link of the fraction rule
 
 
 def _independent_figures(logs, events_by_log, tol=0.1):

@@ -102,7 +102,8 @@ def test_criteria_gate_and_event_description():
     links = isolate_links(residual, spans, spans.end + 30, fraction=0.1, scale=np.full(3, 10.0))
     assert links == [1]
     events = describe_events(t, spans, crit, ("a", "b", "c"), links)
-    assert events == [{"t": t[51], "joints": ["b"], "signal": "rate", "peak": 5.0, "link": 1, "t_end": t[59]}]
+    assert events == [{"t": t[51], "joints": ["b"], "signal": "rate", "peak": 5.0, "link": 1, "links": [1],
+                       "t_end": t[59]}]
     # without a per-joint scale: relative to the largest change of that event
     assert isolate_links(residual, spans, spans.end + 30, fraction=0.5) == [1]
     # a soft gate (closed factor 5) raises the threshold to 5 instead of hiding the 9 at 120

@@ -88,14 +88,17 @@ def test_output_file_has_provenance_metrics_and_ablation(tuned, simset):
     # the rate filter choices within the selected family: one T or one per joint, first or second order
     choices = [row for row in summary["ablation"] if "name" in row]
     selected = summary["selected"]["candidate"]
-    assert bool(choices) == (selected["kind"] in ("rate", "rate+residual"))
+    assert choices and len({row["family"] for row in choices}) == 1
+    if selected["kind"] in ("rate", "rate+residual"):
+        assert choices[0]["family"] == selected["family"]
     for row in choices:
-        assert row["family"] == selected["family"] and row["name"].startswith(selected["family"] + ", ")
+        assert row["name"].startswith(row["family"] + ", ")
         assert row["rate_estimate"] == row["candidate"]["rate_estimate"]
-        per_joint = row["candidate"]["rate_filter_s"]
-        assert row["per_joint_filters"] == isinstance(per_joint, list)
-        if row["per_joint_filters"]:
-            assert len(per_joint) == len(load_robot(ROBOT).joint_names) and set(per_joint) <= {0.02, 0.05}
+        gain, tc = row["candidate"]["gain"], row["candidate"]["rate_filter_s"]
+        assert row["per_joint_filters"] == (isinstance(gain, list) or isinstance(tc, list))
+        for values, allowed in ((gain, {25.0, 50.0}), (tc, {0.02, 0.05})):
+            values = values if isinstance(values, list) else [values] * len(load_robot(ROBOT).joint_names)
+            assert len(values) == len(load_robot(ROBOT).joint_names) and set(values) <= allowed
     assert len({(row["rate_estimate"], row["per_joint_filters"]) for row in choices}) == len(choices)
     assert summary["search"]["per_joint_filter_candidates"] > 0
     assert cfg.settle_s > 0

@@ -192,11 +192,13 @@ def test_per_joint_filter_takes_each_joints_best_filter():
     st.window_signals = {c.signals: {"rate": signals[c][widx]} for c in (short, long_)}
     st.quiet_max = [CriterionLevels({"rate": np.array([1.0, 1.1])}), CriterionLevels({"rate": np.array([1.2, 0.9])})]
     cands = [short, long_]
-    assert filter_variants(cands, [0.01, 0.05]) == []  # both filters already there
-    assert filter_variants([short], [0.01, 0.05, 0.1]) == [dataclasses.replace(short, rate_filter_s=f)
-                                                            for f in (0.05, 0.1)]
+    assert filter_variants(cands, [50.0], [0.01, 0.05]) == []  # both filters already there
+    assert filter_variants([short], [50.0], [0.01, 0.05, 0.1]) == [dataclasses.replace(short, rate_filter_s=f)
+                                                                    for f in (0.05, 0.1)]
+    assert len(filter_variants([short], [25.0, 50.0], [0.01, 0.05])) == 3  # every gain with every filter
     (composite,) = compose_per_joint([st], cands)
-    assert composite.rate_filter_s == (0.01, 0.05) and composite.filter_base == short.filter_base
+    assert composite.rate_filter_s == (0.01, 0.05) and composite.gain == 50.0  # one gain: a number
+    assert composite.filter_base == short.filter_base
     assert np.array_equal(st.quiet_max[2].open["rate"], [1.0, 0.9])
     np.testing.assert_array_equal(st.window_signals[composite.signals]["rate"][:, 0], signals[short][widx, 0])
     np.testing.assert_array_equal(st.window_signals[composite.signals]["rate"][:, 1], signals[long_][widx, 1])
@@ -208,6 +210,33 @@ def test_per_joint_filter_takes_each_joints_best_filter():
     st.quiet_max = st.quiet_max[:2]
     st.window_signals[short.signals]["rate"][:, 1] = st.window_signals[long_.signals]["rate"][:, 1] * 2
     assert compose_per_joint([st], cands) == []
+
+
+def test_isolation_level_is_the_smallest_that_holds_the_training_links():
+    from arcollide.detect.isolation import links_at_level
+    from arcollide.tune.isolation import ISOLATION_LEVELS, MIN_ISOLATION_LABELS, calibrated_level, relabel_links
+
+    rng = np.random.default_rng(12)
+    rows = []
+    for i in range(40):
+        p = rng.dirichlet(np.full(6, 0.3))
+        link = int(np.argmax(p)) if i % 4 else int(np.argsort(p)[-2])  # a quarter on the second most probable
+        rows.append({"detected": True, "link": link, "link_probability": p.tolist()})
+    rows.append({"detected": False, "link": 3})  # missed: does not count
+    rows.append({"detected": True, "link": None, "link_probability": [1 / 6] * 6})  # no link in the labels
+    level = calibrated_level(rows)
+    usable = rows[:40]
+
+    def held(lv):
+        return sum(r["link"] in links_at_level(r["link_probability"], lv) for r in usable) / len(usable)
+
+    assert held(level) >= 0.95
+    smaller = [lv for lv in ISOLATION_LEVELS if lv < level]
+    assert all(held(lv) < 0.95 for lv in smaller)
+    assert calibrated_level(usable[: MIN_ISOLATION_LABELS - 1]) == 0.95  # too few: the default
+    relabel_links(usable, 0.5)
+    assert all(r["links_estimate"] == links_at_level(r["link_probability"], 0.5) for r in usable)
+    assert all(r["link_estimate"] == r["links_estimate"][-1] for r in usable)
 
 
 def test_prune_switches_off_only_joints_no_label_reaches():
@@ -327,6 +356,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
     cands += [dataclasses.replace(_candidate("rate+residual", rate_filter_s=tf, gate=gate, debounce=d), rate_estimate=est)
               for tf, est, gate, d in ((0.1, "first_order", GateChoice("none"), 3), (0.05, "second_order", gated, 1),
                                        ((0.01, 0.1, 0.02, 0.05, 0.01, 0.1), "second_order", GateChoice("none"), 1))]
+    cands.append(dataclasses.replace(cands[-1], gain=(10.0, 25.0, 25.0, 50.0, 100.0, 50.0)))  # a gain per joint
     tolerance, settle, after = 0.1, 0.5, 0.2
     stats = log_statistics(tlog, cands, tolerance, settle, after)
     t = tlog.terms.t

@@ -47,6 +47,12 @@ for every joint)::
     applies_to = ["rate"]        # criteria the gate suppresses
     closed_factor = inf          # while closed, thresholds x this (inf: suppressed)
 
+    [isolation]                  # the contact link from each joint's residual against its noise
+    noise = { joint_1 = 0.3 }    # the residual's collision-free change over horizon_s, per joint [N m]
+    horizon_s = 0.15             # residual looked at from the event start to this long after it fires [s]
+    filter_s = 0.04              # low-pass of the residual for isolation [s]
+    level = 0.95                 # share of the link probabilities the reported set covers
+
     [saturation]                 # drive at its torque limit (needs the robot's effort limits)
     enabled = true               # false: no saturation condition
     margin = 0.02                # at the limit: |tau_m| >= (1 - margin) tau_max
@@ -57,6 +63,9 @@ for every joint)::
 
 Only ``[detector] kind``, the thresholds the kind uses and (for every kind
 but ``torque``) ``[observer] gain`` are required. A file without
+``[isolation] noise`` isolates by ``isolation_fraction`` of the residual
+thresholds (:func:`arcollide.detect.events.isolate_links`), one with it by
+each joint's significance (:mod:`arcollide.detect.isolation`). A file without
 ``[saturation]`` gets its defaults; with a robot model that has no effort
 limits the table has no effect (see :mod:`arcollide.detect.saturation`).
 """
@@ -74,6 +83,7 @@ import numpy as np
 from arcollide import __version__
 from arcollide._fileio import read_toml, toml_ready, write_toml
 from arcollide.detect.gates import GATE_KINDS
+from arcollide.detect.isolation import ISOLATION_FILTER_S, ISOLATION_HORIZON_S, ISOLATION_LEVEL
 from arcollide.errors import DetectError
 from arcollide.logs.saturation import DEFAULT_MARGIN
 
@@ -210,6 +220,10 @@ class DetectorConfig:
     isolation_fraction: float = 0.3
     isolation_window_s: float = 0.05
     settle_s: float = 0.0
+    isolation_noise: PerJoint | None = None
+    isolation_horizon_s: float = ISOLATION_HORIZON_S
+    isolation_filter_s: float = ISOLATION_FILTER_S
+    isolation_level: float = ISOLATION_LEVEL
     saturation: SaturationSettings = field(default_factory=SaturationSettings)
     provenance: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
@@ -307,6 +321,14 @@ class DetectorConfig:
         self._check_scalar("[detector] isolation_fraction", self.isolation_fraction, positive=True)
         self._check_scalar("[detector] isolation_window_s", self.isolation_window_s)
         self._check_scalar("[detector] settle_s", self.settle_s)
+        if self.isolation_noise is not None:
+            self._check_per_joint("[isolation] noise", self.isolation_noise)
+        self._check_scalar("[isolation] horizon_s", self.isolation_horizon_s)
+        self._check_scalar("[isolation] filter_s", self.isolation_filter_s)
+        self._check_scalar("[isolation] level", self.isolation_level, positive=True)
+        if not float(self.isolation_level) <= 1.0:
+            raise self._fail("[isolation] level", f"must be at most 1 (a share of the probability), got "
+                             f"{self.isolation_level}")
         sat = self.saturation
         if not isinstance(sat.enabled, bool):
             raise self._fail("[saturation] enabled", f"must be true or false, got {sat.enabled!r}")
@@ -331,6 +353,8 @@ class DetectorConfig:
             items.append(("[observer] deadband", self.deadband))
         if self.presliding is not None:
             items.append(("[observer] presliding", self.presliding))
+        if self.isolation_noise is not None:
+            items.append(("[isolation] noise", self.isolation_noise))
         if self.gate.kind == "velocity_error":
             items.append(("[gate] threshold", self.gate.threshold))
         if self.gate.kind == "target":
@@ -453,8 +477,9 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:
         raise DetectError(f"{where}: format is {fmt!r}, expected {FORMAT!r}")
-    det, obs, thr, rise, torque, gate, sat = (
-        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate", "saturation")
+    det, obs, thr, rise, torque, gate, sat, iso = (
+        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate", "saturation",
+                           "isolation")
     )
     if "kind" not in det:
         raise DetectError(f"{where}: [detector] kind is missing (one of {', '.join(DETECTOR_KINDS)})")
@@ -499,6 +524,10 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             isolation_fraction=get(det, "isolation_fraction", 0.3),
             isolation_window_s=get(det, "isolation_window_s", 0.05),
             settle_s=get(det, "settle_s", 0.0),
+            isolation_noise=_per_joint_from_doc(get(iso, "noise", None)),
+            isolation_horizon_s=get(iso, "horizon_s", ISOLATION_HORIZON_S),
+            isolation_filter_s=get(iso, "filter_s", ISOLATION_FILTER_S),
+            isolation_level=get(iso, "level", ISOLATION_LEVEL),
             saturation=SaturationSettings(
                 enabled=get(sat, "enabled", True),
                 margin=get(sat, "margin", DEFAULT_MARGIN),
@@ -574,6 +603,11 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
                        "hold_s": config.saturation.hold_s},
         "provenance": provenance,
     }
+    if config.isolation_noise is not None:  # without noise levels, the file is as before the table
+        iso = {"noise": config.isolation_noise, "horizon_s": config.isolation_horizon_s,
+               "filter_s": config.isolation_filter_s, "level": config.isolation_level}
+        doc = {**{k: v for k, v in doc.items() if k not in ("saturation", "provenance")}, "isolation": iso,
+               "saturation": doc["saturation"], "provenance": doc["provenance"]}
     if config.training:
         doc["training"] = config.training
     return toml_ready(doc)

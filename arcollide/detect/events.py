@@ -11,15 +11,22 @@ next) merge into one event.
 Event format (one for every detector)
 -------------------------------------
 ``{"t": s, "joints": [names], "signal": criterion name, "peak": value,
-"link": int or None, "t_end": s}``. ``peak`` is the largest ``|signal|`` of
-the criterion that fired, over the event and the joints that crossed (N m for
-``residual``/``torque``, N m/s for ``rate``). ``link`` is the isolation
-estimate, 0-based like :func:`arcollide.robot.dynamics.point_jacobian`: link k
-is the body moved by joint k, and the contact is on link k or beyond
-(Haddadin et al. 2017: the residual of joints past the contact is zero). It
-is the highest joint whose residual changed by more than
+"link": int or None, "links": [int], "t_end": s}``, plus ``"significance":
+{joint: value}`` and ``"link_probability": [per link]`` where the detector
+isolates by significance. ``peak`` is the
+largest ``|signal|`` of the criterion that fired, over the event and the
+joints that crossed (N m for ``residual``/``torque``, N m/s for ``rate``).
+``links`` are the links the contact may be on, 0-based like
+:func:`arcollide.robot.dynamics.point_jacobian` (link k is the body moved by
+joint k), and ``link`` the most distal of them. With the detector file's
+``[isolation] noise`` they are the links whose contact explains each joint's
+residual change against its own noise (:mod:`arcollide.detect.isolation`;
+``significance`` is each joint's change over its noise level). Without it,
+``link`` is the highest joint whose residual changed by more than
 ``isolation_fraction`` of its threshold from just before the event (see
-:func:`isolate_links`), else the highest joint over threshold.
+:func:`isolate_links`), else the highest joint over threshold, and ``links``
+is that one link (Haddadin et al. 2017: the residual of joints past the
+contact is zero, so the contact is on that link or beyond).
 
 Drive saturation is reported in the same format with ``"signal":
 "saturation"`` (:func:`arcollide.detect.saturation.saturation_events`): not
@@ -297,13 +304,17 @@ def describe_events(
     criteria: Sequence[Criterion],
     joint_names: Sequence[str],
     links: Sequence[int | None],
+    isolation: Sequence[dict] | None = None,
 ) -> list[dict]:
     """Events in the one event format (module docstring), in time order.
 
     Where isolation found no joint whose residual moved clearly (``links[e]``
     None: typically a residual crossing from slowly growing model error), the
     link is the highest joint over threshold in the event, whose residual is
-    non-zero by definition.
+    non-zero by definition. ``isolation`` (from
+    :func:`arcollide.detect.isolation.isolate_events`), when given, gives
+    each event's link set and significance; without it the set is the one
+    link.
     """
     events = []
     for e in range(len(spans)):
@@ -320,14 +331,19 @@ def describe_events(
             joints |= o.any(axis=0)
         sig = np.abs(criteria[fired_by].signal[sl])
         peak = float(np.where(overs[fired_by], sig, 0.0).max())
-        events.append(
-            {
-                "t": float(t[fire]),
-                "joints": [joint_names[j] for j in np.flatnonzero(joints)],
-                "signal": criteria[fired_by].name,
-                "peak": peak,
-                "link": links[e] if links[e] is not None else int(np.flatnonzero(joints)[-1]),
-                "t_end": float(t[spans.end[e]]),
-            }
-        )
+        link = links[e] if links[e] is not None else int(np.flatnonzero(joints)[-1])
+        event = {
+            "t": float(t[fire]),
+            "joints": [joint_names[j] for j in np.flatnonzero(joints)],
+            "signal": criteria[fired_by].name,
+            "peak": peak,
+            "link": link,
+            "links": [link],
+            "t_end": float(t[spans.end[e]]),
+        }
+        if isolation is not None:
+            event["links"] = [int(k) for k in isolation[e]["links"]]
+            event["significance"] = {name: float(z) for name, z in zip(joint_names, isolation[e]["significance"])}
+            event["link_probability"] = [float(p) for p in isolation[e]["probability"]]
+        events.append(event)
     return events

@@ -301,7 +301,8 @@ def evaluate_log(
     events : sequence of dict, optional
         The events behind ``event_t`` (same order, event format); when given,
         each label row also says which criterion caught it (``signal``) and
-        the isolation estimate of that event (``link_estimate``, 0-based).
+        the isolation estimate of that event (``link_estimate``, 0-based, and
+        ``links_estimate``, the links it may be on).
     suppressed : ndarray of bool, shape (N,) or (N, n), optional
         The detector's gate mask on the log's samples (True = suppressed),
         for :attr:`LogMetrics.gated_s`; taken as evenly spaced samples.
@@ -323,6 +324,9 @@ def evaluate_log(
             first = events[int(first_index[i])] if detected[i] else None
             row["signal"] = first["signal"] if first else None
             row["link_estimate"] = first["link"] if first else None
+            row["links_estimate"] = list(first.get("links", [first["link"]])) if first else None
+            if first and "link_probability" in first:
+                row["link_probability"] = list(first["link_probability"])
         row.update(labels.extra[i] if i < len(labels.extra) else {})
         rows.append(row)
     duration = float(t_last - t_first)

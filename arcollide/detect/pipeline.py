@@ -33,6 +33,7 @@ from arcollide.detect.events import (
     find_events,
     isolate_links,
 )
+from arcollide.detect.isolation import isolate_events
 from arcollide.detect.saturation import Saturation, saturation, saturation_events
 from arcollide.errors import DetectError
 from arcollide.logs.resolution import position_resolution, velocity_resolution
@@ -460,6 +461,10 @@ class Signals:
         Drive saturation (:mod:`arcollide.detect.saturation`): where every
         criterion is suppressed; None when the condition is off or the model
         has no effort limits.
+    q : ndarray (N, n) or None
+        Joint positions, rad (for isolation).
+    model : RobotModel or None
+        The robot model the signals were computed with (isolation's Jacobians).
     """
 
     t: np.ndarray
@@ -472,6 +477,8 @@ class Signals:
     dq: np.ndarray | None = None
     dq_ref: np.ndarray | None = None
     saturation: Saturation | None = None
+    q: np.ndarray | None = None
+    model: Any = None
 
     @property
     def saturated(self) -> np.ndarray | None:
@@ -652,7 +659,8 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         acc = terms.target_acceleration() if np.any(slope > 0) else None
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
     return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
-                   dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation))
+                   dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation),
+                   q=terms.q, model=terms.model)
 
 
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
@@ -694,6 +702,13 @@ def _collision_events(signals: Signals, config: DetectorConfig) -> list[dict]:
     if len(spans) == 0:
         return []
     t = signals.t
+    if (config.isolation_noise is not None and signals.residual is not None and signals.q is not None
+            and signals.model is not None):
+        # each joint's residual against its own noise, the links the data allow (detect/isolation.py)
+        noise = config.per_joint("[isolation] noise", config.isolation_noise, signals.joint_names)
+        found = isolate_events(t, signals.residual, signals.q, spans.start, spans.fire, noise, signals.model,
+                               config.isolation_horizon_s, config.isolation_filter_s, config.isolation_level)
+        return describe_events(t, spans, criteria, signals.joint_names, [f["link"] for f in found], found)
     iso_signal = signals.residual if signals.residual is not None else signals.torque_error
     # isolation is relative to the residual (or torque) thresholds when they
     # are constant, else to the largest change within the event

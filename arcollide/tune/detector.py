@@ -23,6 +23,9 @@ RISE_HOLD_S = 0.1
 """Hold of the rise drive, s: the filtered signals lag the acceleration."""
 TORQUE_ACCEL_FILTER_S = 0.01
 """Low-pass of the differentiated velocity for the torque detector, s."""
+NOISE_FLOOR_N_M = 1e-6
+"""Smallest isolation noise level written, N m: a residual that never moves in quiet time (a joint whose
+model and friction are exact in simulation) still needs a positive level."""
 
 
 def closed_factor(cand: Candidate, thresholds: CriterionLevels) -> np.ndarray | None:
@@ -47,7 +50,8 @@ def closed_factor(cand: Candidate, thresholds: CriterionLevels) -> np.ndarray | 
 
 def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_names: Sequence[str],
                      refractory_s: float = 0.2, settle_s: float = 0.0,
-                     saturation: SaturationSettings | None = None) -> DetectorConfig:
+                     saturation: SaturationSettings | None = None,
+                     isolation_noise: np.ndarray | None = None) -> DetectorConfig:
     """:class:`DetectorConfig` of a candidate with its per-joint thresholds.
 
     Parameters
@@ -64,6 +68,11 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
         Start-up time without alarms, s.
     saturation : SaturationSettings, optional
         The drive saturation condition (default: its defaults).
+    isolation_noise : ndarray, shape (n,), optional
+        The residual's collision-free noise level per joint, N m
+        (:func:`arcollide.tune.statistics.isolation_noise`): isolation by
+        significance (:mod:`arcollide.detect.isolation`); None: by fraction
+        of the thresholds.
     """
     names = list(joint_names)
     g = cand.gate
@@ -90,7 +99,7 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
                 for c in cand.criteria if cand.rise_of(c) > 0}
     return DetectorConfig(
         kind=cand.kind,
-        gain=float(cand.gain) if cand.kind != "torque" else 50.0,
+        gain=_per_joint_value(cand.gain, names) if cand.kind != "torque" else 50.0,
         thresholds=thr,
         rate_filter_s=_rate_filter(cand, names),
         rate_estimate=cand.rate_estimate if cand.uses_rate else "first_order",
@@ -106,18 +115,23 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
         refractory_s=float(refractory_s),
         settle_s=float(settle_s),
         saturation=saturation if saturation is not None else SaturationSettings(),
+        isolation_noise=(None if isolation_noise is None or cand.kind == "torque"
+                         else {j: max(float(v), NOISE_FLOOR_N_M) for j, v in zip(names, isolation_noise)}),
     )
+
+
+def _per_joint_value(value, names: Sequence[str]) -> float | dict[str, float]:
+    """One number, or a table by joint name where the candidate has one value per joint (a tuple)."""
+    if isinstance(value, tuple):
+        if len(value) != len(names):
+            raise ValueError(f"{len(value)} per-joint values for {len(names)} joints")
+        return {j: float(v) for j, v in zip(names, value)}
+    return float(value)
 
 
 def _rate_filter(cand: Candidate, names: Sequence[str]) -> float | dict[str, float]:
     """The detector file's ``rate_filter_s``: one number, or a table when the candidate has one per joint."""
-    if not cand.uses_rate:
-        return 0.01
-    if cand.per_joint_filters:
-        if len(cand.rate_filter_s) != len(names):
-            raise ValueError(f"{len(cand.rate_filter_s)} rate filters for {len(names)} joints")
-        return {j: float(v) for j, v in zip(names, cand.rate_filter_s)}
-    return float(cand.rate_filter_s)
+    return _per_joint_value(cand.rate_filter_s, names) if cand.uses_rate else 0.01
 
 
 def needs_target(cand: Candidate) -> bool:

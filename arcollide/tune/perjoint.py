@@ -1,25 +1,30 @@
-"""The rate filter chosen per joint: for each joint, the filter that detects the most training collisions.
+"""Observer gain and rate filter chosen per joint: each joint the setting that detects the most training collisions.
 
-The velocity noise a real arm's drives report reaches the rate residual as
-momentum noise, ``p = M(q) q'``, so the heavy joints need a longer rate
-filter than the light ones, and one T for every joint is a compromise
-between them. Thresholds and quiet maxima are per joint already
-(:mod:`arcollide.tune.statistics`), so once the statistics of every filter
-of a candidate are known the choice costs no filter run:
+The velocity noise a real arm's drives report reaches the residual and its
+rate as momentum noise, ``p = M(q) q'``: the heavy joints need a low gain
+and a long rate filter, the light ones can afford a fast observer, and one K
+and T for every joint is a compromise between them. A joint's residual
+depends on its own gain only (``r_j' = K_j (p_j' - u_j - r_j)``, with ``p``
+and ``u`` from the model), its rate on its own gain and filter, and its
+thresholds and quiet maxima on its own signals
+(:mod:`arcollide.tune.statistics`). So once the statistics of a candidate at
+every gain and filter are known, the choice costs no filter run:
 
-* candidates that differ only in their rate filter (same estimate, gain,
-  friction, gate, debounce, rise and margin; the search draws them together,
-  :func:`arcollide.tune.space.enumerate_candidates`) form a group;
-* with each filter's own thresholds (margin x quiet maximum, so no training
+* candidates that differ only in their gain and rate filter (same kind,
+  estimate, friction, gate, debounce, rise and margin) form a group; the
+  search adds each drawn candidate's other gains and filters
+  (:func:`filter_variants`: statistics only, not scored on their own);
+* with each member's own thresholds (margin x quiet maximum, so no training
   false alarm on any joint), each joint counts the training collisions its
-  rate criterion detects on its own (a debounce run in the label's window
-  over its threshold) and the delay of each;
-* each joint takes the filter that detects the most, ties broken by the
-  shorter median delay, then by the shorter filter;
-* the composite candidate (``rate_filter_s`` a tuple, one T per joint)
-  gets its statistics assembled joint by joint from the chosen filters
-  (quiet maxima, a soft gate's closed maxima, label-window samples) and is
-  scored and ranked like every other candidate.
+  criteria detect on their own (a debounce run in the label's window over
+  its threshold) and the delay of each;
+* each joint takes the member that detects the most, ties broken by the
+  shorter median delay, then the shorter filter, then the higher gain;
+* the composite candidate (``gain`` and ``rate_filter_s`` tuples, one per
+  joint, where they differ between joints) gets its statistics assembled
+  joint by joint from the chosen members (quiet maxima, a soft gate's closed
+  maxima, label-window samples, the isolation noise) and is scored and ranked
+  like every other candidate.
 
 Its leave-one-log-out figures keep the choice made on all training logs (the
 choice is not repeated per fold, as a soft gate's factor is not).
@@ -80,37 +85,51 @@ def joint_detections(stats: LogStatistics, cand: Candidate, thresholds: Criterio
     return out
 
 
-def choose_filters(stats: Sequence[LogStatistics], members: Sequence[tuple[int, Candidate]]
-                   ) -> tuple[np.ndarray, list[dict]] | None:
-    """Each joint's filter among candidates that differ only in T (module docstring).
+def _first_detection(stats: LogStatistics, cand: Candidate, thresholds: CriterionLevels) -> np.ndarray:
+    """(L, n): the earliest delay over the candidate's criteria of each joint alone, NaN where none fires."""
+    out = None
+    for crit in cand.criteria:
+        d = joint_detections(stats, cand, thresholds, crit)
+        out = d if out is None else np.fmin(out, d)
+    return out
+
+
+def _tie_key(cand: Candidate) -> tuple[float, float]:
+    return float(cand.rate_filter_s), -float(cand.gain)
+
+
+def choose_settings(stats: Sequence[LogStatistics], members: Sequence[tuple[int, Candidate]]
+                    ) -> tuple[np.ndarray, list[dict | None]] | None:
+    """Each joint's member among candidates that differ only in gain and rate filter (module docstring).
 
     Parameters
     ----------
     stats : sequence of LogStatistics
         The training logs' statistics.
     members : sequence of (index, Candidate)
-        The candidates (their positions in the search), one rate filter each.
+        The candidates (their positions in the search), one gain and filter each.
 
     Returns
     -------
     choice : ndarray of int, shape (n,)
-        Per joint, the position in ``members`` of its filter.
-    per_filter : list of dict
+        Per joint, the position in ``members`` of its setting.
+    per_member : list of dict or None
         Per member: ``detected`` (n,) training collisions each joint detects
-        alone and ``delay_s`` (n,) their median delay (inf where none).
+        alone and ``delay_s`` (n,) their median delay (inf where none);
+        None for a member without thresholds.
     None when no member has thresholds (no quiet time).
     """
-    rows = []
+    rows: list[dict | None] = []
     for k, cand in members:
         thr = candidate_thresholds(stats, k, cand, prune=False)
         if thr is None:
             rows.append(None)
             continue
-        delays = [joint_detections(s, cand, thr) for s in stats if s.n_labels]
-        d = np.concatenate(delays) if delays else np.zeros((0, len(thr.open["rate"])))
+        delays = [_first_detection(s, cand, thr) for s in stats if s.n_labels]
+        n = len(thr.open[cand.criteria[0]])
+        d = np.concatenate(delays) if delays else np.zeros((0, n))
         hit = np.isfinite(d)
-        with np.errstate(all="ignore"):
-            med = np.array([np.median(d[hit[:, j], j]) if hit[:, j].any() else np.inf for j in range(d.shape[1])])
+        med = np.array([np.median(d[hit[:, j], j]) if hit[:, j].any() else np.inf for j in range(n)])
         rows.append({"detected": hit.sum(axis=0), "delay_s": med})
     live = [i for i, r in enumerate(rows) if r is not None]
     if not live:
@@ -119,50 +138,58 @@ def choose_filters(stats: Sequence[LogStatistics], members: Sequence[tuple[int, 
     choice = np.empty(n, dtype=int)
     for j in range(n):
         choice[j] = min(live, key=lambda i: (-int(rows[i]["detected"][j]), float(rows[i]["delay_s"][j]),
-                                             float(members[i][1].rate_filter_s)))
+                                             *_tie_key(members[i][1])))
     return choice, rows
 
 
+def _columns(values: Sequence[np.ndarray], choice: np.ndarray) -> np.ndarray:
+    """Column j from ``values[choice[j]]``; the last axis is the joint's."""
+    return np.stack([values[i][..., j] for j, i in enumerate(choice)], axis=-1)
+
+
 def _assembled(levels: Sequence[CriterionLevels], choice: np.ndarray) -> CriterionLevels:
-    """Quiet maxima joint by joint from the chosen members (the residual is the same in all)."""
-    first = levels[choice[0]]
-    cols = np.arange(choice.size)
-    open_ = {c: (np.stack([lv.open[c] for lv in levels])[choice, cols] if c == "rate" else first.open[c])
-             for c in first.open}
-    closed = {c: (np.stack([lv.closed[c] for lv in levels])[choice, cols] if c == "rate" else first.closed[c])
-              for c in first.closed}
-    return CriterionLevels(open_, closed)
+    """Quiet maxima joint by joint from the chosen members."""
+    first = levels[0]
+    return CriterionLevels({c: _columns([lv.open[c] for lv in levels], choice) for c in first.open},
+                           {c: _columns([lv.closed[c] for lv in levels], choice) for c in first.closed})
 
 
-def filter_variants(candidates: Sequence[Candidate], filters: Sequence[float]) -> list[Candidate]:
-    """Each rate candidate with every other T of ``filters`` (same estimate), those not among ``candidates``.
+def filter_variants(candidates: Sequence[Candidate], gains: Sequence[float], filters: Sequence[float]
+                    ) -> list[Candidate]:
+    """Each observer candidate at every other gain of ``gains`` (and, watching the rate, filter of ``filters``).
 
+    Only those not among ``candidates``, same estimate and everything else.
     Their statistics are what the per-joint choice chooses among
     (:func:`compose_per_joint`); the search does not score them on their own,
-    so the candidate budget keeps its meaning for the single-T candidates.
+    so the candidate budget keeps its meaning for the drawn candidates.
     """
     have = set(candidates)
     out = []
     for cand in candidates:
-        if not cand.uses_rate or cand.per_joint_filters:
+        if not cand.uses_observer or cand.per_joint_filters:
             continue
-        for tf in filters:
-            variant = replace(cand, rate_filter_s=float(tf))
-            if variant not in have:
-                have.add(variant)
-                out.append(variant)
+        for gain in gains:
+            for tf in (filters if cand.uses_rate else [cand.rate_filter_s]):
+                variant = replace(cand, gain=float(gain), rate_filter_s=float(tf))
+                if variant not in have:
+                    have.add(variant)
+                    out.append(variant)
     return out
 
 
-def compose_per_joint(stats: Sequence[LogStatistics], candidates: Sequence[Candidate]) -> list[Candidate]:
-    """One per-joint-filter composite per group of candidates (module docstring).
+def _per_joint(values: Sequence[float]) -> float | tuple[float, ...]:
+    """One number where every joint has the same, else a tuple."""
+    return float(values[0]) if all(v == values[0] for v in values) else tuple(float(v) for v in values)
 
-    Groups are the rate candidates (``rate``, ``rate+residual``) that share
-    everything but their single rate filter and that hold at least two
-    filters. A composite whose joints all chose the same filter is that
-    member and is not added. ``stats`` (computed for ``candidates``) are
-    extended in place: each log's quiet maxima get each composite's entry,
-    at ``len(candidates)`` and on, and its label-window samples.
+
+def compose_per_joint(stats: Sequence[LogStatistics], candidates: Sequence[Candidate]) -> list[Candidate]:
+    """One composite per group of candidates that differ only in gain and rate filter (module docstring).
+
+    A composite whose joints all chose the same member is that member and is
+    not added. ``stats`` (computed for ``candidates``) are extended in place:
+    each log's quiet maxima get each composite's entry, at
+    ``len(candidates)`` and on, and its label-window samples and isolation
+    noise.
 
     Returns
     -------
@@ -172,29 +199,30 @@ def compose_per_joint(stats: Sequence[LogStatistics], candidates: Sequence[Candi
     out: list[Candidate] = []
     groups: dict[Candidate, list[tuple[int, Candidate]]] = {}
     for k, cand in enumerate(candidates):
-        if cand.uses_rate and not cand.per_joint_filters:
+        if cand.uses_observer and not cand.per_joint_filters:
             groups.setdefault(cand.filter_base, []).append((k, cand))
     for base, members in groups.items():
-        members = sorted(members, key=lambda m: float(m[1].rate_filter_s))
-        if len({float(c.rate_filter_s) for _, c in members}) < 2:
+        members = sorted(members, key=lambda m: (float(m[1].gain), float(m[1].rate_filter_s)))
+        if len(members) < 2:
             continue
-        chosen = choose_filters(stats, members)
+        chosen = choose_settings(stats, members)
         if chosen is None:
             continue
         choice, _ = chosen
         if np.all(choice == choice[0]):
             continue
-        filters = tuple(float(members[i][1].rate_filter_s) for i in choice)
-        composite = replace(base, rate_filter_s=filters)
+        picks = [members[i][1] for i in choice]
+        composite = replace(base, gain=_per_joint([c.gain for c in picks]),
+                            rate_filter_s=_per_joint([c.rate_filter_s for c in picks]))
         setting = composite.signals
         for s in stats:
             s.quiet_max.append(_assembled([s.quiet_max[k] for k, _ in members], choice))
-            if setting in s.window_signals:
-                continue
-            parts = [s.window_signals[c.signals] for _, c in members]
-            window = {c: v for c, v in parts[0].items() if c != "rate"}
-            rate = [p["rate"] for p in parts]
-            window["rate"] = np.column_stack([rate[i][:, j] for j, i in enumerate(choice)])
-            s.window_signals[setting] = window
+            if setting not in s.window_signals:
+                parts = [s.window_signals[c.signals] for _, c in members]
+                s.window_signals[setting] = {c: _columns([p[c] for p in parts], choice) for c in parts[0]}
+            observers = [c.signals.observer for _, c in members]
+            if setting.observer not in s.residual_noise and all(o in s.residual_noise for o in observers):
+                noise = [s.residual_noise[o] for o in observers]
+                s.residual_noise[setting.observer] = (_columns([sq for sq, _ in noise], choice), noise[0][1])
         out.append(composite)
     return out

@@ -26,24 +26,27 @@ import numpy as np
 from arcollide import __version__
 from arcollide._parallel import parallel_map
 from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings, write_detector
+from arcollide.detect.isolation import ISOLATION_LEVEL
 from arcollide.detect.metrics import LogMetrics
 from arcollide.detect.pipeline import saturation_for
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
+from arcollide.tune.isolation import calibrated_level, isolation_figures, relabel_links
 from arcollide.tune.perjoint import compose_per_joint, filter_variants
 from arcollide.tune.detector import candidate_config, needs_target
 from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidates, totals
-from arcollide.tune.statistics import LogStatistics, log_statistics
+from arcollide.tune.statistics import LogStatistics, isolation_noise, log_statistics
 from arcollide.tune.thresholds import loo_thresholds
 from arcollide.tune.space import SearchSpace, enumerate_candidates
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
-RATE_FILTER_CHOICES = (("first_order", False, "one T, first order"), ("first_order", True, "T per joint, first order"),
-                       ("second_order", False, "one T, second order"),
-                       ("second_order", True, "T per joint, second order"))
-"""(rate estimate, per-joint filter, label) of the rate filter ablation: within the selected family, the best
-candidate of each choice."""
+RATE_FILTER_CHOICES = (("first_order", False, "one K and T, first order"),
+                       ("first_order", True, "K, T per joint, first order"),
+                       ("second_order", False, "one K and T, second order"),
+                       ("second_order", True, "K, T per joint, second order"))
+"""(rate estimate, gain and filter per joint, label) of the rate filter ablation: within the selected family,
+the best candidate of each choice."""
 MAX_FA_FIX_STEPS = 60
 NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
                  "label windows (plus the tolerance); add collision-free logs")
@@ -206,6 +209,7 @@ def _figures(m: LogMetrics) -> dict[str, Any]:
     d["largest_missed_tau_ext"] = max(missed) if missed else None
     d["hard_impact_delay_ms"] = ({"n": len(impacts), "median": float(np.median(impacts)),
                                   "p95": float(np.percentile(impacts, 95))} if impacts else None)
+    d["isolation"] = isolation_figures(rows)
     return d
 
 
@@ -283,7 +287,8 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
     """Exact training check (thresholds raised until no training false alarm), LOO and held-out.
 
     The selected detector, the best of each family and the best of the
-    selected family with each rate filter choice (:data:`RATE_FILTER_CHOICES`);
+    selected family (or, where it does not watch the rate, of the best-ranked
+    family that does) with each rate filter choice (:data:`RATE_FILTER_CHOICES`);
     a candidate with several of these roles is evaluated once.
     """
     wanted: list[tuple[str, CandidateScore]] = [("selected", scores[0])]
@@ -291,8 +296,10 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         best = next((s for s in scores if s.candidate.family == fam), None)
         if best is not None:
             wanted.append((fam, best))
-    if scores[0].candidate.uses_rate:
-        fam = scores[0].candidate.family
+    # the rate filter choices within the selected family, or the best family that watches the rate
+    rated = next((s for s in scores if s.candidate.uses_rate), None)
+    if rated is not None:
+        fam = scores[0].candidate.family if scores[0].candidate.uses_rate else rated.candidate.family
         for estimate, per_joint, label in RATE_FILTER_CHOICES:
             best = next((s for s in scores if s.candidate.family == fam and s.candidate.rate_estimate == estimate
                          and s.candidate.per_joint_filters == per_joint), None)
@@ -304,8 +311,17 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         if s.index not in position:
             position[s.index] = len(picked)
             picked.append((role, s))
-    configs = [candidate_config(s.candidate, s.thresholds, names, opts.refractory_s, opts.settle_s,
-                                opts.saturation) for _, s in picked]
+
+    levels = [ISOLATION_LEVEL] * len(picked)
+
+    def config_of(i: int, thresholds) -> DetectorConfig:
+        # the isolation noise levels measured on the training logs' quiet time, as the thresholds
+        s = picked[i][1]
+        cfg = candidate_config(s.candidate, thresholds, names, opts.refractory_s, opts.settle_s, opts.saturation,
+                               isolation_noise(stats, s.candidate))
+        return cfg.with_changes(isolation_level=levels[i]) if cfg.isolation_noise is not None else cfg
+
+    configs = [config_of(i, s.thresholds) for i, (_, s) in enumerate(picked)]
     factors = [1.0] * len(configs)
     # 1. training logs: exact figures; the run coupling across joints (debounce)
     #    can still let a false alarm through, so raise those thresholds (only
@@ -319,11 +335,20 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
             factors[i] *= 1.1
             s = picked[i][1]
             thr = s.thresholds.scaled(factors[i])
-            configs[i] = candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s, opts.saturation)
+            configs[i] = config_of(i, thr)
         again = train.exact([[configs[i] for i in bad]] * len(train), opts.tolerance, opts.progress)
         for r, new in zip(train_res, again):
             for i, m in zip(bad, new):
                 r[i] = m
+    # the isolation level: the smallest whose link sets hold the labelled link of the detected training
+    # collisions as often as ISOLATION_COVERAGE asks (the held-out logs then run with it)
+    for i in range(len(picked)):
+        if configs[i].isolation_noise is None:
+            continue
+        levels[i] = calibrated_level([row for r in train_res for row in r[i].labels])
+        configs[i] = configs[i].with_changes(isolation_level=levels[i])
+        for r in train_res:
+            relabel_links(r[i].labels, levels[i])
     # 2. leave one log out: thresholds from the others, figures on the one left
     #    out; where the log left out set none of the maxima the thresholds are
     #    the training ones and so are its figures
@@ -341,8 +366,7 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
                     loo_same[(li, i)] = train_res[li][i]
                     continue
                 thr = thr.scaled(factors[i])
-                loo_cfgs[li].append(candidate_config(s.candidate, thr, names, opts.refractory_s, opts.settle_s,
-                                                     opts.saturation))
+                loo_cfgs[li].append(config_of(i, thr))
                 loo_index[li].append(i)
         need = [li for li in range(len(train)) if loo_cfgs[li]]
         sub = train.subset(need)
@@ -432,8 +456,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         if not candidates:
             raise TuneError("every candidate of the search space needs the target velocity, and some training "
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
-    # the per-joint rate filter choice needs every filter of each drawn rate candidate: statistics only
-    helpers = filter_variants(candidates, space.rate_filters_s) if space.per_joint_rate_filters else []
+    # the per-joint choice needs every gain and filter of each drawn observer candidate: statistics only
+    helpers = filter_variants(candidates, space.gains, space.rate_filters_s) if space.per_joint_rate_filters else []
     stats = train.statistics(candidates + helpers, opts.tolerance, opts.settle_s, opts.refractory_s,
                              opts.saturation, opts.progress)
     quiet = sum(s.quiet_s for s in stats)
@@ -459,7 +483,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         if p["role"] != p["family"]:  # a rate filter choice within the selected family
             row["name"] = p["role"]
             row["rate_estimate"] = p["candidate"]["rate_estimate"]
-            row["per_joint_filters"] = isinstance(p["candidate"]["rate_filter_s"], list)
+            row["per_joint_filters"] = any(isinstance(p["candidate"][k], list) for k in ("gain", "rate_filter_s"))
         row["thresholds"] = _thresholds_doc(p["config"])
         ablation.append(row)
     top = []
@@ -503,6 +527,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "thresholds": thresholds,
             "switched_off": {c: [j for j, v in t.items() if v is None] for c, t in thresholds.items()},
             "closed_factor": _closed_factor_doc(sel["config"], names),
+            "isolation_level": sel["config"].isolation_level if sel["config"].isolation_noise is not None else None,
             "detection_margin_median": sel["detection_margin_median"],
             "training": sel["training"],
             "training_per_log": sel["training_per_log"],

@@ -208,7 +208,7 @@ def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1)
     t = tlog.terms.t
     found = collision_events(events)  # saturation events are neither detections nor false alarms
     metrics = evaluate_log([e["t"] for e in found], tlog.labels, float(t[0]), float(t[-1]), tolerance,
-                           suppressed=signals.suppressed, saturated=signals.saturated)
+                           events=found, suppressed=signals.suppressed, saturated=signals.saturated)
     for row, peak, phase, kind in zip(metrics.labels, tlog.peak_tau_ext, tlog.phase, tlog.kind):
         row["peak_tau_ext"] = None if not np.isfinite(peak) else float(peak)
         row["phase"] = phase

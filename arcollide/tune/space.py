@@ -66,8 +66,9 @@ class SignalSetting:
     ----------
     kind : str
         ``observer`` (residual and rate) or ``torque``.
-    gain : float
-        Observer gain in 1/s (0 for ``torque``).
+    gain : float or tuple of float
+        Observer gain in 1/s (0 for ``torque``), one for every joint or one
+        per joint (model order).
     rate_filter_s : float or tuple of float
         T of the rate low-pass in s (0 for ``torque``), one for every joint
         or one per joint (model order).
@@ -82,7 +83,7 @@ class SignalSetting:
     """
 
     kind: str
-    gain: float = 0.0
+    gain: float | tuple[float, ...] = 0.0
     rate_filter_s: float | tuple[float, ...] = 0.0
     rate_estimate: str = "first_order"
     standstill: str
@@ -113,11 +114,13 @@ class Candidate:
     ----------
     kind : str
         ``torque``, ``residual``, ``rate`` or ``rate+residual``.
-    gain : float
-        Observer gain K_O in 1/s (shared by every joint; ignored by ``torque``).
+    gain : float or tuple of float
+        Observer gain K_O in 1/s, one for every joint, or one per joint (model
+        order: chosen per joint by :mod:`arcollide.tune.perjoint`); ignored by
+        ``torque``.
     rate_filter_s : float or tuple of float
         T of the rate low-pass in s, one for every joint, or one per joint
-        (model order: chosen per joint by :mod:`arcollide.tune.perjoint`).
+        (chosen per joint as the gain).
     standstill : str
         Standstill friction setting (``velocity``, ``deadband``, ``target``,
         ``presliding``).
@@ -143,7 +146,7 @@ class Candidate:
     """
 
     kind: str
-    gain: float
+    gain: float | tuple[float, ...]
     rate_filter_s: float | tuple[float, ...]
     standstill: str
     gate: GateChoice
@@ -160,14 +163,20 @@ class Candidate:
         return self.kind in ("rate", "rate+residual")
 
     @property
+    def uses_observer(self) -> bool:
+        """Whether the kind watches the observer's signals (every kind but ``torque``)."""
+        return self.kind != "torque"
+
+    @property
     def per_joint_filters(self) -> bool:
-        """Whether the rate filter is one per joint (a tuple) rather than one for every joint."""
-        return isinstance(self.rate_filter_s, tuple)
+        """Whether the observer gain or the rate filter is one per joint (a tuple) rather than one for every
+        joint."""
+        return isinstance(self.rate_filter_s, tuple) or isinstance(self.gain, tuple)
 
     @property
     def filter_base(self) -> Candidate:
-        """This candidate without its rate filter: candidates that differ only in T share it."""
-        return replace(self, rate_filter_s=0.0)
+        """This candidate without its gain and rate filter: candidates that differ only in K and T share it."""
+        return replace(self, gain=0.0, rate_filter_s=0.0)
 
     @property
     def criteria(self) -> tuple[str, ...]:
@@ -190,7 +199,8 @@ class Candidate:
                                  presliding=self.presliding)
         tc = self.rate_filter_s
         tc = tuple(float(v) for v in tc) if isinstance(tc, tuple) else float(tc)
-        return SignalSetting(kind="observer", gain=float(self.gain), rate_filter_s=tc,
+        gain = tuple(float(v) for v in self.gain) if isinstance(self.gain, tuple) else float(self.gain)
+        return SignalSetting(kind="observer", gain=gain, rate_filter_s=tc,
                              rate_estimate=self.rate_estimate if self.uses_rate else "first_order",
                              standstill=self.standstill, deadband=float(self.deadband), presliding=self.presliding)
 
@@ -220,8 +230,9 @@ class Candidate:
         d = asdict(self)
         if not self.gate.soft:
             del d["gate"]["soft"]  # a hard gate: as before there were soft ones
-        if isinstance(self.rate_filter_s, tuple):
-            d["rate_filter_s"] = list(self.rate_filter_s)
+        for key in ("gain", "rate_filter_s"):
+            if isinstance(getattr(self, key), tuple):
+                d[key] = list(getattr(self, key))
         d["presliding"] = {j: v for j, v in self.presliding}
         d["family"] = self.family
         return d
@@ -242,9 +253,9 @@ class SearchSpace:
     and ``target_accel_thresholds``, hold times from ``hold_s``, scopes
     (:data:`GATE_SCOPES`) from ``gate_scopes``. ``rate_estimates`` names the
     rate's low-passes searched (:data:`arcollide.detect.config.RATE_ESTIMATES`);
-    with ``per_joint_rate_filters`` every drawn rate candidate is also scored
-    with the filter chosen per joint among ``rate_filters_s``
-    (:mod:`arcollide.tune.perjoint`).
+    with ``per_joint_rate_filters`` every drawn observer candidate is also
+    scored with the gain (and rate filter) chosen per joint among ``gains``
+    (and ``rate_filters_s``) (:mod:`arcollide.tune.perjoint`).
     """
 
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))

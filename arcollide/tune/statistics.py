@@ -36,6 +36,7 @@ import numpy as np
 
 from arcollide.detect import filters
 from arcollide.detect.config import RATE_ESTIMATES, SaturationSettings
+from arcollide.detect.isolation import residual_change_noise
 from arcollide.detect.pipeline import friction_for, gate_mask, observer_input_for, saturation_for, threshold_spec
 from arcollide.logs.saturation import episodes, mask_time
 from arcollide.tune import kernels
@@ -88,6 +89,11 @@ class LogStatistics:
     label_peaks : dict
         Memo of :func:`arcollide.tune.thresholds.label_peaks`:
         :class:`PeakKey` -> criterion -> (L, n).
+    residual_noise : dict
+        Observer setting (:attr:`SignalSetting.observer`) -> (sum of squares
+        (n,) in N m^2, count) of the isolation residual's change over the
+        isolation horizon in quiet time
+        (:func:`arcollide.detect.isolation.residual_change_noise`).
     """
 
     name: str
@@ -108,6 +114,7 @@ class LogStatistics:
     saturated_s: float | None = None
     saturation_episodes: int | None = None
     label_peaks: dict = field(default_factory=dict, repr=False)
+    residual_noise: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -132,6 +139,21 @@ def signals_of(tlog: TuneLog, cand: Candidate, criteria: set[str]) -> dict[str, 
     return {"rate": rate, "residual": r}
 
 
+def isolation_noise(stats: Sequence[LogStatistics], cand: Candidate) -> np.ndarray | None:
+    """Per joint, the noise level of a candidate's isolation residual pooled over logs (RMS change), N m.
+
+    None for the torque detector, or without quiet time.
+    """
+    if cand.signals.kind != "observer":
+        return None
+    key = cand.signals.observer
+    parts = [s.residual_noise[key] for s in stats if key in s.residual_noise]
+    count = sum(c for _, c in parts)
+    if not count:
+        return None
+    return np.sqrt(np.sum([sq for sq, _ in parts], axis=0) / count)
+
+
 def _torque_error(tlog: TuneLog, cand: Candidate) -> np.ndarray:
     terms = tlog.terms
     cfg = candidate_config(cand, None, terms.joint_names)
@@ -150,7 +172,7 @@ def observer_signals(tlog: TuneLog, cand: Candidate, settings: Sequence[SignalSe
     terms = tlog.terms
     n = len(terms.joint_names)
     u = observer_input_for(terms, candidate_config(cand, None, terms.joint_names))
-    gains = np.full(n, float(cand.gain))
+    gains = np.broadcast_to(np.asarray(cand.gain, dtype=np.float64), (n,))
     specs = [(np.broadcast_to(np.asarray(st.rate_filter_s, dtype=np.float64), (n,)),
               RATE_ESTIMATES.index(st.rate_estimate) + 1) for st in settings]
     if not specs:
@@ -333,6 +355,11 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         stats.saturated_s = mask_time(t, sat)
         stats.saturation_episodes = int(episodes(sat)[0].size)
     masks = _LogMasks(tlog, stats, window_index, excluded, n_settle, sat)
+    # collision-free samples for the isolation noise: outside the windows, past start-up, no drive at its limit
+    quiet_samples = ~excluded
+    quiet_samples[:n_settle] = False
+    if sat is not None:
+        quiet_samples &= ~sat
     quiet_max: list[CriterionLevels | None] = [None] * len(candidates)
     # one observer run per observer setting (gain, friction), every rate filter of it from its raw rate
     groups: dict[SignalSetting, dict[SignalSetting, list[int]]] = {}
@@ -352,6 +379,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
             continue
         rated = [st for st, ks in settings.items() if any("rate" in candidates[k].criteria for k in ks)]
         r, rates = observer_signals(tlog, first, rated)
+        stats.residual_noise[key] = residual_change_noise(t, r, quiet_samples)
         residual = _SignalPass(r, masks)
         rate_of = dict(zip(rated, rates))
         del rates

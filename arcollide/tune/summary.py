@@ -41,6 +41,12 @@ def _saturation(doc: dict | None, n_logs: int) -> list[str]:
 MAX_SATURATION_LOGS = 10
 
 
+def _gain(cand: dict) -> str:
+    """A candidate's observer gain as text: ``gain 25 1/s`` or ``gain [1/s] 10,25,...`` (one per joint)."""
+    k = cand["gain"]
+    return f"gain [1/s] {','.join(f'{v:g}' for v in k)}" if isinstance(k, list) else f"gain {k:g} 1/s"
+
+
 def _rate_filter(cand: dict) -> str:
     """A candidate's rate filter as text: ``T 0.02 s`` or ``T [s] 0.1,0.1,0.05,...``, and its order."""
     tc = cand["rate_filter_s"]
@@ -78,7 +84,7 @@ def format_summary(summary: dict) -> str:
         f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
         f"({s['quiet_s'] / 60:.1f} min quiet time) in "
         f"{sum(s['time_s'].values()):.1f} s",
-        f"selected: {c['kind']}  gain {c['gain']:g} 1/s  {_rate_filter(c)}  standstill {c['standstill']}  "
+        f"selected: {c['kind']}  {_gain(c)}  {_rate_filter(c)}  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s"
         f"{' per joint' if c['gate'].get('per_joint') else ''}"
         f"{' soft' if c['gate'].get('soft') else ''}"
@@ -121,6 +127,12 @@ def format_summary(summary: dict) -> str:
     best = sel["holdout"] or sel["cross_validation"] or sel["training"]
     lines.append(f"smallest external torque caught: {_f(best['smallest_caught_tau_ext'], '.3g')} N m; "
                  f"largest missed: {_f(best['largest_missed_tau_ext'], '.3g')} N m")
+    iso = best.get("isolation")
+    if iso:
+        level = sel.get("isolation_level")
+        lines.append(f"isolation{f' (link sets of {level:g} of the probability)' if level else ''}: the labelled "
+                     f"link in the reported set for {iso['link_in_set']}/{iso['n']} detected collisions, one link for "
+                     f"{iso['single_link']}/{iso['n']}")
     which = "held-out" if sel["holdout"] else "leave-one-log-out"
     lines.append(f"ablation (best of each family; figures {which}):")
     for row in summary["ablation"]:
@@ -131,5 +143,5 @@ def format_summary(summary: dict) -> str:
         lines.append(f"rate filter (best {choices[0]['family']} of each choice; figures {which}):")
         for row in choices:
             lines.append(_line(row["name"].split(", ", 1)[-1], row["holdout"] or row["cross_validation"])
-                         + f"  {_rate_filter(row['candidate'])}")
+                         + f"  {_gain(row['candidate'])}  {_rate_filter(row['candidate'])}")
     return "\n".join(l for l in lines if l)
