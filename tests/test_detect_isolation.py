@@ -34,13 +34,16 @@ def _dense_log_evidence(y, q, noise, model, points, relative_error):
     return np.array(out)
 
 
-def test_evidence_matches_the_dense_computation(ar10, points):
+@pytest.mark.parametrize("name", ["ar10", "ur5e"])  # a DH table and a URDF (joint axes off the frames' z)
+def test_evidence_matches_the_dense_computation(name, request):
+    model = request.getfixturevalue(name)
+    points = iso.ContactPoints.of(model)
     rng = np.random.default_rng(0)
-    q = rng.uniform(-1.5, 1.5, ar10.n)
+    q = rng.uniform(-1.5, 1.5, model.n)
     noise = np.array([0.3, 0.8, 0.35, 0.05, 0.03, 0.03])
-    y = point_jacobian(ar10, q, 3, points.points[3][7]).T @ np.array([20.0, -35.0, 10.0]) + rng.normal(0, noise)
-    got = iso.link_log_evidence(y, q, noise, ar10, points)
-    want = _dense_log_evidence(y, q, noise, ar10, points, iso.RELATIVE_ERROR)
+    y = point_jacobian(model, q, 3, points.points[3][7]).T @ np.array([20.0, -35.0, 10.0]) + rng.normal(0, noise)
+    got = iso.link_log_evidence(y, q, noise, model, points)
+    want = _dense_log_evidence(y, q, noise, model, points, iso.RELATIVE_ERROR)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-6)
 
 

@@ -108,6 +108,36 @@ class ContactPoints:
         return cls(tuple(out))
 
 
+def _point_jacobians(model, q: np.ndarray, points: ContactPoints) -> list[np.ndarray]:
+    """Per link, the linear Jacobian of each of its contact points, (P_k, 3, n).
+
+    Column j of a point x's Jacobian is ``z_j x (x - o_j)`` for joints up to
+    its link (:func:`arcollide.robot.dynamics.point_jacobian`); the joint axes
+    ``z_j`` come from four Jacobians of the last link (``z x r_m`` for the
+    three axes ``r_m`` of its frame give ``z = 1/2 sum_m r_m x (z x r_m)``),
+    the origins ``o_j`` from the link poses, so every point costs a cross
+    product instead of a kinematics pass.
+    """
+    from arcollide.robot.dynamics import link_poses, point_jacobian
+
+    n = model.n
+    poses = link_poses(model, q)
+    last = n - 1
+    at_origin = point_jacobian(model, q, last, np.zeros(3))
+    rot = poses[last, :3, :3]
+    axes = 0.5 * sum(np.cross(rot[:, m], (point_jacobian(model, q, last, e) - at_origin).T)
+                     for m, e in enumerate(np.eye(3)))  # (n, 3)
+    origins = poses[:, :3, 3]
+    out = []
+    for k, pts in enumerate(points.points):
+        x = pts @ poses[k, :3, :3].T + poses[k, :3, 3]  # world points, (P, 3)
+        cols = np.cross(axes[None, : k + 1, :], x[:, None, :] - origins[None, : k + 1, :])  # (P, k + 1, 3)
+        jac = np.zeros((pts.shape[0], 3, n))
+        jac[:, :, : k + 1] = np.transpose(cols, (0, 2, 1))
+        out.append(jac)
+    return out
+
+
 def link_log_evidence(y: np.ndarray, q: np.ndarray, noise: np.ndarray, model, points: ContactPoints,
                       relative_error: float = RELATIVE_ERROR) -> np.ndarray:
     """Log evidence of "contact on link k" for every link (module docstring).
@@ -132,19 +162,13 @@ def link_log_evidence(y: np.ndarray, q: np.ndarray, noise: np.ndarray, model, po
     ndarray, shape (n,)
         Natural log of each link's evidence (up to a common constant).
     """
-    from arcollide.robot.dynamics import point_jacobian
-
     y = np.asarray(y, dtype=np.float64)
     var = np.asarray(noise, dtype=np.float64) ** 2 + (relative_error * y) ** 2
     s2 = FORCE_SCALES_N ** 2
     n = y.size
     base = -0.5 * (np.sum(y * y / var) + np.sum(np.log(var)) + n * np.log(2 * np.pi))
     out = np.empty(len(points.points))
-    for k, pts in enumerate(points.points):
-        # J_x is affine in the point (column j: z_j x (x - o_j)), so four Jacobians give every point's
-        at_origin = point_jacobian(model, q, k, np.zeros(3))
-        per_axis = [point_jacobian(model, q, k, e) - at_origin for e in np.eye(3)]
-        jac = at_origin[None] + np.einsum("pm,mij->pij", pts, np.stack(per_axis))  # (P, 3, n)
+    for k, jac in enumerate(_point_jacobians(model, q, points)):
         a = np.transpose(jac, (0, 2, 1))  # (P, n, 3): J^T per point
         aw = a / var[None, :, None]
         m = np.einsum("pni,pnj->pij", a, aw)  # A^T D^-1 A, (P, 3, 3)
