@@ -88,12 +88,13 @@ def naive_per_candidate(paths, friction_path, candidates) -> float:
     from arcollide.robot import load_robot
     from arcollide.tune import read_tune_log
     from arcollide.tune.detector import candidate_config
+    from arcollide.tune.levels import CriterionLevels
 
     model, friction = load_robot(ROBOT), load_friction(friction_path)
     logs = [read_tune_log(p, model, friction) for p in paths]
     times = []
     for cand in candidates:
-        thr = {c: np.full(model.n, 1e9) for c in cand.criteria}
+        thr = CriterionLevels({c: np.full(model.n, 1e9) for c in cand.criteria})
         cfg = candidate_config(cand, thr, model.joint_names)
         t0 = time.perf_counter()
         for tl in logs:
