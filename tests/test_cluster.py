@@ -245,7 +245,8 @@ def test_blocks_merge_to_the_statistics_of_the_whole_candidate_list(logs):
         for g, r in zip(got, ref):
             assert (g.detected, g.collisions, g.loo_alarm_logs) == (r.detected, r.collisions, r.loo_alarm_logs)
             np.testing.assert_array_equal(g.delays_s, r.delays_s)
-            np.testing.assert_array_equal(g.peak_ratio, r.peak_ratio)
+            # to rounding: ranks, counts and delays are what the search decides on, checked exactly above
+            np.testing.assert_allclose(g.peak_ratio, r.peak_ratio, rtol=1e-12)
 
 
 def test_blocks_are_cut_only_where_the_signal_changes():

@@ -16,7 +16,8 @@ for every joint)::
 
     [observer]
     gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
-    rate_filter_s = 0.01         # T of the rate low-pass 1/(1+sT) [s], 0 = none
+    rate_filter_s = 0.01         # T of the rate low-pass [s], 0 = none; number or per-joint table
+    rate_estimate = "first_order"  # low-pass 1/(1+sT), or "second_order": 1/(1+sT)^2 (band-limited)
     standstill = "deadband"      # velocity | deadband | target | presliding | stiction
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
@@ -46,6 +47,12 @@ for every joint)::
     applies_to = ["rate"]        # criteria the gate suppresses
     closed_factor = inf          # while closed, thresholds x this (inf: suppressed)
 
+    [isolation]                  # the contact link from each joint's residual against its noise
+    noise = { joint_1 = 0.3 }    # the residual's collision-free change over horizon_s, per joint [N m]
+    horizon_s = 0.15             # residual looked at from the event start to this long after it fires [s]
+    filter_s = 0.04              # low-pass of the residual for isolation [s]
+    level = 0.95                 # share of the link probabilities the reported set covers
+
     [saturation]                 # drive at its torque limit (needs the robot's effort limits)
     enabled = true               # false: no saturation condition
     margin = 0.02                # at the limit: |tau_m| >= (1 - margin) tau_max
@@ -56,6 +63,9 @@ for every joint)::
 
 Only ``[detector] kind``, the thresholds the kind uses and (for every kind
 but ``torque``) ``[observer] gain`` are required. A file without
+``[isolation] noise`` isolates by ``isolation_fraction`` of the residual
+thresholds (:func:`arcollide.detect.events.isolate_links`), one with it by
+each joint's significance (:mod:`arcollide.detect.isolation`). A file without
 ``[saturation]`` gets its defaults; with a robot model that has no effort
 limits the table has no effect (see :mod:`arcollide.detect.saturation`).
 """
@@ -75,6 +85,7 @@ from arcollide._fileio import check_format, read_toml, write_toml
 from arcollide._serialize import toml_ready
 from arcollide._storage import as_path
 from arcollide.detect.gates import GATE_KINDS
+from arcollide.detect.isolation import ISOLATION_FILTER_S, ISOLATION_HORIZON_S, ISOLATION_LEVEL
 from arcollide.errors import DetectError
 from arcollide.logs.saturation import DEFAULT_MARGIN
 
@@ -83,6 +94,9 @@ FORMAT_VERSION = 1
 DETECTOR_KINDS = ("torque", "residual", "rate", "rate+residual")
 CRITERIA = ("rate", "residual", "torque")
 STANDSTILL_MODES = ("velocity", "deadband", "target", "presliding", "stiction")
+RATE_ESTIMATES = ("first_order", "second_order")
+"""Rate estimates: the rate residual through ``1/(1 + sT)`` or through the critically damped
+``1/(1 + sT)^2`` (band-limited: the velocity noise the momentum carries is cut twice as steeply)."""
 PRESLIDING_MODES = ("presliding", "stiction")
 """Standstill modes that need the presliding distance per joint."""
 RISE_SOURCES = ("joint", "all")
@@ -185,7 +199,8 @@ class DetectorConfig:
     kind: str
     gain: PerJoint = 50.0
     thresholds: dict[str, PerJoint] = field(default_factory=dict)
-    rate_filter_s: float = 0.01
+    rate_filter_s: PerJoint = 0.01
+    rate_estimate: str = "first_order"
     standstill: str = "velocity"
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
@@ -201,6 +216,10 @@ class DetectorConfig:
     isolation_fraction: float = 0.3
     isolation_window_s: float = 0.05
     settle_s: float = 0.0
+    isolation_noise: PerJoint | None = None
+    isolation_horizon_s: float = ISOLATION_HORIZON_S
+    isolation_filter_s: float = ISOLATION_FILTER_S
+    isolation_level: float = ISOLATION_LEVEL
     saturation: SaturationSettings = field(default_factory=SaturationSettings)
     provenance: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
@@ -252,7 +271,10 @@ class DetectorConfig:
             self._check_per_joint(f"[thresholds] {name}", value, allow_inf=True)
         if self.uses_observer:
             self._check_per_joint("[observer] gain", self.gain)
-        self._check_scalar("[observer] rate_filter_s", self.rate_filter_s)
+        self._check_per_joint("[observer] rate_filter_s", self.rate_filter_s, positive=False)
+        if self.rate_estimate not in RATE_ESTIMATES:
+            raise self._fail("[observer] rate_estimate", f"{self.rate_estimate!r} is unknown (expected one of "
+                             f"{', '.join(RATE_ESTIMATES)})")
         self._check_scalar("[observer] stick_s", self.stick_s, positive=True)
         if self.standstill not in STANDSTILL_MODES:
             raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
@@ -295,6 +317,14 @@ class DetectorConfig:
         self._check_scalar("[detector] isolation_fraction", self.isolation_fraction, positive=True)
         self._check_scalar("[detector] isolation_window_s", self.isolation_window_s)
         self._check_scalar("[detector] settle_s", self.settle_s)
+        if self.isolation_noise is not None:
+            self._check_per_joint("[isolation] noise", self.isolation_noise)
+        self._check_scalar("[isolation] horizon_s", self.isolation_horizon_s)
+        self._check_scalar("[isolation] filter_s", self.isolation_filter_s)
+        self._check_scalar("[isolation] level", self.isolation_level, positive=True)
+        if not float(self.isolation_level) <= 1.0:
+            raise self._fail("[isolation] level", f"must be at most 1 (a share of the probability), got "
+                             f"{self.isolation_level}")
         sat = self.saturation
         if not isinstance(sat.enabled, bool):
             raise self._fail("[saturation] enabled", f"must be true or false, got {sat.enabled!r}")
@@ -312,12 +342,15 @@ class DetectorConfig:
         items: list[tuple[str, Any]] = []
         if self.uses_observer:
             items.append(("[observer] gain", self.gain))
+            items.append(("[observer] rate_filter_s", self.rate_filter_s))
         items += [(f"[thresholds] {k}", v) for k, v in self.thresholds.items()]
         items += [(f"[threshold_rise] {k}", v) for k, v in self.threshold_rise.items()]
         if not isinstance(self.deadband, str):
             items.append(("[observer] deadband", self.deadband))
         if self.presliding is not None:
             items.append(("[observer] presliding", self.presliding))
+        if self.isolation_noise is not None:
+            items.append(("[isolation] noise", self.isolation_noise))
         if self.gate.kind == "velocity_error":
             items.append(("[gate] threshold", self.gate.threshold))
         if self.gate.kind == "target":
@@ -345,6 +378,20 @@ class DetectorConfig:
         if self.gate.kind == "none":
             return ()
         return tuple(c for c in self.criteria if c in self.gate.applies_to)
+
+    @property
+    def rate_order(self) -> int:
+        """Order of the rate low-pass: 1 (``first_order``) or 2 (``second_order``)."""
+        return RATE_ESTIMATES.index(self.rate_estimate) + 1
+
+    def rate_filters(self, joint_names: Sequence[str], log_where: str = "the log") -> np.ndarray:
+        """T of the rate low-pass per joint in s, (n,) in ``joint_names`` order."""
+        return self.per_joint("[observer] rate_filter_s", self.rate_filter_s, joint_names, log_where)
+
+    def rate_delay_s(self) -> float:
+        """Longest low-pass lag of the rate over joints, s: ``order x T`` (the filter's delay at low frequency)."""
+        tc = self.rate_filter_s.values() if isinstance(self.rate_filter_s, Mapping) else [self.rate_filter_s]
+        return self.rate_order * max(float(v) for v in tc)
 
     def closed_factors(self, joint_names: Sequence[str], log_where: str = "the log") -> np.ndarray:
         """Threshold factor per joint of the gated criteria while the gate is closed, (n,).
@@ -424,8 +471,9 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
         return value
 
     check_format(doc, FORMAT, FORMAT_VERSION, DetectError, where)
-    det, obs, thr, rise, torque, gate, sat = (
-        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate", "saturation")
+    det, obs, thr, rise, torque, gate, sat, iso = (
+        table(k) for k in ("detector", "observer", "thresholds", "threshold_rise", "torque", "gate", "saturation",
+                           "isolation")
     )
     if "kind" not in det:
         raise DetectError(f"{where}: [detector] kind is missing (one of {', '.join(DETECTOR_KINDS)})")
@@ -453,7 +501,8 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             kind=det["kind"],
             gain=_per_joint_from_doc(get(obs, "gain", defaults["gain"].default)),
             thresholds={str(k): _per_joint_from_doc(v) for k, v in thr.items()},
-            rate_filter_s=get(obs, "rate_filter_s", defaults["rate_filter_s"].default),
+            rate_filter_s=_per_joint_from_doc(get(obs, "rate_filter_s", defaults["rate_filter_s"].default)),
+            rate_estimate=get(obs, "rate_estimate", "first_order"),
             standstill=get(obs, "standstill", "velocity"),
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
@@ -469,6 +518,10 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             isolation_fraction=get(det, "isolation_fraction", 0.3),
             isolation_window_s=get(det, "isolation_window_s", 0.05),
             settle_s=get(det, "settle_s", 0.0),
+            isolation_noise=_per_joint_from_doc(get(iso, "noise", None)),
+            isolation_horizon_s=get(iso, "horizon_s", ISOLATION_HORIZON_S),
+            isolation_filter_s=get(iso, "filter_s", ISOLATION_FILTER_S),
+            isolation_level=get(iso, "level", ISOLATION_LEVEL),
             saturation=SaturationSettings(
                 enabled=get(sat, "enabled", True),
                 margin=get(sat, "margin", DEFAULT_MARGIN),
@@ -528,6 +581,8 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
         "observer": {
             "gain": config.gain,
             "rate_filter_s": config.rate_filter_s,
+            # written only when it is not the default, so files from before it are written as they were
+            **({"rate_estimate": config.rate_estimate} if config.rate_estimate != "first_order" else {}),
             "standstill": config.standstill,
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,
@@ -542,6 +597,11 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
                        "hold_s": config.saturation.hold_s},
         "provenance": provenance,
     }
+    if config.isolation_noise is not None:  # without noise levels, the file is as before the table
+        iso = {"noise": config.isolation_noise, "horizon_s": config.isolation_horizon_s,
+               "filter_s": config.isolation_filter_s, "level": config.isolation_level}
+        doc = {**{k: v for k, v in doc.items() if k not in ("saturation", "provenance")}, "isolation": iso,
+               "saturation": doc["saturation"], "provenance": doc["provenance"]}
     if config.training:
         doc["training"] = config.training
     return toml_ready(doc)

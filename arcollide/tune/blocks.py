@@ -118,6 +118,7 @@ def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistic
     signals: dict = {}
     gates: dict = {}
     rise: dict = {}
+    noise: dict = {}
     for offset, part in parts:
         rows = _placement(ref, part)
         if offset != len(quiet_max):
@@ -133,10 +134,12 @@ def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistic
         for c, factor in part.window_rise.items():
             if c not in rise or part is ref:
                 rise[c] = _place(factor, rows, size, 1.0)
+        # quiet-time sums over the whole log, whichever block measured them
+        noise.update(part.residual_noise)
     return LogStatistics(
         name=ref.name, quiet_max=quiet_max, quiet_s=ref.quiet_s, n_labels=ref.n_labels, starts=ref.starts,
         ends=ref.ends, window_signals=signals, window_gates=gates, window_rise=rise, window_label=ref.window_label,
         in_window=ref.in_window, window_t=ref.window_t, duration_s=ref.duration_s, settle_until=ref.settle_until,
         window_saturated=ref.window_saturated, saturated_s=ref.saturated_s,
-        saturation_episodes=ref.saturation_episodes,
+        saturation_episodes=ref.saturation_episodes, residual_noise=noise,
     )

@@ -170,15 +170,17 @@ def loo_alarm_logs(stats: Sequence[LogStatistics], cand_index: int, cand: Candid
     return count
 
 
-def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate], prune: bool = True
-                     ) -> list[CandidateScore]:
+def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candidate], prune: bool = True,
+                     indices: Sequence[int] | None = None) -> list[CandidateScore]:
     """Thresholds and training figures of every candidate, best first (see :meth:`CandidateScore.rank_key`).
 
     ``prune``: switch off the joints no training collision reaches
-    (:func:`arcollide.tune.thresholds.prune_unreached`).
+    (:func:`arcollide.tune.thresholds.prune_unreached`). ``indices``: the
+    positions of the candidates to score (default: all).
     """
     scores = []
-    for k, cand in enumerate(candidates):
+    for k in range(len(candidates)) if indices is None else indices:
+        cand = candidates[k]
         thr = candidate_thresholds(stats, k, cand, prune)
         if thr is None:
             continue
@@ -206,7 +208,7 @@ def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1)
     t = tlog.terms.t
     found = collision_events(events)  # saturation events are neither detections nor false alarms
     metrics = evaluate_log([e["t"] for e in found], tlog.labels, float(t[0]), float(t[-1]), tolerance,
-                           suppressed=signals.suppressed, saturated=signals.saturated)
+                           events=found, suppressed=signals.suppressed, saturated=signals.saturated)
     for row, peak, phase, kind in zip(metrics.labels, tlog.peak_tau_ext, tlog.phase, tlog.kind):
         row["peak_tau_ext"] = None if not np.isfinite(peak) else float(peak)
         row["phase"] = phase
