@@ -70,7 +70,13 @@ from arcollide._serialize import to_json
                    "while any is, every criterion is suppressed and no threshold is set.")
 @click.option("--saturation-hold", type=FINITE_FLOAT, default=SATURATION_HOLD_S, show_default=True,
               help="Time after a drive leaves its limit during which the criteria stay suppressed [s].")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the candidate sampling.")
+@click.option("--virtual", "virtual", default=None, metavar="N",
+              help="Inject N virtual collisions in all into the collision-free time of the training logs "
+                   "(shared in proportion to it) and tune on them too; logs without a labels sidecar then count "
+                   "as collision-free. Without it, tune does so by default (2 per minute of log) only when no "
+                   "training log labels a collision. Velocity-error gates are not searched on virtual collisions.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the candidate sampling and of the virtual collisions.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (for arcollide report).")
@@ -79,7 +85,8 @@ from arcollide._serialize import to_json
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
-         tolerance, refractory, settle, saturation_margin, saturation_hold, seed, jobs, summary_path, note, as_json):
+         tolerance, refractory, settle, saturation_margin, saturation_hold, virtual, seed, jobs, summary_path, note,
+         as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
     Model terms are computed once per log; every candidate (detector kind,
@@ -93,6 +100,12 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     best is written to --out with provenance, training, leave-one-log-out
     and --holdout figures and the ablation (torque, residual, rate without
     gate).
+
+    Labeled collision-free logs alone (header-only sidecars) are enough:
+    tune then injects virtual collisions into them and tunes on those
+    (--virtual N to choose how many, or to add them to labeled collisions).
+    A detector that detects none of the training collisions is never
+    written (exit 2).
     """
     from arcollide._fileio import atomic_path, check_output
     from arcollide.detect.config import SaturationSettings
@@ -106,6 +119,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         tune_files,
         write_result,
     )
+    from arcollide.tune.virtual import parse_count
 
     def words(text, option):
         return [w.strip() for w in text.split(",") if w.strip()] or [""]
@@ -144,6 +158,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         raise TuneError(f"--saturation-margin must be in [0, 1) (a fraction of the limit), got {saturation_margin}")
     if saturation_hold < 0:
         raise TuneError(f"--saturation-hold must not be negative, got {saturation_hold}")
+    virtual_count = parse_count(virtual) if virtual is not None else None
     paths = expand_log_paths(list(logs))
     hold_paths = expand_log_paths(list(holdout)) if holdout else []
     overlap = sorted(set(map(str, paths)) & set(map(str, hold_paths)))
@@ -152,7 +167,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     command = "arcollide tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else None
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True, prune=not watch_all_joints,
-                       saturation=SaturationSettings(margin=saturation_margin, hold_s=saturation_hold))
+                       saturation=SaturationSettings(margin=saturation_margin, hold_s=saturation_hold),
+                       virtual=virtual_count)
     result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:
         result.config.provenance["note"] = note

@@ -38,11 +38,21 @@ from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidat
 from arcollide.tune.statistics import LogStatistics, log_statistics
 from arcollide.tune.thresholds import loo_thresholds
 from arcollide.tune.space import SearchSpace, enumerate_candidates
+from arcollide.tune.virtual import (
+    GATES_NOT_SEARCHED,
+    injected_tune_log,
+    load_tune_log,
+    plan_training,
+    settle_margin_s,
+    without_virtual_gates,
+)
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 MAX_FA_FIX_STEPS = 60
 NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
                  "label windows (plus the tolerance); add collision-free logs")
+NOTHING_TO_DETECT = ("the training logs hold no collision to detect: no label window and no virtual collision; "
+                     "label collisions, or tune on virtual collisions in collision-free logs (--virtual N)")
 PRESLIDING_SETTLE_S = 1.0
 """Start of each log left out of the presliding estimate (observer start-up), s."""
 
@@ -75,6 +85,14 @@ class TuneOptions:
     saturation : SaturationSettings
         The drive saturation condition, written to the detector; its samples
         set no threshold (nor the presliding distance).
+    virtual : int or None
+        Virtual collisions to inject into the collision-free time of the
+        training logs, in all (:mod:`arcollide.tune.virtual`); logs without
+        a labels sidecar then count as collision-free. None: only when no
+        training log labels a collision, then the default number.
+    virtual_velocity_error : bool
+        Search velocity-error gates on virtual collisions too (they overstate
+        those gates' recall: for measuring that).
     """
 
     tolerance: float = 0.1
@@ -86,6 +104,8 @@ class TuneOptions:
     progress: bool = True
     prune: bool = True
     saturation: SaturationSettings = field(default_factory=SaturationSettings)
+    virtual: int | None = None
+    virtual_velocity_error: bool = False
 
 
 @dataclass
@@ -120,14 +140,14 @@ def _load_models(robot_path, friction_path):
 def _stats_worker(args) -> LogStatistics:
     path, robot_path, friction_path, candidates, tolerance, settle_s, after_s, saturation = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = read_tune_log(Path(path), model, friction)
+    tlog = load_tune_log(path, model, friction)
     return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
 
 
 def _exact_worker(args) -> list[LogMetrics]:
     path, robot_path, friction_path, configs, tolerance = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = read_tune_log(Path(path), model, friction)
+    tlog = load_tune_log(path, model, friction)
     return [exact_metrics(tlog, c, tolerance) for c in configs]
 
 
@@ -156,7 +176,7 @@ class _LogSet:
         if self.logs is not None:
             return self.logs[i]
         model, friction = _load_models(self.robot_path, self.friction_path)
-        return read_tune_log(Path(self.paths[i]), model, friction)
+        return load_tune_log(self.paths[i], model, friction)
 
     def subset(self, indices: Sequence[int]) -> "_LogSet":
         """The logs at ``indices``, same loading rules."""
@@ -393,8 +413,20 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
         raise TuneError(NO_QUIET_TIME if not any_quiet else f"presliding distance estimate: {exc}") from None
 
 
+def _detects_none(sel: dict, scores: list[CandidateScore], virtual: dict | None) -> str:
+    """Why no detector is written: the selected one finds none of the training collisions."""
+    fig = sel["training"]
+    shown = f"{fig['collisions']} training collisions" + (f" ({virtual['injected']} of them virtual)" if virtual else "")
+    best = max(scores, key=lambda s: s.recall)
+    return (f"no detector written: the best-ranked candidate ({sel['candidate']['kind']}, gain "
+            f"{sel['candidate']['gain']:g} 1/s) detects none of the {shown} at thresholds that raise no "
+            f"training false alarm (the best of any candidate: {best.detected} of {best.collisions}, with "
+            f"{best.loo_alarm_logs} leave-one-log-out alarm logs): in these logs nothing tells a collision from "
+            "the collision-free signal; check the labels, the robot model and the friction file")
+
+
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
-         space: SearchSpace, opts: TuneOptions, inputs: dict) -> TuneResult:
+         space: SearchSpace, opts: TuneOptions, inputs: dict, virtual: dict | None = None) -> TuneResult:
     t_start = time.perf_counter()
     presliding = None
     if any(ss in PRESLIDING_MODES for ss in space.standstill):
@@ -415,6 +447,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
+    if not sum(s.n_labels for s in stats):
+        raise TuneError(NOTHING_TO_DETECT)
     t_search = time.perf_counter()
     scores = score_candidates(stats, candidates, opts.prune)
     if not scores:
@@ -424,6 +458,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     picked = _evaluate_selected(scores, stats, train, holdout, names, opts)
     t_done = time.perf_counter()
     sel = picked[0]
+    if sel["training"]["detected"] == 0:
+        raise TuneError(_detects_none(sel, scores, virtual))
     ablation = []
     for p in picked[1:]:
         row = {k: p[k] for k in ("family", "candidate", "threshold_factor", "training", "cross_validation",
@@ -479,9 +515,13 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         },
         "ablation": ablation,
         "top": top,
+        "virtual": virtual,
     }
     config = sel["config"]
     record = provenance("arcollide tune", inputs=inputs, search_space=space.as_dict(), candidates=len(candidates))
+    if virtual is not None:
+        record["virtual_collisions"] = {k: virtual[k] for k in ("reason", "injected", "seed", "mix",
+                                                                  "gates_not_searched")}
     if inputs.get("command"):
         record["command"] = inputs["command"]
     training = {
@@ -492,6 +532,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         "holdout": sel["holdout"],
         "ablation": ablation,
     }
+    if virtual is not None:
+        training["virtual"] = virtual
     config = config.with_changes(provenance=record, training=toml_ready(training))
     return TuneResult(config, summary, scores)
 
@@ -542,14 +584,19 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                command: str | None = None) -> TuneResult:
     """Tune on log files (what ``arcollide tune`` runs).
 
-    Logs without a labels sidecar are skipped (listed in the summary); label
-    windows are checked against their logs before the search.
+    Logs without a labels sidecar are skipped (listed in the summary) unless
+    ``options.virtual`` is set, when they count as collision-free; label
+    windows are checked against their logs before the search. When no
+    training log labels a collision, or ``options.virtual`` asks for them,
+    virtual collisions are injected into the collision-free time
+    (:mod:`arcollide.tune.virtual`) and velocity-error gates are not searched.
 
     Raises
     ------
     TuneError
         No labeled log among the inputs, a label window longer than its log,
-        no collision-free time, a bad search space.
+        no collision-free time, nothing to detect, a bad search space, a
+        selected detector that detects none of the training collisions.
     """
     from arcollide.logs import read_labels, read_log
 
@@ -559,21 +606,44 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
     model, friction = _load_models(robot_path, friction_path)
     names = tuple(model.joint_names)
     labeled, unlabeled = [], []
+    n_labels = 0
     for p in paths:
-        (labeled if read_labels(p) is not None else unlabeled).append(Path(p))
-    if not labeled:
+        labels = read_labels(p)
+        (labeled if labels is not None else unlabeled).append(Path(p))
+        n_labels += len(labels) if labels is not None else 0
+    if not labeled and opts.virtual is None:
         shown = ", ".join(str(p) for p in list(paths)[:3])
         raise TuneError(f"no labeled log among the inputs ({shown}{', ...' if len(paths) > 3 else ''}): "
-                        "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log)")
+                        "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log), "
+                        "or --virtual N to tune on virtual collisions in them as collision-free logs")
+    plan = None
+    if opts.virtual is not None or n_labels == 0:
+        reason = (f"--virtual {opts.virtual}" if opts.virtual is not None
+                  else "no labeled collision among the training logs")
+        if not opts.virtual_velocity_error:
+            space = without_virtual_gates(space)
+        if opts.virtual is not None:
+            labeled = labeled + unlabeled
+            unlabeled = []
+        is_labeled = [read_labels(p) is not None for p in labeled]
+        plan = plan_training(labeled, is_labeled, model, opts.virtual, opts.seed,
+                             settle_margin_s(space, opts.tolerance, opts.refractory_s), opts.settle_s,
+                             opts.tolerance, opts.refractory_s, opts.jobs == 1, reason)
+        if not opts.virtual_velocity_error:
+            plan.doc["gates_not_searched"] = list(GATES_NOT_SEARCHED)
     holdout_labeled = [Path(p) for p in holdout_paths if read_labels(p) is not None]
     if holdout_paths and not holdout_labeled:
         raise TuneError(f"no labeled log among the --holdout logs ({holdout_paths[0]}, ...)")
     # cheap checks first: labels against their logs, and the target velocity
-    has_target = True
+    has_target = True if plan is None else plan.has_target
     keep_in_memory = opts.jobs == 1
     train_logs: list[TuneLog] = []
     hold_logs: list[TuneLog] = []
-    for group, store in ((labeled, train_logs), (holdout_labeled, hold_logs)):
+    if plan is not None and keep_in_memory:
+        for i, src in enumerate(plan.sources):
+            train_logs.append(injected_tune_log(src, plan.logs[i], model, friction, sha256_file(src.path)))
+            plan.logs[i] = None  # each log read is let go once its model terms are made
+    for group, store in ((labeled if plan is None else [], train_logs), (holdout_labeled, hold_logs)):
         for p in group:
             if keep_in_memory:
                 tl = read_tune_log(p, model, friction)
@@ -599,10 +669,11 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
         train = _LogSet(train_logs)
         hold = _LogSet(hold_logs) if hold_logs else None
     else:
-        train = _LogSet(paths=labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs)
+        train = _LogSet(paths=labeled if plan is None else plan.sources, robot_path=robot_path,
+                        friction_path=friction_path, jobs=opts.jobs)
         hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs)
                 if holdout_labeled else None)
-    return _run(train, hold, names, has_target, space, opts, inputs)
+    return _run(train, hold, names, has_target, space, opts, inputs, plan.doc if plan is not None else None)
 
 
 def write_result(result: TuneResult, out: str | Path) -> Path:

@@ -62,6 +62,22 @@ def _phases(name: str, fig: dict | None) -> str:
     return f"  {name:<22} " + "  ".join(parts)
 
 
+def _virtual(doc: dict | None) -> list[str]:
+    """What tune injected (nothing when it tuned on labeled collisions only)."""
+    if not doc:
+        return []
+    kinds = ", ".join(f"{k} {n}" for k, n in doc["by_kind"].items())
+    lo, hi = doc["mix"]["peak_tau_ext_n_m"]
+    lines = [f"virtual collisions ({doc['reason']}): {doc['injected']} ({kinds}; peak joint torque {lo:g}-{hi:g} N m, "
+             f"log-uniform) injected into {doc['logs']} logs ({doc['collision_free_s'] / 60:.1f} min collision-free), "
+             f"seed {doc['seed']}; their windows are not quiet time; "
+             + (f"{', '.join(doc['gates_not_searched'])} gates not searched" if doc["gates_not_searched"]
+                else "every gate searched")]
+    if doc["unlabeled_logs_used"]:
+        lines.append(f"  {len(doc['unlabeled_logs_used'])} logs without a labels sidecar taken as collision-free")
+    return lines
+
+
 def format_summary(summary: dict) -> str:
     """Text summary: selected detector, figures, recall by torque bin and phase, ablation."""
     sel = summary["selected"]
@@ -83,6 +99,7 @@ def format_summary(summary: dict) -> str:
           if s.get("presliding") else []),
         "thresholds: " + "; ".join(f"{k}: " + ", ".join("off" if v is None else f"{v:.3g}" for v in t.values())
                                    for k, t in sel["thresholds"].items()),
+        *_virtual(summary.get("virtual")),
         *_saturation(s.get("saturation"), len(summary["inputs"]["logs"])),
         *(f"warning: {w}" for w in summary.get("warnings", [])),
         *([f"warning: {sel['training']['false_alarms']} false alarm(s) remain on the training logs after raising "

@@ -24,6 +24,13 @@ candidate run through ``arcollide.detect`` (observer, rate, gate, events) on
 the whole log, measured on 3 candidates in the same run (median per
 candidate) and scaled to the candidate count.
 
+Virtual (``--part virtual,virtual-sensitivity,virtual-gates,virtual-speed``): ``fit-model`` on the
+train ``free_*`` logs alone, ``tune`` on them alone (header-only labels: tune injects virtual collisions,
+:mod:`arcollide.tune.virtual`) and the detector scored on the whole test set, simulated collisions; then
+``arcollide sensitivity`` of it on the collision-free test logs against the recall measured per peak
+joint torque bin; the same search with velocity-error gates allowed, each detector scored on held-out
+virtual and simulated collisions side by side; and the wall and CPU time of ``arcollide tune`` there.
+
 Bar: ``fit-model`` on ``train`` (unless ``--robot`` names a model), ``tune``
 on ``train`` with that model and the selected detector scored on ``test``
 exactly as ``arcollide evaluate`` scores it; prints recall per peak
@@ -34,9 +41,13 @@ minutes, hard-impact delays, the ablation, and PASS/FAIL per bar item.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -148,7 +159,11 @@ def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, sav
     if save is not None:
         print(f"wrote {write_result(result, save)}")
     print(format_summary(s))
-    held = s["selected"]["holdout"]
+    print_checks(s["selected"]["holdout"], test)
+
+
+def print_checks(held: dict, test: Sequence[Path]) -> list[bool]:
+    """PASS/FAIL of each bar item on the held-out figures (``held``: tune's ``holdout`` entry)."""
     bins = held["recall_by_peak_tau_ext"]
     free_min = sum(1 for p in test if p.name.startswith("free")) * 2.0
     print("bar (held-out set, other seeds):")
@@ -169,6 +184,178 @@ def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, sav
     ]
     for text, ok in checks:
         print(f"  {'PASS' if ok else 'FAIL'}  {text}")
+    return [ok for _, ok in checks]
+
+
+# -- tuning on virtual collisions (collision-free logs only) -------------------------------------
+
+
+def free_logs(data: Path, split: str) -> list[Path]:
+    return sorted((data / split).glob("free_*.mcap"))
+
+
+def free_model(data: Path, jobs: int) -> Path:
+    """``fit-model`` on the collision-free train logs alone (what commissioning has), made once into DATA."""
+    out = data / "identified_free.toml"
+    if not out.is_file():
+        exe = Path(sys.executable).parent / "arcollide"
+        subprocess.run([str(exe), "fit-model", *map(str, free_logs(data, "train")), "--robot", str(ROBOT),
+                        "--friction", str(data / "friction.toml"), "--out", str(out), "--jobs", str(jobs)],
+                       check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    return out
+
+
+def virtual_bar(data: Path, jobs: int, n_candidates: int, robot: Path | None, velocity_error: bool = False,
+                seed: int = 0):
+    """tune on the train free_* logs alone (virtual collisions), scored on the whole test set (simulated)."""
+    from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files, write_result
+
+    train, test = free_logs(data, "train"), logs_of(data, "test")
+    robot = robot or free_model(data, jobs)
+    print(f"virtual: robot model {robot}; {len(train)} collision-free train logs, header-only labels; "
+          f"velocity-error gates {'searched' if velocity_error else 'not searched (default)'}", flush=True)
+    t0 = time.perf_counter()
+    result = tune_files(train, robot, data / "friction.toml", test, SearchSpace(),
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, seed=seed,
+                                    virtual_velocity_error=velocity_error))
+    print(format_summary(result.summary))
+    print(f"  (whole run {time.perf_counter() - t0:.1f} s)")
+    print_checks(result.summary["selected"]["holdout"], test)
+    name = "virtual_detector_ve.toml" if velocity_error else "virtual_detector.toml"
+    write_result(result, data / name)
+    (data / name).with_suffix(".json").write_text(json.dumps(result.summary, default=str) + "\n")
+    print(f"wrote {data / name} and its summary beside it")
+    return result, robot
+
+
+def _recall_by_kind(metrics) -> dict:
+    out = {}
+    for m in metrics:
+        for row in m.labels:
+            e = out.setdefault(row.get("kind") or "unknown", [0, 0])
+            e[0] += 1
+            e[1] += int(bool(row["detected"]))
+    return out
+
+
+def virtual_gates(data: Path, jobs: int, n_candidates: int, robot: Path | None, seed: int = 0) -> None:
+    """What a velocity-error gate learns from virtual collisions: the same detector on held-out virtual and
+    held-out simulated collisions, for the best velocity-error-gated candidate and the selected one."""
+    from arcollide.friction import load_friction
+    from arcollide.robot import load_robot
+    from arcollide.tune import read_tune_log
+    from arcollide.tune.detector import candidate_config
+    from arcollide.tune.scoring import exact_metrics
+    from arcollide.tune.virtual import injected_tune_log, plan_training
+
+    result, robot = virtual_bar(data, jobs, n_candidates, robot, velocity_error=True, seed=seed)
+    model, friction = load_robot(robot), load_friction(data / "friction.toml")
+    names = model.joint_names
+    test = logs_of(data, "test")
+    free = free_logs(data, "test")
+    plan = plan_training(free, [True] * len(free), model, None, seed + 1, 0.5, 0.5, 0.1, 0.2, True, "held out")
+    virtual_logs = [injected_tune_log(src, log, model, friction) for src, log in zip(plan.sources, plan.logs)]
+    simulated = [read_tune_log(p, model, friction) for p in test if not p.name.startswith("free")]
+    picks = [("selected", result.scores[0])]
+    for kind in ("velocity_error", "target", "none"):
+        best = next((s for s in result.scores if s.candidate.gate.kind == kind and s.candidate.kind != "torque"
+                     and s.candidate.kind != "residual"), None)
+        if best is not None:
+            picks.append((f"best {kind} gate", best))
+    print(f"held-out collisions: {plan.doc['injected']} virtual in the {len(free)} collision-free test logs, "
+          f"{sum(len(l.labels) for l in simulated)} simulated in the collision logs")
+    print("  detector                      gate                  training recall  held-out virtual: impact / push"
+          "   held-out simulated: impact / push")
+    for role, s in picks:
+        cfg = candidate_config(s.candidate, s.thresholds, names, 0.2, 0.5)
+        v = _recall_by_kind([exact_metrics(l, cfg) for l in virtual_logs])
+        m = _recall_by_kind([exact_metrics(l, cfg) for l in simulated])
+        g = s.candidate.gate
+        gate = f"{g.kind} {g.threshold:g}/{g.hold_s:g}{' soft' if g.soft else ''}"
+
+        def fmt(d, k):
+            n, hit = d.get(k, [0, 0])
+            return f"{hit}/{n} ({hit / n:.2f})" if n else "-"
+
+        print(f"  {role:<28}  {gate:<20}  {s.detected}/{s.collisions} ({s.recall:.2f})   "
+              f"{fmt(v, 'impact'):>14} / {fmt(v, 'push'):<14}   {fmt(m, 'impact'):>14} / {fmt(m, 'push')}")
+
+
+def _torque_bin(peak: float) -> str:
+    from arcollide.tune.data import torque_bin
+
+    return torque_bin(peak)
+
+
+def virtual_sensitivity(data: Path, jobs: int, robot: Path | None, trials: int = 20) -> None:
+    """``arcollide sensitivity`` of the virtual-tuned detector on the collision-free test logs, per peak joint
+    torque bin, against the recall that detector has on the simulated test collisions."""
+    from arcollide.tune.data import TORQUE_BIN_NAMES
+
+    robot = robot or free_model(data, jobs)
+    detector = data / "virtual_detector.toml"
+    summary = json.loads(detector.with_suffix(".json").read_text())
+    free = free_logs(data, "test")
+    exe = Path(sys.executable).parent / "arcollide"
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([str(exe), "sensitivity", *map(str, free), "--robot", str(robot), "--friction",
+                        str(data / "friction.toml"), "--detector", str(detector), "--trials", str(trials),
+                        "--out", tmp, "--jobs", str(jobs)], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+        doc = json.loads((Path(tmp) / "sensitivity.json").read_text())
+    rows = doc["trial_rows"]
+    print(f"sensitivity: {len(rows)} virtual trials on the {len(free)} collision-free test logs "
+          f"({time.perf_counter() - t0:.0f} s), detector {detector.name}; against the recall on the simulated test "
+          "collisions, per bin of the peak joint torque (largest over joints):")
+    held = summary["selected"]["holdout"]["recall_by_peak_tau_ext"]
+    print("  bin [N m]   predicted (sensitivity)     measured (simulated)     difference")
+    for name in TORQUE_BIN_NAMES:
+        sel = [r for r in rows if _torque_bin(max(r["peak_tau_ext"])) == name]
+        hit = sum(1 for r in sel if r["detected"])
+        pred = hit / len(sel) if sel else None
+        meas = held[name]
+        rec = meas["recall"]
+        diff = None if pred is None or rec is None else pred - rec
+        ok = "" if diff is None else ("PASS" if abs(diff) <= 0.1 else "FAIL")
+        print(f"  {name:<8}   {hit:>4}/{len(sel):<4} = {'-' if pred is None else f'{pred:.3f}':<5}      "
+              f"{meas['detected']:>3}/{meas['collisions']:<3} = {'-' if rec is None else f'{rec:.3f}':<5}     "
+              f"{'-' if diff is None else f'{diff:+.3f}'}  {ok}")
+    fa = doc["false_alarms"]["untouched"]
+    print(f"  untouched collision-free test logs: {fa['alarms']} alarms in {fa['duration_s'] / 60:.1f} min")
+
+
+def _cpu_of(cmd: list[str]) -> tuple[float, float]:
+    """Wall and CPU time (user + system of the process and its workers) of one command, s."""
+    with tempfile.NamedTemporaryFile("r", suffix=".time") as fh:
+        subprocess.run(["/usr/bin/time", "-f", "%e %U %S", "-o", fh.name, *cmd], check=True, cwd=ROOT,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wall, user, system = (float(x) for x in fh.read().split()[-3:])
+    return wall, user + system
+
+
+def virtual_speed(data: Path, jobs: int, n_candidates: int, robot: Path | None, repeats: int = 3) -> None:
+    """Wall and CPU time of ``arcollide tune`` on the collision-free train logs (virtual collisions), medians."""
+    robot = robot or free_model(data, jobs)
+    train = free_logs(data, "train")
+    minutes = duration_of(train) / 60.0
+    exe = Path(sys.executable).parent / "arcollide"
+    walls, cpus, loads = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            loads.append(os.getloadavg()[0])
+            wall, cpu = _cpu_of([str(exe), "tune", *map(str, train), "--robot", str(robot), "--friction",
+                                 str(data / "friction.toml"), "--out", str(Path(tmp) / "d.toml"),
+                                 "--max-candidates", str(n_candidates), "--jobs", str(jobs)])
+            walls.append(wall)
+            cpus.append(cpu)
+            loads.append(os.getloadavg()[0])
+    print(f"virtual speed: arcollide tune on {minutes:.1f} min of collision-free logs ({len(train)} logs), "
+          f"{n_candidates} candidates, --jobs {jobs}, {repeats} runs")
+    print(f"  wall {', '.join(f'{w:.1f}' for w in walls)} s: median {np.median(walls):.1f} s (bar: < 120 s)")
+    print(f"  CPU (user + system, workers included) {', '.join(f'{c:.1f}' for c in cpus)} s: median "
+          f"{np.median(cpus):.1f} s = {np.median(cpus) / 2:.1f} s on each of 2 cores")
+    print(f"  1-minute load average before/after each run: {', '.join(f'{l:.1f}' for l in loads)} "
+          f"(on {os.cpu_count()} cores)")
 
 
 def main() -> None:
@@ -176,7 +363,12 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=Path("/tmp/arcollide-bench-tune"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--candidates", type=int, default=1000)
-    ap.add_argument("--part", default="speed,bar")
+    ap.add_argument("--part", default="speed,bar",
+                    help="Comma-separated: speed, bar; virtual (tune on the train free_* logs alone, scored on "
+                         "test), virtual-gates (velocity-error gates searched too: virtual against simulated "
+                         "recall), virtual-sensitivity (after virtual: sensitivity against the measured recall), "
+                         "virtual-speed (wall and CPU time, medians of 3).")
+    ap.add_argument("--seed", type=int, default=0, help="tune's --seed for the virtual parts.")
     ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
     ap.add_argument("--save", type=Path, help="Write the bar's tuned detector TOML here (summary JSON beside it).")
     ap.add_argument("--robot", type=Path, default=None,
@@ -190,6 +382,14 @@ def main() -> None:
         bar(args.data, args.jobs, args.candidates, args.robot, args.save)
     if "speed" in parts:
         speed(args.data, args.jobs, args.candidates)
+    if "virtual" in parts:
+        virtual_bar(args.data, args.jobs, args.candidates, args.robot, seed=args.seed)
+    if "virtual-sensitivity" in parts:
+        virtual_sensitivity(args.data, args.jobs, args.robot)
+    if "virtual-gates" in parts:
+        virtual_gates(args.data, args.jobs, args.candidates, args.robot, seed=args.seed)
+    if "virtual-speed" in parts:
+        virtual_speed(args.data, args.jobs, args.candidates, args.robot)
 
 
 if __name__ == "__main__":
