@@ -42,6 +42,7 @@ from arcollide.tune.virtual import (
     GATES_NOT_SEARCHED,
     injected_tune_log,
     load_tune_log,
+    parse_count,
     plan_training,
     settle_margin_s,
     without_virtual_gates,
@@ -603,6 +604,8 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
     opts = options or TuneOptions()
     space = space or SearchSpace()
     space.validate()
+    if opts.virtual is not None:
+        parse_count(opts.virtual, "virtual")
     model, friction = _load_models(robot_path, friction_path)
     names = tuple(model.joint_names)
     labeled, unlabeled = [], []

@@ -98,10 +98,6 @@ class InjectedLog:
     collisions: tuple
     labeled: bool = True
 
-    @property
-    def name(self) -> str:
-        return self.path.name
-
 
 def parse_count(value, option: str = "--virtual") -> int:
     """A virtual collision count: an integer >= 1; TuneError naming the option otherwise."""
@@ -364,7 +360,7 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
     from arcollide.sim.virtual import log_phases
     from arcollide.tune.data import check_labels
 
-    logs, tables, codes, free = [], [], [], []
+    logs, exclusions, codes, free = [], [], [], []
     has_target = True
     for p in paths:
         log = read_log(p, robot=model)
@@ -373,7 +369,7 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         has_target &= log.dq_ref is not None
         excl = label_exclusions(table, tolerance, refractory_s)
         logs.append(log)
-        tables.append(excl)
+        exclusions.append(excl)
         codes.append(log_phases(log))
         free.append(collision_free_s(log.t, excl))
     still = PHASES.index("standstill")
@@ -389,7 +385,7 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
     counts = [min(c, cap) for c, cap in zip(share(count, free), capacity)]
     specs, torques = draw_collisions(model, count, seed)
     sources, start = [], 0
-    for i, (p, log, excl, c, n) in enumerate(zip(paths, logs, tables, codes, counts)):
+    for i, (p, log, excl, c, n) in enumerate(zip(paths, logs, exclusions, codes, counts)):
         part = slice(start, start + n)
         start += n
         log_seed = int(np.random.SeedSequence([int(seed), STREAM, 2, i]).generate_state(1)[0])
