@@ -73,8 +73,9 @@ from arcollide._serialize import to_json
 @click.option("--virtual", "virtual", default=None, metavar="N",
               help="Inject N virtual collisions in all into the collision-free time of the training logs "
                    "(shared in proportion to it) and tune on them too; logs without a labels sidecar then count "
-                   "as collision-free. Without it, tune does so by default (2 per minute of log, at least 30) only when no "
-                   "training log labels a collision. Velocity-error gates are not searched on virtual collisions.")
+                   "as collision-free. Without it, tune does so by default (2 per minute of log, at least 30) only "
+                   "when no training log labels a collision. Velocity-error gates are not searched on virtual "
+                   "collisions.")
 @click.option("--seed", type=int, default=0, show_default=True,
               help="Seed of the candidate sampling and of the virtual collisions.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")

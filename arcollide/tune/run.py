@@ -417,13 +417,20 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
 def _detects_none(sel: dict, scores: list[CandidateScore], virtual: dict | None) -> str:
     """Why no detector is written: the selected one finds none of the training collisions."""
     fig = sel["training"]
-    shown = f"{fig['collisions']} training collisions" + (f" ({virtual['injected']} of them virtual)" if virtual else "")
+    shown = f"{fig['collisions']} training collisions"
+    if virtual:
+        shown += f" ({virtual['injected']} of them virtual)"
     best = max(scores, key=lambda s: s.recall)
+    if best.detected:
+        why = (f"the candidate that detects most finds {best.detected} of {best.collisions} but would alarm on "
+               f"{best.loo_alarm_logs} training logs under thresholds set on the others; record more "
+               "collision-free time")
+    else:
+        why = ("no candidate detects any: in these logs nothing tells a collision from the collision-free signal; "
+               "check the labels, the robot model and the friction file")
     return (f"no detector written: the best-ranked candidate ({sel['candidate']['kind']}, gain "
             f"{sel['candidate']['gain']:g} 1/s) detects none of the {shown} at thresholds that raise no "
-            f"training false alarm (the best of any candidate: {best.detected} of {best.collisions}, with "
-            f"{best.loo_alarm_logs} leave-one-log-out alarm logs): in these logs nothing tells a collision from "
-            "the collision-free signal; check the labels, the robot model and the friction file")
+            f"training false alarm; {why}")
 
 
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
