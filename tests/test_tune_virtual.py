@@ -326,13 +326,17 @@ def test_labels_that_nothing_detects_write_no_detector(freeset, tmp_path, capsys
     assert not out.exists()
 
 
-def test_tune_logs_without_any_collision_is_an_error(freeset):
-    from arcollide.tune import read_tune_log, tune_logs
+def test_tune_logs_without_any_collision_warns(freeset):
+    """The in-memory entry point sets thresholds on collision-free logs alone (as the saturation tests
+    use it) but says that nothing ranked the candidates; tune_files injects virtual collisions instead."""
+    from arcollide.tune import format_summary, read_tune_log, tune_logs
+    from arcollide.tune.run import NO_COLLISION
 
     model = load_robot(ROBOT)
     friction = load_friction(freeset["friction"])
     logs = [read_tune_log(freeset["train"][0], model, friction)]
     space = SearchSpace(detectors=["rate"], gains=[25.0], rate_filters_s=[0.01], standstill=["deadband"],
                         gates=["none"], debounce=[1], rise=[0.0], margins=[1.5])
-    with pytest.raises(TuneError, match="no collision to detect"):
-        tune_logs(logs, space, options=TuneOptions(progress=False))
+    result = tune_logs(logs, space, options=TuneOptions(progress=False))
+    assert NO_COLLISION in result.summary["warnings"] and result.summary["virtual"] is None
+    assert f"warning: {NO_COLLISION}" in format_summary(result.summary)

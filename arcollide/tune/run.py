@@ -52,8 +52,11 @@ ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+r
 MAX_FA_FIX_STEPS = 60
 NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
                  "label windows (plus the tolerance); add collision-free logs")
-NOTHING_TO_DETECT = ("the training logs hold no collision to detect: no label window and no virtual collision; "
-                     "label collisions, or tune on virtual collisions in collision-free logs (--virtual N)")
+NO_COLLISION = ("the training logs hold no collision (no label window, no virtual collision): the thresholds come "
+                "from quiet time alone and nothing ranked the candidates by what they detect; tune_files injects "
+                "virtual collisions into collision-free logs (arcollide.tune.virtual)")
+"""Warning of an in-memory tuning without any collision (``tune_files`` never gets there: it injects virtual
+collisions when no log labels one)."""
 PRESLIDING_SETTLE_S = 1.0
 """Start of each log left out of the presliding estimate (observer start-up), s."""
 
@@ -455,8 +458,6 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
-    if not sum(s.n_labels for s in stats):
-        raise TuneError(NOTHING_TO_DETECT)
     t_search = time.perf_counter()
     scores = score_candidates(stats, candidates, opts.prune)
     if not scores:
@@ -466,7 +467,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     picked = _evaluate_selected(scores, stats, train, holdout, names, opts)
     t_done = time.perf_counter()
     sel = picked[0]
-    if sel["training"]["detected"] == 0:
+    if sel["training"]["collisions"] and not sel["training"]["detected"]:
         raise TuneError(_detects_none(sel, scores, virtual))
     ablation = []
     for p in picked[1:]:
@@ -483,7 +484,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     thresholds = _thresholds_doc(sel["config"])
     summary = {
         "toolkit_version": __version__,
-        "warnings": quiet_time_warnings(quiet) + (presliding.warnings() if presliding is not None else []),
+        "warnings": quiet_time_warnings(quiet) + (presliding.warnings() if presliding is not None else [])
+                    + ([] if sel["training"]["collisions"] else [NO_COLLISION]),
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),
