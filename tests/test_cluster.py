@@ -352,3 +352,17 @@ def test_library_callers_still_get_the_error_of_an_unreadable_log(logs, detector
     outcomes = run_files([*logs["paths"], bad], ROBOT, logs["friction"], detector, evaluate=True, keep_going=True)
     assert [o.error is None for o in outcomes] == [True, True, True, False]
     assert isinstance(outcomes[-1].exception, LogError)
+
+
+def test_tune_on_virtual_collisions_on_a_cluster_matches_this_process(logs, cluster, tmp_path, capsys):
+    """Logs behind file:// URLs and virtual collisions added to the labelled ones: the workers inject the
+    planned virtual collisions themselves."""
+    paths = logs["paths"]
+    common = ["--robot", ROBOT, "--friction", logs["friction"], "--virtual", "4", "--json", *SPACE]
+    code, here, err = _run(["tune", *paths, "--out", tmp_path / "here.toml", *common], capsys)
+    assert code == 0, err
+    code, there, err = _run(["tune", *map(_url, paths), "--out", _url(tmp_path / "there.toml"),
+                             "--scheduler", cluster.scheduler_address, *common], capsys)
+    assert code == 0, err
+    assert json.loads(there)["virtual"]["injected"] == json.loads(here)["virtual"]["injected"] > 0
+    assert _selected(there) == _selected(here)

@@ -61,8 +61,10 @@ for every joint)::
     [provenance]                 # free-form: toolkit_version, created, inputs
     [training]                   # optional metrics recorded by tune
 
-Only ``[detector] kind``, the thresholds the kind uses and (for every kind
-but ``torque``) ``[observer] gain`` are required. A file without
+Only ``[detector] kind`` and the thresholds the kind uses are required. The
+values above are examples; a missing key takes the default of its
+:class:`DetectorConfig` field (``gain`` 50 1/s, ``rate_filter_s`` 0.01 s,
+...). A file without
 ``[isolation] noise`` isolates by ``isolation_fraction`` of the residual
 thresholds (:func:`arcollide.detect.events.isolate_links`), one with it by
 each joint's significance (:mod:`arcollide.detect.isolation`). A file without

@@ -43,6 +43,15 @@ from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidat
 from arcollide.tune.statistics import LogStatistics, isolation_noise, log_statistics
 from arcollide.tune.thresholds import loo_thresholds
 from arcollide.tune.space import SearchSpace, enumerate_candidates
+from arcollide.tune.virtual import (
+    GATES_NOT_SEARCHED,
+    injected_tune_log,
+    load_tune_log,
+    parse_count,
+    plan_training,
+    settle_margin_s,
+    without_virtual_gates,
+)
 
 ABLATION_FAMILIES = ("torque", "residual", "rate-ungated", "rate-gated", "rate+residual")
 RATE_FILTER_CHOICES = (("first_order", False, "one K and T, first order"),
@@ -54,6 +63,11 @@ the best candidate of each choice."""
 MAX_FA_FIX_STEPS = 60
 NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
                  "label windows (plus the tolerance); add collision-free logs")
+NO_COLLISION = ("the training logs hold no collision (no label window, no virtual collision): the thresholds come "
+                "from quiet time alone and nothing ranked the candidates by what they detect; tune_files injects "
+                "virtual collisions into collision-free logs (arcollide.tune.virtual)")
+"""Warning of an in-memory tuning without any collision (``tune_files`` never gets there: it injects virtual
+collisions when no log labels one)."""
 PRESLIDING_SETTLE_S = 1.0
 """Start of each log left out of the presliding estimate (observer start-up), s."""
 
@@ -90,6 +104,14 @@ class TuneOptions:
         Blocks each log's candidates are cut into on a dask cluster (each a
         task beside the log's model terms); None: enough for two tasks per
         worker. Results do not depend on it.
+    virtual : int or None
+        Virtual collisions to inject into the collision-free time of the
+        training logs, in all (:mod:`arcollide.tune.virtual`); logs without
+        a labels sidecar then count as collision-free. None: only when no
+        training log labels a collision, then the default number.
+    virtual_velocity_error : bool
+        Search velocity-error gates on virtual collisions too (they overstate
+        those gates' recall: for measuring that).
     """
 
     tolerance: float = 0.1
@@ -102,6 +124,8 @@ class TuneOptions:
     prune: bool = True
     saturation: SaturationSettings = field(default_factory=SaturationSettings)
     candidate_blocks: int | None = None
+    virtual: int | None = None
+    virtual_velocity_error: bool = False
 
 
 @dataclass
@@ -136,14 +160,14 @@ def _load_models(robot_path, friction_path):
 def _stats_worker(args) -> LogStatistics:
     path, robot_path, friction_path, candidates, tolerance, settle_s, after_s, saturation = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = read_tune_log(as_path(path), model, friction)
+    tlog = load_tune_log(path, model, friction)
     return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
 
 
 def _load_tune_log(args) -> TuneLog:
     path, robot_path, friction_path = args
     model, friction = _load_models(robot_path, friction_path)
-    return read_tune_log(as_path(path), model, friction)
+    return load_tune_log(path, model, friction)
 
 
 def _block_worker(tlog: TuneLog, args) -> LogStatistics:
@@ -167,7 +191,7 @@ def _check_worker(args) -> dict:
 def _exact_worker(args) -> list[LogMetrics]:
     path, robot_path, friction_path, configs, tolerance = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = read_tune_log(as_path(path), model, friction)
+    tlog = load_tune_log(path, model, friction)
     return [exact_metrics(tlog, c, tolerance) for c in configs]
 
 
@@ -207,7 +231,7 @@ class _LogSet:
         if self.logs is not None:
             return self.logs[i]
         model, friction = _load_models(self.robot_path, self.friction_path)
-        return read_tune_log(as_path(self.paths[i]), model, friction)
+        return load_tune_log(self.paths[i], model, friction)
 
     def subset(self, indices: Sequence[int]) -> "_LogSet":
         """The logs at ``indices``, same loading rules."""
@@ -483,8 +507,27 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
         raise TuneError(NO_QUIET_TIME if not any_quiet else f"presliding distance estimate: {exc}") from None
 
 
+def _detects_none(sel: dict, scores: list[CandidateScore], virtual: dict | None) -> str:
+    """Why no detector is written: the selected one finds none of the training collisions."""
+    fig = sel["training"]
+    shown = f"{fig['collisions']} training collisions"
+    if virtual:
+        shown += f" ({virtual['injected']} of them virtual)"
+    best = max(scores, key=lambda s: s.recall)
+    if best.detected:
+        why = (f"the candidate that detects most finds {best.detected} of {best.collisions} but would alarm on "
+               f"{best.loo_alarm_logs} training logs under thresholds set on the others; record more "
+               "collision-free time")
+    else:
+        why = ("no candidate detects any: in these logs nothing tells a collision from the collision-free signal; "
+               "check the labels, the robot model and the friction file")
+    return (f"no detector written: the best-ranked candidate ({sel['candidate']['kind']}, gain "
+            f"{sel['candidate']['gain']:g} 1/s) detects none of the {shown} at thresholds that raise no "
+            f"training false alarm; {why}")
+
+
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
-         space: SearchSpace, opts: TuneOptions, inputs: dict) -> TuneResult:
+         space: SearchSpace, opts: TuneOptions, inputs: dict, virtual: dict | None = None) -> TuneResult:
     t_start = time.perf_counter()
     presliding = None
     if any(ss in PRESLIDING_MODES for ss in space.standstill):
@@ -520,6 +563,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     picked = _evaluate_selected(scores, stats, train, holdout, names, opts)
     t_done = time.perf_counter()
     sel = picked[0]
+    if sel["training"]["collisions"] and not sel["training"]["detected"]:
+        raise TuneError(_detects_none(sel, scores, virtual))
     ablation = []
     for p in picked[1:]:
         row = {k: p[k] for k in ("family", "candidate", "threshold_factor", "training", "cross_validation",
@@ -539,7 +584,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     thresholds = _thresholds_doc(sel["config"])
     summary = {
         "toolkit_version": __version__,
-        "warnings": quiet_time_warnings(quiet) + (presliding.warnings() if presliding is not None else []),
+        "warnings": quiet_time_warnings(quiet) + (presliding.warnings() if presliding is not None else [])
+                    + ([] if sel["training"]["collisions"] else [NO_COLLISION]),
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),
@@ -582,10 +628,14 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         },
         "ablation": ablation,
         "top": top,
+        "virtual": virtual,
     }
     config = sel["config"]
     record = provenance("arcollide tune", inputs=inputs, search_space=space.as_dict(),
                         candidates=n_drawn + len(composites))
+    if virtual is not None:
+        record["virtual_collisions"] = {k: virtual[k] for k in ("reason", "injected", "seed", "mix",
+                                                                  "gates_not_searched")}
     if inputs.get("command"):
         record["command"] = inputs["command"]
     training = {
@@ -596,6 +646,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         "holdout": sel["holdout"],
         "ablation": ablation,
     }
+    if virtual is not None:
+        training["virtual"] = virtual
     config = config.with_changes(provenance=record, training=toml_ready(training))
     return TuneResult(config, summary, scores)
 
@@ -648,39 +700,70 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                command: str | None = None) -> TuneResult:
     """Tune on log files (what ``arcollide tune`` runs).
 
-    Logs without a labels sidecar are skipped (listed in the summary); label
-    windows are checked against their logs before the search.
+    Logs without a labels sidecar are skipped (listed in the summary) unless
+    ``options.virtual`` is set, when they count as collision-free; label
+    windows are checked against their logs before the search. When no
+    training log labels a collision, or ``options.virtual`` asks for them,
+    virtual collisions are injected into the collision-free time
+    (:mod:`arcollide.tune.virtual`) and velocity-error gates are not searched.
 
     Raises
     ------
     TuneError
         No labeled log among the inputs, a label window longer than its log,
-        no collision-free time, a bad search space.
+        no collision-free time, nothing to detect, a bad search space, a
+        selected detector that detects none of the training collisions.
     """
     from arcollide.logs import read_labels
 
     opts = options or TuneOptions()
     space = space or SearchSpace()
     space.validate()
+    if opts.virtual is not None:
+        parse_count(opts.virtual, "virtual")
     model, friction = _load_models(robot_path, friction_path)
     names = tuple(model.joint_names)
     labeled, unlabeled = [], []
+    n_labels = 0
     for p in paths:
-        (labeled if read_labels(p) is not None else unlabeled).append(as_path(p))
-    if not labeled:
+        labels = read_labels(p)
+        (labeled if labels is not None else unlabeled).append(as_path(p))
+        n_labels += len(labels) if labels is not None else 0
+    if not labeled and opts.virtual is None:
         shown = ", ".join(str(p) for p in list(paths)[:3])
         raise TuneError(f"no labeled log among the inputs ({shown}{', ...' if len(paths) > 3 else ''}): "
-                        "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log)")
+                        "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log), "
+                        "or --virtual N to tune on virtual collisions in them as collision-free logs")
+    keep_in_memory = not runs_elsewhere(opts.jobs)
+    plan = None
+    if opts.virtual is not None or n_labels == 0:
+        reason = (f"--virtual {opts.virtual}" if opts.virtual is not None
+                  else "no labeled collision among the training logs")
+        if not opts.virtual_velocity_error:
+            space = without_virtual_gates(space)
+        if opts.virtual is not None:
+            labeled = labeled + unlabeled
+            unlabeled = []
+        is_labeled = [read_labels(p) is not None for p in labeled]
+        plan = plan_training(labeled, is_labeled, model, opts.virtual, opts.seed,
+                             settle_margin_s(space, opts.tolerance, opts.refractory_s), opts.settle_s,
+                             opts.tolerance, opts.refractory_s, keep_in_memory, reason)
+        if not opts.virtual_velocity_error:
+            plan.doc["gates_not_searched"] = list(GATES_NOT_SEARCHED)
     holdout_labeled = [as_path(p) for p in holdout_paths if read_labels(p) is not None]
     if holdout_paths and not holdout_labeled:
         raise TuneError(f"no labeled log among the --holdout logs ({holdout_paths[0]}, ...)")
-    # cheap checks first: labels against their logs, and the target velocity
-    has_target = True
-    keep_in_memory = not runs_elsewhere(opts.jobs)
+    # cheap checks first: labels against their logs, and the target velocity (the plan checked its logs)
+    has_target = True if plan is None else plan.has_target
     train_logs: list[TuneLog] = []
     hold_logs: list[TuneLog] = []
+    to_read = labeled if plan is None else []
     if keep_in_memory:
-        for group, store in ((labeled, train_logs), (holdout_labeled, hold_logs)):
+        if plan is not None:
+            for i, src in enumerate(plan.sources):
+                train_logs.append(injected_tune_log(src, plan.logs[i], model, friction, sha256_file(src.path)))
+                plan.logs[i] = None  # each log read is let go once its model terms are made
+        for group, store in ((to_read, train_logs), (holdout_labeled, hold_logs)):
             for p in group:
                 tl = read_tune_log(p, model, friction)
                 has_target &= tl.terms.dq_ref is not None
@@ -688,11 +771,12 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
         log_inputs, hold_inputs = _log_inputs(labeled), _log_inputs(holdout_labeled)
     else:
         # every log is read where the work runs: only what the checks found comes back
-        checked = parallel_map(_check_worker, [(p, robot_path) for p in labeled + holdout_labeled],
+        checked = parallel_map(_check_worker, [(p, robot_path) for p in to_read + holdout_labeled],
                                jobs=opts.jobs, progress="tune: check logs" if opts.progress else None)
-        has_target = all(c["has_target"] for c in checked)
+        has_target &= all(c["has_target"] for c in checked)
         entries = [c["entry"] for c in checked]
-        log_inputs, hold_inputs = entries[:len(labeled)], entries[len(labeled):]
+        log_inputs = entries[:len(to_read)] if plan is None else _log_inputs(labeled)
+        hold_inputs = entries[len(to_read):]
     inputs = {
         "robot": file_record(robot_path),
         "friction": file_record(friction_path),
@@ -706,11 +790,11 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
         train = _LogSet(train_logs)
         hold = _LogSet(hold_logs) if hold_logs else None
     else:
-        train = _LogSet(paths=labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
-                        blocks=opts.candidate_blocks)
+        train = _LogSet(paths=labeled if plan is None else plan.sources, robot_path=robot_path,
+                        friction_path=friction_path, jobs=opts.jobs, blocks=opts.candidate_blocks)
         hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
                         blocks=opts.candidate_blocks) if holdout_labeled else None)
-    return _run(train, hold, names, has_target, space, opts, inputs)
+    return _run(train, hold, names, has_target, space, opts, inputs, plan.doc if plan is not None else None)
 
 
 def write_result(result: TuneResult, out: str | Path) -> Path:
