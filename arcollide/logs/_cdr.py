@@ -72,6 +72,11 @@ class Layout:
     structure: ByteRuns
     outside_numbers: ByteRuns
 
+    def same_as(self) -> tuple:
+        """What two messages share when their layouts are the same: byte order, span, offsets and joint
+        names (messages decoded one by one past ``MAX_LAYOUTS`` get a layout each, most of them equal)."""
+        return self.little, self.span, self.stamp, self.names, tuple(self.fields.items())
+
 
 class ByteRuns:
     """Runs of byte offsets in a message and the template message's bytes there.
@@ -536,7 +541,7 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
         stamp_nanosec=arrange(parts_nsec),
         values={f: np.ascontiguousarray(arrange(parts_val[f]), dtype=np.float64) for f in field_names},
         present={f: arrange(parts_present[f]) for f in field_names},
-        layouts=len(groups),
+        layouts=len({g.layout.same_as() for g in groups}),
     )
 
 
