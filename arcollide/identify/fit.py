@@ -46,12 +46,13 @@ counts as determined when its standard error is below half the prior
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from arcollide.errors import IdentificationError
+from arcollide.errors import ArcollideWarning, IdentificationError
 from arcollide.identify.regressor import (
     ParameterGroup,
     Structure,
@@ -538,7 +539,10 @@ def identify(
     constraints.append(rotor >= 0)
     problem = cp.Problem(cp.Minimize(objective), constraints)
     try:
-        problem.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():
+            # cvxpy's own "Solution may be inaccurate" names its source line; the status says it, below
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=cp.CLARABEL)
     except cp.error.SolverError as err:
         raise IdentificationError(f"{source}: the identification solver failed: {err}") from None
     if problem.status not in ("optimal", "optimal_inaccurate") or x.value is None:
@@ -546,6 +550,11 @@ def identify(
             f"{source}: identification problem is {problem.status}: no physically consistent "
             "parameters (pseudo-inertia PSD per body, rotor inertia >= 0) fit the data"
         )
+    if problem.status == "optimal_inaccurate":
+        warnings.warn(f"{source}: the identification solver stopped short of its tolerances (status "
+                      "optimal_inaccurate); compare the held-apart residuals fit-model prints with the "
+                      "nominal model's",
+                      ArcollideWarning, stacklevel=2)
     theta_hat = ref + prior * x.value
 
     # Posterior covariance in scaled units, back to physical units.
