@@ -231,3 +231,36 @@ def test_signals_with_a_rate_filter_per_joint_and_of_second_order():
     for j, tc in enumerate((0.1, 0.02)):
         _, want = filters.observer_and_rate(t, terms.p, u, 30.0, tc, order=2)
         np.testing.assert_allclose(mixed.rate[:, j], want[:, j], rtol=0, atol=1e-12 * np.abs(want[:, j]).max())
+
+
+def test_the_residual_criterion_watches_the_residual_through_its_low_pass(tmp_path):
+    """residual_filter_s low-passes what the residual criterion (and its plots) see; r itself is unchanged."""
+    from arcollide.detect.config import DetectorConfig, load_detector, write_detector
+    from arcollide.detect.pipeline import compute_signals
+    from arcollide.errors import DetectError
+
+    rng = np.random.default_rng(3)
+    n = 3000
+    names = ("j1", "j2")
+    zero = np.zeros((n, 2))
+    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 0.0, "sigma2": 0.0}) for j in names})
+    t = np.cumsum(rng.uniform(0.0008, 0.0012, n))
+    terms = LogTerms(t=t, q=zero, dq=zero, tau_m=rng.normal(size=(n, 2)), dq_ref=None,
+                     p=np.cumsum(rng.normal(size=(n, 2)), axis=0) * 1e-3, gravity=zero, coriolis_t=zero,
+                     joint_names=names, source=None, metadata={}, model=None, friction=fs)
+    base = dict(kind="rate+residual", gain=30.0, thresholds={"rate": 1e9, "residual": 1e9})
+    plain = compute_signals(terms, DetectorConfig(**base))
+    assert plain.residual_criterion is None and plain.signal("residual") is plain.residual
+    cfg = DetectorConfig(**base, residual_filter_s=0.1)
+    low = compute_signals(terms, cfg)
+    np.testing.assert_array_equal(low.residual, plain.residual)
+    np.testing.assert_array_equal(low.signal("residual"), filters.first_order_lowpass(t, plain.residual, 0.1))
+    # the white part of r falls through 1/(1 + s 0.1)
+    assert np.std(np.diff(low.signal("residual"), axis=0)) < 0.1 * np.std(np.diff(plain.residual, axis=0))
+    write_detector(tmp_path / "d.toml", cfg)
+    assert "residual_filter_s = 0.1" in (tmp_path / "d.toml").read_text()
+    assert load_detector(tmp_path / "d.toml").residual_filter_s == 0.1
+    write_detector(tmp_path / "plain.toml", DetectorConfig(**base))
+    assert "residual_filter_s" not in (tmp_path / "plain.toml").read_text()  # older files read as they were
+    with pytest.raises(DetectError, match=r"residual_filter_s"):
+        DetectorConfig(**base, residual_filter_s=-0.1)

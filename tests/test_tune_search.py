@@ -291,11 +291,15 @@ def test_rate_residual_candidates_are_the_drawn_rate_ones_with_a_backstop():
 
     from arcollide.tune.detector import candidate_config
 
-    cands = enumerate_candidates(SearchSpace(), 300, seed=2)
+    space = SearchSpace()
+    cands = enumerate_candidates(space, 300, seed=2)
     rate = {c for c in cands if c.kind == "rate"}
     both = [c for c in cands if c.kind == "rate+residual"]
-    assert len(cands) <= 300 and len(both) == len(rate)
-    assert {dataclasses.replace(c, kind="rate") for c in both} == rate
+    # each drawn rate candidate with the backstop once per residual filter
+    assert len(cands) <= 300 and len(both) == len(rate) * len(space.residual_filters_s)
+    assert {dataclasses.replace(c, kind="rate", residual_filter_s=0.0) for c in both} == rate
+    assert {c.residual_filter_s for c in both} == set(space.residual_filters_s)
+    assert all(c.residual_filter_s == 0.0 for c in rate)
     cand = next(c for c in both if c.gate.kind != "none" and c.rise > 0)
     names = ("a", "b")
     cfg = candidate_config(cand, CriterionLevels({"rate": np.array([10.0, 20.0]), "residual": np.array([3.0, 4.0])}),
@@ -357,6 +361,9 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
               for tf, est, gate, d in ((0.1, "first_order", GateChoice("none"), 3), (0.05, "second_order", gated, 1),
                                        ((0.01, 0.1, 0.02, 0.05, 0.01, 0.1), "second_order", GateChoice("none"), 1))]
     cands.append(dataclasses.replace(cands[-1], gain=(10.0, 25.0, 25.0, 50.0, 100.0, 50.0)))  # a gain per joint
+    # the residual criterion through its low-pass: the backstop of a gated rate, and the residual alone
+    cands += [dataclasses.replace(cands[3], residual_filter_s=0.1),
+              dataclasses.replace(_candidate("residual", debounce=3), residual_filter_s=0.05)]
     tolerance, settle, after = 0.1, 0.5, 0.2
     stats = log_statistics(tlog, cands, tolerance, settle, after)
     t = tlog.terms.t
@@ -391,7 +398,7 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
             np.testing.assert_allclose(stats.quiet_max[k].open[crit], want, rtol=1e-6)
             checked += 1
     n_soft = sum(1 for c in cands if c.gate.soft)  # the rate is gated, the residual backstop never
-    assert checked == 2 * len(cands) + n_soft
+    assert checked == sum(len(c.criteria) for c in cands) + n_soft
 
 
 @pytest.mark.parametrize("prune", [False, True])

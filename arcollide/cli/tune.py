@@ -32,6 +32,9 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
 @click.option("--rate-estimates", default="first_order,second_order", show_default=True,
               help="Rate low-passes searched: first_order 1/(1+sT) and/or second_order 1/(1+sT)^2 (critically "
                    "damped: band-limited, for a real arm's velocity noise).")
+@click.option("--residual-filters", default="0,0.1", show_default=True,
+              help="Low-passes 1/(1+sT_r) of the residual criterion searched [s] (0: the residual itself); a "
+                   "real arm's velocity noise enters the residual about K x inertia times over.")
 @click.option("--per-joint-rate-filters/--one-rate-filter", default=True, show_default=True,
               help="Also choose the rate filter per joint among --rate-filters (each joint the one whose threshold "
                    "detects the most training collisions on it), or keep one T for every joint.")
@@ -91,7 +94,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
 @click.option("--note", default=None, help="Free text recorded in the detector's provenance (how inputs were made).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, rate_estimates,
-         per_joint_rate_filters, standstill,
+         residual_filters, per_joint_rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
          tolerance, refractory, settle, saturation_margin, saturation_hold, virtual, seed, jobs, scheduler,
@@ -140,6 +143,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
         gains=parse_list(gains, float, "--gains"),
         rate_filters_s=parse_list(rate_filters, float, "--rate-filters"),
         rate_estimates=words(rate_estimates, "--rate-estimates"),
+        residual_filters_s=parse_list(residual_filters, float, "--residual-filters"),
         per_joint_rate_filters=per_joint_rate_filters,
         standstill=words(standstill, "--standstill"),
         deadbands=parse_list(",".join("0" if w == "auto" else w for w in words(deadbands, "--deadbands")),

@@ -18,6 +18,7 @@ for every joint)::
     gain = { joint_1 = 50.0, joint_2 = 50.0 }   # K_O [1/s]
     rate_filter_s = 0.01         # T of the rate low-pass [s], 0 = none; number or per-joint table
     rate_estimate = "first_order"  # low-pass 1/(1+sT), or "second_order": 1/(1+sT)^2 (band-limited)
+    residual_filter_s = 0.0      # T_r of the residual criterion's low-pass 1/(1+sT_r) [s], 0 = none
     standstill = "deadband"      # velocity | deadband | target | presliding | stiction
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
@@ -203,6 +204,7 @@ class DetectorConfig:
     thresholds: dict[str, PerJoint] = field(default_factory=dict)
     rate_filter_s: PerJoint = 0.01
     rate_estimate: str = "first_order"
+    residual_filter_s: float = 0.0
     standstill: str = "velocity"
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
@@ -274,6 +276,7 @@ class DetectorConfig:
         if self.uses_observer:
             self._check_per_joint("[observer] gain", self.gain)
         self._check_per_joint("[observer] rate_filter_s", self.rate_filter_s, positive=False)
+        self._check_scalar("[observer] residual_filter_s", self.residual_filter_s, positive=False)
         if self.rate_estimate not in RATE_ESTIMATES:
             raise self._fail("[observer] rate_estimate", f"{self.rate_estimate!r} is unknown (expected one of "
                              f"{', '.join(RATE_ESTIMATES)})")
@@ -505,6 +508,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             thresholds={str(k): _per_joint_from_doc(v) for k, v in thr.items()},
             rate_filter_s=_per_joint_from_doc(get(obs, "rate_filter_s", defaults["rate_filter_s"].default)),
             rate_estimate=get(obs, "rate_estimate", "first_order"),
+            residual_filter_s=get(obs, "residual_filter_s", 0.0),
             standstill=get(obs, "standstill", "velocity"),
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
@@ -585,6 +589,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
             "rate_filter_s": config.rate_filter_s,
             # written only when it is not the default, so files from before it are written as they were
             **({"rate_estimate": config.rate_estimate} if config.rate_estimate != "first_order" else {}),
+            **({"residual_filter_s": config.residual_filter_s} if config.residual_filter_s else {}),
             "standstill": config.standstill,
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,

@@ -365,6 +365,9 @@ class Signals:
         s.
     residual : ndarray (N, n) or None
         Observer residual r, N m.
+    residual_criterion : ndarray (N, n) or None
+        r as the residual criterion watches it: low-passed by the config's
+        ``residual_filter_s``, N m; None where that is 0 (r itself).
     rate : ndarray (N, n) or None
         Filtered rate residual r', N m/s.
     torque_error : ndarray (N, n) or None
@@ -401,6 +404,7 @@ class Signals:
     saturation: Saturation | None = None
     q: np.ndarray | None = None
     model: Any = None
+    residual_criterion: np.ndarray | None = None
 
     @property
     def saturated(self) -> np.ndarray | None:
@@ -423,7 +427,8 @@ class Signals:
 
     def signal(self, name: str) -> np.ndarray:
         """The signal of a criterion (``rate``, ``residual``, ``torque``)."""
-        return {"rate": self.rate, "residual": self.residual, "torque": self.torque_error}[name]
+        residual = self.residual if self.residual_criterion is None else self.residual_criterion
+        return {"rate": self.rate, "residual": residual, "torque": self.torque_error}[name]
 
 
 def resolve_deadband(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
@@ -571,6 +576,9 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
                                                        order=config.rate_order)
         else:
             residual = filters.momentum_observer(terms.t, terms.p, u, gains)
+    residual_criterion = None
+    if "residual" in config.criteria and config.residual_filter_s > 0.0:
+        residual_criterion = filters.first_order_lowpass(terms.t, residual, config.residual_filter_s)
     if "torque" in config.criteria:
         tau_model = terms.rigid_torque(config.torque_accel_filter_s) + friction_for(terms, config)
         torque_error = terms.tau_m - tau_model
@@ -583,7 +591,7 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
     return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
                    dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation),
-                   q=terms.q, model=terms.model)
+                   q=terms.q, model=terms.model, residual_criterion=residual_criterion)
 
 
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
@@ -632,7 +640,7 @@ def _collision_events(signals: Signals, config: DetectorConfig) -> list[dict]:
         found = isolate_events(t, signals.residual, signals.q, spans.start, spans.fire, noise, signals.model,
                                config.isolation_horizon_s, config.isolation_filter_s, config.isolation_level)
         return describe_events(t, spans, criteria, signals.joint_names, [f["link"] for f in found], found)
-    iso_signal = signals.residual if signals.residual is not None else signals.torque_error
+    iso_signal = signals.signal("residual") if signals.residual is not None else signals.torque_error
     # isolation is relative to the residual (or torque) thresholds when they
     # are constant, else to the largest change within the event
     iso_name = "residual" if signals.residual is not None else "torque"

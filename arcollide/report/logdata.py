@@ -205,7 +205,8 @@ def display_signals(terms, signals, config) -> dict[str, np.ndarray]:
                                                    order=config.rate_order)
     if signals.torque_error is not None:
         out["torque"] = signals.torque_error
-    out["residual"] = residual
+    # drawn against the residual's thresholds: the residual as its criterion watches it
+    out["residual"] = residual if signals.residual_criterion is None else signals.residual_criterion
     out["rate"] = rate
     if signals.velocity_error is not None:
         out["velocity_error"] = signals.velocity_error

@@ -103,6 +103,7 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
         thresholds=thr,
         rate_filter_s=_rate_filter(cand, names),
         rate_estimate=cand.rate_estimate if cand.uses_rate else "first_order",
+        residual_filter_s=float(cand.residual_filter_s) if "residual" in cand.criteria else 0.0,
         standstill=cand.standstill,
         deadband=float(cand.deadband) if cand.deadband > 0 else "auto",
         presliding=dict(cand.presliding) if cand.standstill in PRESLIDING_MODES and cand.presliding else None,

@@ -545,8 +545,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
     # the per-joint choice needs every gain and filter of each drawn observer candidate: statistics only
     helpers = filter_variants(candidates, space.gains, space.rate_filters_s) if space.per_joint_rate_filters else []
-    stats = train.statistics(candidates + helpers, opts.tolerance, opts.settle_s, opts.refractory_s,
-                             opts.saturation, opts.progress)
+    stats = train.statistics(candidates + helpers, opts.tolerance, opts.settle_s,
+                             max(opts.refractory_s, space.response_tail_s()), opts.saturation, opts.progress)
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)

@@ -82,6 +82,8 @@ class SignalSetting:
         Friction deadband in rad/s (0: detect's ``"auto"``).
     presliding : tuple of (str, float)
         ``(joint, distance in rad)``.
+    residual_filter_s : float
+        T_r of the residual criterion's low-pass in s (0: none).
     """
 
     kind: str
@@ -91,12 +93,13 @@ class SignalSetting:
     standstill: str
     deadband: float
     presliding: tuple[tuple[str, float], ...]
+    residual_filter_s: float = 0.0
 
     @property
     def observer(self) -> SignalSetting:
         """What the residual depends on: this setting without its rate filter (settings that share it
         share one observer run, every rate filter computed from its raw rate)."""
-        return replace(self, rate_filter_s=0.0, rate_estimate="first_order")
+        return replace(self, rate_filter_s=0.0, rate_estimate="first_order", residual_filter_s=0.0)
 
     @property
     def order(self) -> str:
@@ -105,7 +108,7 @@ class SignalSetting:
         if self.kind == "torque":
             return str((self.kind, self.standstill, self.deadband, self.presliding))
         return str((self.kind, self.gain, self.standstill, self.deadband, self.presliding, self.rate_estimate,
-                    self.rate_filter_s))
+                    self.rate_filter_s, self.residual_filter_s))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -145,6 +148,9 @@ class Candidate:
     rate_estimate : str
         The rate's low-pass: ``first_order`` ``1/(1 + sT)`` or ``second_order``
         ``1/(1 + sT)^2`` (:data:`arcollide.detect.config.RATE_ESTIMATES`).
+    residual_filter_s : float
+        T_r in s of the low-pass ``1/(1 + s T_r)`` the residual criterion
+        watches r through (0: r itself; kinds without the residual: 0).
     """
 
     kind: str
@@ -158,6 +164,7 @@ class Candidate:
     deadband: float = 0.0
     presliding: tuple[tuple[str, float], ...] = ()
     rate_estimate: str = "first_order"
+    residual_filter_s: float = 0.0
 
     @property
     def uses_rate(self) -> bool:
@@ -204,7 +211,8 @@ class Candidate:
         gain = tuple(float(v) for v in self.gain) if isinstance(self.gain, tuple) else float(self.gain)
         return SignalSetting(kind="observer", gain=gain, rate_filter_s=tc,
                              rate_estimate=self.rate_estimate if self.uses_rate else "first_order",
-                             standstill=self.standstill, deadband=float(self.deadband), presliding=self.presliding)
+                             standstill=self.standstill, deadband=float(self.deadband), presliding=self.presliding,
+                             residual_filter_s=float(self.residual_filter_s) if "residual" in self.criteria else 0.0)
 
     def is_backstop(self, criterion: str) -> bool:
         """Whether ``criterion`` is ``rate+residual``'s residual: a backstop for slow pushes.
@@ -258,12 +266,16 @@ class SearchSpace:
     with ``per_joint_rate_filters`` every drawn observer candidate is also
     scored with the gain (and rate filter) chosen per joint among ``gains``
     (and ``rate_filters_s``) (:mod:`arcollide.tune.perjoint`).
+    ``residual_filters_s`` are the residual criterion's low-passes T_r
+    searched (``residual`` and ``rate+residual``; 0 = r itself): at a real
+    arm's velocity noise r carries about K M times it, which T_r removes.
     """
 
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
     rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05, 0.1])
     rate_estimates: list[str] = field(default_factory=lambda: list(RATE_ESTIMATES))
+    residual_filters_s: list[float] = field(default_factory=lambda: [0.0, 0.1])
     per_joint_rate_filters: bool = True
     standstill: list[str] = field(default_factory=lambda: ["presliding", "deadband"])
     deadbands: list[float] = field(default_factory=lambda: [0.0, 0.03])
@@ -300,7 +312,8 @@ class SearchSpace:
             for v in values:
                 if not (np.isfinite(v) and v > 0):
                     raise TuneError(f"{opt}: values must be positive, got {v}")
-        for opt, values in {"--rate-filters": self.rate_filters_s, "--holds": self.hold_s, "--rises": self.rise}.items():
+        for opt, values in {"--rate-filters": self.rate_filters_s, "--residual-filters": self.residual_filters_s,
+                            "--holds": self.hold_s, "--rises": self.rise}.items():
             for v in values:
                 if not (np.isfinite(v) and v >= 0):
                     raise TuneError(f"{opt}: values must be finite and >= 0, got {v}")
@@ -318,6 +331,7 @@ class SearchSpace:
                 raise TuneError(f"--gate-modes: unknown mode {name!r} (expected {', '.join(GATE_MODES)})")
         for opt, values in {"--detectors": self.detectors, "--gates": self.gates, "--gains": self.gains,
                             "--rate-filters": self.rate_filters_s, "--rate-estimates": self.rate_estimates,
+                            "--residual-filters": self.residual_filters_s,
                             "--standstill": self.standstill,
                             "--debounce": self.debounce, "--rises": self.rise, "--margin": self.margins,
                             "--deadbands": self.deadbands}.items():
@@ -329,6 +343,12 @@ class SearchSpace:
             raise TuneError("--gate-scopes: empty list")
         if any(g != "none" for g in self.gates) and not self.gate_modes:
             raise TuneError("--gate-modes: empty list")
+
+    def response_tail_s(self) -> float:
+        """How long a collision's signals take to fade after it ends, s: five time constants of the slowest
+        observer searched and of the longest residual low-pass (the quiet time the thresholds are set on
+        starts after it: a tail is not collision-free signal)."""
+        return 5.0 / min(self.gains) + 5.0 * max(self.residual_filters_s or [0.0])
 
     def as_dict(self) -> dict:
         """Plain dict for provenance."""
@@ -375,11 +395,14 @@ def _grid(space: SearchSpace, kind: str, presliding: tuple[tuple[str, float], ..
     rate = kind in ("rate", "rate+residual")
     filters = space.rate_filters_s if rate else [0.0]
     estimates = space.rate_estimates if rate else ["first_order"]
+    residual_filters = space.residual_filters_s if kind != "rate" else [0.0]
     out = []
-    for gain, tf, est, (ss, db), g, d, c, m in itertools.product(space.gains, filters, estimates, friction, gates,
-                                                                 space.debounce, space.rise, space.margins):
+    for gain, tf, est, tr, (ss, db), g, d, c, m in itertools.product(
+            space.gains, filters, estimates, residual_filters, friction, gates, space.debounce, space.rise,
+            space.margins):
         out.append(Candidate(kind=kind, gain=gain, rate_filter_s=tf, standstill=ss, gate=g, debounce=d, rise=c,
-                             margin=m, deadband=db, presliding=distances(ss), rate_estimate=est))
+                             margin=m, deadband=db, presliding=distances(ss), rate_estimate=est,
+                             residual_filter_s=tr))
     return out
 
 
@@ -396,9 +419,10 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     out among the others), drawn at random with ``seed`` (deterministic).
     When ``rate`` and ``rate+residual`` are both searched, the
     ``rate+residual`` candidates are the drawn ``rate`` candidates with the
-    residual backstop added (:meth:`Candidate.is_backstop`), so each
-    drawn ``rate`` setting is scored with and without it (each rate family's
-    share counts twice). The per-joint rate filter choice adds each drawn
+    residual backstop added (:meth:`Candidate.is_backstop`), once per
+    ``residual_filters_s``, so each drawn ``rate`` setting is scored without
+    it and with it at each residual filter (each rate family's share counts
+    that many times). The per-joint rate filter choice adds each drawn
     rate candidate's other filters beyond the budget
     (:func:`arcollide.tune.perjoint.filter_variants`). Candidates sharing
     signals are kept together in the returned order.
@@ -412,7 +436,9 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
         for c in _grid(space, kind, tuple((str(j), float(d)) for j, d in presliding)):
             by_family[c.family].append(c)
     families = [f for f in FAMILIES if by_family[f]]
-    weight = {f: 2 if with_backstop and f.startswith("rate-") else 1 for f in families}
+    # a drawn rate candidate is scored alone and with the backstop at each residual filter
+    backstops = 1 + len(space.residual_filters_s)
+    weight = {f: backstops if with_backstop and f.startswith("rate-") else 1 for f in families}
     total = sum(weight[f] * len(by_family[f]) for f in families)
     if max_candidates is not None and max_candidates < 1:
         raise TuneError(f"--max-candidates must be at least 1, got {max_candidates}")
@@ -433,7 +459,8 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
             chosen += [pool[i] for i in idx]
             budget -= take * weight[f]
     if with_backstop:
-        chosen += [replace(c, kind="rate+residual") for c in chosen if c.kind == "rate"]
+        chosen += [replace(c, kind="rate+residual", residual_filter_s=float(tr)) for c in chosen if c.kind == "rate"
+                   for tr in space.residual_filters_s]
     chosen.sort(key=lambda c: (c.signals.order, c.kind))
     return chosen
 

@@ -133,10 +133,19 @@ def signals_of(tlog: TuneLog, cand: Candidate, criteria: set[str]) -> dict[str, 
     """
     if cand.signals.kind == "torque":
         return {"torque": _torque_error(tlog, cand)}
+    t = tlog.terms.t
     if "rate" not in criteria:
-        return {"residual": observer_signals(tlog, cand, [])[0]}
+        return {"residual": criterion_residual(t, observer_signals(tlog, cand, [])[0], cand.signals)}
     r, (rate,) = observer_signals(tlog, cand, [cand.signals])
-    return {"rate": rate, "residual": r}
+    return {"rate": rate, "residual": criterion_residual(t, r, cand.signals)}
+
+
+def criterion_residual(t: np.ndarray, r: np.ndarray, setting: SignalSetting) -> np.ndarray:
+    """The residual (N m) as a setting's residual criterion watches it: through its T_r low-pass, as detect's
+    :func:`arcollide.detect.pipeline.compute_signals`."""
+    if setting.residual_filter_s <= 0.0:
+        return r
+    return filters.first_order_lowpass(t, r, setting.residual_filter_s)
 
 
 def isolation_noise(stats: Sequence[LogStatistics], cand: Candidate) -> np.ndarray | None:
@@ -380,11 +389,16 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         rated = [st for st, ks in settings.items() if any("rate" in candidates[k].criteria for k in ks)]
         r, rates = observer_signals(tlog, first, rated)
         stats.residual_noise[key] = residual_change_noise(t, r, quiet_samples)
-        residual = _SignalPass(r, masks)
+        # the residual once per residual filter among the group's settings
+        residual_of: dict[float, tuple[np.ndarray, _SignalPass]] = {}
         rate_of = dict(zip(rated, rates))
         del rates
         for setting, members in settings.items():
-            window = {"residual": r[window_index]}
+            if setting.residual_filter_s not in residual_of:
+                rr = criterion_residual(t, r, setting)
+                residual_of[setting.residual_filter_s] = (rr, _SignalPass(rr, masks))
+            rr, residual = residual_of[setting.residual_filter_s]
+            window = {"residual": rr[window_index]}
             passes = {"residual": residual}
             if setting in rate_of:
                 rate = rate_of.pop(setting)

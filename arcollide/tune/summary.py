@@ -47,6 +47,12 @@ def _gain(cand: dict) -> str:
     return f"gain [1/s] {','.join(f'{v:g}' for v in k)}" if isinstance(k, list) else f"gain {k:g} 1/s"
 
 
+def _residual_filter(cand: dict) -> str:
+    """The residual criterion's low-pass as text (empty without one)."""
+    tr = cand.get("residual_filter_s") or 0.0
+    return f", low-passed T_r {tr:g} s" if tr > 0 else ""
+
+
 def _rate_filter(cand: dict) -> str:
     """A candidate's rate filter as text: ``T 0.02 s`` or ``T [s] 0.1,0.1,0.05,...``, and its order."""
     tc = cand["rate_filter_s"]
@@ -106,6 +112,7 @@ def format_summary(summary: dict) -> str:
         f"{' soft' if c['gate'].get('soft') else ''}"
         f"  debounce {c['debounce']}  "
         f"rise {c['rise']:g}{'  residual: constant backstop, ungated' if c['kind'] == 'rate+residual' else ''}"
+        f"{_residual_filter(c)}"
         f"  safety margin {sel['safety_margin']:g} (x{sel['threshold_factor']:.3g} after check)",
         *([("presliding distance [mrad]: " + ", ".join(f"{v * 1e3:.3g}" for v in
                                                           s["presliding"]["distance_rad"].values()))]

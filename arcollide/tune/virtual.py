@@ -297,9 +297,10 @@ def load_tune_log(source, model, friction) -> TuneLog:
 
 
 def settle_margin_s(space, tolerance: float, refractory_s: float) -> float:
-    """Quiet time after each virtual collision, s: refractory merge, tolerance and five time constants of the
-    slowest observer searched, plus its rate filter (as ``arcollide sensitivity``), at least 0.5 s."""
-    decay = 5.0 / min(space.gains) + max(space.rate_filters_s or [0.0])
+    """Quiet time after each virtual collision, s: refractory merge, tolerance and the fading of the slowest
+    signal searched (:meth:`SearchSpace.response_tail_s`) plus the rate filter (as ``arcollide sensitivity``),
+    at least 0.5 s."""
+    decay = space.response_tail_s() + max(space.rate_filters_s or [0.0])
     return max(0.5, refractory_s + tolerance + decay)
 
 
