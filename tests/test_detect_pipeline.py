@@ -207,20 +207,25 @@ def test_friction_for_a_stiction_config():
     assert not np.array_equal(want, terms.friction_torque("stiction", presliding=np.array([distance]), stick_s=0.03))
 
 
+def _noise_terms(seed: int, n: int = 3000) -> LogTerms:
+    """Two frictionless joints with random motor torque and momentum on jittered 1 ms steps (no model)."""
+    rng = np.random.default_rng(seed)
+    names = ("j1", "j2")
+    zero = np.zeros((n, 2))
+    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 0.0, "sigma2": 0.0}) for j in names})
+    t = np.cumsum(rng.uniform(0.0008, 0.0012, n))
+    return LogTerms(t=t, q=zero, dq=zero, tau_m=rng.normal(size=(n, 2)), dq_ref=None,
+                    p=np.cumsum(rng.normal(size=(n, 2)), axis=0) * 1e-3, gravity=zero, coriolis_t=zero,
+                    joint_names=names, source=None, metadata={}, model=None, friction=fs)
+
+
 def test_signals_with_a_rate_filter_per_joint_and_of_second_order():
     """A per-joint rate filter runs each joint on its own T; a table of one value is the number itself."""
     from arcollide.detect.config import DetectorConfig
     from arcollide.detect.pipeline import compute_signals
 
-    rng = np.random.default_rng(2)
-    n = 3000
-    names = ("j1", "j2")
-    zero = np.zeros((n, 2))
-    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 0.0, "sigma2": 0.0}) for j in names})
-    t = np.cumsum(rng.uniform(0.0008, 0.0012, n))
-    terms = LogTerms(t=t, q=zero, dq=zero, tau_m=rng.normal(size=(n, 2)), dq_ref=None,
-                     p=np.cumsum(rng.normal(size=(n, 2)), axis=0) * 1e-3, gravity=zero, coriolis_t=zero,
-                     joint_names=names, source=None, metadata={}, model=None, friction=fs)
+    terms = _noise_terms(2)
+    t = terms.t
     base = dict(kind="rate", gain=30.0, thresholds={"rate": 1e9})
     one = compute_signals(terms, DetectorConfig(**base, rate_filter_s=0.02))
     table = compute_signals(terms, DetectorConfig(**base, rate_filter_s={"j1": 0.02, "j2": 0.02}))
@@ -239,15 +244,8 @@ def test_the_residual_criterion_watches_the_residual_through_its_low_pass(tmp_pa
     from arcollide.detect.pipeline import compute_signals
     from arcollide.errors import DetectError
 
-    rng = np.random.default_rng(3)
-    n = 3000
-    names = ("j1", "j2")
-    zero = np.zeros((n, 2))
-    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 0.0, "sigma2": 0.0}) for j in names})
-    t = np.cumsum(rng.uniform(0.0008, 0.0012, n))
-    terms = LogTerms(t=t, q=zero, dq=zero, tau_m=rng.normal(size=(n, 2)), dq_ref=None,
-                     p=np.cumsum(rng.normal(size=(n, 2)), axis=0) * 1e-3, gravity=zero, coriolis_t=zero,
-                     joint_names=names, source=None, metadata={}, model=None, friction=fs)
+    terms = _noise_terms(3)
+    t = terms.t
     base = dict(kind="rate+residual", gain=30.0, thresholds={"rate": 1e9, "residual": 1e9})
     plain = compute_signals(terms, DetectorConfig(**base))
     assert plain.residual_criterion is None and plain.signal("residual") is plain.residual
