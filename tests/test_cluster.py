@@ -22,9 +22,10 @@ pytest.importorskip("distributed")
 fsspec = pytest.importorskip("fsspec")
 
 from arcollide.cli import main  # noqa: E402
-from arcollide.friction import FrictionSet, JointFriction, write_friction  # noqa: E402
+from arcollide.friction import write_friction  # noqa: E402
 from arcollide.robot import load_robot  # noqa: E402
 from arcollide.sim import make_true_robot, simulate_collision_log, write_simulated  # noqa: E402
+from tests.true_friction import true_steady_friction  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "configs" / "ar10.toml"
@@ -48,11 +49,7 @@ def logs(tmp_path_factory):
     root = tmp_path_factory.mktemp("cluster_logs")
     nominal = load_robot(ROBOT)
     robot = make_true_robot(nominal, robot_seed=0)
-    fr = robot.friction
-    joints = {name: JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
-                                                     "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
-              for j, name in enumerate(nominal.joint_names)}
-    write_friction(root / "friction.toml", FrictionSet(joints))
+    write_friction(root / "friction.toml", true_steady_friction(robot))
     d = root / "logs"
     paths = []
     for i, fmt in enumerate(("mcap", "parquet")):

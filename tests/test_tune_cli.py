@@ -12,9 +12,10 @@ import pytest
 
 from arcollide.cli import main
 from arcollide.detect import load_detector
-from arcollide.friction import FrictionSet, JointFriction, write_friction
+from arcollide.friction import write_friction
 from arcollide.robot import load_robot
 from arcollide.sim import make_true_robot, simulate_collision_log, write_simulated
+from tests.true_friction import true_steady_friction
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "configs" / "ar10.toml"
@@ -42,12 +43,7 @@ def simset(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune_sim")
     nominal = load_robot(ROBOT)
     robot = make_true_robot(nominal, robot_seed=0)
-    fr = robot.friction
-    joints = {}
-    for j, name in enumerate(nominal.joint_names):
-        joints[name] = JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
-                                                        "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
-    write_friction(root / "friction.toml", FrictionSet(joints))
+    write_friction(root / "friction.toml", true_steady_friction(robot))
     sets = {}
     for split, seed in (("train", 101), ("test", 202)):
         d = root / split

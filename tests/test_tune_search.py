@@ -333,19 +333,16 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
     import pandas as pd
 
     from arcollide.detect.pipeline import compute_signals, gate_mask
-    from arcollide.friction import FrictionSet, JointFriction
     from arcollide.robot import load_robot
     from arcollide.sim import make_true_robot, simulate_collision_log
     from arcollide.tune.data import make_tune_log
     from arcollide.tune.detector import candidate_config
     from arcollide.tune.statistics import log_statistics
+    from tests.true_friction import true_steady_friction
 
     nominal = load_robot(Path(__file__).resolve().parents[1] / "configs" / "ar10.toml")
     robot = make_true_robot(nominal, robot_seed=0)
-    fr = robot.friction
-    friction = FrictionSet({name: JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
-                                                                   "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
-                            for j, name in enumerate(nominal.joint_names)})
+    friction = true_steady_friction(robot)
     sim = simulate_collision_log(robot, duration=10.0, n_collisions=2, seed=5, force_range=(20.0, 100.0))
     tlog = make_tune_log(sim.log, pd.DataFrame(sim.labels), nominal, friction)
     cands = [_candidate("rate+residual", gate=GateChoice(kind, thr, 0.1, per_joint, soft), debounce=d, rise=rise)

@@ -19,7 +19,7 @@ import pytest
 from arcollide.cli import main
 from arcollide.detect import load_detector
 from arcollide.errors import TuneError
-from arcollide.friction import FrictionSet, JointFriction, load_friction, write_friction
+from arcollide.friction import load_friction, write_friction
 from arcollide.logs import JointLog, read_log, write_log
 from arcollide.robot import load_robot
 from arcollide.robot.dynamics import gravity_torque
@@ -36,6 +36,7 @@ from arcollide.tune.virtual import (
     plan_training,
     share,
 )
+from tests.true_friction import true_steady_friction
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "configs" / "ar10.toml"
@@ -70,11 +71,7 @@ def freeset(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune_virtual")
     nominal = load_robot(ROBOT)
     robot = make_true_robot(nominal, robot_seed=0)
-    fr = robot.friction
-    joints = {name: JointFriction(name, "stribeck", {"Fc": fr.fc[j], "Fs": fr.fs[j], "vs": fr.vs[j],
-                                                     "delta": fr.delta[j], "sigma2": fr.sigma2[j]})
-              for j, name in enumerate(nominal.joint_names)}
-    write_friction(root / "friction.toml", FrictionSet(joints))
+    write_friction(root / "friction.toml", true_steady_friction(robot))
     train = [Path(write_simulated(simulate_collision_log(robot, duration=40.0, n_collisions=0, seed=301, index=i),
                                   root / "train", f"free_{i + 1:02d}", "mcap", labeled=True)) for i in range(3)]
     test = [Path(write_simulated(simulate_collision_log(robot, duration=20.0, n_collisions=3, seed=302, index=i,
