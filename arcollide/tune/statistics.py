@@ -37,7 +37,14 @@ import numpy as np
 from arcollide.detect import filters
 from arcollide.detect.config import RATE_ESTIMATES, SaturationSettings
 from arcollide.detect.isolation import residual_change_noise
-from arcollide.detect.pipeline import friction_for, gate_mask, observer_input_for, saturation_for, threshold_spec
+from arcollide.detect.pipeline import (
+    criterion_residual,
+    friction_for,
+    gate_mask,
+    observer_input_for,
+    saturation_for,
+    threshold_spec,
+)
 from arcollide.logs.saturation import episodes, mask_time
 from arcollide.tune import kernels
 from arcollide.tune.data import TuneLog
@@ -133,19 +140,11 @@ def signals_of(tlog: TuneLog, cand: Candidate, criteria: set[str]) -> dict[str, 
     """
     if cand.signals.kind == "torque":
         return {"torque": _torque_error(tlog, cand)}
-    t = tlog.terms.t
+    t, tr = tlog.terms.t, cand.signals.residual_filter_s
     if "rate" not in criteria:
-        return {"residual": criterion_residual(t, observer_signals(tlog, cand, [])[0], cand.signals)}
+        return {"residual": criterion_residual(t, observer_signals(tlog, cand, [])[0], tr)}
     r, (rate,) = observer_signals(tlog, cand, [cand.signals])
-    return {"rate": rate, "residual": criterion_residual(t, r, cand.signals)}
-
-
-def criterion_residual(t: np.ndarray, r: np.ndarray, setting: SignalSetting) -> np.ndarray:
-    """The residual (N m) as a setting's residual criterion watches it: through its T_r low-pass, as detect's
-    :func:`arcollide.detect.pipeline.compute_signals`."""
-    if setting.residual_filter_s <= 0.0:
-        return r
-    return filters.first_order_lowpass(t, r, setting.residual_filter_s)
+    return {"rate": rate, "residual": criterion_residual(t, r, tr)}
 
 
 def isolation_noise(stats: Sequence[LogStatistics], cand: Candidate) -> np.ndarray | None:
@@ -389,16 +388,18 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         rated = [st for st, ks in settings.items() if any("rate" in candidates[k].criteria for k in ks)]
         r, rates = observer_signals(tlog, first, rated)
         stats.residual_noise[key] = residual_change_noise(t, r, quiet_samples)
-        # the residual once per residual filter among the group's settings
+        # the residual criterion's signal, its window samples and its pass once per residual filter
         residual_of: dict[float, tuple[np.ndarray, _SignalPass]] = {}
         rate_of = dict(zip(rated, rates))
         del rates
         for setting, members in settings.items():
-            if setting.residual_filter_s not in residual_of:
-                rr = criterion_residual(t, r, setting)
-                residual_of[setting.residual_filter_s] = (rr, _SignalPass(rr, masks))
-            rr, residual = residual_of[setting.residual_filter_s]
-            window = {"residual": rr[window_index]}
+            tr = setting.residual_filter_s
+            if tr not in residual_of:
+                rr = criterion_residual(t, r, tr)
+                residual_of[tr] = (rr[window_index], _SignalPass(rr, masks))
+                del rr
+            window_residual, residual = residual_of[tr]
+            window = {"residual": window_residual}
             passes = {"residual": residual}
             if setting in rate_of:
                 rate = rate_of.pop(setting)
