@@ -454,3 +454,15 @@ def test_the_backstop_does_not_lose_a_recall_tie_to_the_rate_alone():
     # more leave-one-log-out alarms still rank the backstop below the rate alone
     worse = dataclasses.replace(with_backstop, loo_alarm_logs=1)
     assert sorted([worse, alone], key=lambda s: s.rank_key())[0] is alone
+
+
+def test_the_no_detector_message_names_a_gain_chosen_per_joint():
+    """A per-joint composite may be the best-ranked candidate: its gains are a list (was a TypeError)."""
+    from types import SimpleNamespace
+
+    from arcollide.tune.run import _detects_none
+
+    sel = {"training": {"collisions": 4}, "candidate": {"kind": "rate+residual", "gain": [25.0, 50.0, 100.0]}}
+    best = SimpleNamespace(recall=0.0, detected=0, collisions=4, loo_alarm_logs=0)
+    line = _detects_none(sel, [best], None)
+    assert "gain [1/s] 25,50,100" in line and "detects none of the 4 training collisions" in line

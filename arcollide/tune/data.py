@@ -46,8 +46,6 @@ class TuneLog:
         Motion phase at onset per label.
     kind : list of str or None
         ``impact`` / ``push`` per label when known.
-    sha256 : str
-        Hash of the log file ('' for an in-memory log).
     """
 
     terms: LogTerms
@@ -55,7 +53,6 @@ class TuneLog:
     peak_tau_ext: np.ndarray
     phase: list
     kind: list
-    sha256: str = ""
     path: Path | None = None
     cache: dict = field(default_factory=dict, repr=False)
 
@@ -132,23 +129,22 @@ def check_labels(table: LabelTable, t: np.ndarray, where: str) -> None:
         raise TuneError(str(exc)) from None
 
 
-def make_tune_log(log, labels, model, friction, path: Path | None = None, sha256: str = "") -> TuneLog:
+def make_tune_log(log, labels, model, friction, path: Path | None = None) -> TuneLog:
     """A :class:`TuneLog` from an in-memory JointLog and its labels (Labels or LabelTable)."""
     where = str(path) if path is not None else (str(log.source) if log.source is not None else "<in-memory log>")
     table = label_table(labels, source=f"labels of {where}")
     check_labels(table, log.t, where)
     terms = prepare_log(log, model, friction)
     peak, phase, kind = collision_info(table, path if path is not None else log.source)
-    return TuneLog(terms, table, peak, phase, kind, sha256, as_path(path) if path is not None else log.source)
+    return TuneLog(terms, table, peak, phase, kind, as_path(path) if path is not None else log.source)
 
 
 def read_tune_log(path: Path, model, friction) -> TuneLog | None:
     """Read one log file and its sidecar; None when it has no labels sidecar."""
-    from arcollide._fileio import sha256_file
     from arcollide.logs import read_labels, read_log
 
     labels = read_labels(path)
     if labels is None:
         return None
     log = read_log(path, robot=model)
-    return make_tune_log(log, labels, model, friction, as_path(path), sha256_file(path))
+    return make_tune_log(log, labels, model, friction, as_path(path))

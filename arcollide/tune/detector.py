@@ -102,8 +102,9 @@ def candidate_config(cand: Candidate, thresholds: CriterionLevels | None, joint_
         gain=_per_joint_value(cand.gain, names) if cand.kind != "torque" else 50.0,
         thresholds=thr,
         rate_filter_s=_rate_filter(cand, names),
-        rate_estimate=cand.rate_estimate if cand.uses_rate else "first_order",
-        residual_filter_s=float(cand.residual_filter_s) if "residual" in cand.criteria else 0.0,
+        # as the candidate's signals were computed (one rule: Candidate.signals)
+        rate_estimate=cand.signals.rate_estimate,
+        residual_filter_s=cand.signals.residual_filter_s,
         standstill=cand.standstill,
         deadband=float(cand.deadband) if cand.deadband > 0 else "auto",
         presliding=dict(cand.presliding) if cand.standstill in PRESLIDING_MODES and cand.presliding else None,

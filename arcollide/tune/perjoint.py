@@ -215,12 +215,12 @@ def compose_per_joint(stats: Sequence[LogStatistics], candidates: Sequence[Candi
         composite = replace(base, gain=_per_joint([c.gain for c in picks]),
                             rate_filter_s=_per_joint([c.rate_filter_s for c in picks]))
         setting = composite.signals
+        observers = [c.signals.observer for _, c in members]
         for s in stats:
             s.quiet_max.append(_assembled([s.quiet_max[k] for k, _ in members], choice))
             if setting not in s.window_signals:
                 parts = [s.window_signals[c.signals] for _, c in members]
                 s.window_signals[setting] = {c: _columns([p[c] for p in parts], choice) for c in parts[0]}
-            observers = [c.signals.observer for _, c in members]
             if setting.observer not in s.residual_noise and all(o in s.residual_noise for o in observers):
                 noise = [s.residual_noise[o] for o in observers]
                 s.residual_noise[setting.observer] = (_columns([sq for sq, _ in noise], choice), noise[0][1])

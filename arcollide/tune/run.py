@@ -43,6 +43,7 @@ from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidat
 from arcollide.tune.statistics import LogStatistics, isolation_noise, log_statistics
 from arcollide.tune.thresholds import loo_thresholds
 from arcollide.tune.space import SearchSpace, enumerate_candidates
+from arcollide.tune.summary import gain_text
 from arcollide.tune.virtual import (
     GATES_NOT_SEARCHED,
     injected_tune_log,
@@ -522,7 +523,7 @@ def _detects_none(sel: dict, scores: list[CandidateScore], virtual: dict | None)
         why = ("no candidate detects any: in these logs nothing tells a collision from the collision-free signal; "
                "check the labels, the robot model and the friction file")
     return (f"no detector written: the best-ranked candidate ({sel['candidate']['kind']}, gain "
-            f"{sel['candidate']['gain']:g} 1/s) detects none of the {shown} at thresholds that raise no "
+            f"{gain_text(sel['candidate'])}) detects none of the {shown} at thresholds that raise no "
             f"training false alarm; {why}")
 
 
@@ -741,10 +742,12 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                   else "no labeled collision among the training logs")
         if not opts.virtual_velocity_error:
             space = without_virtual_gates(space)
+        # the sidecars were read above: the logs without one are the unlabeled, added with --virtual
+        is_labeled = [True] * len(labeled)
         if opts.virtual is not None:
+            is_labeled += [False] * len(unlabeled)
             labeled = labeled + unlabeled
             unlabeled = []
-        is_labeled = [read_labels(p) is not None for p in labeled]
         plan = plan_training(labeled, is_labeled, model, opts.virtual, opts.seed,
                              settle_margin_s(space, opts.tolerance, opts.refractory_s), opts.settle_s,
                              opts.tolerance, opts.refractory_s, keep_in_memory, reason)
@@ -761,7 +764,7 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
     if keep_in_memory:
         if plan is not None:
             for i, src in enumerate(plan.sources):
-                train_logs.append(injected_tune_log(src, plan.logs[i], model, friction, sha256_file(src.path)))
+                train_logs.append(injected_tune_log(src, plan.logs[i], model, friction))
                 plan.logs[i] = None  # each log read is let go once its model terms are made
         for group, store in ((to_read, train_logs), (holdout_labeled, hold_logs)):
             for p in group:

@@ -41,7 +41,7 @@ def _saturation(doc: dict | None, n_logs: int) -> list[str]:
 MAX_SATURATION_LOGS = 10
 
 
-def _gain(cand: dict) -> str:
+def gain_text(cand: dict) -> str:
     """A candidate's observer gain as text: ``gain 25 1/s`` or ``gain [1/s] 10,25,...`` (one per joint)."""
     k = cand["gain"]
     return f"gain [1/s] {','.join(f'{v:g}' for v in k)}" if isinstance(k, list) else f"gain {k:g} 1/s"
@@ -106,7 +106,7 @@ def format_summary(summary: dict) -> str:
         f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
         f"({s['quiet_s'] / 60:.1f} min quiet time) in "
         f"{sum(s['time_s'].values()):.1f} s",
-        f"selected: {c['kind']}  {_gain(c)}  {_rate_filter(c)}  standstill {c['standstill']}  "
+        f"selected: {c['kind']}  {gain_text(c)}  {_rate_filter(c)}  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s"
         f"{' per joint' if c['gate'].get('per_joint') else ''}"
         f"{' soft' if c['gate'].get('soft') else ''}"
@@ -167,5 +167,5 @@ def format_summary(summary: dict) -> str:
         lines.append(f"rate filter (best {choices[0]['family']} of each choice; figures {which}):")
         for row in choices:
             lines.append(_line(row["name"].split(", ", 1)[-1], row["holdout"] or row["cross_validation"])
-                         + f"  {_gain(row['candidate'])}  {_rate_filter(row['candidate'])}")
+                         + f"  {gain_text(row['candidate'])}  {_rate_filter(row['candidate'])}")
     return "\n".join(l for l in lines if l)

@@ -277,11 +277,11 @@ def read_labels_or_empty(path: Path):
     return label_table(labels, source=str(labels.source or labels_path_for(path)))
 
 
-def injected_tune_log(source: InjectedLog, log, model, friction, sha256: str = "") -> TuneLog:
+def injected_tune_log(source: InjectedLog, log, model, friction) -> TuneLog:
     """The TuneLog of an injected log (``log``: the file's JointLog, read by the caller)."""
     table = read_labels_or_empty(source.path)
     out, table = injected_labels(log, table, model, source.collisions)
-    return make_tune_log(out, table, model, friction, source.path, sha256)
+    return make_tune_log(out, table, model, friction, source.path)
 
 
 def load_tune_log(source, model, friction) -> TuneLog:
@@ -289,11 +289,10 @@ def load_tune_log(source, model, friction) -> TuneLog:
     :class:`InjectedLog`, read and injected as planned (the same arithmetic in every process)."""
     if not isinstance(source, InjectedLog):
         return read_tune_log(as_path(source), model, friction)
-    from arcollide._fileio import sha256_file
     from arcollide.logs import read_log
 
     log = read_log(source.path, robot=model)
-    return injected_tune_log(source, log, model, friction, sha256_file(source.path))
+    return injected_tune_log(source, log, model, friction)
 
 
 def settle_margin_s(space, tolerance: float, refractory_s: float) -> float:
