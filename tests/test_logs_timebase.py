@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -178,7 +179,9 @@ def test_info_says_which_sampling(tmp_path, capsys):
         main(["info", str(tmp_path / "uniform.csv"), str(tmp_path / "jittered.csv")])
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    assert "Sampling:    uniform samples, jittered stamps (positions follow 0.0" in text
+    # the share is noise about 0 (1e-6 here): its sign and last digits follow the CPU's sin, so a band
+    followed = re.search(r"Sampling:    uniform samples, jittered stamps \(positions follow ([-+]?[0-9.]+)", text)
+    assert followed is not None and abs(float(followed.group(1))) < 0.05
     assert "Sampling:    jittered sampling (the samples follow the stamps)" in text
     assert "Nominal:     period 1.000000 ms; 1 samples missing by it" in text
     with pytest.raises(SystemExit) as exc:

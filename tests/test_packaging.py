@@ -84,8 +84,14 @@ def test_default_robot_works_outside_a_clone(tmp_path):
     assert res.returncode != 0 and "bundled: ar10-detector.toml, ar10.toml, ur5e.urdf" in res.stderr
 
 
-def test_bundled_sample_data_is_the_repository_data():
-    from arcollide.bundled import sample_data_dir
-
-    manifest = (sample_data_dir() / "MANIFEST").read_bytes()
+def test_bundled_sample_data_is_the_repository_data(tmp_path):
+    # asked of the installed package from another directory (in this process arcollide is the source tree,
+    # whose data/ would be compared with itself)
+    probe = "from arcollide.bundled import sample_data_dir\nprint(sample_data_dir())\n"
+    res = _run_elsewhere(tmp_path, [sys.executable, "-c", probe])
+    assert res.returncode == 0, res.stderr
+    installed = Path(res.stdout.strip())
+    manifest = (installed / "MANIFEST").read_bytes()
     assert hashlib.sha256(manifest).hexdigest() == hashlib.sha256((ROOT / "data" / "MANIFEST").read_bytes()).hexdigest()
+    for name in (ROOT / "data").iterdir():
+        assert (installed / name.name).read_bytes() == name.read_bytes(), name.name

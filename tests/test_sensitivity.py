@@ -267,3 +267,15 @@ def test_bad_input_exit_2(ar10, sweep_friction, tmp_path, capsys):
     code, _, err = _run(["sensitivity", still, *base, "--detector", DETECTOR, "--phases", "standstill",
                          "--links", "5", "--forces", "50", "--trials", "2"], capsys)
     assert code == 0, err
+
+
+def test_a_sensitivity_file_of_a_newer_format_version_is_refused(end_effector_run, tmp_path):
+    from arcollide.detect.sensitivity import FORMAT_VERSION, load_result
+    from arcollide.errors import DetectError
+
+    _, doc, out = end_effector_run
+    assert load_result(out)["format_version"] == FORMAT_VERSION
+    newer = tmp_path / "sensitivity.json"
+    newer.write_text(json.dumps({**doc, "format_version": FORMAT_VERSION + 1}))
+    with pytest.raises(DetectError, match="newer than this arcollide reads"):
+        load_result(newer)

@@ -843,10 +843,11 @@ def load_result(path: str | Path, error: type[ArcollideError] = DetectError) -> 
 
     ``path`` may be the ``--out`` directory.
     """
-    from arcollide._fileio import read_json
+    from arcollide._fileio import check_format, read_json
 
     path = result_path(path)
     doc = read_json(path, error, "sensitivity result")
     if doc.get("format") != FORMAT or "by_link" not in doc:
         raise error(f"{path}: not a sensitivity JSON file (write it with arcollide sensitivity --out DIR)")
+    check_format(doc, FORMAT, FORMAT_VERSION, error, str(path))  # a newer arcollide's file: refused
     return doc

@@ -364,8 +364,6 @@ class IdentificationResult:
     theta : ndarray, shape (P,)
         Identified parameter vector (see :mod:`arcollide.identify.regressor`).
     theta_nominal : ndarray, shape (P,)
-    std : ndarray, shape (P,)
-        Posterior standard deviation of each parameter (same units).
     prior_std : ndarray, shape (P,)
         Regularization scale of each parameter.
     labels : list of str
@@ -398,7 +396,6 @@ class IdentificationResult:
     links: list[Inertial]
     theta: np.ndarray
     theta_nominal: np.ndarray
-    std: np.ndarray
     prior_std: np.ndarray
     labels: list[str]
     payload: Inertial
@@ -557,10 +554,7 @@ def identify(
                       ArcollideWarning, stacklevel=2)
     theta_hat = ref + prior * x.value
 
-    # Posterior covariance in scaled units, back to physical units.
-    gram = a_s.T @ a_s + lam * np.eye(a_s.shape[1])
-    cov = sigma**2 * np.linalg.inv(gram)
-    std = prior * np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    # standard errors are the base parameters' (base_covariance, below), not a per-parameter posterior
     prior_std = prior * np.sqrt(sigma**2 / lam)
     svals = np.linalg.svd(a_s, compute_uv=False)
     condition = float(svals[0] / max(svals[-1], 1e-300))
@@ -583,7 +577,7 @@ def identify(
     if payload.mass > 0:
         fitted = fitted.with_payload(payload)
     return IdentificationResult(
-        model=fitted, links=links, theta=theta_hat, theta_nominal=theta_nom, std=std, prior_std=prior_std,
+        model=fitted, links=links, theta=theta_hat, theta_nominal=theta_nom, prior_std=prior_std,
         labels=parameter_labels(model), payload=payload, rotor_inertia=rotor_inertia,
         condition=condition, rows=int(data.a.shape[0]), duration_s=data.duration_s,
         joint_weights=weights, standard_error=standard_error, structure=struct,
