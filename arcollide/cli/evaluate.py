@@ -8,20 +8,18 @@ import click
 
 from arcollide.cli.detect import common_options
 from arcollide._serialize import to_json
-from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE, report_failed
+from arcollide.cli.types import FINITE_FLOAT, FRACTION, NON_NEGATIVE, report_failed, value_or_dash
 
 
-def _fmt(value, spec: str) -> str:
-    return "-" if value is None else format(value, spec)
 
 def _row(name: str, m, saturation: bool = False) -> str:
     d = m.delay_ms()
-    sat = (f" {_fmt(m.saturation_episodes, 'd'):>4} "
-           f"{_fmt(None if m.saturated_fraction is None else 100 * m.saturated_fraction, '.2f'):>6}") if saturation else ""
-    return (f"{name[:40]:<40} {m.collisions:>5} {m.detected:>5} {_fmt(m.recall, '.3f'):>7} "
-            f"{m.false_alarms:>4} {m.free_motion_s / 60.0:>8.2f} {_fmt(m.false_alarms_per_hour, '.2f'):>7} "
-            f"{_fmt(d['median'], '.1f'):>7} {_fmt(d['p95'], '.1f'):>7} {_fmt(d['max'], '.1f'):>7} "
-            f"{_fmt(None if m.gated_fraction is None else 100 * m.gated_fraction, '.1f'):>7}{sat}")
+    sat = (f" {value_or_dash(m.saturation_episodes, 'd'):>4} "
+           f"{value_or_dash(None if m.saturated_fraction is None else 100 * m.saturated_fraction, '.2f'):>6}") if saturation else ""
+    return (f"{name[:40]:<40} {m.collisions:>5} {m.detected:>5} {value_or_dash(m.recall, '.3f'):>7} "
+            f"{m.false_alarms:>4} {m.free_motion_s / 60.0:>8.2f} {value_or_dash(m.false_alarms_per_hour, '.2f'):>7} "
+            f"{value_or_dash(d['median'], '.1f'):>7} {value_or_dash(d['p95'], '.1f'):>7} {value_or_dash(d['max'], '.1f'):>7} "
+            f"{value_or_dash(None if m.gated_fraction is None else 100 * m.gated_fraction, '.1f'):>7}{sat}")
 
 @click.command("evaluate")
 @click.argument("logs", nargs=-1, required=True)

@@ -6,12 +6,10 @@ import sys
 
 import click
 
-from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option
+from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, value_or_dash
 from arcollide._serialize import to_json
 
 
-def _fmt(value, spec: str) -> str:
-    return "-" if value is None else format(value, spec)
 
 
 def _force_95_text(row) -> str:
@@ -34,7 +32,7 @@ def _lines(doc) -> list[str]:
     by_name = {(r["link"], r["kind"]): r for r in doc["force_95"]}
     for entry in doc["by_link"]:
         for kind, v in entry["kinds"].items():
-            probs = " ".join(f"{_fmt(c['probability'], '5.2f'):>5}" for c in v["curve"])
+            probs = " ".join(f"{value_or_dash(c['probability'], '5.2f'):>5}" for c in v["curve"])
             lines.append(f"  {entry['link']} {entry['name']:<12} {kind:<5} {probs}   "
                          f"{_force_95_text(by_name[(entry['link'], kind)])}")
     lines.append("  (95 % force: from there on every grid force is detected in >= 95 % of its trials; a rate, "
@@ -43,8 +41,8 @@ def _lines(doc) -> list[str]:
     lines.append("delay of detected trials, per kind [ms]:")
     for kind, v in doc["overall"].items():
         d = v["delay_ms"]
-        lines.append(f"  {kind:<5} {v['detected']}/{v['trials']} detected, median {_fmt(d['median'], '.1f')}, "
-                     f"p95 {_fmt(d['p95'], '.1f')}")
+        lines.append(f"  {kind:<5} {v['detected']}/{v['trials']} detected, median {value_or_dash(d['median'], '.1f')}, "
+                     f"p95 {value_or_dash(d['p95'], '.1f')}")
     lines.append("")
     lines.append("by motion phase at onset (detected/trials):")
     for kind, phases in doc["by_phase"].items():
@@ -53,11 +51,11 @@ def _lines(doc) -> list[str]:
     u = fa["untouched"]
     lines.append("")
     lines.append(f"false alarms on the untouched logs: {u['alarms']} in {u['duration_s'] / 60.0:.2f} min "
-                 f"({_fmt(u['per_hour'], '.2f')}/h); alarms after trials on the injected copies: "
+                 f"({value_or_dash(u['per_hour'], '.2f')}/h); alarms after trials on the injected copies: "
                  f"{fa['after_trials']['alarms']}")
     for r in doc["force_limits"]:
         lines.append(f"force limit {r['region']} ({r['kind']}, link {r['link']}): {r['max_force_n']:g} N, "
-                     f"95 % force {_fmt(r['force_95_n'], 'g') if r['force_95_n'] is not None else 'not reached'}: "
+                     f"95 % force {value_or_dash(r['force_95_n'], 'g') if r['force_95_n'] is not None else 'not reached'}: "
                      f"{'met' if r['met'] else 'NOT MET'}")
     for g in doc["gates"]:
         failing = f" (failing: {', '.join(g['failing'])})" if g["failing"] else ""

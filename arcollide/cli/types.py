@@ -7,6 +7,11 @@ import math
 import click
 
 
+def value_or_dash(value, spec: str) -> str:
+    """``value`` formatted with ``spec``, or ``-`` for None (a figure the run has not got)."""
+    return "-" if value is None else format(value, spec)
+
+
 class FiniteFloat(click.types.FloatParamType):
     """A float option that must be a finite number ("nan" and "inf" are usage errors)."""
 

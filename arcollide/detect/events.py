@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arcollide.detect._rows import any_columns, max_columns, row_block
+from arcollide.logs.saturation import episodes
 
 # Rows per chunk when scanning (N, n) signals: keeps temporaries in cache.
 _CHUNK = 1 << 16
@@ -166,11 +167,8 @@ class EventSpans:
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start and end (inclusive) indices of the runs of ``True`` in a (N,) mask."""
-    m = np.asarray(mask, dtype=np.int8)
-    d = np.diff(m, prepend=0, append=0)
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return starts, ends
+    # one rule for runs of samples, in the log layer (which imports nothing of detect)
+    return episodes(mask)
 
 
 def find_events(

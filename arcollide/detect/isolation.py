@@ -38,7 +38,7 @@ default): where one link explains the data far better than the others it is
 one link, where the data cannot tell it is several.
 
 Contact points are the link's surface as the model knows it: points on a
-cylinder of :data:`SURFACE_RADIUS_M` around the segment from the link's
+cylinder of :data:`arcollide.sim.virtual.SURFACE_RADIUS_M` around the segment from the link's
 joint to the next joint origin (on the last link to the tool point), and on
 the segment itself (:func:`arcollide.sim.virtual.link_segments`).
 
@@ -58,9 +58,6 @@ import numpy as np
 
 from arcollide.detect import filters
 
-SURFACE_RADIUS_M = 0.05
-"""Radius of the cylinder contact points lie on around a link's segment, m: an arm's links are 9-15 cm
-thick, and the lever arms that tell links apart are tens of cm."""
 SEGMENT_FRACTIONS = np.linspace(0.0, 1.0, 6)
 """Positions along a link's segment (0: its joint, 1: the next joint origin) of the point rings."""
 RING_POINTS = 8
@@ -91,7 +88,8 @@ class ContactPoints:
     @classmethod
     def of(cls, model) -> ContactPoints:
         """The points of a robot model's links (module docstring)."""
-        from arcollide.sim.virtual import link_segments
+        # the surface the virtual contacts lie on (an arm's links are 9-15 cm thick)
+        from arcollide.sim.virtual import SURFACE_RADIUS_M, link_segments
 
         out = []
         for a, b in link_segments(model):

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from arcollide.errors import DetectError
+from arcollide.logs.saturation import episodes
 
 
 @dataclass
@@ -334,7 +335,7 @@ def evaluate_log(
     sat_s = sat_n = None
     if saturated is not None:
         sat_s = float(np.mean(saturated)) * duration if np.size(saturated) else 0.0
-        sat_n = int(np.sum(np.diff(np.asarray(saturated, dtype=np.int8), prepend=0) == 1))
+        sat_n = int(episodes(saturated)[0].size)
     return LogMetrics(
         collisions=len(labels),
         detected=int(detected.sum()),

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from arcollide._defaults import SATURATION_MARGIN as DEFAULT_MARGIN  # noqa: E402  (why 2 %: there)
+from arcollide._defaults import SATURATION_MARGIN as DEFAULT_MARGIN  # why 2 %: there
 
 
 def has_limits(tau_max: np.ndarray | None) -> bool:

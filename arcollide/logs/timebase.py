@@ -101,13 +101,11 @@ def _running_median(x: np.ndarray, size: int) -> np.ndarray:
 def _block_phases(u: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
     """Centre (sample index) and unwrapped circular-mean phase (periods) of each block of ``u``."""
     n = u.size
-    nb = -(-n // block)
-    z = np.exp(2j * np.pi * u)
-    sums = np.add.reduceat(z, np.arange(0, n, block))
-    lengths = np.diff(np.append(np.arange(0, n, block), n))
-    centres = np.arange(0, n, block) + (lengths - 1) / 2.0
-    phase = np.unwrap(np.angle(sums)) / (2.0 * np.pi)
-    return centres[:nb], phase[:nb]
+    first = np.arange(0, n, block)
+    sums = np.add.reduceat(np.exp(2j * np.pi * u), first)
+    lengths = np.diff(np.append(first, n))
+    centres = first + (lengths - 1) / 2.0
+    return centres, np.unwrap(np.angle(sums)) / (2.0 * np.pi)
 
 
 def elapsed_periods(t: np.ndarray, period: float | None = None,
