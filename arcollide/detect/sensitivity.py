@@ -44,6 +44,7 @@ import numpy as np
 
 from arcollide.detect.config import DetectorConfig
 from arcollide.detect.metrics import evaluate_log, label_table
+from arcollide.detect.saturation import collision_events
 from arcollide.detect.pipeline import (
     LogTerms,
     TermCache,
@@ -76,9 +77,6 @@ MIN_MARGIN_S = 0.5
 for the bundled detector (0.2 + 0.1 + 5/25 s)."""
 SETTLE_DECAYS = 5.0
 """Observer time constants (1/K) waited after a trial, and after the log's start: exp(-5) < 1 % is left."""
-NOT_DETECTIONS = ("saturation",)
-"""Event signals that are not collision detections (a drive at its torque limit, where the detector
-reports it): neither a detected trial nor a false alarm."""
 TORQUE_FREE_SIGNALS = ("target_acceleration", "presliding_travel", "velocity_resolution")
 """Cached per-log signals that depend on q, q' and the target only, so an injected copy may reuse them."""
 LOOKAHEAD_S = 1.0
@@ -458,8 +456,9 @@ def _with_torque(terms: LogTerms, tau_m: np.ndarray) -> LogTerms:
 
 
 def _detections(signals, config: DetectorConfig) -> list[dict]:
-    """The detector's events that are collision detections (see :data:`NOT_DETECTIONS`)."""
-    return [e for e in detect_events(signals, config) if e["signal"] not in NOT_DETECTIONS]
+    """The detector's collision events: a drive at its torque limit is neither a detected trial nor a false
+    alarm."""
+    return collision_events(detect_events(signals, config))
 
 
 def trial_margin_s(config: DetectorConfig, joint_names: Sequence[str], tolerance: float) -> float:
