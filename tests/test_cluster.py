@@ -24,7 +24,7 @@ fsspec = pytest.importorskip("fsspec")
 from arcollide.cli import main  # noqa: E402
 from arcollide.friction import write_friction  # noqa: E402
 from arcollide.robot import load_robot  # noqa: E402
-from arcollide.sim import make_true_robot, simulate_collision_log, write_simulated  # noqa: E402
+from arcollide.sim import simulate_collision_log, write_simulated  # noqa: E402
 from tests.true_friction import true_steady_friction  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,11 +44,10 @@ def _run(argv, capsys):
 
 
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory):
+def logs(tmp_path_factory, true_ar10):
     """Two short collision logs (one MCAP, one Parquet) and a collision-free one, labelled."""
     root = tmp_path_factory.mktemp("cluster_logs")
-    nominal = load_robot(ROBOT)
-    robot = make_true_robot(nominal, robot_seed=0)
+    robot = true_ar10  # conftest: the simulator's default true AR10
     write_friction(root / "friction.toml", true_steady_friction(robot))
     d = root / "logs"
     paths = []

@@ -14,7 +14,7 @@ from arcollide.cli import main
 from arcollide.detect import load_detector
 from arcollide.friction import write_friction
 from arcollide.robot import load_robot
-from arcollide.sim import make_true_robot, simulate_collision_log, write_simulated
+from arcollide.sim import simulate_collision_log, write_simulated
 from tests.true_friction import true_steady_friction
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,15 +34,14 @@ def _run(argv, capsys):
 
 
 @pytest.fixture(scope="session")
-def simset(tmp_path_factory):
+def simset(tmp_path_factory, true_ar10):
     """Training and held-out logs of one true arm (truth seed 0), other seeds for held-out.
 
     The friction file is the true LuGre steady-state curve (fit-friction is
     tested on its own): identification error is not what these tests are about.
     """
     root = tmp_path_factory.mktemp("tune_sim")
-    nominal = load_robot(ROBOT)
-    robot = make_true_robot(nominal, robot_seed=0)
+    robot = true_ar10  # conftest: the simulator's default true AR10
     write_friction(root / "friction.toml", true_steady_friction(robot))
     sets = {}
     for split, seed in (("train", 101), ("test", 202)):

@@ -23,7 +23,7 @@ from arcollide.friction import load_friction, write_friction
 from arcollide.logs import JointLog, read_log, write_log
 from arcollide.robot import load_robot
 from arcollide.robot.dynamics import gravity_torque
-from arcollide.sim import make_true_robot, simulate_collision_log, write_simulated
+from arcollide.sim import simulate_collision_log, write_simulated
 from arcollide.tune import SearchSpace, TuneOptions, tune_files
 from arcollide.tune.virtual import (
     FORCE_CAP_N,
@@ -65,12 +65,11 @@ def _bad(argv, capsys) -> str:
 
 
 @pytest.fixture(scope="session")
-def freeset(tmp_path_factory):
+def freeset(tmp_path_factory, true_ar10):
     """2 min of collision-free training logs (header-only sidecars) and a held-out set of simulated
     collisions of 40-150 N plus a collision-free log, from one true arm; friction: its true steady-state curve."""
     root = tmp_path_factory.mktemp("tune_virtual")
-    nominal = load_robot(ROBOT)
-    robot = make_true_robot(nominal, robot_seed=0)
+    robot = true_ar10  # conftest: the simulator's default true AR10
     write_friction(root / "friction.toml", true_steady_friction(robot))
     train = [Path(write_simulated(simulate_collision_log(robot, duration=40.0, n_collisions=0, seed=301, index=i),
                                   root / "train", f"free_{i + 1:02d}", "mcap", labeled=True)) for i in range(3)]
