@@ -444,6 +444,26 @@ def first_order_lowpass(
     return y[:, 0] if squeeze else y
 
 
+def lowpass_or_same(t: np.ndarray, x: np.ndarray, time_constant: float) -> np.ndarray:
+    """:func:`first_order_lowpass` of ``x``, or ``x`` itself (no copy) when T = 0.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    x : ndarray, shape (N, n) or (N,)
+        Input, unit U.
+    time_constant : float
+        T in s, >= 0.
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        Unit U.
+    """
+    return first_order_lowpass(t, x, time_constant) if time_constant > 0 else np.asarray(x)
+
+
 def observer_input(
     tau_m: np.ndarray, tau_f: np.ndarray, coriolis_t: np.ndarray, gravity: np.ndarray
 ) -> np.ndarray:

@@ -198,7 +198,7 @@ def credible_links(log_evidence: np.ndarray, level: float = ISOLATION_LEVEL) -> 
 
 def isolation_residual(t: np.ndarray, residual: np.ndarray, filter_s: float = ISOLATION_FILTER_S) -> np.ndarray:
     """The residual as isolation sees it: low-passed by ``1 / (1 + s T_iso)`` from its first value, N m (N, n)."""
-    return filters.first_order_lowpass(t, residual, filter_s) if filter_s > 0 else np.asarray(residual)
+    return filters.lowpass_or_same(t, residual, filter_s)
 
 
 def residual_change_noise(t: np.ndarray, residual: np.ndarray, quiet: np.ndarray,

@@ -578,7 +578,7 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
             residual = filters.momentum_observer(terms.t, terms.p, u, gains)
     residual_criterion = None
     if "residual" in config.criteria and config.residual_filter_s > 0.0:
-        residual_criterion = criterion_residual(terms.t, residual, config.residual_filter_s)
+        residual_criterion = filters.first_order_lowpass(terms.t, residual, config.residual_filter_s)
     if "torque" in config.criteria:
         tau_model = terms.rigid_torque(config.torque_accel_filter_s) + friction_for(terms, config)
         torque_error = terms.tau_m - tau_model
@@ -592,28 +592,6 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
     return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
                    dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation),
                    q=terms.q, model=terms.model, residual_criterion=residual_criterion)
-
-
-def criterion_residual(t: np.ndarray, residual: np.ndarray, residual_filter_s: float) -> np.ndarray:
-    """The residual as the residual criterion watches it: through ``1/(1 + s T_r)``.
-
-    Parameters
-    ----------
-    t : ndarray, shape (N,)
-        Sample times, s.
-    residual : ndarray, shape (N, n)
-        Observer residual r, N m.
-    residual_filter_s : float
-        T_r in s; 0 returns ``residual`` itself.
-
-    Returns
-    -------
-    ndarray, shape (N, n)
-        N m.
-    """
-    if residual_filter_s <= 0.0:
-        return residual
-    return filters.first_order_lowpass(t, residual, residual_filter_s)
 
 
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:

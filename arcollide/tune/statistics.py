@@ -37,14 +37,7 @@ import numpy as np
 from arcollide.detect import filters
 from arcollide.detect.config import RATE_ESTIMATES, SaturationSettings
 from arcollide.detect.isolation import residual_change_noise
-from arcollide.detect.pipeline import (
-    criterion_residual,
-    friction_for,
-    gate_mask,
-    observer_input_for,
-    saturation_for,
-    threshold_spec,
-)
+from arcollide.detect.pipeline import friction_for, gate_mask, observer_input_for, saturation_for, threshold_spec
 from arcollide.logs.saturation import episodes, mask_time
 from arcollide.tune import kernels
 from arcollide.tune.data import TuneLog
@@ -130,21 +123,6 @@ class PeakKey:
 
     candidate: int
     closed_factor: tuple[float, ...] | None
-
-
-def signals_of(tlog: TuneLog, cand: Candidate, criteria: set[str]) -> dict[str, np.ndarray]:
-    """The signals of ``criteria`` for a candidate's signal setting on one log, (N, n) each.
-
-    ``torque``: the measured minus the model torque, N m; otherwise the
-    observer residual (N m) and, if asked for, the filtered rate (N m/s).
-    """
-    if cand.signals.kind == "torque":
-        return {"torque": _torque_error(tlog, cand)}
-    t, tr = tlog.terms.t, cand.signals.residual_filter_s
-    if "rate" not in criteria:
-        return {"residual": criterion_residual(t, observer_signals(tlog, cand, [])[0], tr)}
-    r, (rate,) = observer_signals(tlog, cand, [cand.signals])
-    return {"rate": rate, "residual": criterion_residual(t, r, tr)}
 
 
 def isolation_noise(stats: Sequence[LogStatistics], cand: Candidate) -> np.ndarray | None:
@@ -395,7 +373,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         for setting, members in settings.items():
             tr = setting.residual_filter_s
             if tr not in residual_of:
-                rr = criterion_residual(t, r, tr)
+                rr = filters.lowpass_or_same(t, r, tr)  # as detect's compute_signals
                 residual_of[tr] = (rr[window_index], _SignalPass(rr, masks))
                 del rr
             window_residual, residual = residual_of[tr]

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from arcollide.tune.data import TORQUE_BIN_NAMES
 
+MAX_SATURATION_LOGS = 10
+"""Training logs with saturation listed by name in the text summary; the rest are counted."""
+
 
 def _f(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
@@ -38,9 +41,6 @@ def _saturation(doc: dict | None, n_logs: int) -> list[str]:
     return lines
 
 
-MAX_SATURATION_LOGS = 10
-
-
 def gain_text(cand: dict) -> str:
     """A candidate's observer gain as text: ``gain 25 1/s`` or ``gain [1/s] 10,25,...`` (one per joint)."""
     k = cand["gain"]
@@ -58,7 +58,6 @@ def _rate_filter(cand: dict) -> str:
     tc = cand["rate_filter_s"]
     text = f"T [s] {','.join(f'{v:g}' for v in tc)}" if isinstance(tc, list) else f"T {tc:g} s"
     return text + (" (second order)" if cand.get("rate_estimate") == "second_order" else "")
-"""Training logs with saturation listed by name in the text summary; the rest are counted."""
 
 
 def _bins(name: str, fig: dict | None) -> str:
