@@ -44,7 +44,8 @@ MOVING_RAD_S = 0.01
 SETTLE_S = 1.0
 """Start of every log left out of the residual figures and the presliding estimate (observer start-up), s."""
 LABEL_MARGIN_S = 0.5
-"""Time left out before and after every label window, s."""
+"""Time left out before and after every label window, s: by the equations (in this process and in the
+cluster's window batches alike), the residual figures and the presliding estimate."""
 STANDARD_ERROR_METHOD = (
     "least squares, errors shared by neighbouring windows allowed: for a combination c of the parameters, "
     "sqrt(c^T G^-1 Omega G^-1 c) "
@@ -152,8 +153,6 @@ def _equations(args) -> WindowData:
     return data.without_payload() if unloaded else data
 
 
-EQUATION_MARGIN_S = 0.5
-"""Time left out around label windows by the equations, s (``window_equations``' default)."""
 MAX_BATCHES_PER_LOG = 16
 """Most window batches a log's equations are cut into on a cluster."""
 
@@ -179,7 +178,7 @@ def _batch_equations(shared, args) -> list[WindowData]:
     out = []
     for seg in segments:
         data = window_equations(model, log.take(seg), tau_f[seg], None, window_s=window_s,
-                                margin_s=EQUATION_MARGIN_S, regressor_step=regressor_step)
+                                margin_s=LABEL_MARGIN_S, regressor_step=regressor_step)
         out.append(data.without_payload() if unloaded else data)
     return out
 
@@ -190,7 +189,7 @@ def _equations_on_cluster(cluster, model, friction, items: Sequence[LoadedLog], 
     batches_per_log = min(MAX_BATCHES_PER_LOG, -(-2 * cluster.workers // max(1, len(items))))
     work = []
     for item, bare in zip(items, unloaded):
-        segments = free_segments(item.log, item.windows, EQUATION_MARGIN_S)
+        segments = free_segments(item.log, item.windows, LABEL_MARGIN_S)
         size = -(-len(segments) // batches_per_log) if segments else 1
         work.append([(model, segments[i:i + size], window_s, regressor_step, bare)
                      for i in range(0, len(segments), size)])
@@ -203,7 +202,7 @@ def _equations_on_cluster(cluster, model, friction, items: Sequence[LoadedLog], 
             out.append(WindowData.concatenate([d for batch in per_log for d in batch]))
         else:  # no collision-free segment: the log's (empty) equations, as one pass gives them
             out.append(window_equations(model, item.log, np.zeros_like(item.log.tau), item.windows,
-                                        window_s=window_s, margin_s=EQUATION_MARGIN_S, regressor_step=regressor_step))
+                                        window_s=window_s, margin_s=LABEL_MARGIN_S, regressor_step=regressor_step))
     return out
 
 
