@@ -154,10 +154,12 @@ def _fmt(v, spec: str, none: str = "-") -> str:
 
 def metrics_table(rows: Sequence[MetricRow]) -> list[str]:
     """The metrics table as aligned text lines."""
-    head = (f"{'':<50} {'detected':>9} {'recall':>7} {'false':>6} {'FA/hour':>8} "
+    # wide enough for the longest ablation row, "ablation: rate+residual, K, T per joint, second order"
+    w = max([50] + [len(r.name) for r in rows])
+    head = (f"{'':<{w}} {'detected':>9} {'recall':>7} {'false':>6} {'FA/hour':>8} "
             f"{'delay median':>13} {'p95':>7} {'gated':>6} {'drive':>6}  source")
-    lines = [head, f"{'':<50} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7} {'[%]':>6} "
-                   f"{'sat.%':>6}", "-" * 150]
+    lines = [head, f"{'':<{w}} {'':>9} {'':>7} {'alarms':>6} {'':>8} {'[ms]':>13} {'[ms]':>7} {'[%]':>6} "
+                   f"{'sat.%':>6}", "-" * (w + 100)]
     previous = None
     for r in rows:
         group = r.name.strip() if r.name.startswith(("ablation", "tune")) else "here"
@@ -166,7 +168,7 @@ def metrics_table(rows: Sequence[MetricRow]) -> list[str]:
         previous = group
         det = f"{r.detected}/{r.collisions}" if r.collisions is not None and r.detected is not None else "-"
         lines.append(
-            f"{r.name[:50]:<50} {det:>9} {_fmt(r.recall, '.3f'):>7} {_fmt(r.false_alarms, 'd'):>6} "
+            f"{r.name:<{w}} {det:>9} {_fmt(r.recall, '.3f'):>7} {_fmt(r.false_alarms, 'd'):>6} "
             f"{_fmt(r.false_alarms_per_hour, '.2f'):>8} {_fmt(r.delay_median_ms, '.1f'):>13} "
             f"{_fmt(r.delay_p95_ms, '.1f'):>7} "
             f"{_fmt(None if r.gated_fraction is None else 100 * r.gated_fraction, '.0f'):>6} "
