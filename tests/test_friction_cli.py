@@ -140,3 +140,13 @@ def test_no_overlap_via_manual_segments(logs, tmp_path, capsys):
                          "--segments", seg], capsys)
     assert code == 2 and "do not overlap in position" in err
     assert not out.exists()
+
+
+def test_missing_robot_is_one_line_exit_2(logs, tmp_path, capsys):
+    # --robot is required here; newer click runs a required option's callback with None instead of
+    # stopping, which once ended in a traceback from Path(None)
+    out = tmp_path / "friction.toml"
+    code, _, err = _run(["fit-friction", logs["j2"], "--out", out], capsys)
+    assert code == 2 and "Traceback" not in err
+    assert err.strip().splitlines() == ["arcollide: error: arcollide fit-friction: Missing option '--robot'."]
+    assert not out.exists()

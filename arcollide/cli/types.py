@@ -44,8 +44,12 @@ def _chain_end(ctx, param, value):
     return value
 
 
-def _robot_file(default_to_bundled: bool):
+def _robot_file(default_to_bundled: bool, required: bool = False):
     def callback(ctx, param, value):
+        if value is None and required:
+            # checked here too: click 8.3 and later run the callback of a required option left out,
+            # with None, where 8.1 stopped at "Missing option"
+            raise click.MissingParameter(ctx=ctx, param=param)
         if value is None and default_to_bundled:
             # resolved here, not as a literal default: a relative "configs/ar10.toml"
             # only exists inside a clone of the repository
@@ -80,7 +84,7 @@ def robot_option(help_text: str = "Robot model (URDF or DH TOML).", default: str
         kwargs = {"required": True} if default == "required" else {}
         if default == "bundled":
             kwargs["show_default"] = "bundled configs/ar10.toml"
-        return click.option("--robot", "robot_path", default=None, callback=_robot_file(default == "bundled"),
+        return click.option("--robot", "robot_path", default=None, callback=_robot_file(default == "bundled", default == "required"),
                             type=click.Path(dir_okay=False), help=help_text, **kwargs)(fn)
 
     return decorate
