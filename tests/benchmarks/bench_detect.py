@@ -41,6 +41,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from arcollide._pages import prefer_small_pages
+
+prefer_small_pages("detect")  # as `arcollide detect` does, before numpy is imported (arcollide/_pages.py)
+
 import numpy as np
 
 from arcollide.detect import filters, gates

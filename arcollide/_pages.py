@@ -1,0 +1,56 @@
+"""Ordinary memory pages for the commands that read a log once: why they ask numpy not to request huge pages.
+
+numpy (1.22 and later, on Linux) asks the kernel for transparent huge pages
+(``madvise(MADV_HUGEPAGE)``) for every array of 4 MiB and more. Where the
+kernel's THP ``defrag`` setting is ``madvise`` (a common default), a page
+fault in such an array may first compact memory to find a free 2 MiB page.
+That is slow once the page cache has filled memory, which is what a machine
+that reads gigabytes of logs looks like. ``detect``, ``evaluate``, ``report``
+and ``info`` read each log once and make a few dozen large arrays from it,
+each written once (an hour of 6 joints at 1 kHz is 173 MB an array): they pay
+that cost and gain little from huge pages. ``tune`` and ``sensitivity`` pass
+over the same cached arrays hundreds of times, where fewer TLB misses pay.
+
+Measured with ``tests/benchmarks/bench_pages.py`` (each command a subprocess,
+both settings alternately, medians of 3) on a 2-core machine with its memory
+full of cached logs: ``detect`` of an hour 14.96 s with huge pages and 8.35 s
+without (1.79x), ``info`` of a 10-minute bag 1.79 s against 1.27 s (1.41x),
+``tune`` of the bundled logs 11.73 s against 12.65 s (huge pages 7 % faster).
+
+numpy reads its switch, the environment variable ``NUMPY_MADVISE_HUGEPAGE``,
+once, when it is imported: :func:`prefer_small_pages` sets it before that
+for the commands of :data:`SMALL_PAGE_COMMANDS`, and leaves a value the user
+set alone. Worker processes (``--jobs``, ``--scheduler local``) inherit it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+HUGEPAGE_ENV = "NUMPY_MADVISE_HUGEPAGE"
+"""numpy's switch: "0" = no madvise for huge pages, "1" = madvise (its default on kernels >= 4.6)."""
+
+SMALL_PAGE_COMMANDS = ("info", "detect", "evaluate", "report")
+"""The commands that read each log once into large arrays written once (module docstring)."""
+
+
+def command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand named by command-line arguments (the first that is not an option), or None."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def prefer_small_pages(command: str | None) -> None:
+    """Ask numpy for ordinary pages (``NUMPY_MADVISE_HUGEPAGE=0``) for ``command``, unless the environment says.
+
+    Parameters
+    ----------
+    command : str or None
+        The subcommand about to run; only those of :data:`SMALL_PAGE_COMMANDS`
+        change anything.
+
+    Takes effect only when called before numpy is first imported in the
+    process (the command-line entry point calls it first thing).
+    """
+    if command in SMALL_PAGE_COMMANDS:
+        os.environ.setdefault(HUGEPAGE_ENV, "0")

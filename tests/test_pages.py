@@ -1,0 +1,54 @@
+"""The commands that read each log once ask numpy for ordinary memory pages (arcollide/_pages.py says why)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from arcollide._pages import HUGEPAGE_ENV, command_of, prefer_small_pages
+
+
+def test_prefer_small_pages_sets_the_default_for_detect(monkeypatch):
+    monkeypatch.delenv(HUGEPAGE_ENV, raising=False)
+    prefer_small_pages("detect")
+    assert os.environ[HUGEPAGE_ENV] == "0"
+
+
+@pytest.mark.parametrize("command", ["tune", "sensitivity", None])
+def test_other_commands_keep_numpys_default(monkeypatch, command):
+    monkeypatch.delenv(HUGEPAGE_ENV, raising=False)
+    prefer_small_pages(command)
+    assert HUGEPAGE_ENV not in os.environ
+
+
+def test_prefer_small_pages_keeps_the_users_choice(monkeypatch):
+    monkeypatch.setenv(HUGEPAGE_ENV, "1")
+    prefer_small_pages("detect")
+    assert os.environ[HUGEPAGE_ENV] == "1"
+
+
+def test_command_of_skips_options():
+    assert command_of(["--version"]) is None
+    assert command_of(["-h", "info", "x.mcap"]) == "info"
+
+
+@pytest.mark.parametrize("command, expected", [("info", "0"), ("tune", "None")])
+def test_the_entry_point_sets_it_before_numpy_is_imported(command, expected):
+    # a fresh interpreter without the variable: main() sets it (for info) before numpy is loaded
+    probe = (
+        "import os, sys\n"
+        f"os.environ.pop({HUGEPAGE_ENV!r}, None)\n"
+        "from arcollide.cli import main\n"
+        "assert 'numpy' not in sys.modules\n"
+        "try:\n"
+        f"    main([{command!r}, '--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        f"print(os.environ.get({HUGEPAGE_ENV!r}))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[-1] == expected
