@@ -245,6 +245,39 @@ def test_blocks_merge_to_the_statistics_of_the_whole_candidate_list(logs):
             np.testing.assert_allclose(g.peak_ratio, r.peak_ratio, rtol=1e-12)
 
 
+
+def test_two_passes_sharing_signals_merge_to_one_pass(logs):
+    """The per-joint choice's second pass shares signal settings with the first and reads back less far
+    (debounce 1): the merge keeps the copy with the full lead-in, so every window signal, quiet maximum
+    and score is that of one pass over both lists."""
+    import dataclasses
+
+    from arcollide.friction import load_friction
+    from arcollide.tune.blocks import merge_statistics
+    from arcollide.tune.data import read_tune_log
+    from arcollide.tune.scoring import score_candidates
+    from arcollide.tune.space import SearchSpace, enumerate_candidates
+    from arcollide.tune.statistics import log_statistics
+
+    model, friction = load_robot(ROBOT), load_friction(logs["friction"])
+    tlog = read_tune_log(logs["paths"][0], model, friction)
+    space = SearchSpace(gains=[50.0], rate_filters_s=[0.02], standstill=["deadband"], debounce=[5], gates=["none"])
+    first = enumerate_candidates(space, 20, 0)
+    second = [dataclasses.replace(c, debounce=1, margin=1.7) for c in first[:6]]
+    assert not set(first) & set(second) and {c.signals for c in second} <= {c.signals for c in first}
+    whole = log_statistics(tlog, first + second, 0.1, 0.5, 0.2)
+    merged = merge_statistics([(0, log_statistics(tlog, first, 0.1, 0.5, 0.2)),
+                               (len(first), log_statistics(tlog, second, 0.1, 0.5, 0.2))])
+    assert whole.window_signals.keys() == merged.window_signals.keys()
+    for key, per_crit in whole.window_signals.items():
+        for crit, values in per_crit.items():
+            np.testing.assert_array_equal(merged.window_signals[key][crit], values)
+    assert all(a.equals(b) for a, b in zip(merged.quiet_max, whole.quiet_max))
+    got, ref = (score_candidates([st], first + second) for st in (merged, whole))
+    assert [(s.index, s.detected) for s in got] == [(s.index, s.detected) for s in ref]
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g.delays_s, r.delays_s)
+
 def test_blocks_are_cut_only_where_the_signal_changes():
     from types import SimpleNamespace
 

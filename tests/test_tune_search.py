@@ -212,6 +212,22 @@ def test_per_joint_filter_takes_each_joints_best_filter():
     assert compose_per_joint([st], cands) == []
 
 
+
+def test_per_joint_seeds_are_the_best_of_each_family_and_estimate():
+    import dataclasses
+
+    from arcollide.tune.perjoint import per_joint_seeds
+
+    ranked = [
+        _candidate("torque"),
+        *(_candidate("rate", margin=m) for m in (1.2, 1.5, 2.0)),  # rate-ungated, first order
+        dataclasses.replace(_candidate("rate"), rate_estimate="second_order"),
+        dataclasses.replace(_candidate("rate"), gain=(25.0, 50.0)),  # already per joint
+        *(_candidate("residual", margin=m, rate_filter_s=0.0) for m in (1.2, 1.5, 2.0)),
+    ]
+    seeds = per_joint_seeds(ranked, per_group=2)
+    assert seeds == [ranked[1], ranked[2], ranked[4], ranked[6], ranked[7]]
+
 def test_isolation_level_is_the_smallest_that_holds_the_training_links():
     from arcollide.detect.isolation import links_at_level
     from arcollide.tune.isolation import ISOLATION_LEVELS, MIN_ISOLATION_LABELS, calibrated_level, relabel_links

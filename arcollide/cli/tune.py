@@ -36,8 +36,9 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
               help="Low-passes 1/(1+sT_r) of the residual criterion searched [s] (0: the residual itself); a "
                    "real arm's velocity noise enters the residual about K x inertia times over.")
 @click.option("--per-joint-rate-filters/--one-rate-filter", default=True, show_default=True,
-              help="Also choose the rate filter per joint among --rate-filters (each joint the one whose threshold "
-                   "detects the most training collisions on it), or keep one T for every joint.")
+              help="Also choose the gain and rate filter per joint among --gains and --rate-filters for the best "
+                   "drawn candidates of each kind (each joint the one whose threshold detects the most training "
+                   "collisions on it), or keep one K and T for every joint.")
 @click.option("--standstill", default="presliding,deadband", show_default=True,
               help="Standstill friction settings searched (velocity, deadband, target, presliding, stiction; "
                    "presliding distances are estimated from the training logs; stiction is presliding whose "

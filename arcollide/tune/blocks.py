@@ -20,7 +20,9 @@ model terms are, and the blocks merged here into the one
 * blocks are cut where the signal setting (detector kind, gain, rate filter,
   standstill friction: :class:`~arcollide.tune.space.SignalSetting`) changes,
   so each signal is computed once, from the same criteria, as the unsplit run
-  computes it.
+  computes it. Blocks of two passes (the per-joint choice's variants after the
+  drawn candidates) may share a setting: its values are the same, and the
+  copy with the longest lead-ins is kept.
 
 Every other field (quiet time, label bounds, duration, start-up end, time at
 the drives' limits) is the log's and the same in every block.
@@ -116,6 +118,7 @@ def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistic
     size = ref.window_t.size
     quiet_max: list = []
     signals: dict = {}
+    lead_of: dict = {}
     gates: dict = {}
     rise: dict = {}
     noise: dict = {}
@@ -125,9 +128,13 @@ def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistic
             raise ValueError(f"{ref.name}: candidate blocks do not follow each other (block at {offset} "
                              f"after {len(quiet_max)} candidates)")
         quiet_max += part.quiet_max
-        # a signal key in two blocks (candidates not sorted by it): the later one wins, as in one run
+        # a signal key in two blocks (the per-joint choice's variants share settings with the drawn
+        # candidates): the same values, kept from the block with the longest lead-ins (the largest
+        # debounce reads furthest back)
         for key, per_crit in part.window_signals.items():
-            signals[key] = {c: _place(v, rows, size, 0.0) for c, v in per_crit.items()}
+            if key not in signals or part.window_t.size > lead_of[key]:
+                signals[key] = {c: _place(v, rows, size, 0.0) for c, v in per_crit.items()}
+                lead_of[key] = part.window_t.size
         for key, mask in part.window_gates.items():
             if key not in gates or part is ref:
                 gates[key] = _place(mask, rows, size, False)

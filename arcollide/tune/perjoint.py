@@ -12,8 +12,8 @@ every gain and filter are known, the choice costs no filter run:
 
 * candidates that differ only in their gain and rate filter (same kind,
   estimate, friction, gate, debounce, rise and margin) form a group; the
-  search adds each drawn candidate's other gains and filters
-  (:func:`filter_variants`: statistics only, not scored on their own);
+  search adds each seed's other gains and filters (:func:`filter_variants`:
+  statistics only, not scored on their own; the seeds are below);
 * with each member's own thresholds (margin x quiet maximum, so no training
   false alarm on any joint), each joint counts the training collisions its
   criteria detect on their own (a debounce run in the label's window over
@@ -28,6 +28,16 @@ every gain and filter are known, the choice costs no filter run:
 
 Its leave-one-log-out figures keep the choice made on all training logs (the
 choice is not repeated per fold, as a soft gate's factor is not).
+
+Which candidates get the choice: the search first scores the drawn
+candidates with one gain and filter each, then composes only the best
+:data:`SEEDS_PER_GROUP` of each family and rate estimate
+(:func:`per_joint_seeds`), their variants' statistics computed in a second
+pass over the logs. Making every drawn observer candidate a group multiplied
+the statistics by 4.8 (5830 variants for 1530 candidates on the realistic
+sensors) and put the choice itself, 500 groups of 12 on the client, in the
+way of every speed-up; a per-joint setting refines a candidate that is good
+on its own, and the best ones of each kind are where a better one is found.
 """
 
 from __future__ import annotations
@@ -154,16 +164,37 @@ def _assembled(levels: Sequence[CriterionLevels], choice: np.ndarray) -> Criteri
                            {c: _columns([lv.closed[c] for lv in levels], choice) for c in first.closed})
 
 
-def filter_variants(candidates: Sequence[Candidate], gains: Sequence[float], filters: Sequence[float]
-                    ) -> list[Candidate]:
+SEEDS_PER_GROUP = 4
+"""Best-ranked candidates per family and rate estimate that get the per-joint choice."""
+
+
+def per_joint_seeds(ranked: Sequence[Candidate], per_group: int = SEEDS_PER_GROUP) -> list[Candidate]:
+    """The first ``per_group`` observer candidates of ``ranked`` (best first) per family and rate estimate.
+
+    Candidates that already have per-joint settings are not seeds.
+    """
+    taken: dict[tuple[str, str], int] = {}
+    out = []
+    for cand in ranked:
+        if not cand.uses_observer or cand.per_joint_filters:
+            continue
+        group = (cand.family, cand.rate_estimate if cand.uses_rate else "")
+        if taken.get(group, 0) < per_group:
+            taken[group] = taken.get(group, 0) + 1
+            out.append(cand)
+    return out
+
+
+def filter_variants(candidates: Sequence[Candidate], gains: Sequence[float], filters: Sequence[float],
+                    drawn: Sequence[Candidate] = ()) -> list[Candidate]:
     """Each observer candidate at every other gain of ``gains`` (and, watching the rate, filter of ``filters``).
 
-    Only those not among ``candidates``, same estimate and everything else.
-    Their statistics are what the per-joint choice chooses among
-    (:func:`compose_per_joint`); the search does not score them on their own,
-    so the candidate budget keeps its meaning for the drawn candidates.
+    Only those not among ``candidates`` nor ``drawn``, same estimate and
+    everything else. Their statistics are what the per-joint choice chooses
+    among (:func:`compose_per_joint`); the search does not score them on their
+    own, so the candidate budget keeps its meaning for the drawn candidates.
     """
-    have = set(candidates)
+    have = set(candidates) | set(drawn)
     out = []
     for cand in candidates:
         if not cand.uses_observer or cand.per_joint_filters:

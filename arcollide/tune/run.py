@@ -37,7 +37,7 @@ from arcollide.errors import DetectError, TuneError
 from arcollide.tune.blocks import MAX_BLOCKS_PER_LOG, candidate_blocks, merge_statistics
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
 from arcollide.tune.isolation import calibrated_level, isolation_figures, relabel_links
-from arcollide.tune.perjoint import compose_per_joint, filter_variants
+from arcollide.tune.perjoint import compose_per_joint, filter_variants, per_joint_seeds
 from arcollide.tune.detector import candidate_config, needs_target
 from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidates, totals
 from arcollide.tune.statistics import LogStatistics, isolation_noise, log_statistics
@@ -544,23 +544,35 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         if not candidates:
             raise TuneError("every candidate of the search space needs the target velocity, and some training "
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
-    # the per-joint choice needs every gain and filter of each drawn observer candidate: statistics only
-    helpers = filter_variants(candidates, space.gains, space.rate_filters_s) if space.per_joint_rate_filters else []
-    stats = train.statistics(candidates + helpers, opts.tolerance, opts.settle_s,
-                             max(opts.refractory_s, space.response_tail_s()), opts.saturation, opts.progress)
+    after_s = max(opts.refractory_s, space.response_tail_s())
+    stats = train.statistics(candidates, opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress)
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
-    composites = compose_per_joint(stats, candidates + helpers) if space.per_joint_rate_filters else []
     n_drawn = len(candidates)
-    candidates = candidates + helpers + composites
     t_search = time.perf_counter()
-    scores = score_candidates(stats, candidates, opts.prune,
-                              indices=[*range(n_drawn), *range(n_drawn + len(helpers), len(candidates))])
+    scores = score_candidates(stats, candidates, opts.prune)
+    t_scored = time.perf_counter()
+    seeds, helpers, composites = [], [], []
+    if space.per_joint_rate_filters:
+        # the per-joint choice for the best drawn candidates: their other gains and filters, statistics only,
+        # in a second pass over the logs (arcollide.tune.perjoint says why not for every candidate)
+        seeds = per_joint_seeds([s.candidate for s in scores])
+        helpers = filter_variants(seeds, space.gains, space.rate_filters_s, drawn=candidates)
+        if helpers:
+            more = train.statistics(helpers, opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress)
+            stats = [merge_statistics([(0, a), (n_drawn, b)]) for a, b in zip(stats, more)]
+            composites = compose_per_joint(stats, candidates + helpers)
+    candidates = candidates + helpers + composites
+    t_composed = time.perf_counter()
+    if composites:
+        scores = sorted(scores + score_candidates(stats, candidates, opts.prune,
+                                                  indices=range(n_drawn + len(helpers), len(candidates))),
+                        key=lambda s: s.rank_key())
     if not scores:
         raise TuneError("no candidate has quiet (ungated, collision-free) samples to set thresholds on; "
                         "use shorter gate hold times or add collision-free logs")
-    t_scored = time.perf_counter()
+    t_rescored = time.perf_counter()
     picked = _evaluate_selected(scores, stats, train, holdout, names, opts)
     t_done = time.perf_counter()
     sel = picked[0]
@@ -592,6 +604,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "space": space.as_dict(),
             "candidates": n_drawn + len(composites),
             "per_joint_filter_candidates": len(composites),
+            "per_joint_seeds": len(seeds),
             "filter_variants_for_the_per_joint_choice": len(helpers),
             "candidates_needing_target_dropped": dropped,
             "scored": len(scores),
@@ -604,9 +617,10 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "quiet_s": quiet,
             "presliding": presliding.summary() if presliding is not None else None,
             "saturation": _saturation_doc(stats, opts.saturation),
-            "time_s": {"presliding": t_presliding - t_start, "statistics": t_search - t_presliding,
-                       "scoring": t_scored - t_search,
-                       "exact_evaluation": t_done - t_scored},
+            "time_s": {"presliding": t_presliding - t_start,
+                       "statistics": (t_search - t_presliding) + (t_composed - t_scored),
+                       "scoring": (t_scored - t_search) + (t_rescored - t_composed),
+                       "exact_evaluation": t_done - t_rescored},
             "ranking": "leave-one-log-out alarm logs, then recall, watched joint criteria, median delay, "
                        "p95 delay, safety margin, detection margin",
             "switch_off_unreached": opts.prune,

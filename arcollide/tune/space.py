@@ -263,9 +263,9 @@ class SearchSpace:
     and ``target_accel_thresholds``, hold times from ``hold_s``, scopes
     (:data:`GATE_SCOPES`) from ``gate_scopes``. ``rate_estimates`` names the
     rate's low-passes searched (:data:`arcollide.detect.config.RATE_ESTIMATES`);
-    with ``per_joint_rate_filters`` every drawn observer candidate is also
-    scored with the gain (and rate filter) chosen per joint among ``gains``
-    (and ``rate_filters_s``) (:mod:`arcollide.tune.perjoint`).
+    with ``per_joint_rate_filters`` the best drawn observer candidates of
+    each family are also scored with the gain (and rate filter) chosen per
+    joint among ``gains`` (and ``rate_filters_s``) (:mod:`arcollide.tune.perjoint`).
     ``residual_filters_s`` are the residual criterion's low-passes T_r
     searched (``residual`` and ``rate+residual``; 0 = r itself): at a real
     arm's velocity noise r carries about K M times it, which T_r removes.
@@ -422,8 +422,8 @@ def enumerate_candidates(space: SearchSpace, max_candidates: int | None = None, 
     residual backstop added (:meth:`Candidate.is_backstop`), once per
     ``residual_filters_s``, so each drawn ``rate`` setting is scored without
     it and with it at each residual filter (each rate family's share counts
-    that many times). The per-joint rate filter choice adds each drawn
-    rate candidate's other filters beyond the budget
+    that many times). The per-joint rate filter choice adds the best drawn
+    candidates' other gains and filters beyond the budget
     (:func:`arcollide.tune.perjoint.filter_variants`). Candidates sharing
     signals are kept together in the returned order.
     """
