@@ -216,14 +216,19 @@ def test_report_has_the_sensitivity_page(end_effector_run, sweep_friction, tmp_p
     assert code == 2 and "not a JSON sensitivity result" in err and len(err.strip().splitlines()) == 1
 
 
-def test_cli_exit_0_json_and_text(sweep_friction, capsys):
+def test_cli_exit_0_json_and_text(sweep_friction, capsys, tmp_path):
     argv = ["sensitivity", FREE[1], "--robot", ROBOT, "--friction", sweep_friction, "--detector", DETECTOR,
-            "--links", "4", "--kinds", "soft", "--forces", "300", "--trials", "4", "--max-detectable-force", "300"]
-    code, out, err = _run(argv + ["--json"], capsys)
+            "--links", "4", "--kinds", "soft", "--forces", "300", "--trials", "4", "--max-detectable-force", "300",
+            "--soft-durations", "0.5,0.6", "--soft-shapes", "clamp"]
+    code, out, err = _run(argv + ["--json", "--out", tmp_path], capsys)
     assert code == 0, err
     doc = json.loads(out)
     assert doc["passed"] is True and "trial_rows" not in doc and doc["trials"] == 4
     assert doc["gates"][0]["name"] == "max_detectable_force" and doc["gates"][0]["value"] == 300.0
+    assert doc["settings"]["soft_duration_s"] == [0.5, 0.6] and doc["settings"]["soft_shapes"] == ["clamp"]
+    assert doc["settings"]["hard_duration_s"] == [0.005, 0.05]  # the default
+    rows = json.loads((tmp_path / "sensitivity.json").read_text())["trial_rows"]
+    assert {r["shape"] for r in rows} == {"clamp"} and all(0.5 <= r["duration_s"] <= 0.6 for r in rows)
     code, out, err = _run(argv, capsys)
     assert code == 0, err
     assert "95 % force" in out and "false alarms on the untouched logs" in out
@@ -256,6 +261,11 @@ def test_bad_input_exit_2(ar10, sweep_friction, tmp_path, capsys):
         (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--forces", "nan"], "--forces"),
         (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--links", "7"], "--links"),
         (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--phases", "sprinting"], "--phases"),
+        (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--hard-durations", "0.05,0.01"], "--hard-durations"),
+        (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--hard-durations", "0,0.01"], "--hard-durations"),
+        (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--soft-durations", "1"], "--soft-durations"),
+        (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--soft-durations", "a,b"], "--soft-durations"),
+        (["sensitivity", FREE[0], *base, "--detector", DETECTOR, "--soft-shapes", "shove"], "--soft-shapes"),
         (["sensitivity", DATA / "collisions_01.mcap", *base, "--detector", DETECTOR], "collisions_01.labels.csv"),
     ]
     for argv, fragment in cases:

@@ -82,6 +82,13 @@ def _lines(doc) -> list[str]:
 @click.option("--links", default=None,
               help="Links to touch: 0-based indices, link names or end_effector, comma-separated [default: all].")
 @click.option("--kinds", default="hard,soft", show_default=True, help="Contact kinds: hard, soft or hard,soft.")
+@click.option("--hard-durations", default=None, metavar="LOW,HIGH",
+              help="Duration range of hard contacts (half-sine impacts) [s], drawn uniformly [default: 0.005,0.05].")
+@click.option("--soft-durations", default=None, metavar="LOW,HIGH",
+              help="Duration range of soft contacts (pushes, clamps) [s], drawn uniformly [default: 0.3,2].")
+@click.option("--soft-shapes", default="push,clamp", show_default=True,
+              help="Soft contact shapes, taken in turn: push (raised-cosine rise and fall), clamp (slow rise, "
+                   "short hold, release).")
 @click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
               help="A detection counts when start <= t <= end + tolerance [s].")
 @click.option("--force-limits", type=click.Path(dir_okay=False), default=None,
@@ -92,7 +99,8 @@ def _lines(doc) -> list[str]:
               help="Directory for sensitivity.json (every trial; what report --sensitivity reads).")
 @click.option("--json", "as_json", is_flag=True, help="Print the results (without the per-trial rows) as JSON.")
 def sensitivity(logs, robot_path, friction_path, detector_path, jobs, forces, trials, seed, phases, links, kinds,
-                tolerance, force_limits, max_detectable_force, out_dir, as_json):
+                hard_durations, soft_durations, soft_shapes, tolerance, force_limits, max_detectable_force, out_dir,
+                as_json):
     """Detection probability of a detector against contact force, from collision-free LOGS.
 
     Virtual collisions (hard impacts, soft pushes and clamps at random points
@@ -103,7 +111,13 @@ def sensitivity(logs, robot_path, friction_path, detector_path, jobs, forces, tr
     --force-limits row fails.
     """
     from arcollide._fileio import check_output
-    from arcollide.detect.sensitivity import DEFAULT_FORCES, parse_forces, run_sensitivity, write_result
+    from arcollide.detect.sensitivity import (
+        DEFAULT_FORCES,
+        parse_duration_range,
+        parse_forces,
+        run_sensitivity,
+        write_result,
+    )
     from arcollide.errors import DetectError
     from arcollide.logs import expand_log_paths
 
@@ -111,12 +125,16 @@ def sensitivity(logs, robot_path, friction_path, detector_path, jobs, forces, tr
     phase_list = None if phases is None else [p.strip() for p in phases.split(",") if p.strip()]
     link_list = None if links is None else [s.strip() for s in links.split(",") if s.strip()]
     kind_list = [k.strip() for k in kinds.split(",") if k.strip()]
+    hard_range = None if hard_durations is None else parse_duration_range(hard_durations, "--hard-durations")
+    soft_range = None if soft_durations is None else parse_duration_range(soft_durations, "--soft-durations")
+    shape_list = [s.strip() for s in soft_shapes.split(",") if s.strip()]
     if out_dir is not None:
         check_output(out_dir, DetectError, "--out", directory=True)
     paths = expand_log_paths(list(logs))
     result = run_sensitivity(paths, robot_path, friction_path, detector_path, forces=grid, trials=trials,
                              seed=seed, phases=phase_list, links=link_list, kinds=kind_list, tolerance=tolerance,
-                             force_limits=force_limits, max_detectable_force=max_detectable_force, jobs=jobs)
+                             force_limits=force_limits, max_detectable_force=max_detectable_force, jobs=jobs,
+                             hard_duration_s=hard_range, soft_duration_s=soft_range, soft_shapes=shape_list)
     written = write_result(result, out_dir) if out_dir is not None else None
     if as_json:
         click.echo(to_json(result.as_dict(with_trials=False)))

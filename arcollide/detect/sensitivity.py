@@ -387,6 +387,21 @@ def parse_forces(text: str, option: str = "--forces") -> tuple[float, ...]:
     return tuple(sorted(set(values)))
 
 
+
+def parse_duration_range(text: str, option: str) -> tuple[float, float]:
+    """``"0.01,0.05"`` -> (0.01, 0.05), a contact duration range in s; DetectError naming ``option`` otherwise.
+
+    Both finite, ``0 < low <= high``.
+    """
+    items = [s.strip() for s in str(text).split(",")]
+    try:
+        low, high = (float(s) for s in items)
+    except ValueError:
+        raise DetectError(f"{option}: expected two durations in s, LOW,HIGH (e.g. 0.01,0.05), got {text!r}") from None
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
+        raise DetectError(f"{option}: durations must be finite with 0 < LOW <= HIGH s, got {text}")
+    return low, high
+
 # -- one log ------------------------------------------------------------------------
 @dataclass
 class LogSurvey:
@@ -676,6 +691,9 @@ def run_sensitivity(
     force_limits: str | Path | None = None,
     max_detectable_force: float | None = None,
     jobs: int = 1,
+    hard_duration_s: tuple[float, float] | None = None,
+    soft_duration_s: tuple[float, float] | None = None,
+    soft_shapes: Sequence[str] | None = None,
 ) -> SensitivityResult:
     """Sensitivity of a detector on collision-free logs (module docstring), with the CI gate.
 
@@ -708,6 +726,13 @@ def run_sensitivity(
         CI gate in N: fails when a link/kind's 95 % force is above it or not reached.
     jobs : int
         Worker processes over logs (0: one per core).
+    hard_duration_s, soft_duration_s : (float, float), optional
+        Duration ranges of hard and soft contacts in s, drawn uniformly
+        (default: :data:`arcollide.sim.virtual.HARD_DURATION_S`, 5-50 ms,
+        and ``SOFT_DURATION_S``, 0.3-2 s): the contacts a risk assessment
+        expects (a padded arm's impacts last longer).
+    soft_shapes : sequence of str, optional
+        Soft contact shapes, ``push`` and/or ``clamp`` (default: both, in turn).
 
     Raises
     ------
@@ -717,7 +742,7 @@ def run_sensitivity(
     from arcollide._parallel import parallel_map
     from arcollide.errors import SimError
     from arcollide.logs.phases import PHASES
-    from arcollide.sim.virtual import VirtualGrid, trial_specs
+    from arcollide.sim.virtual import HARD_DURATION_S, SHAPES, SOFT_DURATION_S, VirtualGrid, trial_specs
 
     forces = tuple(sorted(set(float(f) for f in forces)))
     if not forces or not all(math.isfinite(f) and f > 0 for f in forces):
@@ -746,6 +771,11 @@ def run_sensitivity(
     if bad or not list(kinds):
         raise DetectError(f"--kinds: {bad[0] if bad else 'nothing'} given; expected hard, soft or hard,soft")
     kinds = tuple(dict.fromkeys(kinds))
+    if soft_shapes is not None:
+        bad = [s for s in soft_shapes if s not in SHAPES["soft"]]
+        if bad or not list(soft_shapes):
+            raise DetectError(f"--soft-shapes: {bad[0] if bad else 'nothing'} given; expected push, clamp "
+                              "or push,clamp")
     paths = [Path(p) for p in paths]
     if not paths:
         raise DetectError("no logs given")
@@ -762,7 +792,10 @@ def run_sensitivity(
         raise DetectError(f"--phases {','.join(allowed)}: no log has any time in those motion phases")
     margin = trial_margin_s(config, model.joint_names, tolerance)
     try:
-        grid = VirtualGrid(forces, links=links, kinds=tuple(kinds), trials=int(trials))
+        grid = VirtualGrid(forces, links=links, kinds=tuple(kinds), trials=int(trials),
+                           hard_duration_s=tuple(hard_duration_s or HARD_DURATION_S),
+                           soft_duration_s=tuple(soft_duration_s or SOFT_DURATION_S),
+                           soft_shapes=tuple(dict.fromkeys(soft_shapes or SHAPES["soft"])))
         specs = trial_specs(grid, model, seed)
     except SimError as exc:
         raise DetectError(str(exc)) from None
@@ -799,7 +832,9 @@ def run_sensitivity(
                    "detector": str(detector_path), "force_limits": str(force_limits) if force_limits else None},
         "settings": {"forces_n": list(forces), "trials_per_force": int(trials), "seed": int(seed),
                      "kinds": list(kinds), "links": [int(x) for x in links], "phases": allowed,
-                     "tolerance_s": tolerance, "margin_s": margin, "level": DETECTION_LEVEL},
+                     "tolerance_s": tolerance, "margin_s": margin, "level": DETECTION_LEVEL,
+                     "hard_duration_s": list(grid.hard_duration_s), "soft_duration_s": list(grid.soft_duration_s),
+                     "soft_shapes": list(grid.soft_shapes)},
         "links": [{"link": i, "name": n} for i, n in enumerate(link_names(model))],
         "joints": list(model.joint_names),
         "trials": len(rows),

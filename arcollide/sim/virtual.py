@@ -175,6 +175,8 @@ class VirtualGrid:
         Trials per link, kind and force (>= 1).
     hard_duration_s, soft_duration_s : (float, float)
         Duration ranges in s, drawn uniformly.
+    soft_shapes : tuple of str
+        The soft contacts' shapes, taken in turn (subset of ``SHAPES["soft"]``).
     """
 
     forces: tuple[float, ...]
@@ -183,6 +185,7 @@ class VirtualGrid:
     trials: int = 20
     hard_duration_s: tuple[float, float] = HARD_DURATION_S
     soft_duration_s: tuple[float, float] = SOFT_DURATION_S
+    soft_shapes: tuple[str, ...] = SHAPES["soft"]
 
     def __post_init__(self) -> None:
         forces = tuple(float(f) for f in np.atleast_1d(np.asarray(self.forces, dtype=float)))
@@ -194,8 +197,12 @@ class VirtualGrid:
         if int(self.trials) < 1:
             raise SimError(f"trials per force must be at least 1, got {self.trials}")
         for name, (lo, hi) in (("hard", self.hard_duration_s), ("soft", self.soft_duration_s)):
-            if not 0 < lo <= hi:
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
                 raise SimError(f"{name} contact durations must satisfy 0 < low <= high, got ({lo}, {hi}) s")
+        bad = [s for s in self.soft_shapes if s not in SHAPES["soft"]]
+        if bad or not self.soft_shapes:
+            raise SimError(f"soft contact shapes must be among {', '.join(SHAPES['soft'])}, "
+                           f"got {list(self.soft_shapes)}")
 
 
 def check_forces(forces: Sequence[float], where: str = "force grid") -> None:
@@ -297,7 +304,8 @@ def trial_specs(grid: VirtualGrid, model: RobotModel, seed: int) -> list[TrialSp
     list of TrialSpec
         ``len(links) x len(kinds) x len(forces) x trials`` specs; kinds,
         links and forces interleave (shuffled), so any prefix is a balanced
-        sample. Soft trials alternate between ``push`` and ``clamp``.
+        sample. Soft trials take the grid's soft shapes in turn (``push`` and
+        ``clamp`` by default).
     """
     links = tuple(range(model.n)) if grid.links is None else tuple(grid.links)
     for link in links:
@@ -308,7 +316,7 @@ def trial_specs(grid: VirtualGrid, model: RobotModel, seed: int) -> list[TrialSp
     specs = []
     for link in links:
         for kind in grid.kinds:
-            shapes = SHAPES[kind]
+            shapes = grid.soft_shapes if kind == "soft" else SHAPES[kind]
             lo, hi = grid.hard_duration_s if kind == "hard" else grid.soft_duration_s
             for force in grid.forces:
                 for k in range(int(grid.trials)):
