@@ -306,9 +306,70 @@ def _torque_bin(peak: float) -> str:
     return torque_bin(peak)
 
 
-def virtual_sensitivity(data: Path, jobs: int, robot: Path | None, trials: int = 20) -> None:
+SENSITIVITY_SET = ("sensitivity", 33, 30)
+"""Folder, seed and number of 60 s logs (6 collisions each) of the simulated collisions the sensitivity
+prediction is checked against: the 48 of the test set leave 6 to 22 collisions per torque bin, where a
+binomial proportion is only known to +/- 0.2-0.4, wider than the 0.1 the check asks."""
+
+
+def _wilson(hits: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return float("nan"), float("nan")
+    p = hits / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
+def simulated_recall(data: Path, jobs: int, detector: Path, robot: Path, sensors: str) -> dict:
+    """Recall per peak-torque bin of a detector on the simulated collisions of :data:`SENSITIVITY_SET`
+    (made once into DATA), exactly as ``evaluate`` scores it."""
+    from arcollide.detect import load_detector
+    from arcollide.friction import load_friction
+    from arcollide.robot import load_robot
+    from arcollide.sim import SimSettings, make_true_robot, sensor_model, simulate_collisions
+    from arcollide.tune.data import TORQUE_BIN_NAMES, read_tune_log
+    from arcollide.tune.scoring import exact_metrics
+
+    folder, seed, n_logs = SENSITIVITY_SET
+    out = data / folder
+    if len(list(out.glob("collisions_*.mcap"))) < n_logs:
+        truth = make_true_robot(load_robot(ROBOT), robot_seed=0)
+        simulate_collisions(truth, out, n_logs=n_logs, duration=60.0, n_collisions=6, seed=seed, jobs=jobs,
+                            settings=SimSettings(sensors=sensor_model(sensors)))
+    model, friction, cfg = load_robot(robot), load_friction(data / "friction.toml"), load_detector(detector)
+    counts = {name: [0, 0] for name in TORQUE_BIN_NAMES}
+    for path in sorted(out.glob("collisions_*.mcap")):
+        for row in exact_metrics(read_tune_log(path, model, friction), cfg).labels:
+            if row["peak_tau_ext"] is not None:
+                c = counts[_torque_bin(row["peak_tau_ext"])]
+                c[0] += int(bool(row["detected"]))
+                c[1] += 1
+    return {name: {"detected": d, "collisions": n, "recall": d / n if n else None} for name, (d, n) in counts.items()}
+
+
+SIMULATOR_CONTACTS = ["--hard-durations", "0.01,0.05", "--soft-durations", "0.2,2", "--soft-shapes", "push"]
+"""The simulator's contacts (:mod:`arcollide.sim.collisions`: impacts of 10-50 ms, pushes of 0.2-2 s), for a
+prediction of the same kind of collisions as the ones it is checked against."""
+
+
+def _site_weighted(rows: list[dict], sites: dict[int, float]) -> float | None:
+    """Detection probability of trial rows with each link weighted as the simulator picks its contact links
+    (links it never touches count 0; the weights renormalized over the links with trials)."""
+    total = hits = 0.0
+    for link, weight in sites.items():
+        mine = [r for r in rows if r["link"] == link]
+        if mine:
+            total += weight
+            hits += weight * sum(1 for r in mine if r["detected"]) / len(mine)
+    return hits / total if total else None
+
+
+def virtual_sensitivity(data: Path, jobs: int, robot: Path | None, trials: int = 20, sensors: str = "clean") -> None:
     """``arcollide sensitivity`` of the virtual-tuned detector on the collision-free test logs, per peak joint
-    torque bin, against the recall that detector has on the simulated test collisions."""
+    torque bin, against the recall that detector has on simulated collisions: the test set's, and the
+    larger :data:`SENSITIVITY_SET` (with 95 % intervals); with the default contacts and the simulator's."""
     from arcollide.tune.data import TORQUE_BIN_NAMES
 
     robot = robot or free_model(data, jobs)
@@ -316,31 +377,52 @@ def virtual_sensitivity(data: Path, jobs: int, robot: Path | None, trials: int =
     summary = json.loads(detector.with_suffix(".json").read_text())
     free = free_logs(data, "test")
     exe = Path(sys.executable).parent / "arcollide"
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        subprocess.run([str(exe), "sensitivity", *map(str, free), "--robot", str(robot), "--friction",
-                        str(data / "friction.toml"), "--detector", str(detector), "--trials", str(trials),
-                        "--out", tmp, "--jobs", str(jobs)], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
-        doc = json.loads((Path(tmp) / "sensitivity.json").read_text())
-    rows = doc["trial_rows"]
-    print(f"sensitivity: {len(rows)} virtual trials on the {len(free)} collision-free test logs "
-          f"({time.perf_counter() - t0:.0f} s), detector {detector.name}; against the recall on the simulated test "
-          "collisions, per bin of the peak joint torque (largest over joints):")
-    held = summary["selected"]["holdout"]["recall_by_peak_tau_ext"]
-    print("  bin [N m]   predicted (sensitivity)     measured (simulated)     difference")
-    for name in TORQUE_BIN_NAMES:
-        sel = [r for r in rows if _torque_bin(max(r["peak_tau_ext"])) == name]
-        hit = sum(1 for r in sel if r["detected"])
-        pred = hit / len(sel) if sel else None
-        meas = held[name]
-        rec = meas["recall"]
-        diff = None if pred is None or rec is None else pred - rec
-        ok = "" if diff is None else ("PASS" if abs(diff) <= 0.1 else "FAIL")
-        print(f"  {name:<8}   {hit:>4}/{len(sel):<4} = {'-' if pred is None else f'{pred:.3f}':<5}      "
-              f"{meas['detected']:>3}/{meas['collisions']:<3} = {'-' if rec is None else f'{rec:.3f}':<5}     "
-              f"{'-' if diff is None else f'{diff:+.3f}'}  {ok}")
-    fa = doc["false_alarms"]["untouched"]
-    print(f"  untouched collision-free test logs: {fa['alarms']} alarms in {fa['duration_s'] / 60:.1f} min")
+    more = f"{SENSITIVITY_SET[2] * 6} more simulated collisions (seed {SENSITIVITY_SET[1]})"
+    measured = {"test set": summary["selected"]["holdout"]["recall_by_peak_tau_ext"],
+                more: simulated_recall(data, jobs, detector, robot, sensors)}
+    runs = [("default contacts (hard 5-50 ms; pushes and clamps 0.3-2 s)", [], ["test set", more]),
+            ("the simulator's contacts (impacts 10-50 ms, pushes 0.2-2 s)", SIMULATOR_CONTACTS, [more])]
+    from arcollide.robot import load_robot
+    from arcollide.sim.collisions import contact_sites
+
+    sites: dict[int, float] = {}
+    for site in contact_sites(load_robot(robot)):
+        sites[site["link"]] = sites.get(site["link"], 0.0) + site["weight"]
+    site_text = ", ".join(f"link {k} {w:.2f}" for k, w in sorted(sites.items()))
+    for name, extra, against in runs:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            subprocess.run([str(exe), "sensitivity", *map(str, free), "--robot", str(robot), "--friction",
+                            str(data / "friction.toml"), "--detector", str(detector), "--trials", str(trials),
+                            "--out", tmp, "--jobs", str(jobs), *extra], check=True, cwd=ROOT,
+                           stdout=subprocess.DEVNULL)
+            doc = json.loads((Path(tmp) / "sensitivity.json").read_text())
+        rows = doc["trial_rows"]
+        print(f"sensitivity, {name}: {len(rows)} virtual trials on the {len(free)} collision-free test logs "
+              f"({time.perf_counter() - t0:.0f} s), detector {detector.name}; per bin of the peak joint torque "
+              "(largest over joints):")
+        for label, weighted in [(a, False) for a in against] + ([(more, True)] if extra else []):
+            held = measured[label]
+            print(f"  against the {label}" + (", the prediction weighted per link as the simulator picks its "
+                                              f"contact links ({site_text})" if weighted else "") + ":")
+            print("  bin [N m]   predicted (sensitivity)     measured (simulated), 95 % interval      difference")
+            for bin_name in TORQUE_BIN_NAMES:
+                sel = [r for r in rows if _torque_bin(max(r["peak_tau_ext"])) == bin_name]
+                hit = sum(1 for r in sel if r["detected"])
+                pred = hit / len(sel) if sel else None
+                if weighted:
+                    pred = _site_weighted(sel, sites)
+                meas = held[bin_name]
+                rec = meas["recall"]
+                lo, hi = _wilson(meas["detected"], meas["collisions"])
+                diff = None if pred is None or rec is None else pred - rec
+                ok = "" if diff is None else ("PASS" if abs(diff) <= 0.1 else "FAIL")
+                count = f"{'weighted':>9}" if weighted else f"{hit:>4}/{len(sel):<4}"
+                print(f"  {bin_name:<8}   {count} = {'-' if pred is None else f'{pred:.3f}':<5}      "
+                      f"{meas['detected']:>3}/{meas['collisions']:<3} = {'-' if rec is None else f'{rec:.3f}':<5} "
+                      f"[{lo:.2f}, {hi:.2f}]     {'-' if diff is None else f'{diff:+.3f}'}  {ok}")
+        fa = doc["false_alarms"]["untouched"]
+        print(f"  untouched collision-free test logs: {fa['alarms']} alarms in {fa['duration_s'] / 60:.1f} min")
 
 
 def _cpu_of(cmd: list[str]) -> tuple[float, float]:
@@ -410,7 +492,7 @@ def main() -> None:
     if "virtual" in parts:
         virtual_bar(args.data, args.jobs, args.candidates, args.robot, seed=args.seed)
     if "virtual-sensitivity" in parts:
-        virtual_sensitivity(args.data, args.jobs, args.robot)
+        virtual_sensitivity(args.data, args.jobs, args.robot, sensors=args.sensors)
     if "virtual-gates" in parts:
         virtual_gates(args.data, args.jobs, args.candidates, args.robot, seed=args.seed)
     if "virtual-speed" in parts:
