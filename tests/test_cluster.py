@@ -245,7 +245,6 @@ def test_blocks_merge_to_the_statistics_of_the_whole_candidate_list(logs):
             np.testing.assert_allclose(g.peak_ratio, r.peak_ratio, rtol=1e-12)
 
 
-
 def test_two_passes_sharing_signals_merge_to_one_pass(logs):
     """The per-joint choice's second pass shares signal settings with the first and reads back less far
     (debounce 1): the merge keeps the copy with the full lead-in, so every window signal, quiet maximum
@@ -277,6 +276,7 @@ def test_two_passes_sharing_signals_merge_to_one_pass(logs):
     assert [(s.index, s.detected) for s in got] == [(s.index, s.detected) for s in ref]
     for g, r in zip(got, ref):
         np.testing.assert_array_equal(g.delays_s, r.delays_s)
+
 
 def test_blocks_are_cut_only_where_the_signal_changes():
     from types import SimpleNamespace

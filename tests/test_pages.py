@@ -12,14 +12,16 @@ from arcollide._pages import HUGEPAGE_ENV, command_of, prefer_small_pages
 
 
 def test_prefer_small_pages_sets_the_default_for_detect(monkeypatch):
-    monkeypatch.delenv(HUGEPAGE_ENV, raising=False)
+    monkeypatch.setenv(HUGEPAGE_ENV, "")  # recorded, so the test leaves the variable as it found it
+    monkeypatch.delenv(HUGEPAGE_ENV)
     prefer_small_pages("detect")
     assert os.environ[HUGEPAGE_ENV] == "0"
 
 
 @pytest.mark.parametrize("command", ["tune", "sensitivity", None])
 def test_other_commands_keep_numpys_default(monkeypatch, command):
-    monkeypatch.delenv(HUGEPAGE_ENV, raising=False)
+    monkeypatch.setenv(HUGEPAGE_ENV, "")  # recorded, so the test leaves the variable as it found it
+    monkeypatch.delenv(HUGEPAGE_ENV)
     prefer_small_pages(command)
     assert HUGEPAGE_ENV not in os.environ
 

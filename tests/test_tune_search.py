@@ -212,7 +212,6 @@ def test_per_joint_filter_takes_each_joints_best_filter():
     assert compose_per_joint([st], cands) == []
 
 
-
 def test_per_joint_seeds_are_the_best_of_each_family_and_estimate():
     import dataclasses
 
@@ -227,6 +226,7 @@ def test_per_joint_seeds_are_the_best_of_each_family_and_estimate():
     ]
     seeds = per_joint_seeds(ranked, per_group=2)
     assert seeds == [ranked[1], ranked[2], ranked[4], ranked[6], ranked[7]]
+
 
 def test_isolation_level_is_the_smallest_that_holds_the_training_links():
     from arcollide.detect.isolation import links_at_level

@@ -336,3 +336,24 @@ def test_tune_logs_without_any_collision_warns(freeset):
     result = tune_logs(logs, space, options=TuneOptions(progress=False))
     assert NO_COLLISION in result.summary["warnings"] and result.summary["virtual"] is None
     assert f"warning: {NO_COLLISION}" in format_summary(result.summary)
+
+
+def test_a_space_drawn_whole_still_gets_its_per_joint_choice(freeset, monkeypatch):
+    """When the budget draws every gain and filter, the per-joint choice has no variant to add; it still
+    composes the groups the drawn candidates form (the second pass is skipped, not the choice)."""
+    import arcollide.tune.run as run
+    from arcollide.tune import read_tune_log, tune_logs
+
+    model = load_robot(ROBOT)
+    friction = load_friction(freeset["friction"])
+    logs = [read_tune_log(freeset["train"][0], model, friction)]
+    calls = []
+    real = run.compose_per_joint
+    monkeypatch.setattr(run, "compose_per_joint", lambda stats, cands: calls.append(len(cands)) or real(stats, cands))
+    space = SearchSpace(detectors=["rate"], gains=[25.0, 50.0], rate_filters_s=[0.01, 0.02], standstill=["deadband"],
+                        deadbands=[0.0], gates=["none"], debounce=[1], rise=[0.0], margins=[1.5],
+                        rate_estimates=["first_order"])
+    result = tune_logs(logs, space, options=TuneOptions(progress=False))
+    search = result.summary["search"]
+    assert search["filter_variants_for_the_per_joint_choice"] == 0 and search["per_joint_seeds"] > 0
+    assert calls == [4]  # the four drawn candidates, one group

@@ -44,12 +44,8 @@ def _chain_end(ctx, param, value):
     return value
 
 
-def _robot_file(default_to_bundled: bool, required: bool = False):
+def _robot_file(default_to_bundled: bool):
     def callback(ctx, param, value):
-        if value is None and required:
-            # checked here too: click 8.3 and later run the callback of a required option left out,
-            # with None, where 8.1 stopped at "Missing option"
-            raise click.MissingParameter(ctx=ctx, param=param)
         if value is None and default_to_bundled:
             # resolved here, not as a literal default: a relative "configs/ar10.toml"
             # only exists inside a clone of the repository
@@ -81,10 +77,12 @@ def robot_option(help_text: str = "Robot model (URDF or DH TOML).", default: str
                           help="URDF: the chain's last link (flange or tool frame) where it branches (a gripper).")(fn)
         fn = click.option("--base", "base", default=None, metavar="LINK", is_eager=True, expose_value=False,
                           callback=_chain_end, help="URDF: the chain's first link where the file has several roots.")(fn)
-        kwargs = {"required": True} if default == "required" else {}
+        # a required option gets no default at all: click 8.3 and later take an explicit default=None
+        # for a value given, and a left-out --robot reached the callback as None instead of "Missing option"
+        kwargs = {"required": True} if default == "required" else {"default": None}
         if default == "bundled":
             kwargs["show_default"] = "bundled configs/ar10.toml"
-        return click.option("--robot", "robot_path", default=None, callback=_robot_file(default == "bundled", default == "required"),
+        return click.option("--robot", "robot_path", callback=_robot_file(default == "bundled"),
                             type=click.Path(dir_okay=False), help=help_text, **kwargs)(fn)
 
     return decorate

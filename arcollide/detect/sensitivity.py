@@ -387,7 +387,6 @@ def parse_forces(text: str, option: str = "--forces") -> tuple[float, ...]:
     return tuple(sorted(set(values)))
 
 
-
 def parse_duration_range(text: str, option: str) -> tuple[float, float]:
     """``"0.01,0.05"`` -> (0.01, 0.05), a contact duration range in s; DetectError naming ``option`` otherwise.
 
@@ -401,6 +400,7 @@ def parse_duration_range(text: str, option: str) -> tuple[float, float]:
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
         raise DetectError(f"{option}: durations must be finite with 0 < LOW <= HIGH s, got {text}")
     return low, high
+
 
 # -- one log ------------------------------------------------------------------------
 @dataclass

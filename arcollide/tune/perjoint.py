@@ -30,10 +30,14 @@ Its leave-one-log-out figures keep the choice made on all training logs (the
 choice is not repeated per fold, as a soft gate's factor is not).
 
 Which candidates get the choice: the search first scores the drawn
-candidates with one gain and filter each, then composes only the best
+candidates with one gain and filter each, then gives the best
 :data:`SEEDS_PER_GROUP` of each family and rate estimate
-(:func:`per_joint_seeds`), their variants' statistics computed in a second
-pass over the logs. Making every drawn observer candidate a group multiplied
+(:func:`per_joint_seeds`) their other gains and filters, the variants'
+statistics computed in a second pass over the logs (with ``--jobs`` or a
+cluster that pass reads each log and computes its model terms again). Every
+group of two or more is composed: the seeds' and any drawn candidates that
+already differ only in gain and filter (a small search space draws them
+all). Making every drawn observer candidate a group multiplied
 the statistics by 4.8 (5830 variants for 1530 candidates on the realistic
 sensors) and put the choice itself, 500 groups of 12 on the client, in the
 way of every speed-up; a per-joint setting refines a candidate that is good
@@ -169,9 +173,20 @@ SEEDS_PER_GROUP = 4
 
 
 def per_joint_seeds(ranked: Sequence[Candidate], per_group: int = SEEDS_PER_GROUP) -> list[Candidate]:
-    """The first ``per_group`` observer candidates of ``ranked`` (best first) per family and rate estimate.
+    """The first ``per_group`` observer candidates of ``ranked`` per family and rate estimate.
 
-    Candidates that already have per-joint settings are not seeds.
+    Parameters
+    ----------
+    ranked : sequence of Candidate
+        Scored candidates, best first.
+    per_group : int
+        Seeds per (family, rate estimate); the residual has no estimate.
+
+    Returns
+    -------
+    list of Candidate
+        The seeds, in ranked order. Candidates that already have per-joint
+        settings and the torque family (no observer) are never seeds.
     """
     taken: dict[tuple[str, str], int] = {}
     out = []

@@ -209,22 +209,23 @@ class _LogSet:
     def __len__(self) -> int:
         return len(self.paths)
 
-    def statistics(self, candidates, tolerance, settle_s, after_s, saturation, progress) -> list[LogStatistics]:
+    def statistics(self, candidates, tolerance, settle_s, after_s, saturation, progress,
+                   label: str = "tune: logs") -> list[LogStatistics]:
         if self.logs is not None:
             return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s, saturation),
-                                self.logs, jobs=1, progress="tune: logs" if progress else None, local=True)
+                                self.logs, jobs=1, progress=label if progress else None, local=True)
         cluster = active_cluster()
         if cluster is None:
             args = [(p, self.robot_path, self.friction_path, candidates, tolerance, settle_s, after_s, saturation)
                     for p in self.paths]
-            return parallel_map(_stats_worker, args, jobs=self.jobs, progress="tune: logs" if progress else None)
+            return parallel_map(_stats_worker, args, jobs=self.jobs, progress=label if progress else None)
         # on a cluster: per (log, candidate block), beside the log's model terms; only statistics travel
         n_blocks = self.blocks or min(MAX_BLOCKS_PER_LOG, -(-2 * cluster.workers // max(1, len(self.paths))))
         ranges = candidate_blocks(candidates, n_blocks)
         work = [(list(candidates[a:b]), tolerance, settle_s, after_s, saturation) for a, b in ranges]
         shared = [(p, self.robot_path, self.friction_path) for p in self.paths]
         per_log = grouped_map(_load_tune_log, shared, _block_worker, [work] * len(shared),
-                              progress="tune: log x candidate block" if progress else None)
+                              progress=f"{label} x candidate block" if progress else None)
         return [merge_statistics([(a, st) for (a, _), st in zip(ranges, parts)]) for parts in per_log]
 
     def load(self, i: int) -> TuneLog:
@@ -560,9 +561,11 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         seeds = per_joint_seeds([s.candidate for s in scores])
         helpers = filter_variants(seeds, space.gains, space.rate_filters_s, drawn=candidates)
         if helpers:
-            more = train.statistics(helpers, opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress)
+            more = train.statistics(helpers, opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress,
+                                    label="tune: per-joint variants")
             stats = [merge_statistics([(0, a), (n_drawn, b)]) for a, b in zip(stats, more)]
-            composites = compose_per_joint(stats, candidates + helpers)
+        # drawn candidates that differ only in gain and filter are groups too (a small space draws them all)
+        composites = compose_per_joint(stats, candidates + helpers)
     candidates = candidates + helpers + composites
     t_composed = time.perf_counter()
     if composites:

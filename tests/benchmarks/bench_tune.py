@@ -307,6 +307,7 @@ def _torque_bin(peak: float) -> str:
 
 
 SENSITIVITY_SET = ("sensitivity", 33, 30)
+# the folder is named with the sensor model (``sensitivity_realistic``): the same logs for the same sensors
 """Folder, seed and number of 60 s logs (6 collisions each) of the simulated collisions the sensitivity
 prediction is checked against: the 48 of the test set leave 6 to 22 collisions per torque bin, where a
 binomial proportion is only known to +/- 0.2-0.4, wider than the 0.1 the check asks."""
@@ -333,7 +334,7 @@ def simulated_recall(data: Path, jobs: int, detector: Path, robot: Path, sensors
     from arcollide.tune.scoring import exact_metrics
 
     folder, seed, n_logs = SENSITIVITY_SET
-    out = data / folder
+    out = data / f"{folder}_{sensors}"
     if len(list(out.glob("collisions_*.mcap"))) < n_logs:
         truth = make_true_robot(load_robot(ROBOT), robot_seed=0)
         simulate_collisions(truth, out, n_logs=n_logs, duration=60.0, n_collisions=6, seed=seed, jobs=jobs,
@@ -355,15 +356,13 @@ prediction of the same kind of collisions as the ones it is checked against."""
 
 
 def _site_weighted(rows: list[dict], sites: dict[int, float]) -> float | None:
-    """Detection probability of trial rows with each link weighted as the simulator picks its contact links
-    (links it never touches count 0; the weights renormalized over the links with trials)."""
-    total = hits = 0.0
-    for link, weight in sites.items():
-        mine = [r for r in rows if r["link"] == link]
-        if mine:
-            total += weight
-            hits += weight * sum(1 for r in mine if r["detected"]) / len(mine)
-    return hits / total if total else None
+    """Detection probability of a bin's trial rows, each trial weighted by how often the simulator picks its
+    contact link (links it never touches count 0). Every link gets the same trials, so within a bin a link's
+    share of the trials is its share of that torque range: weight times count is the simulator's mix there."""
+    weights = np.array([sites.get(r["link"], 0.0) for r in rows])
+    if not weights.sum():
+        return None
+    return float(np.sum(weights * np.array([bool(r["detected"]) for r in rows])) / weights.sum())
 
 
 def virtual_sensitivity(data: Path, jobs: int, robot: Path | None, trials: int = 20, sensors: str = "clean") -> None:
