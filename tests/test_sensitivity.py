@@ -289,3 +289,13 @@ def test_a_sensitivity_file_of_a_newer_format_version_is_refused(end_effector_ru
     newer.write_text(json.dumps({**doc, "format_version": FORMAT_VERSION + 1}))
     with pytest.raises(DetectError, match="newer than this arcollide reads"):
         load_result(newer)
+
+
+def test_report_titles_say_the_contacts_drawn():
+    from arcollide.report.sensitivity_page import kind_title
+
+    assert kind_title("hard", {}) == "hard impacts (half-sine, 5-50 ms)"  # a file from before the settings
+    assert kind_title("soft", {}) == "soft pushes and clamps (0.3-2 s)"
+    custom = {"hard_duration_s": [0.01, 0.05], "soft_duration_s": [0.2, 2.0], "soft_shapes": ["push"]}
+    assert kind_title("hard", custom) == "hard impacts (half-sine, 10-50 ms)"
+    assert kind_title("soft", custom) == "soft pushes (0.2-2 s)"

@@ -20,7 +20,28 @@ from matplotlib.figure import Figure
 from arcollide.report import style
 from arcollide.report.summary import text_pages
 
-KIND_TITLES = {"hard": "hard impacts (half-sine, 5-50 ms)", "soft": "soft pushes and clamps (0.3-2 s)"}
+SOFT_SHAPE_NAMES = {"push": "pushes", "clamp": "clamps"}
+
+
+def kind_title(kind: str, settings: dict[str, Any]) -> str:
+    """``hard impacts (half-sine, 5-50 ms)``: a kind with the shapes and durations the trials were drawn with.
+
+    Files written before the durations were recorded (no ``hard_duration_s``) had the defaults.
+    """
+    from arcollide.sim.virtual import HARD_DURATION_S, SHAPES, SOFT_DURATION_S
+
+    def span(values, unit_ms: bool) -> str:
+        lo, hi = (float(v) for v in values)
+        scale, unit = (1e3, "ms") if unit_ms else (1.0, "s")
+        return f"{lo * scale:g}-{hi * scale:g} {unit}" if lo != hi else f"{lo * scale:g} {unit}"
+
+    if kind == "hard":
+        return f"hard impacts (half-sine, {span(settings.get('hard_duration_s', HARD_DURATION_S), True)})"
+    if kind == "soft":
+        shapes = settings.get("soft_shapes", SHAPES["soft"])
+        names = " and ".join(SOFT_SHAPE_NAMES.get(s, s) for s in shapes)
+        return f"soft {names} ({span(settings.get('soft_duration_s', SOFT_DURATION_S), False)})"
+    return kind
 
 
 def _f95_label(row: dict | None) -> str:
@@ -72,7 +93,7 @@ def sensitivity_figure(doc: dict[str, Any]) -> Figure:
         ax.set_xlabel("peak contact force [N]")
         ax.set_ylabel("probability of detection")
         trials = doc["overall"].get(kind, {}).get("trials", 0)
-        ax.set_title(f"{KIND_TITLES.get(kind, kind)}: per link ({trials} trials, "
+        ax.set_title(f"{kind_title(kind, doc['settings'])}: per link ({trials} trials, "
                      f"{doc['settings']['trials_per_force']} per link and force)")
         ax.legend(loc="lower right", title="link (0-based)")
         ax = axes[1, col]
@@ -104,7 +125,8 @@ def sensitivity_lines(doc: dict[str, Any]) -> list[str]:
              f"detector {doc['inputs']['detector']}",
              f"{doc['trials']} trials ({s['trials_per_force']} per link, kind and force; seed {s['seed']}), "
              f"{doc['passes']} injected copies, {doc['log_time_s'] / 60.0:.1f} min of log; "
-             f"a trial is detected when an event fires within [start, end + {s['tolerance_s']:g} s]", ""]
+             f"a trial is detected when an event fires within [start, end + {s['tolerance_s']:g} s]",
+             "contacts: " + "; ".join(kind_title(k, s) for k in s["kinds"]), ""]
     lines.append(f"{'link':<16} {'kind':<5} " + " ".join(f"{f:>6g}" for f in forces)
                  + "  95 % force [N] (trials; median peak joint torque there)")
     for entry in doc["by_link"]:
