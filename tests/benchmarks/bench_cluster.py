@@ -225,7 +225,8 @@ def part_tune(data: Path, candidates: int, hours: float, inprocess: bool = True)
 def evaluate_json(paths, friction: Path, detector: Path, scheduler: str | None = None,
                   during=None) -> tuple[dict, float]:
     from arcollide._parallel import using_scheduler
-    from arcollide.detect.run import evaluate_outcomes, json_default, run_files
+    from arcollide._serialize import to_json
+    from arcollide.detect.run import evaluate_outcomes, run_files
 
     t0 = time.perf_counter()
     with using_scheduler(scheduler, 1):
@@ -234,7 +235,7 @@ def evaluate_json(paths, friction: Path, detector: Path, scheduler: str | None =
         outcomes = run_files(paths, ROBOT, friction, detector, evaluate=True)
     wall = time.perf_counter() - t0
     doc = evaluate_outcomes(outcomes).as_dict()
-    return json.loads(json.dumps(doc, allow_nan=False, default=json_default)), wall
+    return json.loads(to_json(doc)), wall
 
 
 def part_evaluate(data: Path) -> dict:
