@@ -11,10 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
-
-from tqdm import tqdm
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -108,6 +105,14 @@ def parallel_map(
     if _cluster is not None and not local:
         return _cluster.map(fn, items, progress)
     jobs = 1 if local else min(resolve_jobs(jobs), max(1, len(items)))
+    if jobs == 1 and progress is None:
+        # no bar and no pool: nothing to import (tqdm and the process pool are
+        # 0.04 s of a quick command's start-up)
+        return [fn(x) for x in items]
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
     bar = tqdm(total=len(items), desc=progress, disable=progress is None or None, leave=False)
     try:
         if jobs == 1:

@@ -188,6 +188,41 @@ def test_damaged_chunk_is_one_line_naming_the_file_and_byte(tmp_path, compressio
     assert "\n" not in str(exc.value)
 
 
+def test_chunks_read_in_batches_match_the_reference(tmp_path, monkeypatch):
+    """Small chunks, decoded a batch of chunks at a time (one buffer), read as mcap_ros2 reads them."""
+    from arcollide.logs import _mcapfile
+
+    path = tmp_path / "small_chunks.mcap"
+    _write(path, _payloads(3000), compression=CompressionType.ZSTD, chunk_size=8 * 1024)
+    with open(path, "rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    # batches of five chunks, so the bag is more batches than the reading thread reads ahead
+    monkeypatch.setattr(_mcapfile, "BATCH_BYTES", 5 * max(ci.uncompressed_size for ci in chunks))
+    assert len(chunks) > 5 * (_mcapfile.READ_AHEAD + 2)
+    _assert_same_as_mcap_ros2(path)
+
+
+def test_record_running_into_the_next_chunk_of_its_batch_is_refused(tmp_path):
+    """Chunks share a buffer in a batch: a record whose length runs past its own chunk is still damage."""
+    path = tmp_path / "long_record.mcap"
+    _write(path, _payloads(2000), compression=CompressionType.NONE, chunk_size=16 * 1024)
+    with open(path, "rb") as fh:
+        first = min(make_reader(fh).get_summary().chunk_indexes, key=lambda ci: ci.chunk_start_offset)
+    data = bytearray(path.read_bytes())
+    (off,) = first.message_index_offsets.values()
+    (n,) = struct.unpack_from("<I", data, off + 9 + 2)
+    last = struct.unpack_from(f"<{n // 8}Q", data, off + 9 + 2 + 4)[-1]
+    # the records of an uncompressed chunk start after its header: opcode, length, three times, crc,
+    # an empty compression string and the records' length
+    record = first.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + 8 + last
+    assert data[record] == 0x05  # a message record
+    (length,) = struct.unpack_from("<Q", data, record + 1)
+    struct.pack_into("<Q", data, record + 1, length + 200)
+    path.write_bytes(bytes(data))
+    with pytest.raises(LogError, match=r"long_record\.mcap: .*runs past the end of its chunk"):
+        read_log(path)
+
+
 def _jtc_message(names, q, dq, q_ref, dq_ref) -> dict:
     """What a controller state with this target looks like as mcap_ros2's encoder takes it."""
     zero = {"sec": 0, "nanosec": 0}

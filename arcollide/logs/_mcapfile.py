@@ -7,12 +7,20 @@ message index records that follow it give, per channel, the log time and the
 byte offset of every message in the decompressed chunk as two ``uint64``
 arrays. Files without a summary or without message indexes are walked record
 by record (slower, still correct).
+
+Consecutive chunks are decompressed one after another into one buffer and
+handed on as a batch (:data:`BATCH_BYTES`), by a thread that works
+:data:`READ_AHEAD` batches ahead of the decoder: the decoder's cost per call
+is paid per batch, not per chunk, and zstd runs on a second core. Each
+chunk is still checked on its own: its size, its message indexes, and that
+no record runs past it into the next chunk of the batch.
 """
 
 from __future__ import annotations
 
 import struct
 import warnings
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +39,19 @@ MESSAGE_DATA_OFFSET = 31
 _U64 = struct.Struct("<Q")
 _U32 = struct.Struct("<I")
 _U16 = struct.Struct("<H")
+# Chunks are handed to the decoder in batches of consecutive chunks of about
+# this many decompressed bytes: a rosbag2 chunk (768 KiB) holds some 1300
+# messages of each of two topics, few enough that the decoder's fixed cost
+# per call is a third of its time; in batches of 4 MiB the decode of the
+# 10-minute bag takes 0.25 s instead of 0.34 (bench_mcap.py's bag).
+BATCH_BYTES = 4 << 20
+# Batches read and decompressed ahead of the decoder: two keep the reading
+# thread busy while the caller decodes the batch before.
+READ_AHEAD = 2
+# A chunk claiming more decompressed bytes than this ratio to its compressed
+# size (plus 1 MiB) is not believed before it is decompressed: no buffer is
+# made for it in advance (a damaged size must not ask for terabytes).
+_CREDIBLE_RATIO = 1024
 
 
 @dataclass(frozen=True)
@@ -60,14 +81,19 @@ class RawMessages:
     log_times : ndarray of uint64
         MCAP log time of each message in ns.
     chunk_offset : int
-        File offset of the chunk, used with ``record_offsets`` to restore the
-        order in which the ``mcap`` reader yields messages.
+        File offset of the (first) chunk, used with ``record_offsets`` to
+        restore the order in which the ``mcap`` reader yields messages.
+    record_limits : ndarray of int64, optional
+        Where the chunk of each record ends in ``buffer`` (a batch of chunks
+        shares one buffer; a record must not run into the next chunk). None:
+        the end of ``buffer``.
     """
 
     buffer: np.ndarray
     record_offsets: np.ndarray
     log_times: np.ndarray
     chunk_offset: int
+    record_limits: np.ndarray | None = None
 
 
 @dataclass
@@ -121,8 +147,8 @@ def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
     return cid, sid, topic, encoding, meta
 
 
-def _decompress(compression: str, data: bytes, size: int, into: _ZstdBuffer | None = None):
-    """Decompressed chunk records; zstd ones into ``into``'s buffer when given.
+def _decompress(compression: str, data, size: int):
+    """Decompressed chunk records (``size`` bytes expected, checked by the caller).
 
     ValueError, naming the compression, when the records do not decompress.
     """
@@ -132,8 +158,6 @@ def _decompress(compression: str, data: bytes, size: int, into: _ZstdBuffer | No
         import zstandard
 
         try:
-            if into is not None:
-                return into.decompress(data, size)
             return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
         except zstandard.ZstdError as exc:
             raise ValueError(f"zstd chunk does not decompress: {exc}") from None
@@ -147,11 +171,11 @@ def _decompress(compression: str, data: bytes, size: int, into: _ZstdBuffer | No
     raise ValueError(f"unsupported chunk compression '{compression}'")
 
 
-class _ZstdBuffer:
-    """A zstd decompressor and one buffer it fills, chunk after chunk.
+class _BatchBuffer:
+    """A zstd decompressor and one buffer it fills, batch of chunks after batch.
 
-    Reusing the buffer saves a new allocation (768 KiB for a rosbag2 chunk)
-    per chunk; what is decompressed into it lasts until the next chunk.
+    Reusing the buffer saves a new allocation (and its page faults) per
+    batch; what is decompressed into it lasts until its next batch.
     """
 
     def __init__(self) -> None:
@@ -159,33 +183,38 @@ class _ZstdBuffer:
 
         self.decompressor = zstandard.ZstdDecompressor()
         self.buffer = np.empty(0, dtype=np.uint8)
+        self.error = zstandard.ZstdError
 
-    def decompress(self, data: bytes, size: int):
-        """The ``size`` bytes the zstd frame ``data`` holds."""
-        if size > 1024 * len(data) + (1 << 20):
-            # more than any chunk of messages compresses to (a damaged size):
-            # as before, let zstd allocate what the frame really holds
-            return self.decompressor.decompress(data, max_output_size=size)
+    def reserve(self, size: int) -> np.ndarray:
+        """The first ``size`` bytes of the buffer, grown when short (its contents lost)."""
         if self.buffer.size < size:
             self.buffer = np.empty(size, dtype=np.uint8)
-        reader = self.decompressor.stream_reader(data)
-        view = memoryview(self.buffer)[:size]
-        got = 0
-        while got < size:
-            k = reader.readinto(view[got:])
-            if k == 0:
-                raise ValueError(f"chunk decompressed to {got} bytes, expected {size}")
-            got += k
-        if reader.read(1):
-            raise ValueError(f"chunk decompressed to more than the {size} bytes expected")
         return self.buffer[:size]
 
+    def decompress_into(self, data, out: np.ndarray) -> None:
+        """Decompress the zstd frame ``data`` into ``out``, which it must fill exactly.
 
-def _parse_chunk(raw: bytes, pos: int = 0, into: _ZstdBuffer | None = None) -> tuple[bytes, int, int]:
-    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times.
+        ValueError when the frame holds fewer or more bytes, or does not decompress.
+        """
+        size = out.size
+        try:
+            reader = self.decompressor.stream_reader(data)
+            view = memoryview(out)
+            got = 0
+            while got < size:
+                k = reader.readinto(view[got:])
+                if k == 0:
+                    raise ValueError(f"chunk decompressed to {got} bytes, expected {size}")
+                got += k
+            if reader.read(1):
+                raise ValueError(f"chunk decompressed to more than the {size} bytes expected")
+        except self.error as exc:
+            raise ValueError(f"zstd chunk does not decompress: {exc}") from None
 
-    ``into`` decompresses zstd chunks into its reused buffer.
-    """
+
+def _chunk_payload(raw, pos: int = 0):
+    """Compression, compressed records (a slice of ``raw``), decompressed size (bytes), and
+    start and end log times (ns) of the Chunk record at ``raw[pos]``."""
     if raw[pos] != _OP_CHUNK:
         raise ValueError(f"expected a chunk record, found opcode {raw[pos]:#x}")
     start, end, usize, _crc = struct.unpack_from("<QQQI", raw, pos + 9)
@@ -194,10 +223,30 @@ def _parse_chunk(raw: bytes, pos: int = 0, into: _ZstdBuffer | None = None) -> t
     p += 8
     if p + n > len(raw):
         raise ValueError("chunk is cut short")
-    records = _decompress(compression, bytes(raw[p:p + n]), usize, into)
+    return compression, raw[p:p + n], usize, start, end
+
+
+def _parse_chunk(raw, pos: int = 0) -> tuple[bytes, int, int]:
+    """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times."""
+    compression, data, usize, start, end = _chunk_payload(raw, pos)
+    records = _decompress(compression, data, usize)
     if len(records) != usize:
         raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
     return records, start, end
+
+
+def _batches(chunks):
+    """Consecutive chunk indexes grouped to about ``BATCH_BYTES`` decompressed (by the summary's sizes)."""
+    batch, total = [], 0
+    for ci in chunks:
+        size = int(ci.uncompressed_size)
+        if batch and total + size > BATCH_BYTES:
+            yield batch
+            batch, total = [], 0
+        batch.append(ci)
+        total += size
+    if batch:
+        yield batch
 
 
 # What reading a damaged summary section raises: the mcap library's own errors, and the
@@ -392,32 +441,100 @@ class McapFile:
             ci for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
             if not ci.message_index_offsets or channel_ids & set(ci.message_index_offsets)
         ]
-        into = _ZstdBuffer()
-        with self.path.open("rb") as fh:
-            for ci in chunks:
-                out = self._load_chunk(fh, ci, channel_ids, into)
-                if out:
-                    yield out
+        yield from self._read_ahead(list(_batches(chunks)), channel_ids)
 
-    def _load_chunk(self, fh, ci, channel_ids: set[int], into) -> dict[int, RawMessages]:
-        """:meth:`_read_chunk`, its failures as one-line LogErrors."""
-        try:
-            return self._read_chunk(fh, ci, channel_ids, into)
-        except LogError:
-            raise
-        except (ValueError, struct.error, IndexError) as exc:
-            raise LogError(f"{self.path}: corrupt MCAP chunk at byte "
-                           f"{ci.chunk_start_offset} ({exc})") from None
+    def _read_ahead(self, batches, channel_ids: set[int]):
+        """The batches of chunks read and decompressed by one thread, ``READ_AHEAD`` batches ahead.
 
-    def _read_chunk(self, fh, ci, channel_ids: set[int], into=None) -> dict[int, RawMessages]:
+        zstd and the file read release the GIL, so on a second core they run
+        while the caller decodes the batch before (``bench_mcap.py``). One
+        file handle, used only by that thread; one buffer per batch in flight
+        plus the caller's.
+        """
+        from concurrent.futures import ThreadPoolExecutor
+
+        buffers = [_BatchBuffer() for _ in range(READ_AHEAD + 1)]
+        with self.path.open("rb") as fh, ThreadPoolExecutor(1, thread_name_prefix="mcap-read") as pool:
+            pending: deque = deque()
+            try:
+                for i, batch in enumerate(batches):
+                    pending.append(pool.submit(self._read_batch, fh, batch, channel_ids,
+                                               buffers[i % len(buffers)]))
+                    if len(pending) > READ_AHEAD:
+                        out = pending.popleft().result()
+                        if out:
+                            yield out
+                while pending:
+                    out = pending.popleft().result()
+                    if out:
+                        yield out
+            finally:
+                # a caller that stops early (an error, a generator closed) leaves nothing running
+                for fut in pending:
+                    fut.cancel()
+
+    def _corrupt(self, ci, exc) -> LogError:
+        return LogError(f"{self.path}: corrupt MCAP chunk at byte {ci.chunk_start_offset} ({exc})")
+
+    def _read_batch(self, fh, batch, channel_ids: set[int], into: _BatchBuffer) -> dict[int, RawMessages]:
+        """The messages on ``channel_ids`` of the consecutive chunks ``batch``, in one buffer of ``into``.
+
+        Each chunk is checked on its own (sizes, message indexes, records
+        inside their chunk) and a failure names it.
+        """
+        loaded = []
+        for ci in batch:
+            try:
+                loaded.append(self._read_payload(fh, ci))
+            except (ValueError, struct.error, IndexError) as exc:
+                raise self._corrupt(ci, exc) from None
+        buf = into.reserve(sum(usize for _raw, _c, _d, usize, _r in loaded))
+        at = 0
+        parts: dict[int, list[tuple[np.ndarray, np.ndarray, int]]] = {}
+        for ci, (raw, compression, data, usize, records) in zip(batch, loaded):
+            view = buf[at:at + usize]
+            try:
+                if records is None:
+                    into.decompress_into(data, view)
+                else:
+                    view[:] = np.frombuffer(records, dtype=np.uint8)
+                found = self._chunk_messages(raw, ci, view, channel_ids)
+            except (ValueError, struct.error, IndexError) as exc:
+                raise self._corrupt(ci, exc) from None
+            for cid, (offsets, log_times) in found.items():
+                parts.setdefault(cid, []).append((offsets + at, log_times, at + usize))
+            at += usize
+        out: dict[int, RawMessages] = {}
+        for cid, pieces in parts.items():
+            offsets = np.concatenate([o for o, _t, _e in pieces])
+            log_times = np.concatenate([t for _o, t, _e in pieces])
+            limits = np.repeat(np.array([e for _o, _t, e in pieces], dtype=np.int64),
+                               [o.size for o, _t, _e in pieces])
+            out[cid] = RawMessages(buf, offsets, log_times, batch[0].chunk_start_offset, limits)
+        return out
+
+    def _read_payload(self, fh, ci):
+        """Raw bytes of chunk ``ci`` with its message indexes, its compression, compressed records,
+        decompressed size, and the records already decompressed where they are not zstd or their
+        size is not credible (else None: decompressed straight into the batch buffer)."""
         fh.seek(ci.chunk_start_offset)
         raw = fh.read(ci.chunk_length + ci.message_index_length)
         if len(raw) < ci.chunk_length:
             raise LogError(f"{self.path}: MCAP file is truncated inside the chunk at byte "
                            f"{ci.chunk_start_offset}")
-        records, _s, _e = _parse_chunk(raw[:ci.chunk_length], into=into)
-        buf = np.frombuffer(records, dtype=np.uint8)
-        out: dict[int, RawMessages] = {}
+        # a view, not a copy, of the chunk record (a bytes slice copies)
+        compression, data, usize, _s, _e = _chunk_payload(memoryview(raw)[:ci.chunk_length])
+        records = None
+        if compression != "zstd" or usize > _CREDIBLE_RATIO * len(data) + (1 << 20):
+            records = _decompress(compression, data, usize)
+            if len(records) != usize:
+                raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
+        return raw, compression, data, usize, records
+
+    def _chunk_messages(self, raw, ci, records: np.ndarray, channel_ids: set[int]):
+        """Per channel of ``channel_ids``: record offsets in ``records`` (int64) and log times
+        (uint64, ns) of chunk ``ci``'s messages, from its message indexes or, without them, by walking it."""
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         if ci.message_index_offsets:
             for cid, off in ci.message_index_offsets.items():
                 if cid not in channel_ids:
@@ -429,27 +546,25 @@ class McapFile:
                 pairs = np.frombuffer(raw, dtype="<u8", count=n // 8, offset=p + 9 + 2 + 4)
                 pairs = pairs.reshape(-1, 2)
                 offsets = pairs[:, 1].astype(np.int64)
-                if offsets.size and (offsets.max() + MESSAGE_DATA_OFFSET > buf.size or offsets.min() < 0):
+                if offsets.size and (offsets.max() + MESSAGE_DATA_OFFSET > records.size or offsets.min() < 0):
                     raise ValueError("message index points outside its chunk")
-                out[cid] = RawMessages(buf, offsets, pairs[:, 0].astype(np.uint64),
-                                       ci.chunk_start_offset)
+                out[cid] = (offsets, pairs[:, 0].astype(np.uint64))
             return out
         # No message index: walk the chunk's records.
         found: dict[int, list[tuple[int, int]]] = {}
-        pos, end = 0, len(records)
+        data = memoryview(records)
+        pos, end = 0, len(data)
         while pos + 9 <= end:
-            op = records[pos]
-            (length,) = _U64.unpack_from(records, pos + 1)
+            op = data[pos]
+            (length,) = _U64.unpack_from(data, pos + 1)
             if op == _OP_MESSAGE:
-                cid, _seq, log_time = struct.unpack_from("<HIQ", records, pos + 9)
+                cid, _seq, log_time = struct.unpack_from("<HIQ", data, pos + 9)
                 if cid in channel_ids:
                     found.setdefault(cid, []).append((log_time, pos))
             pos += 9 + length
         for cid, items in found.items():
-            out[cid] = RawMessages(
-                buf, np.array([i[1] for i in items], dtype=np.int64),
-                np.array([i[0] for i in items], dtype=np.uint64), ci.chunk_start_offset,
-            )
+            out[cid] = (np.array([i[1] for i in items], dtype=np.int64),
+                        np.array([i[0] for i in items], dtype=np.uint64))
         return out
 
 
@@ -476,7 +591,8 @@ def message_spans(raw: RawMessages) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("message index points at something that is not a message record")
     lengths = np.ascontiguousarray(head[:, 1:]).view("<u8").ravel().astype(np.int64)
     data_len = lengths - (MESSAGE_DATA_OFFSET - 9)
-    if np.any(data_len < 0) or np.any(off + 9 + lengths > buf.size):
+    limit = buf.size if raw.record_limits is None else raw.record_limits
+    if np.any(data_len < 0) or np.any(off + 9 + lengths > limit):
         raise ValueError("message record runs past the end of its chunk")
     return off + MESSAGE_DATA_OFFSET, data_len
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -164,13 +165,17 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
         ]
         info["in_file_order"] = [n for n in file_names if n in model] == model
         info["extra_joints"] = meta.get("extra_joints", [])
+    # the sampling check (the stamps' grid) is the slowest of the checks below and numpy releases
+    # the GIL in it: it runs on a second core beside the others (0.04 s of 0.7 on a 10-minute bag)
+    pool = ThreadPoolExecutor(1, thread_name_prefix="info-sampling")
+    grid = pool.submit(sampling, log.t, log.q)
     info["samples"] = log.n_samples
     info["start_s"] = float(log.t[0])
     info["end_s"] = float(log.t[-1])
     info["duration_s"] = log.duration
     info.update(timing(log.t))
     info["duplicate_stamps"] = int(meta.get("duplicate_stamps_dropped", 0))
-    info["sampling"] = sampling(log.t, log.q)
+    info["sampling"] = None  # below, when the thread is done (the key keeps its place)
     info["target"] = {
         "topic": meta.get("target_topic"),
         "type": meta.get("target_type"),
@@ -186,6 +191,8 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
     info["position_step_rad"] = dict(zip(log.joint_names, position_resolution(log.q).tolist()))
     # a drive at its limit: the detectors suppress every criterion there (arcollide.detect.saturation)
     info["saturation"] = saturation_summary(log.t, log.tau, log.joint_names, robot)
+    info["sampling"] = grid.result()
+    pool.shutdown()
     return info
 
 
