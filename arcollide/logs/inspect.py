@@ -167,32 +167,31 @@ def inspect_log(path: str | Path, robot=None, robot_path: str | Path | None = No
         info["extra_joints"] = meta.get("extra_joints", [])
     # the sampling check (the stamps' grid) is the slowest of the checks below and numpy releases
     # the GIL in it: it runs on a second core beside the others (0.04 s of 0.7 on a 10-minute bag)
-    pool = ThreadPoolExecutor(1, thread_name_prefix="info-sampling")
-    grid = pool.submit(sampling, log.t, log.q)
-    info["samples"] = log.n_samples
-    info["start_s"] = float(log.t[0])
-    info["end_s"] = float(log.t[-1])
-    info["duration_s"] = log.duration
-    info.update(timing(log.t))
-    info["duplicate_stamps"] = int(meta.get("duplicate_stamps_dropped", 0))
-    info["sampling"] = None  # below, when the thread is done (the key keeps its place)
-    info["target"] = {
-        "topic": meta.get("target_topic"),
-        "type": meta.get("target_type"),
-        "velocity": log.dq_ref is not None,
-        "position": log.q_ref is not None,
-        "alignment": meta.get("target_alignment"),
-    }
-    info["velocity_source"] = meta.get("velocity_source")
-    if "velocity_filter" in meta:
-        info["velocity_filter"] = meta["velocity_filter"]
-    info["effort_source"] = meta.get("effort_source", "torque")
-    # the dither presliding friction ignores (arcollide.friction.standstill.presliding_travel)
-    info["position_step_rad"] = dict(zip(log.joint_names, position_resolution(log.q).tolist()))
-    # a drive at its limit: the detectors suppress every criterion there (arcollide.detect.saturation)
-    info["saturation"] = saturation_summary(log.t, log.tau, log.joint_names, robot)
-    info["sampling"] = grid.result()
-    pool.shutdown()
+    with ThreadPoolExecutor(1, thread_name_prefix="info-sampling") as pool:
+        grid = pool.submit(sampling, log.t, log.q)
+        info["samples"] = log.n_samples
+        info["start_s"] = float(log.t[0])
+        info["end_s"] = float(log.t[-1])
+        info["duration_s"] = log.duration
+        info.update(timing(log.t))
+        info["duplicate_stamps"] = int(meta.get("duplicate_stamps_dropped", 0))
+        info["sampling"] = None  # below, when the thread is done (the key keeps its place)
+        info["target"] = {
+            "topic": meta.get("target_topic"),
+            "type": meta.get("target_type"),
+            "velocity": log.dq_ref is not None,
+            "position": log.q_ref is not None,
+            "alignment": meta.get("target_alignment"),
+        }
+        info["velocity_source"] = meta.get("velocity_source")
+        if "velocity_filter" in meta:
+            info["velocity_filter"] = meta["velocity_filter"]
+        info["effort_source"] = meta.get("effort_source", "torque")
+        # the dither presliding friction ignores (arcollide.friction.standstill.presliding_travel)
+        info["position_step_rad"] = dict(zip(log.joint_names, position_resolution(log.q).tolist()))
+        # a drive at its limit: the detectors suppress every criterion there (arcollide.detect.saturation)
+        info["saturation"] = saturation_summary(log.t, log.tau, log.joint_names, robot)
+        info["sampling"] = grid.result()
     return info
 
 
