@@ -32,7 +32,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
 @click.option("--rate-estimates", default="first_order,second_order", show_default=True,
               help="Rate low-passes searched: first_order 1/(1+sT) and/or second_order 1/(1+sT)^2 (critically "
                    "damped: band-limited, for a real arm's velocity noise).")
-@click.option("--residual-filters", default="0,0.1", show_default=True,
+@click.option("--residual-filters", default="0,0.02,0.1", show_default=True,
               help="Low-passes 1/(1+sT_r) of the residual criterion searched [s] (0: the residual itself); a "
                    "real arm's velocity noise enters the residual about K x inertia times over.")
 @click.option("--per-joint-rate-filters/--one-rate-filter", default=True, show_default=True,

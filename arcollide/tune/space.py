@@ -268,14 +268,15 @@ class SearchSpace:
     joint among ``gains`` (and ``rate_filters_s``) (:mod:`arcollide.tune.perjoint`).
     ``residual_filters_s`` are the residual criterion's low-passes T_r
     searched (``residual`` and ``rate+residual``; 0 = r itself): at a real
-    arm's velocity noise r carries about K M times it, which T_r removes.
+    arm's velocity noise r carries about K M times it, which T_r removes
+    (0.1 s for pushes; 20 ms keeps most of a short impact's peak, docs/method.md).
     """
 
     detectors: list[str] = field(default_factory=lambda: list(DETECTOR_KINDS))
     gains: list[float] = field(default_factory=lambda: [25.0, 50.0, 100.0])
     rate_filters_s: list[float] = field(default_factory=lambda: [0.01, 0.02, 0.05, 0.1])
     rate_estimates: list[str] = field(default_factory=lambda: list(RATE_ESTIMATES))
-    residual_filters_s: list[float] = field(default_factory=lambda: [0.0, 0.1])
+    residual_filters_s: list[float] = field(default_factory=lambda: [0.0, 0.02, 0.1])
     per_joint_rate_filters: bool = True
     standstill: list[str] = field(default_factory=lambda: ["presliding", "deadband"])
     deadbands: list[float] = field(default_factory=lambda: [0.0, 0.03])

@@ -114,14 +114,21 @@ def naive_per_candidate(paths, friction_path, candidates) -> float:
     return float(np.median(times))
 
 
+RESIDUAL_FILTERS: list[float] | None = None
+"""``--residual-filters``: the residual low-passes T_r searched, s (None: tune's default)."""
+
+
 def search_space(name: str):
     """``default``: tune's own; ``one-filter``: the rate searched as before the second-order estimate and the
-    per-joint choice (first order, T of 10 and 20 ms, one K and T for every joint)."""
+    per-joint choice (first order, T of 10 and 20 ms, one K and T for every joint). ``--residual-filters``
+    replaces the residual low-passes of either."""
     from arcollide.tune import SearchSpace
 
+    extra = {} if RESIDUAL_FILTERS is None else {"residual_filters_s": list(RESIDUAL_FILTERS)}
     if name == "one-filter":
-        return SearchSpace(rate_filters_s=[0.01, 0.02], rate_estimates=["first_order"], per_joint_rate_filters=False)
-    return SearchSpace()
+        return SearchSpace(rate_filters_s=[0.01, 0.02], rate_estimates=["first_order"], per_joint_rate_filters=False,
+                           **extra)
+    return SearchSpace(**extra)
 
 
 def speed(data: Path, jobs: int, n_candidates: int, space: str = "default") -> None:
@@ -227,14 +234,14 @@ def free_model(data: Path, jobs: int) -> Path:
 def virtual_bar(data: Path, jobs: int, n_candidates: int, robot: Path | None, velocity_error: bool = False,
                 seed: int = 0):
     """tune on the train free_* logs alone (virtual collisions), scored on the whole test set (simulated)."""
-    from arcollide.tune import SearchSpace, TuneOptions, format_summary, tune_files, write_result
+    from arcollide.tune import TuneOptions, format_summary, tune_files, write_result
 
     train, test = free_logs(data, "train"), logs_of(data, "test")
     robot = robot or free_model(data, jobs)
     print(f"virtual: robot model {robot}; {len(train)} collision-free train logs, header-only labels; "
           f"velocity-error gates {'searched' if velocity_error else 'not searched (default)'}", flush=True)
     t0 = time.perf_counter()
-    result = tune_files(train, robot, data / "friction.toml", test, SearchSpace(),
+    result = tune_files(train, robot, data / "friction.toml", test, search_space("default"),
                         TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, seed=seed,
                                     virtual_velocity_error=velocity_error))
     print(format_summary(result.summary))
@@ -474,6 +481,8 @@ def main() -> None:
     ap.add_argument("--sensors", choices=("clean", "realistic"), default="clean",
                     help="Sensor model of the logs made into --data (a set made with the other model is not remade: "
                          "keep one --data per model).")
+    ap.add_argument("--residual-filters", default=None,
+                    help="Residual low-passes T_r searched, s, comma-separated (default: tune's).")
     ap.add_argument("--seed", type=int, default=0, help="tune's --seed for the virtual parts.")
     ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
     ap.add_argument("--save", type=Path, help="Write the bar's tuned detector TOML here (summary JSON beside it).")
@@ -481,6 +490,9 @@ def main() -> None:
                     help="Robot model for the bar part (default: fit-model on the train logs, made once into "
                          "--data; configs/ar10.toml for the nominal model).")
     args = ap.parse_args()
+    global RESIDUAL_FILTERS
+    if args.residual_filters is not None:
+        RESIDUAL_FILTERS = [float(x) for x in args.residual_filters.split(",")]
     if not args.no_generate:
         make_data(args.data, args.jobs, args.sensors)
     parts = args.part.split(",")
