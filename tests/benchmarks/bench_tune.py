@@ -3,7 +3,7 @@
 Run as a script (not collected by pytest)::
 
     python tests/benchmarks/bench_tune.py [--data DIR] [--jobs 2] [--candidates 1000] [--part speed,bar]
-                                          [--sensors clean|realistic]
+                                          [--sensors clean|realistic] [--residual-filters 0,0.02,0.1]
 
 Data (made once into DIR with ``arcollide.sim``, one true arm, truth seed 0,
 with the ``--sensors`` model: ``clean``, or ``realistic``, a real arm's
