@@ -23,6 +23,7 @@ import warnings
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -233,6 +234,20 @@ def _parse_chunk(raw, pos: int = 0) -> tuple[bytes, int, int]:
     if len(records) != usize:
         raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
     return records, start, end
+
+
+class _Payload(NamedTuple):
+    """One chunk as read, before it goes into its batch's buffer."""
+
+    raw: bytes
+    """The chunk record and the message index records after it."""
+    data: memoryview
+    """The compressed records (a view into ``raw``)."""
+    size: int
+    """Their decompressed size, bytes."""
+    records: bytes | memoryview | None
+    """The records already decompressed where they are not zstd or their size is not
+    credible; None: zstd, decompressed straight into the batch buffer."""
 
 
 def _batches(chunks):
@@ -482,28 +497,28 @@ class McapFile:
         Each chunk is checked on its own (sizes, message indexes, records
         inside their chunk) and a failure names it.
         """
-        loaded = []
+        loaded: list[_Payload] = []
         for ci in batch:
             try:
                 loaded.append(self._read_payload(fh, ci))
             except (ValueError, struct.error, IndexError) as exc:
                 raise self._corrupt(ci, exc) from None
-        buf = into.reserve(sum(usize for _raw, _c, _d, usize, _r in loaded))
+        buf = into.reserve(sum(pl.size for pl in loaded))
         at = 0
         parts: dict[int, list[tuple[np.ndarray, np.ndarray, int]]] = {}
-        for ci, (raw, compression, data, usize, records) in zip(batch, loaded):
-            view = buf[at:at + usize]
+        for ci, pl in zip(batch, loaded):
+            view = buf[at:at + pl.size]
             try:
-                if records is None:
-                    into.decompress_into(data, view)
+                if pl.records is None:
+                    into.decompress_into(pl.data, view)
                 else:
-                    view[:] = np.frombuffer(records, dtype=np.uint8)
-                found = self._chunk_messages(raw, ci, view, channel_ids)
+                    view[:] = np.frombuffer(pl.records, dtype=np.uint8)
+                found = self._chunk_messages(pl.raw, ci, view, channel_ids)
             except (ValueError, struct.error, IndexError) as exc:
                 raise self._corrupt(ci, exc) from None
             for cid, (offsets, log_times) in found.items():
-                parts.setdefault(cid, []).append((offsets + at, log_times, at + usize))
-            at += usize
+                parts.setdefault(cid, []).append((offsets + at, log_times, at + pl.size))
+            at += pl.size
         out: dict[int, RawMessages] = {}
         for cid, pieces in parts.items():
             offsets = np.concatenate([o for o, _t, _e in pieces])
@@ -513,10 +528,8 @@ class McapFile:
             out[cid] = RawMessages(buf, offsets, log_times, batch[0].chunk_start_offset, limits)
         return out
 
-    def _read_payload(self, fh, ci):
-        """Raw bytes of chunk ``ci`` with its message indexes, its compression, compressed records,
-        decompressed size, and the records already decompressed where they are not zstd or their
-        size is not credible (else None: decompressed straight into the batch buffer)."""
+    def _read_payload(self, fh, ci) -> _Payload:
+        """Chunk ``ci`` read from ``fh``, with its message indexes (see :class:`_Payload`)."""
         fh.seek(ci.chunk_start_offset)
         raw = fh.read(ci.chunk_length + ci.message_index_length)
         if len(raw) < ci.chunk_length:
@@ -529,7 +542,7 @@ class McapFile:
             records = _decompress(compression, data, usize)
             if len(records) != usize:
                 raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
-        return raw, compression, data, usize, records
+        return _Payload(raw, data, usize, records)
 
     def _chunk_messages(self, raw, ci, records: np.ndarray, channel_ids: set[int]):
         """Per channel of ``channel_ids``: record offsets in ``records`` (int64) and log times
