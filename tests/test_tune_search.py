@@ -281,10 +281,14 @@ def test_block_quiet_max_is_exact():
     assert full.size and rows.size
     got = np.maximum(bm[:, full].max(axis=1), x[:, rows].max(axis=1))
     assert np.array_equal(got, x[:, valid].max(axis=1))
-    for d in (2, 3, 4):  # trailing windows [i - d + 1, i] against plain loops, odd and even d
+    for d in (2, 3, 4, 5, 7, 8, 60):  # trailing windows [i - d + 1, i] against plain loops, odd and even d
         y = rng.normal(size=(50, 2))
+        y[rng.random((50, 2)) < 0.1] = np.inf  # excluded samples, as the quiet maximum marks them
         ref = np.array([[y[max(0, i - d + 1): i + 1, j].min() for j in range(2)] for i in range(50)])
-        assert np.array_equal(trailing_min_rows(y.T, d).T, ref)
+        rows = y.T.copy()
+        assert np.array_equal(trailing_min_rows(rows, d).T, ref)
+        assert np.array_equal(rows, y.T)  # the input is left as it was
+        assert np.array_equal(trailing_min_rows(y.T.astype(np.float32), d).T, ref.astype(np.float32))
         m = rng.random((50, 2)) < 0.1
         ref = np.array([[m[max(0, i - d + 1): i + 1, j].any() for j in range(2)] for i in range(50)])
         assert np.array_equal(trailing_any(m, d), ref)
