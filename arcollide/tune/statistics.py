@@ -231,7 +231,10 @@ class _SignalPass:
 
     def __init__(self, signal: np.ndarray, masks: _LogMasks) -> None:
         self.masks = masks
-        self.magnitude = np.abs(signal).T.astype(np.float32)
+        # cast while transposing, then |.| in place: no (N, n) float64 temporary (|.| and the
+        # rounding to float32 commute exactly)
+        self.magnitude = signal.T.astype(np.float32)
+        np.abs(self.magnitude, out=self.magnitude)
         self.quiet_runs = functools.cache(self._quiet_runs)
         self.single_samples = functools.cache(self._single_samples)
         self.closed_max = functools.cache(self._closed_max)
