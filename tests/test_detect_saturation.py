@@ -358,3 +358,48 @@ def test_bad_saturation_settings_exit_2_naming_file_and_key(files, capsys, tmp_p
                               "--friction", files / "friction.toml", "--detector", bad], capsys)
     assert code == 2 and needle in err and str(bad) in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def _with_external(log, joint: int, size: float, at_s: float, duration_s: float = 0.03):
+    """The log with a constant external torque on one joint for ``duration_s`` taken off its measured torque
+    (a virtual contact at full size from its first sample)."""
+    ext = np.zeros_like(log.tau)
+    ext[(log.t >= at_s) & (log.t <= at_s + duration_s), joint] = size
+    return dataclasses.replace(log, tau=log.tau - ext)
+
+
+def test_a_virtual_impact_past_a_drive_limit_is_judged_on_the_recorded_drive(arm):
+    """A virtual collision models drives that absorb the contact: its tau_m - tau_ext may pass a joint's
+    limit, but the drives gave the recorded torque, so that is not drive saturation (which would suppress
+    the trial from its first sample); a log's own saturation still suppresses."""
+    from arcollide.detect.pipeline import saturation_for
+    from arcollide.detect.sensitivity import _with_torque
+
+    nominal, friction, log = arm["nominal"], arm["friction"], arm["plain"].log
+    cfg = _detector(arm["thresholds"])
+    elbow = nominal.tau_max[2]
+    hit = _with_external(log, 2, 1.5 * elbow, at_s=10.0)
+    assert np.abs(hit.tau[:, 2]).max() > elbow  # past the limit as the observer sees it
+
+    def detections(terms):
+        return [e["t"] for e in collision_events(detect_events(compute_signals(terms, cfg), cfg))
+                if 10.0 <= e["t"] <= 10.12]
+
+    # judged on the torque the observer sees, the impact is taken for a drive at its limit
+    naive = prepare_log(hit, nominal, friction)
+    assert saturation_for(naive, cfg.saturation).suppressed.any() and not detections(naive)
+    # sensitivity's trials and tune's virtual logs keep the drives as recorded: detected
+    base = prepare_log(log, nominal, friction)
+    compute_signals(base, cfg)
+    trial = _with_torque(base, hit.tau)
+    assert not saturation_for(trial, cfg.saturation).suppressed.any() and detections(trial)
+    tuned = make_tune_log(hit, Labels(np.zeros(0), np.zeros(0)), nominal, friction, drive_log=log)
+    assert np.array_equal(tuned.terms.drive_tau, base.tau_m) and detections(tuned.terms)
+    # a log that does saturate keeps its own episodes under a virtual collision
+    limited, clipped = arm["limited"], arm["clipped"].log
+    own = prepare_log(clipped, limited, friction)
+    compute_signals(own, cfg)
+    again = _with_torque(own, _with_external(clipped, 2, 20.0, at_s=10.0).tau)
+    assert np.array_equal(saturation_for(again, cfg.saturation).suppressed,
+                          saturation_for(own, cfg.saturation).suppressed)
+    assert saturation_for(own, cfg.saturation).suppressed.any()

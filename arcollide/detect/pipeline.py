@@ -153,6 +153,12 @@ class LogTerms:
         The log's metadata (target topic, ...).
     model, friction
         The RobotModel and FrictionSet used (for lazily computed terms).
+    drive_tau : ndarray, shape (N, n) or None
+        The torque the drives gave (N m), where it is not ``tau_m``: a
+        virtual collision changes the torque the observer sees
+        (``tau_m - tau_ext``) and models a controller that absorbs the
+        contact, so the drives stay as recorded and drive saturation is
+        judged on this. None: on ``tau_m``.
     """
 
     t: np.ndarray
@@ -169,6 +175,7 @@ class LogTerms:
     model: Any
     friction: Any
     cache: TermCache = field(default_factory=TermCache, repr=False)
+    drive_tau: np.ndarray | None = None
 
     @property
     def where(self) -> str:
@@ -311,7 +318,7 @@ class LogTerms:
         self.cache.clear()
 
 
-def prepare_log(log, model, friction, time_base: str = "stamps") -> LogTerms:
+def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None) -> LogTerms:
     """Model terms of one log, computed once (see module docstring).
 
     Parameters
@@ -328,6 +335,10 @@ def prepare_log(log, model, friction, time_base: str = "stamps") -> LogTerms:
         ``auto`` (nominal where the samples are uniform and only the stamps
         jitter); see :func:`arcollide.logs.timebase.on_time_base`. The
         result's ``t`` (and so every event time) is on that base.
+    drive_log : JointLog, optional
+        The same samples with the torque the drives gave, where ``log``'s is
+        not it (``log`` carries virtual collisions, :func:`arcollide.sim.virtual.inject`):
+        drive saturation is judged on its torque (``LogTerms.drive_tau``).
 
     Returns
     -------
@@ -347,11 +358,16 @@ def prepare_log(log, model, friction, time_base: str = "stamps") -> LogTerms:
     log = on_time_base(log.reorder(names), time_base)
     friction.static_levels(names)  # fails early, naming the friction file, on other joint names
     terms = observer_terms(model, log.q, log.dq)
+    drive_tau = None
+    if drive_log is not None:
+        drive_tau = drive_log.reorder(names).tau
+        if drive_tau.shape != log.tau.shape:
+            raise ValueError(f"drive torque of shape {drive_tau.shape} for a log of {log.tau.shape}")
     return LogTerms(
         t=log.t, q=log.q, dq=log.dq, tau_m=log.tau, dq_ref=log.dq_ref,
         p=np.asarray(terms.p), gravity=np.asarray(terms.g), coriolis_t=np.asarray(terms.coriolis_t),
         joint_names=names, source=log.source, metadata=dict(log.metadata),
-        model=model, friction=friction,
+        model=model, friction=friction, drive_tau=drive_tau,
     )
 
 
@@ -475,7 +491,8 @@ def gate_mask(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
 def saturation_for(terms: LogTerms, settings: SaturationSettings) -> Saturation | None:
     """A detector's saturation condition on this log; None when it is off or no joint has an effort limit.
 
-    The limits are the model's (``terms.model.tau_max``). Cached per (margin,
+    Judged on the drives' torque (``terms.drive_tau``, else ``tau_m``); the
+    limits are the model's (``terms.model.tau_max``). Cached per (margin,
     hold): tune scores many candidates with one setting.
     """
     tau_max = getattr(terms.model, "tau_max", None)  # hand-made LogTerms may carry no model
@@ -484,7 +501,8 @@ def saturation_for(terms: LogTerms, settings: SaturationSettings) -> Saturation 
     table = terms.cache.saturation
     key = (float(settings.margin), float(settings.hold_s))
     if key not in table:
-        table[key] = saturation(terms.t, terms.tau_m, tau_max, settings.margin, settings.hold_s)
+        drive = terms.tau_m if terms.drive_tau is None else terms.drive_tau
+        table[key] = saturation(terms.t, drive, tau_max, settings.margin, settings.hold_s)
     return table[key]
 
 

@@ -457,17 +457,23 @@ class LogTrials:
 
 
 def _with_torque(terms: LogTerms, tau_m: np.ndarray) -> LogTerms:
-    """The terms of the same motion with another measured torque.
+    """The terms of the same motion with another measured torque (a virtual collision's).
 
     p, g and C^T q' depend on q and q' only, and so do the friction of every
     standstill mode but ``stiction`` (which takes up the measured torque of
     a stuck joint), the inverse dynamics and :data:`TORQUE_FREE_SIGNALS`;
     those are reused, everything else is recomputed from the new torque.
+    The drives' torque stays the recorded one (``LogTerms.drive_tau``), and
+    with it the drive saturation: a trial whose ``tau_m - tau_ext`` passes a
+    joint's limit is a contact the drives absorb in the model, not a drive
+    at its limit (which would suppress it from its first sample).
     """
     cache = TermCache(friction={k: v for k, v in terms.cache.friction.items() if k.mode != "stiction"},
                       rigid_torque=dict(terms.cache.rigid_torque),
-                      signals={k: v for k, v in terms.cache.signals.items() if k in TORQUE_FREE_SIGNALS})
-    return replace(terms, tau_m=np.ascontiguousarray(tau_m), cache=cache)
+                      signals={k: v for k, v in terms.cache.signals.items() if k in TORQUE_FREE_SIGNALS},
+                      saturation=dict(terms.cache.saturation))
+    drive = terms.tau_m if terms.drive_tau is None else terms.drive_tau
+    return replace(terms, tau_m=np.ascontiguousarray(tau_m), drive_tau=drive, cache=cache)
 
 
 def _detections(signals, config: DetectorConfig) -> list[dict]:

@@ -129,12 +129,16 @@ def check_labels(table: LabelTable, t: np.ndarray, where: str) -> None:
         raise TuneError(str(exc)) from None
 
 
-def make_tune_log(log, labels, model, friction, path: Path | None = None) -> TuneLog:
-    """A :class:`TuneLog` from an in-memory JointLog and its labels (Labels or LabelTable)."""
+def make_tune_log(log, labels, model, friction, path: Path | None = None, drive_log=None) -> TuneLog:
+    """A :class:`TuneLog` from an in-memory JointLog and its labels (Labels or LabelTable).
+
+    ``drive_log``: the log as recorded when ``log`` carries virtual collisions
+    (drive saturation is judged on its torque, :func:`arcollide.detect.pipeline.prepare_log`).
+    """
     where = str(path) if path is not None else (str(log.source) if log.source is not None else "<in-memory log>")
     table = label_table(labels, source=f"labels of {where}")
     check_labels(table, log.t, where)
-    terms = prepare_log(log, model, friction)
+    terms = prepare_log(log, model, friction, drive_log=drive_log)
     peak, phase, kind = collision_info(table, path if path is not None else log.source)
     return TuneLog(terms, table, peak, phase, kind, as_path(path) if path is not None else log.source)
 

@@ -281,7 +281,8 @@ def injected_tune_log(source: InjectedLog, log, model, friction) -> TuneLog:
     """The TuneLog of an injected log (``log``: the file's JointLog, read by the caller)."""
     table = read_labels_or_empty(source.path)
     out, table = injected_labels(log, table, model, source.collisions)
-    return make_tune_log(out, table, model, friction, source.path)
+    # the drives gave the recorded torque: their saturation is the log's own, not the contacts'
+    return make_tune_log(out, table, model, friction, source.path, drive_log=log)
 
 
 def load_tune_log(source, model, friction) -> TuneLog:
