@@ -289,6 +289,8 @@ def test_block_quiet_max_is_exact():
         assert np.array_equal(trailing_min_rows(rows, d).T, ref)
         assert np.array_equal(rows, y.T)  # the input is left as it was
         assert np.array_equal(trailing_min_rows(y.T.astype(np.float32), d).T, ref.astype(np.float32))
+        scratch = y.T.copy()
+        assert np.array_equal(trailing_min_rows(scratch, d, overwrite=True).T, ref)
         m = rng.random((50, 2)) < 0.1
         ref = np.array([[m[max(0, i - d + 1): i + 1, j].any() for j in range(2)] for i in range(50)])
         assert np.array_equal(trailing_any(m, d), ref)

@@ -149,10 +149,18 @@ def _parse_channel(buf, pos: int) -> tuple[int, int, str, str, dict[str, str]]:
 
 
 def _decompress(compression: str, data, size: int):
-    """Decompressed chunk records (``size`` bytes expected, checked by the caller).
+    """The chunk records ``data`` holds, exactly ``size`` bytes of them.
 
-    ValueError, naming the compression, when the records do not decompress.
+    ValueError, naming the compression, when the records do not decompress
+    or come out another size.
     """
+    records = _records(compression, data, size)
+    if len(records) != size:
+        raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {size}")
+    return records
+
+
+def _records(compression: str, data, size: int):
     if compression == "":
         return data
     if compression == "zstd":
@@ -230,10 +238,7 @@ def _chunk_payload(raw, pos: int = 0):
 def _parse_chunk(raw, pos: int = 0) -> tuple[bytes, int, int]:
     """Decompressed records of the Chunk record at ``raw[pos]``; also its start/end times."""
     compression, data, usize, start, end = _chunk_payload(raw, pos)
-    records = _decompress(compression, data, usize)
-    if len(records) != usize:
-        raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
-    return records, start, end
+    return _decompress(compression, data, usize), start, end
 
 
 class _Payload(NamedTuple):
@@ -540,8 +545,6 @@ class McapFile:
         records = None
         if compression != "zstd" or usize > _CREDIBLE_RATIO * len(data) + (1 << 20):
             records = _decompress(compression, data, usize)
-            if len(records) != usize:
-                raise ValueError(f"chunk decompressed to {len(records)} bytes, expected {usize}")
         return _Payload(raw, data, usize, records)
 
     def _chunk_messages(self, raw, ci, records: np.ndarray, channel_ids: set[int]):

@@ -30,9 +30,10 @@ def trailing_any(mask: np.ndarray, d: int) -> np.ndarray:
     return maximum_filter1d(mask.view(np.uint8), d, axis=0, origin=(d - 1) // 2, mode="nearest").view(bool)
 
 
-def trailing_min_rows(x: np.ndarray, d: int) -> np.ndarray:
+def trailing_min_rows(x: np.ndarray, d: int, overwrite: bool = False) -> np.ndarray:
     """Minimum over the trailing ``d`` samples ``[k - d + 1, k]`` along axis 1 (joints as rows);
-    the first samples take the minimum of what exists.
+    the first samples take the minimum of what exists. ``overwrite``: into ``x`` itself (a
+    caller's own scratch array), else into a copy.
 
     By doubling: after the pass with shift ``s`` each sample holds the
     minimum of its trailing ``2 s``; a last pass with shift ``d - s`` joins
@@ -44,7 +45,7 @@ def trailing_min_rows(x: np.ndarray, d: int) -> np.ndarray:
     """
     if d <= 1:
         return x
-    out = x.copy()
+    out = x if overwrite else x.copy()
     span = 1
     while 2 * span <= d:
         # numpy buffers the overlapping operands, so each sample sees the previous pass's values

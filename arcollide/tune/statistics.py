@@ -251,7 +251,7 @@ class _SignalPass:
         """The smallest normalized value of each run of ``debounce`` samples (inf where excluded), and its block maxima."""
         x = self.normalized(c)
         x[:, self.masks.excluded] = np.inf
-        x = kernels.trailing_min_rows(x, debounce)
+        x = kernels.trailing_min_rows(x, debounce, overwrite=True)  # x is this pass's own copy
         return x, kernels.block_max_rows(x)
 
     def _single_samples(self, c: float) -> tuple[np.ndarray, np.ndarray]:
