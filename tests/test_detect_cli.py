@@ -166,6 +166,27 @@ def test_evaluate_gates_and_table(setup, capsys):
     assert code == 0 and "4 event(s)" in out
 
 
+def test_one_log_on_two_jobs_shares_its_model_terms_with_the_same_events(setup, capsys, monkeypatch):
+    from arcollide import _rowsplit
+    from arcollide.robot import dynamics
+
+    root, logs = setup
+    common = ["--robot", ROBOT, "--friction", root / "friction.toml", "--detector", root / "rate_residual.toml",
+              "--json"]
+    code, alone, _ = run_cli(["detect", logs[0], *common], capsys)
+    assert code == 0
+    # blocks and the least length to share scaled down, so a 10 s log is split as an hour is
+    monkeypatch.setattr(dynamics, "BLOCK", 1024)
+    monkeypatch.setattr(dynamics, "MIN_SPLIT_SAMPLES", 2048)
+    used = []
+    real = _rowsplit.split_rows
+    monkeypatch.setattr(_rowsplit, "split_rows", lambda *a, **k: used.append(real(*a, **k)) or used[-1])
+    code, shared, _ = run_cli(["detect", logs[0], *common, "--jobs", "2"], capsys)
+    assert code == 0
+    assert used == ([2] if _rowsplit.can_fork() else [1])
+    assert json.loads(shared) == json.loads(alone)
+
+
 def _bad(root: Path, name: str, text: str) -> Path:
     path = root / name
     path.write_text(text)

@@ -20,7 +20,8 @@ def common_options(fn):
                            "a whole number of periods after the first, dropped samples counted); or auto: "
                            "nominal where the samples are uniform and only the stamps jitter (see info).")(fn)
     fn = click.option("--jobs", type=JOBS, default=1, show_default=True,
-                      help="Worker processes over logs (0: one per core).")(fn)
+                      help="Worker processes over logs (0: one per core); with fewer logs than jobs, "
+                           "each log's model terms are shared between the spare ones (same events).")(fn)
     fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
                       help="Detector TOML (gains, thresholds, gate).")(fn)
     fn = click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),

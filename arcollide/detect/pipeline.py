@@ -318,7 +318,7 @@ class LogTerms:
         self.cache.clear()
 
 
-def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None) -> LogTerms:
+def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None, workers: int = 1) -> LogTerms:
     """Model terms of one log, computed once (see module docstring).
 
     Parameters
@@ -339,6 +339,9 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None)
         The same samples with the torque the drives gave, where ``log``'s is
         not it (``log`` carries virtual collisions, :func:`arcollide.sim.virtual.inject`):
         drive saturation is judged on its torque (``LogTerms.drive_tau``).
+    workers : int
+        Processes the model terms of a long log are shared between (this one
+        included, :func:`arcollide.robot.dynamics.observer_terms`); the same terms.
 
     Returns
     -------
@@ -357,7 +360,7 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None)
     names = tuple(model.joint_names)
     log = on_time_base(log.reorder(names), time_base)
     friction.static_levels(names)  # fails early, naming the friction file, on other joint names
-    terms = observer_terms(model, log.q, log.dq)
+    terms = observer_terms(model, log.q, log.dq, workers=workers)
     drive_tau = None
     if drive_log is not None:
         drive_tau = drive_log.reorder(names).tau
@@ -680,8 +683,10 @@ class DetectionResult:
     events: list[dict]
 
 
-def detect_log(log, model, friction, config: DetectorConfig, time_base: str = "stamps") -> DetectionResult:
-    """Run one detector on one log: model terms (on ``time_base``, see :func:`prepare_log`), signals, events."""
-    terms = prepare_log(log, model, friction, time_base)
+def detect_log(log, model, friction, config: DetectorConfig, time_base: str = "stamps",
+               workers: int = 1) -> DetectionResult:
+    """Run one detector on one log: model terms (on ``time_base`` and ``workers``, see :func:`prepare_log`),
+    signals, events."""
+    terms = prepare_log(log, model, friction, time_base, workers=workers)
     signals = compute_signals(terms, config)
     return DetectionResult(terms, signals, detect_events(signals, config))

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from arcollide._parallel import parallel_map, runs_elsewhere
+from arcollide._parallel import active_cluster, parallel_map, resolve_jobs, runs_elsewhere
 from arcollide._storage import as_path
 from arcollide.detect.config import DetectorConfig, load_detector
 from arcollide.detect.metrics import (
@@ -68,11 +68,11 @@ def _load_inputs(robot_path, friction_path, detector_path):
 
 
 def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool = False,
-            tolerance: float = 0.1, time_base: str = "stamps") -> LogOutcome:
+            tolerance: float = 0.1, time_base: str = "stamps", workers: int = 1) -> LogOutcome:
     """Detect (and optionally evaluate) one log file.
 
-    ``time_base`` is that of :func:`arcollide.detect.pipeline.prepare_log`;
-    events are timed on it.
+    ``time_base`` and ``workers`` are those of :func:`arcollide.detect.pipeline.prepare_log`;
+    events are timed on that time base.
 
     Raises
     ------
@@ -89,7 +89,7 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     if labels is not None:
         table = label_table(labels)
         table.check_within(float(log.t[0]), float(log.t[-1]), str(path))
-    result = detect_log(log, model, friction, config, time_base)
+    result = detect_log(log, model, friction, config, time_base, workers=workers)
     outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
     if table is not None:
         # saturation events are neither detections nor false alarms
@@ -102,10 +102,10 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
 
 
 def run_one_or_error(path, model, friction, config: DetectorConfig, evaluate: bool = False,
-                     tolerance: float = 0.1, time_base: str = "stamps") -> LogOutcome:
+                     tolerance: float = 0.1, time_base: str = "stamps", workers: int = 1) -> LogOutcome:
     """:func:`run_one`, with a user error (unreadable log, ...) as the outcome's ``error`` instead."""
     try:
-        return run_one(path, model, friction, config, evaluate, tolerance, time_base)
+        return run_one(path, model, friction, config, evaluate, tolerance, time_base, workers)
     except ArcollideError as exc:
         return LogOutcome(path=as_path(path), events=[], duration_s=0.0, error=str(exc), exception=exc)
     except OSError as exc:  # storage behind a URL: no such object, no access, connection lost
@@ -114,9 +114,9 @@ def run_one_or_error(path, model, friction, config: DetectorConfig, evaluate: bo
 
 
 def _worker(args) -> LogOutcome:
-    path, robot_path, friction_path, detector_path, evaluate, tolerance, time_base = args
+    path, robot_path, friction_path, detector_path, evaluate, tolerance, time_base, workers = args
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
-    return run_one_or_error(path, model, friction, config, evaluate, tolerance, time_base)
+    return run_one_or_error(path, model, friction, config, evaluate, tolerance, time_base, workers)
 
 
 def run_files(
@@ -138,6 +138,9 @@ def run_files(
     :func:`arcollide.detect.pipeline.prepare_log`). With ``keep_going`` a
     log that fails comes back with its ``error`` set and the others are
     run; without, the first failure is raised once every log has run.
+    With fewer logs than ``jobs`` (on one machine), each log's model terms
+    are shared between the spare processes (:mod:`arcollide._rowsplit`):
+    one long log uses every job, with the same result.
     """
     from arcollide.logs.timebase import TIME_BASES
 
@@ -152,10 +155,14 @@ def run_files(
         )
     config.check_joints(model.joint_names, f"the logs (joints of robot {robot_path})")
     paths = [as_path(p) for p in paths]
+    # a cluster's workers have their own cores to fill; here, spare jobs go to a log's model terms
+    workers = 1 if active_cluster() is not None else max(1, resolve_jobs(jobs) // max(1, len(paths)))
     if not runs_elsewhere(jobs) or len(paths) <= 1:
-        outcomes = [run_one_or_error(p, model, friction, config, evaluate, tolerance, time_base) for p in paths]
+        outcomes = [run_one_or_error(p, model, friction, config, evaluate, tolerance, time_base, workers)
+                    for p in paths]
     else:
-        args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance, time_base) for p in paths]
+        args = [(p, robot_path, friction_path, detector_path, evaluate, tolerance, time_base, workers)
+                for p in paths]
         outcomes = parallel_map(_worker, args, jobs=jobs, progress="detect")
     failed = next((o for o in outcomes if o.exception is not None), None)
     if failed is not None and not keep_going:

@@ -29,7 +29,8 @@ elementwise numpy call; products with the model's constant matrices skip
 their zero and unit entries (DH frames are full of them). A single sample
 runs the same code on Python floats, which is what the simulator's inner
 loop needs. Large N is processed in blocks of :data:`BLOCK` samples so the
-temporaries stay in cache.
+temporaries stay in cache; with ``workers`` > 1 the blocks of a long log are
+shared with forked processes (:mod:`arcollide._rowsplit`).
 """
 
 from __future__ import annotations
@@ -47,6 +48,10 @@ BLOCK = 8192
 """Samples per block: the per-component temporaries of one block stay in cache (a
 block of 16384 samples, 128 KiB per component, was 20 % slower; 4096 pays more
 per-call overhead than it saves)."""
+
+MIN_SPLIT_SAMPLES = 32 * BLOCK
+"""Fewest samples worth sharing with a forked process (``workers`` > 1): about 4 minutes
+at 1 kHz, 0.3 s of model terms; a fork costs 10-30 ms."""
 
 
 # -- component algebra (works on floats and on (N,) arrays alike) ------------------
@@ -319,11 +324,14 @@ _NP_TRIG = (np.cos, np.sin)
 _MATH_TRIG = (math.cos, math.sin)
 
 
-def _evaluate(model: RobotModel, kernel, arrays, shape: str, **kwargs):
+def _evaluate(model: RobotModel, kernel, arrays, shape: str, workers: int = 1, **kwargs):
     """Run ``kernel`` on blocks of samples and assemble its per-joint outputs.
 
     ``shape`` names the kernel's output: "vec" (list of n components),
-    "vecs" (tuple of such lists) or "mat" (n x n nested lists).
+    "vecs" (tuple of such lists) or "mat" (n x n nested lists). With
+    ``workers`` > 1 and enough samples, the blocks are shared between this
+    process and forked children (:func:`arcollide._rowsplit.split_rows`);
+    the result is the same.
     """
     arrays = [np.asarray(a, dtype=float) for a in arrays]
     single = arrays[0].ndim == 1
@@ -336,25 +344,47 @@ def _evaluate(model: RobotModel, kernel, arrays, shape: str, **kwargs):
         out = kernel(model, *[a.tolist() for a in arrays], trig=_MATH_TRIG, **kwargs)
         return _assemble(out, shape, None, n)
     n_samples = arrays[0].shape[0]
-    result = None
-    for start in range(0, max(n_samples, 1), BLOCK):
-        block = [np.ascontiguousarray(a[start : start + BLOCK].T) for a in arrays]
-        out = kernel(model, *block, trig=_NP_TRIG, **kwargs)
-        if result is None:
-            # the whole result at once, each block written into its rows: no
-            # per-block arrays to concatenate (an hour of samples is 170 MB an array)
-            result = _assemble(out, shape, n_samples, n, fill=False)
-        _store(result, out, shape, slice(start, start + block[0].shape[1]))
+    split = workers > 1 and n_samples >= MIN_SPLIT_SAMPLES
+
+    def block(start: int, stop: int):
+        columns = [np.ascontiguousarray(a[start:stop].T) for a in arrays]
+        return kernel(model, *columns, trig=_NP_TRIG, **kwargs)
+
+    rows = slice(0, min(BLOCK, n_samples))
+    out = block(rows.start, rows.stop)  # the first block (or the empty log) tells the output's structure
+    # the whole result at once, each block written into its rows: no
+    # per-block arrays to concatenate (an hour of samples is 170 MB an array)
+    result = _assemble(out, shape, n_samples, n, fill=False, shared=split)
+    _store(result, out, shape, rows)
+
+    def fill(start: int, stop: int) -> None:
+        for s in range(start, stop, BLOCK):
+            rows = slice(s, min(s + BLOCK, stop))
+            _store(result, block(rows.start, rows.stop), shape, rows)
+
+    if split:
+        from arcollide._rowsplit import split_rows
+
+        split_rows(lambda a, b: fill(a + BLOCK, b + BLOCK), n_samples - BLOCK, workers, align=BLOCK)
+    else:
+        fill(BLOCK, n_samples)
     return result
 
 
-def _assemble(out, shape, n_samples, n, fill=True):
-    """Arrays of the kernel's output ``out`` (``n_samples`` None: one sample); empty unless ``fill``."""
+def _assemble(out, shape, n_samples, n, fill=True, shared=False):
+    """Arrays of the kernel's output ``out`` (``n_samples`` None: one sample); empty unless ``fill``.
+
+    ``shared``: in memory that forked children write into (:func:`arcollide._rowsplit.shared_empty`).
+    """
     lead = () if n_samples is None else (n_samples,)
-    if shape == "vecs":
-        arr = tuple(np.empty(lead + (n,)) for _ in out)
+    if shared:
+        from arcollide._rowsplit import shared_empty as empty
     else:
-        arr = np.empty(lead + ((n,) if shape == "vec" else (n, n)))
+        empty = np.empty
+    if shape == "vecs":
+        arr = tuple(empty(lead + (n,)) for _ in out)
+    else:
+        arr = empty(lead + ((n,) if shape == "vec" else (n, n)))
     if fill:
         _store(arr, out, shape, ...)
     return arr
@@ -397,7 +427,7 @@ class ObserverTerms:
     coriolis_t: np.ndarray
 
 
-def observer_terms(model: RobotModel, q, dq) -> ObserverTerms:
+def observer_terms(model: RobotModel, q, dq, workers: int = 1) -> ObserverTerms:
     """Momentum, gravity and ``C^T q'`` in one pass over the kinematics.
 
     Parameters
@@ -407,13 +437,16 @@ def observer_terms(model: RobotModel, q, dq) -> ObserverTerms:
         Joint positions in rad.
     dq : ndarray, shape (N, n)
         Joint velocities in rad/s.
+    workers : int
+        Processes to share the samples of a long log with (this one
+        included; :mod:`arcollide._rowsplit`): the same result, sooner.
 
     Returns
     -------
     ObserverTerms
         ``p`` in kg m^2/s, ``g`` and ``coriolis_t`` in N m, each (N, n).
     """
-    p, g, ct = _evaluate(model, _observer, (q, dq), "vecs")
+    p, g, ct = _evaluate(model, _observer, (q, dq), "vecs", workers=workers)
     return ObserverTerms(p=p, g=g, coriolis_t=ct)
 
 

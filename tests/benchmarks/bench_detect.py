@@ -28,7 +28,11 @@ the whole detect in the same run, so the ratio whole / read carries over to
 another machine: the bar, the whole detect of an hour under 5 s, needs a
 ratio under 5 s divided by the read time there. Writing the hour's MCAP
 with mcap-ros2-support takes minutes; ``--data DIR`` keeps both files for
-later runs.
+later runs. The whole detect runs once on one core and once with two jobs
+(``run_one(..., workers=2)`` as ``detect --jobs 2`` runs a single log: its
+model terms shared with a forked process, arcollide/_rowsplit.py), in a
+process of its own: after the synthetic part above, the same process ran
+every stage about 50 % slower (9.5 s against 6.2 s whole, measured).
 """
 
 from __future__ import annotations
@@ -166,12 +170,14 @@ def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
         for fmt, path in paths.items():
             run_one(path, model, fs, next(iter(detectors.values())))  # warm the file cache
             for name, cfg in detectors.items():
-                reads, wholes = [], []
+                reads, wholes, twos = [], [], []
                 for _ in range(repeats):  # alternately, so load changes hit both alike
                     reads.append(_timed(lambda: read_log(path, robot=model)))
                     wholes.append(_timed(lambda: run_one(path, model, fs, cfg)))
+                    twos.append(_timed(lambda: run_one(path, model, fs, cfg, workers=2)))
                 read_s, read_cpu = (statistics.median(x) for x in zip(*reads))
                 whole_s, whole_cpu = (statistics.median(x) for x in zip(*wholes))
+                two_s = statistics.median(x for x, _ in twos)
                 t0 = time.perf_counter()
                 log = read_log(path, robot=model)
                 t1 = time.perf_counter()
@@ -191,8 +197,11 @@ def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
                 print(f"         one more run by stage: read {stage[0]:.2f}, model terms {stage[1]:.2f}, "
                       f"friction {stage[2]:.2f}, observer + rate + gate + thresholds {stage[3]:.2f}, "
                       f"events {stage[4]:.2f} s")
+                print(f"         two jobs (the log's model terms shared with a forked process): whole detect "
+                      f"{two_s:.2f} s = {two_s / read_s:.2f} x the read")
                 print(f"         bar, whole detect under 5 s: here that is a ratio under "
-                      f"{5.0 / read_s:.2f} x ({'met' if whole_s < 5.0 else 'not met'} here: {whole_s:.2f} s)")
+                      f"{5.0 / read_s:.2f} x (one core: {'met' if whole_s < 5.0 else 'not met'}, "
+                      f"{whole_s:.2f} s; two jobs: {'met' if two_s < 5.0 else 'not met'}, {two_s:.2f} s)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -200,9 +209,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minutes", type=float, default=60.0, help="log length (default 60)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--full", action="store_true", help="also time detect end to end (reading included)")
+    parser.add_argument("--full-only", action="store_true", help=argparse.SUPPRESS)  # the child run of --full
     parser.add_argument("--data", type=Path, default=None,
                         help="with --full: folder for the Parquet and MCAP logs, kept and reused")
     args = parser.parse_args(argv)
+    if args.full_only:
+        full_detect(args.minutes, args.repeats, args.data)
+        return 0
     n = int(args.minutes * 60_000)
     t, p, u, dq, dq_ref = make_inputs(n)
     acc = gates.target_acceleration(t, dq_ref)
@@ -239,7 +252,14 @@ def main(argv: list[str] | None = None) -> int:
           f"whole detector step x{t_ref / t_all:.0f}")
     print(f"agreement with the loop on the slice: max relative difference {err:.1e}")
     if args.full:
-        full_detect(args.minutes, args.repeats, args.data)
+        del t, p, u, dq, dq_ref, acc, buffers
+        # a process of its own, as `arcollide detect` runs (module docstring)
+        import subprocess
+
+        cmd = [sys.executable, __file__, "--full-only", "--minutes", str(args.minutes), "--repeats", str(args.repeats)]
+        if args.data is not None:
+            cmd += ["--data", str(args.data)]
+        return subprocess.run(cmd, check=False).returncode
     return 0
 
 
