@@ -126,6 +126,26 @@ class Criterion:
             return None
         return np.broadcast_to(np.where(self._closed(sl), self.closed_factor, 1.0), shape)
 
+    def ratio(self, sl: slice = slice(None)) -> np.ndarray:
+        """(rows, n) for the samples ``sl``: ``|signal|`` over the threshold in force there.
+
+        The factor every threshold would have to grow by for the sample not
+        to be over it (:meth:`over` is ``ratio > 1``); 0 where a hard gate is
+        closed or a drive saturates, the closed factor applied where a soft
+        gate is closed.
+        """
+        sig = np.abs(self.signal[sl])
+        thr = threshold_rows(self.threshold, sl)
+        if self.suppressed is None:
+            out = sig / thr
+        elif np.all(np.isinf(self.closed_factor)):
+            out = np.where(self._closed(sl), 0.0, sig / thr)
+        else:
+            out = sig / (thr * self.closed_scale(sl, sig.shape))
+        if self.saturated is not None:
+            out[self.saturated[sl]] = 0.0
+        return out
+
     def over(self, sl: slice = slice(None), threshold_block: np.ndarray | None = None) -> np.ndarray:
         """(rows, n) bool for the samples ``sl``: ``|signal| > threshold`` and not suppressed.
 

@@ -62,6 +62,10 @@ RATE_FILTER_CHOICES = (("first_order", False, "one K and T, first order"),
 """(rate estimate, gain and filter per joint, label) of the rate filter ablation: within the selected family,
 the best candidate of each choice."""
 MAX_FA_FIX_STEPS = 60
+FA_FIX_EXTRA = 1e-3
+"""A threshold raised to clear a training false alarm goes this fraction past the factor that just
+clears it (:func:`arcollide.tune.scoring.quiet_alarm_factor`): rounding and the event rules (refractory
+merging, a run crossing a window's edge) then cannot leave the alarm in place."""
 NO_QUIET_TIME = ("no collision-free time to set thresholds on: every training log is covered by its "
                  "label windows (plus the tolerance); add collision-free logs")
 NO_COLLISION = ("the training logs hold no collision (no label window, no virtual collision): the thresholds come "
@@ -402,7 +406,9 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         if not bad:
             break
         for i in bad:
-            factors[i] *= 1.1
+            # straight to the factor that leaves none of the alarms seen, at least one 10 % step
+            needed = max(getattr(r[i], "quiet_alarm_factor", 0.0) for r in train_res)
+            factors[i] *= max(1.1, needed * (1.0 + FA_FIX_EXTRA))
             s = picked[i][1]
             thr = s.thresholds.scaled(factors[i])
             configs[i] = config_of(i, thr)

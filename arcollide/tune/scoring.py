@@ -16,7 +16,7 @@ import numpy as np
 
 from arcollide.detect.config import DetectorConfig
 from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
-from arcollide.detect.pipeline import compute_signals, detect_events
+from arcollide.detect.pipeline import compute_signals, criteria_of, detect_events
 from arcollide.detect.saturation import collision_events
 from arcollide.tune import kernels
 from arcollide.tune.data import TuneLog
@@ -201,8 +201,52 @@ def score_candidates(stats: Sequence[LogStatistics], candidates: Sequence[Candid
     return scores
 
 
+def quiet_alarm_factor(signals, config: DetectorConfig, labels, tolerance: float) -> float:
+    """The factor on every threshold of ``config`` above which no alarm fires outside label windows.
+
+    A false alarm is a run of ``debounce`` consecutive samples, each over
+    threshold in some criterion and joint (the run may pass from one joint to
+    another), firing outside every window ``[start, end + tolerance]`` and
+    after the start-up time: with every threshold times ``f``, none is left
+    once ``f`` exceeds the largest, over firing samples in quiet time, of the
+    smallest over the run of the largest ``|signal| / threshold`` over
+    criteria and joints.
+
+    Parameters
+    ----------
+    signals : Signals
+    config : DetectorConfig
+    labels : LabelTable
+    tolerance : float
+        s.
+
+    Returns
+    -------
+    float
+        Dimensionless: below 1 where no alarm fires in quiet time, 0 without a quiet sample.
+    """
+    t = signals.t
+    worst = np.zeros(t.size)
+    for crit in criteria_of(signals, config):
+        np.maximum(worst, crit.ratio().max(axis=1), out=worst)
+    worst[: np.searchsorted(t, t[0] + config.settle_s, side="left")] = 0.0
+    d = max(1, int(config.debounce))
+    runs = worst.copy()  # runs[k]: the smallest of worst[k - d + 1 .. k] (the run that fires at k)
+    for lag in range(1, d):
+        np.minimum(runs[lag:], worst[:-lag], out=runs[lag:])
+    runs[: d - 1] = 0.0
+    quiet = np.ones(t.size, dtype=bool)
+    for start, end in zip(labels.start, labels.end):
+        quiet[np.searchsorted(t, start, side="left"):np.searchsorted(t, end + tolerance, side="right")] = False
+    return float(runs[quiet].max()) if quiet.any() else 0.0
+
+
 def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1) -> LogMetrics:
-    """Figures of one detector on one log, exactly as ``arcollide evaluate`` computes them."""
+    """Figures of one detector on one log, exactly as ``arcollide evaluate`` computes them.
+
+    With a false alarm, the result's ``quiet_alarm_factor`` is the factor on
+    the thresholds that would leave none (:func:`quiet_alarm_factor`; 0 otherwise).
+    """
     signals = compute_signals(tlog.terms, config)
     events = detect_events(signals, config)
     t = tlog.terms.t
@@ -214,6 +258,8 @@ def exact_metrics(tlog: TuneLog, config: DetectorConfig, tolerance: float = 0.1)
         row["phase"] = phase
         row["kind"] = kind
     metrics.events = events  # type: ignore[attr-defined]
+    metrics.quiet_alarm_factor = (  # type: ignore[attr-defined]
+        quiet_alarm_factor(signals, config, tlog.labels, tolerance) if metrics.false_alarms else 0.0)
     return metrics
 
 
