@@ -1,18 +1,33 @@
-"""Rows shared with forked processes: same results as computed here, failures recomputed here."""
+"""Rows shared with forked processes: same results as computed here, failures recomputed here.
+
+A test worker of pytest-xdist has threads of its own, where nothing is
+forked (as it should be): the tests that fork run their body in a fresh
+interpreter (:func:`in_fresh_process`).
+"""
 
 from __future__ import annotations
 
+import inspect
 import os
+import subprocess
+import sys
+import textwrap
 import threading
 
 import numpy as np
 import pytest
 
-from arcollide import _rowsplit
 from arcollide._rowsplit import can_fork, row_ranges, shared_empty, split_rows
-from arcollide.robot import dynamics as dyn
 
-needs_fork = pytest.mark.skipif(not can_fork(), reason="forking is used on Linux only, without other threads")
+linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forking is used on Linux only")
+
+
+def in_fresh_process(fn) -> None:
+    """Run the body of ``fn`` (no arguments) in a new single-threaded interpreter; fail with its output."""
+    body = textwrap.dedent("".join(inspect.getsourcelines(fn)[0][1:]))
+    code = "import os, numpy as np\nfrom arcollide._rowsplit import can_fork, shared_empty, split_rows\n" + body
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
 
 
 def test_ranges_cover_the_rows_once_on_block_starts():
@@ -31,17 +46,24 @@ def _squares(out, x):
     return fill
 
 
-@needs_fork
-def test_split_rows_fills_shared_arrays_from_children():
+def _children_fill_shared_arrays():
+    assert can_fork()
     x = np.linspace(0.0, 9.0, 100_003)
     out = shared_empty(x.shape)
-    used = split_rows(_squares(out, x), x.size, 3, align=1000)
-    assert used == 3
+
+    def fill(a, b):
+        out[a:b] = x[a:b] ** 2 + np.sqrt(x[a:b])
+
+    assert split_rows(fill, x.size, 3, align=1000) == 3
     np.testing.assert_array_equal(out, x**2 + np.sqrt(x))
 
 
-@needs_fork
-def test_rows_of_a_failed_child_are_computed_here():
+@linux_only
+def test_split_rows_fills_shared_arrays_from_children():
+    in_fresh_process(_children_fill_shared_arrays)
+
+
+def _failed_child_rows_computed_again():
     parent = os.getpid()
     x = np.arange(50_000, dtype=float)
     out = shared_empty(x.shape)
@@ -53,11 +75,16 @@ def test_rows_of_a_failed_child_are_computed_here():
             raise MemoryError("child out of memory")
         out[a:b] = 2.0 * x[a:b]
 
-    split_rows(fill, x.size, 2)
+    assert split_rows(fill, x.size, 2) == 2
     np.testing.assert_array_equal(out, 2.0 * x)
 
 
-def test_an_error_here_propagates_and_no_child_is_left():
+@linux_only
+def test_rows_of_a_failed_child_are_computed_here():
+    in_fresh_process(_failed_child_rows_computed_again)
+
+
+def _error_here_propagates():
     x = np.arange(20_000, dtype=float)
     out = shared_empty(x.shape)
 
@@ -66,10 +93,23 @@ def test_an_error_here_propagates_and_no_child_is_left():
             raise ValueError("bad rows")
         out[a:b] = x[a:b]
 
-    with pytest.raises(ValueError, match="bad rows"):
+    try:
         split_rows(fill, x.size, 2)
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)  # every child was reaped
+    except ValueError as exc:
+        assert str(exc) == "bad rows"
+    else:
+        raise AssertionError("no error")
+    try:
+        os.waitpid(-1, os.WNOHANG)
+    except ChildProcessError:
+        pass  # every child was reaped
+    else:
+        raise AssertionError("a child is left")
+
+
+@linux_only
+def test_an_error_here_propagates_and_no_child_is_left():
+    in_fresh_process(_error_here_propagates)
 
 
 def test_with_another_thread_running_nothing_is_forked():
@@ -87,25 +127,30 @@ def test_with_another_thread_running_nothing_is_forked():
         thread.join()
 
 
-@needs_fork
-def test_model_terms_shared_with_a_child_are_bit_identical(ar10, monkeypatch):
+def _model_terms_bit_identical():
+    from arcollide import _rowsplit
+    from arcollide.bundled import config_path
+    from arcollide.robot import dynamics as dyn
+    from arcollide.robot import load_robot
+
     calls = []
     real = _rowsplit.split_rows
-
-    def counted(*args, **kwargs):
-        calls.append(real(*args, **kwargs))
-        return calls[-1]
-
-    monkeypatch.setattr(_rowsplit, "split_rows", counted)
+    _rowsplit.split_rows = lambda *a, **k: calls.append(real(*a, **k)) or calls[-1]
+    ar10 = load_robot(config_path("ar10.toml"))
     rng = np.random.default_rng(3)
     n = dyn.MIN_SPLIT_SAMPLES + 3 * dyn.BLOCK + 17  # not a whole number of blocks
     q = rng.uniform(-np.pi, np.pi, (n, ar10.n))
     dq = rng.uniform(-2.0, 2.0, (n, ar10.n))
     alone = dyn.observer_terms(ar10, q, dq)
     shared = dyn.observer_terms(ar10, q, dq, workers=2)
-    assert calls == [2]
+    assert calls == [2], calls
     for name in ("p", "g", "coriolis_t"):
         np.testing.assert_array_equal(getattr(shared, name), getattr(alone, name))
     short = dyn.observer_terms(ar10, q[:1000], dq[:1000], workers=2)  # too short to share: nothing forked
-    assert calls == [2]
+    assert calls == [2], calls
     np.testing.assert_array_equal(short.p, alone.p[:1000])
+
+
+@linux_only
+def test_model_terms_shared_with_a_child_are_bit_identical():
+    in_fresh_process(_model_terms_bit_identical)
