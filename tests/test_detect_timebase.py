@@ -166,3 +166,30 @@ def test_cli_time_base(files, capsys):
         assert code == 2 and len(err.strip().splitlines()) == 1 and "'--time-base'" in err, err
     with pytest.raises(DetectError, match="unknown time base"):
         run_files([path], ROBOT, root / "friction.toml", root / "detector.toml", time_base="grid")
+
+
+def test_the_detector_file_carries_its_time_base(files, capsys, tmp_path):
+    from arcollide.detect import load_detector
+
+    root, path = files
+    write_detector(tmp_path / "nominal.toml", _config(time_base="nominal"))
+    assert load_detector(tmp_path / "nominal.toml").time_base == "nominal"
+    assert 'time_base = "nominal"' in (tmp_path / "nominal.toml").read_text()
+    assert "time_base" not in (root / "detector.toml").read_text()  # stamps: written as before the key
+    common = ["--robot", ROBOT, "--friction", root / "friction.toml", "--json"]
+
+    def events(detector, *extra):
+        code, out, err = _run(["detect", path, *common, "--detector", detector, *extra], capsys)
+        assert code == 0, err
+        return json.loads(out)["logs"][0]["events"]
+
+    on_file = events(tmp_path / "nominal.toml")
+    assert on_file == events(root / "detector.toml", "--time-base", "nominal")
+    assert on_file != events(root / "detector.toml")  # a file without the key steps on the stamps
+    # the option overrides the file
+    assert events(tmp_path / "nominal.toml", "--time-base", "stamps") == events(root / "detector.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text((tmp_path / "nominal.toml").read_text().replace('time_base = "nominal"', 'time_base = "grid"'))
+    code, out, err = _run(["detect", path, *common, "--detector", bad], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert str(bad) in err and "[observer] time_base" in err and "'grid' is unknown" in err, err

@@ -97,6 +97,9 @@ def test_output_file_has_provenance_metrics_and_ablation(tuned, simset):
     assert len({(row["rate_estimate"], row["per_joint_filters"]) for row in choices}) == len(choices)
     assert summary["search"]["per_joint_filter_candidates"] > 0
     assert cfg.settle_s > 0
+    # tuned on the nominal period where the samples are uniform (the default), and written so
+    assert summary["search"]["time_base"] == cfg.time_base == "auto"
+    assert 'time_base = "auto"' in out.read_text()
     # every threshold positive and per joint
     for crit, thr in cfg.thresholds.items():
         assert set(thr) == set(load_robot(ROBOT).joint_names) and min(thr.values()) > 0

@@ -14,11 +14,12 @@ from arcollide._serialize import to_json
 def common_options(fn):
     """--robot, --friction, --detector, --time-base, --jobs, --scheduler."""
     fn = scheduler_option()(fn)
-    fn = click.option("--time-base", type=click.Choice(["stamps", "nominal", "auto"]), default="stamps",
-                      show_default=True,
+    fn = click.option("--time-base", type=click.Choice(["stamps", "nominal", "auto"]), default=None,
                       help="Times the observer steps on: the log's stamps; the nominal period (each sample "
                            "a whole number of periods after the first, dropped samples counted); or auto: "
-                           "nominal where the samples are uniform and only the stamps jitter (see info).")(fn)
+                           "nominal where the samples are uniform and only the stamps jitter (see info). "
+                           "Default: the detector's [observer] time_base, the one it was tuned on "
+                           "(stamps for a file without it).")(fn)
     fn = click.option("--jobs", type=JOBS, default=1, show_default=True,
                       help="Worker processes over logs (0: one per core); with fewer logs than jobs, "
                            "each log's model terms are shared between the spare ones (same events).")(fn)
@@ -38,7 +39,7 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, time_base, sche
 
     Prints the events of each log: time, criterion that fired, peak, joints
     over threshold and the isolated link (0-based: contact on that link or
-    beyond). Event times are on the --time-base. Where a drive is at its torque limit (the robot
+    beyond). Event times are on the time base (--time-base, or the detector's). Where a drive is at its torque limit (the robot
     model's effort limits) every criterion is suppressed; each such stretch is listed as a
     "saturation" event (peak: largest |torque| / limit), not a detection. A log that cannot be read
     is reported at the end (exit code 2); the others are still printed.

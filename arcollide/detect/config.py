@@ -19,6 +19,7 @@ for every joint)::
     rate_filter_s = 0.01         # T of the rate low-pass [s], 0 = none; number or per-joint table
     rate_estimate = "first_order"  # low-pass 1/(1+sT), or "second_order": 1/(1+sT)^2 (band-limited)
     residual_filter_s = 0.0      # T_r of the residual criterion's low-pass 1/(1+sT_r) [s], 0 = none
+    time_base = "auto"           # times the filters step on: stamps (missing key) | nominal | auto
     standstill = "deadband"      # velocity | deadband | target | presliding | stiction
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
@@ -91,6 +92,7 @@ from arcollide.detect.gates import GATE_KINDS
 from arcollide.detect.isolation import ISOLATION_FILTER_S, ISOLATION_HORIZON_S, ISOLATION_LEVEL
 from arcollide.errors import DetectError
 from arcollide.logs.saturation import DEFAULT_MARGIN
+from arcollide.logs.timebase import TIME_BASES
 
 FORMAT = "arcollide-detector"
 FORMAT_VERSION = 1
@@ -205,6 +207,7 @@ class DetectorConfig:
     rate_filter_s: PerJoint = 0.01
     rate_estimate: str = "first_order"
     residual_filter_s: float = 0.0
+    time_base: str = "stamps"
     standstill: str = "velocity"
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
@@ -281,6 +284,9 @@ class DetectorConfig:
             raise self._fail("[observer] rate_estimate", f"{self.rate_estimate!r} is unknown (expected one of "
                              f"{', '.join(RATE_ESTIMATES)})")
         self._check_scalar("[observer] stick_s", self.stick_s, positive=True)
+        if self.time_base not in TIME_BASES:
+            raise self._fail("[observer] time_base", f"{self.time_base!r} is unknown (expected one of "
+                             f"{', '.join(TIME_BASES)})")
         if self.standstill not in STANDSTILL_MODES:
             raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
         if not (isinstance(self.deadband, str) and self.deadband == "auto"):
@@ -509,6 +515,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             rate_filter_s=_per_joint_from_doc(get(obs, "rate_filter_s", defaults["rate_filter_s"].default)),
             rate_estimate=get(obs, "rate_estimate", "first_order"),
             residual_filter_s=get(obs, "residual_filter_s", 0.0),
+            time_base=get(obs, "time_base", "stamps"),
             standstill=get(obs, "standstill", "velocity"),
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
@@ -590,6 +597,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
             # written only when it is not the default, so files from before it are written as they were
             **({"rate_estimate": config.rate_estimate} if config.rate_estimate != "first_order" else {}),
             **({"residual_filter_s": config.residual_filter_s} if config.residual_filter_s else {}),
+            **({"time_base": config.time_base} if config.time_base != "stamps" else {}),
             "standstill": config.standstill,
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,

@@ -683,10 +683,10 @@ class DetectionResult:
     events: list[dict]
 
 
-def detect_log(log, model, friction, config: DetectorConfig, time_base: str = "stamps",
+def detect_log(log, model, friction, config: DetectorConfig, time_base: str | None = None,
                workers: int = 1) -> DetectionResult:
-    """Run one detector on one log: model terms (on ``time_base`` and ``workers``, see :func:`prepare_log`),
-    signals, events."""
-    terms = prepare_log(log, model, friction, time_base, workers=workers)
+    """Run one detector on one log: model terms (on ``time_base``, None: the detector's, and ``workers``,
+    see :func:`prepare_log`), signals, events."""
+    terms = prepare_log(log, model, friction, time_base or config.time_base, workers=workers)
     signals = compute_signals(terms, config)
     return DetectionResult(terms, signals, detect_events(signals, config))

@@ -68,11 +68,11 @@ def _load_inputs(robot_path, friction_path, detector_path):
 
 
 def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool = False,
-            tolerance: float = 0.1, time_base: str = "stamps", workers: int = 1) -> LogOutcome:
+            tolerance: float = 0.1, time_base: str | None = None, workers: int = 1) -> LogOutcome:
     """Detect (and optionally evaluate) one log file.
 
-    ``time_base`` and ``workers`` are those of :func:`arcollide.detect.pipeline.prepare_log`;
-    events are timed on that time base.
+    ``time_base`` (None: the detector's ``[observer] time_base``) and ``workers`` are those of
+    :func:`arcollide.detect.pipeline.prepare_log`; events are timed on that time base.
 
     Raises
     ------
@@ -102,7 +102,7 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
 
 
 def run_one_or_error(path, model, friction, config: DetectorConfig, evaluate: bool = False,
-                     tolerance: float = 0.1, time_base: str = "stamps", workers: int = 1) -> LogOutcome:
+                     tolerance: float = 0.1, time_base: str | None = None, workers: int = 1) -> LogOutcome:
     """:func:`run_one`, with a user error (unreadable log, ...) as the outcome's ``error`` instead."""
     try:
         return run_one(path, model, friction, config, evaluate, tolerance, time_base, workers)
@@ -127,7 +127,7 @@ def run_files(
     evaluate: bool = False,
     tolerance: float = 0.1,
     jobs: int = 1,
-    time_base: str = "stamps",
+    time_base: str | None = None,
     keep_going: bool = False,
 ) -> list[LogOutcome]:
     """Run detection (and evaluation) on every log, in input order.
@@ -135,7 +135,8 @@ def run_files(
     Model, friction and detector files are loaded (and validated) once up
     front so a bad file fails before any log is read. ``time_base``:
     ``stamps``, ``nominal`` or ``auto`` (see
-    :func:`arcollide.detect.pipeline.prepare_log`). With ``keep_going`` a
+    :func:`arcollide.detect.pipeline.prepare_log`); None: the detector's
+    ``[observer] time_base``, the one it was tuned on. With ``keep_going`` a
     log that fails comes back with its ``error`` set and the others are
     run; without, the first failure is raised once every log has run.
     With fewer logs than ``jobs`` (on one machine), each log's model terms
@@ -144,7 +145,7 @@ def run_files(
     """
     from arcollide.logs.timebase import TIME_BASES
 
-    if time_base not in TIME_BASES:
+    if time_base is not None and time_base not in TIME_BASES:
         raise DetectError(f"unknown time base '{time_base}' (choose {', '.join(TIME_BASES)})")
     model, friction, config = _load_inputs(robot_path, friction_path, detector_path)
     missing = [j for j in model.joint_names if j not in friction.joints]

@@ -285,15 +285,15 @@ def injected_tune_log(source: InjectedLog, log, model, friction) -> TuneLog:
     return make_tune_log(out, table, model, friction, source.path, drive_log=log)
 
 
-def load_tune_log(source, model, friction) -> TuneLog:
+def load_tune_log(source, model, friction, time_base: str = "stamps") -> TuneLog:
     """A training log from its file: a plain path (:func:`arcollide.tune.data.read_tune_log`) or an
-    :class:`InjectedLog`, read and injected as planned (the same arithmetic in every process)."""
+    :class:`InjectedLog`, read and injected as planned (the same arithmetic in every process), on
+    ``time_base`` (the plan's)."""
     if not isinstance(source, InjectedLog):
-        return read_tune_log(as_path(source), model, friction)
-    from arcollide.logs import read_log
+        return read_tune_log(as_path(source), model, friction, time_base)
+    from arcollide.tune.data import read_on_time_base
 
-    log = read_log(source.path, robot=model)
-    return injected_tune_log(source, log, model, friction)
+    return injected_tune_log(source, read_on_time_base(source.path, model, time_base), model, friction)
 
 
 def settle_margin_s(space, tolerance: float, refractory_s: float) -> float:
@@ -328,7 +328,7 @@ class VirtualPlan:
 
 def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: int | None, seed: int,
                   margin_s: float, settle_s: float, tolerance: float, refractory_s: float,
-                  keep_logs: bool, reason: str) -> VirtualPlan:
+                  keep_logs: bool, reason: str, time_base: str = "stamps") -> VirtualPlan:
     """Read the training logs, share the virtual collisions over their collision-free time and place them.
 
     Parameters
@@ -351,6 +351,9 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         Keep the logs read (tuning in this process).
     reason : str
         Why there are virtual collisions (the summary says it).
+    time_base : str
+        The logs' times as the observer steps on them (:func:`arcollide.tune.data.read_on_time_base`):
+        contacts are placed and labelled on that base.
 
     Raises
     ------
@@ -358,15 +361,14 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         Every log at standstill; no room for any virtual collision; a label
         window outside its log.
     """
-    from arcollide.logs import read_log
     from arcollide.logs.phases import PHASES
     from arcollide.sim.virtual import log_phases
-    from arcollide.tune.data import check_labels
+    from arcollide.tune.data import check_labels, read_on_time_base
 
     logs, exclusions, codes, free = [], [], [], []
     has_target = True
     for p in paths:
-        log = read_log(p, robot=model)
+        log = read_on_time_base(p, model, time_base)
         table = read_labels_or_empty(p)
         check_labels(table, log.t, str(p))
         has_target &= log.dq_ref is not None
