@@ -375,8 +375,10 @@ def on_time_base(log, time_base: str):
 
     ``nominal`` replaces the times by :func:`nominal_times`; ``auto`` does
     so where :func:`sampling` finds uniform samples and keeps the stamps
-    otherwise. The result's ``metadata["time_base"]`` says which was used
-    (and ``metadata["nominal_period_s"]`` the period).
+    otherwise, deciding on the first :data:`MAX_TEST_SAMPLES` samples (the
+    test itself looks at no more; on an hour's log the period count of
+    every sample would be 1 s more). The result's ``metadata["time_base"]``
+    says which was used (and ``metadata["nominal_period_s"]`` the period).
 
     Parameters
     ----------
@@ -396,7 +398,8 @@ def on_time_base(log, time_base: str):
         raise LogError(f"unknown time base '{time_base}' (choose {', '.join(TIME_BASES)})")
     if time_base == "stamps":
         return log
-    if time_base == "auto" and sampling(log.t, log.q)["kind"] != "uniform":
+    head = slice(0, MAX_TEST_SAMPLES)
+    if time_base == "auto" and sampling(log.t[head], log.q[head])["kind"] != "uniform":
         return replace(log, metadata={**log.metadata, "time_base": "stamps"})
     times, period, _ = nominal_times(log.t)
     return replace(log, t=times, metadata={**log.metadata, "time_base": "nominal", "nominal_period_s": period})
