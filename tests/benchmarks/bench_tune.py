@@ -351,7 +351,7 @@ def simulated_recall(data: Path, jobs: int, detector: Path, robot: Path, sensors
     model, friction, cfg = load_robot(robot), load_friction(data / "friction.toml"), load_detector(detector)
     counts = {name: [0, 0] for name in TORQUE_BIN_NAMES}
     for path in sorted(out.glob("collisions_*.mcap")):
-        for row in exact_metrics(read_tune_log(path, model, friction), cfg).labels:
+        for row in exact_metrics(read_tune_log(path, model, friction, cfg.time_base), cfg).labels:
             if row["peak_tau_ext"] is not None:
                 c = counts[_torque_bin(row["peak_tau_ext"])]
                 c[0] += int(bool(row["detected"]))
