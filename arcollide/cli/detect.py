@@ -39,10 +39,12 @@ def detect(logs, robot_path, friction_path, detector_path, jobs, time_base, sche
 
     Prints the events of each log: time, criterion that fired, peak, joints
     over threshold and the isolated link (0-based: contact on that link or
-    beyond). Event times are on the time base (--time-base, or the detector's). Where a drive is at its torque limit (the robot
-    model's effort limits) every criterion is suppressed; each such stretch is listed as a
-    "saturation" event (peak: largest |torque| / limit), not a detection. A log that cannot be read
-    is reported at the end (exit code 2); the others are still printed.
+    beyond). Event times are on the time base (--time-base, or the
+    detector's). Where a drive is at its torque limit (the robot model's
+    effort limits) every criterion is suppressed; each such stretch is
+    listed as a "saturation" event (peak: largest |torque| / limit), not a
+    detection. A log that cannot be read is reported at the end (exit code
+    2); the others are still printed.
     """
     from arcollide._parallel import using_scheduler
     from arcollide.detect.run import format_event_table, run_files
