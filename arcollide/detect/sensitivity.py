@@ -495,13 +495,12 @@ def _read_free_log(path: Path, model, time_base: str):
     """A collision-free log, its joints in the model's order, on the detector's time base (trials are
     placed, injected and timed on the times the detector steps on)."""
     from arcollide.logs import read_labels, read_log
-    from arcollide.logs.timebase import on_time_base
 
     labels = read_labels(path)
     if labels is not None and len(labels):
         raise DetectError(f"{labels.source}: labels {len(labels)} collision(s); sensitivity needs collision-free "
                           "logs (a header-only labels sidecar, or none): score labeled logs with evaluate")
-    return on_time_base(read_log(path, robot=model).reorder(model.joint_names), time_base)
+    return read_log(path, robot=model, time_base=time_base).reorder(model.joint_names)
 
 
 def survey_log(path: Path, model, friction, config: DetectorConfig, tolerance: float) -> LogSurvey:

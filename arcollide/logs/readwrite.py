@@ -63,6 +63,7 @@ def read_log(
     target_topic: str | None = None,
     effort: str = "torque",
     velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    time_base: str = "stamps",
 ) -> JointLog:
     """Read a joint log (``.mcap``, ``.csv``, ``.parquet`` or a rosbag2 directory).
 
@@ -87,6 +88,11 @@ def read_log(
         (needs ``robot``).
     velocity_cutoff_hz : float
         Low-pass cutoff [Hz] when velocity must be differentiated from position.
+    time_base : str
+        The times the log comes with: ``stamps`` (its own), ``nominal`` or
+        ``auto`` (:func:`arcollide.logs.timebase.on_time_base`), for work
+        that places things in time on the base a detector steps on (tune's
+        and sensitivity's virtual contacts).
 
     Returns
     -------
@@ -131,6 +137,10 @@ def read_log(
     log.metadata.setdefault("effort_source", "torque")
     if effort == "current":
         log = _current_to_torque(log, robot)
+    if time_base != "stamps":
+        from arcollide.logs.timebase import on_time_base
+
+        log = on_time_base(log, time_base)
     return log
 
 

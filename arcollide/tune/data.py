@@ -143,24 +143,27 @@ def make_tune_log(log, labels, model, friction, path: Path | None = None, drive_
     return TuneLog(terms, table, peak, phase, kind, as_path(path) if path is not None else log.source)
 
 
-def read_on_time_base(path: Path, model, time_base: str):
-    """The JointLog of ``path`` with its times on ``time_base`` (:func:`arcollide.logs.timebase.on_time_base`).
-
-    Tuning puts a log on its time base as it is read, before labels are
-    checked or virtual contacts placed, so that everything after steps on
-    the times the tuned detector will run on.
-    """
-    from arcollide.logs import read_log
-    from arcollide.logs.timebase import on_time_base
-
-    return on_time_base(read_log(path, robot=model), time_base)
-
-
 def read_tune_log(path: Path, model, friction, time_base: str = "stamps") -> TuneLog | None:
-    """Read one log file (on ``time_base``) and its sidecar; None when it has no labels sidecar."""
-    from arcollide.logs import read_labels
+    """Read one log file and its sidecar; None when it has no labels sidecar.
+
+    The log is put on ``time_base`` as it is read, before its labels are
+    checked, so that everything after steps on the times the tuned detector
+    will run on.
+    """
+    from arcollide.logs import read_labels, read_log
 
     labels = read_labels(path)
     if labels is None:
         return None
-    return make_tune_log(read_on_time_base(path, model, time_base), labels, model, friction, as_path(path))
+    return make_tune_log(read_log(path, robot=model, time_base=time_base), labels, model, friction,
+                         as_path(path))
+
+
+def label_window_mask(t: np.ndarray, labels: LabelTable, tolerance: float) -> np.ndarray:
+    """(N,) bool: the samples inside a label window ``[start, end + tolerance]``, where an event is
+    never a false alarm (``evaluate``'s matching rule)."""
+    mask = np.zeros(t.size, dtype=bool)
+    for a, b in zip(np.searchsorted(t, labels.start, side="left"),
+                    np.searchsorted(t, labels.end + tolerance, side="right")):
+        mask[a:b] = True
+    return mask

@@ -19,7 +19,7 @@ from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
 from arcollide.detect.pipeline import compute_signals, criteria_of, detect_events
 from arcollide.detect.saturation import collision_events
 from arcollide.tune import kernels
-from arcollide.tune.data import TuneLog
+from arcollide.tune.data import TuneLog, label_window_mask
 from arcollide.tune.detector import closed_factor
 from arcollide.tune.levels import CriterionLevels
 from arcollide.tune.space import Candidate
@@ -231,13 +231,10 @@ def quiet_alarm_factor(signals, config: DetectorConfig, labels, tolerance: float
         np.maximum(worst, crit.ratio().max(axis=1), out=worst)
     worst[: np.searchsorted(t, t[0] + config.settle_s, side="left")] = 0.0
     d = max(1, int(config.debounce))
-    runs = worst.copy()  # runs[k]: the smallest of worst[k - d + 1 .. k] (the run that fires at k)
-    for lag in range(1, d):
-        np.minimum(runs[lag:], worst[:-lag], out=runs[lag:])
+    # runs[k]: the smallest of worst[k - d + 1 .. k], the run that fires at k (none before sample d - 1)
+    runs = kernels.trailing_min_rows(worst[None, :], d, overwrite=True)[0]
     runs[: d - 1] = 0.0
-    quiet = np.ones(t.size, dtype=bool)
-    for start, end in zip(labels.start, labels.end):
-        quiet[np.searchsorted(t, start, side="left"):np.searchsorted(t, end + tolerance, side="right")] = False
+    quiet = ~label_window_mask(t, labels, tolerance)
     return float(runs[quiet].max()) if quiet.any() else 0.0
 
 

@@ -40,7 +40,7 @@ from arcollide.detect.isolation import residual_change_noise
 from arcollide.detect.pipeline import friction_for, gate_mask, observer_input_for, saturation_for, threshold_spec
 from arcollide.logs.saturation import episodes, mask_time
 from arcollide.tune import kernels
-from arcollide.tune.data import TuneLog
+from arcollide.tune.data import TuneLog, label_window_mask
 from arcollide.tune.detector import RISE_HOLD_S, RISE_SOURCE, TORQUE_ACCEL_FILTER_S, candidate_config
 from arcollide.tune.levels import CriterionLevels
 from arcollide.tune.space import Candidate, GateChoice, SignalSetting
@@ -309,12 +309,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
     terms = tlog.terms
     t = terms.t
     lab = tlog.labels
-    # samples matched by a label window: an event there is never a false alarm
-    in_label = np.zeros(t.size, dtype=bool)
+    in_label = label_window_mask(t, lab, tolerance)
     i0 = np.searchsorted(t, lab.start, side="left")
     i1 = np.searchsorted(t, lab.end + tolerance, side="right")
-    for a, b in zip(i0, i1):
-        in_label[a:b] = True
     excluded = in_label.copy()
     for a, b in zip(i0, np.searchsorted(t, lab.end + tolerance + after_s, side="right")):
         excluded[a:b] = True

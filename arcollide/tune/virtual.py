@@ -291,9 +291,9 @@ def load_tune_log(source, model, friction, time_base: str = "stamps") -> TuneLog
     ``time_base`` (the plan's)."""
     if not isinstance(source, InjectedLog):
         return read_tune_log(as_path(source), model, friction, time_base)
-    from arcollide.tune.data import read_on_time_base
+    from arcollide.logs import read_log
 
-    return injected_tune_log(source, read_on_time_base(source.path, model, time_base), model, friction)
+    return injected_tune_log(source, read_log(source.path, robot=model, time_base=time_base), model, friction)
 
 
 def settle_margin_s(space, tolerance: float, refractory_s: float) -> float:
@@ -352,7 +352,7 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
     reason : str
         Why there are virtual collisions (the summary says it).
     time_base : str
-        The logs' times as the observer steps on them (:func:`arcollide.tune.data.read_on_time_base`):
+        The logs' times as the observer steps on them (``read_log(..., time_base=)``):
         contacts are placed and labelled on that base.
 
     Raises
@@ -363,12 +363,13 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
     """
     from arcollide.logs.phases import PHASES
     from arcollide.sim.virtual import log_phases
-    from arcollide.tune.data import check_labels, read_on_time_base
+    from arcollide.logs import read_log
+    from arcollide.tune.data import check_labels
 
     logs, exclusions, codes, free = [], [], [], []
     has_target = True
     for p in paths:
-        log = read_on_time_base(p, model, time_base)
+        log = read_log(p, robot=model, time_base=time_base)
         table = read_labels_or_empty(p)
         check_labels(table, log.t, str(p))
         has_target &= log.dq_ref is not None
