@@ -99,8 +99,8 @@ def test_nominal_time_base_removes_the_stamps_error(model, friction):
     on_stamps = compute_signals(prepare_log(log, model, friction), _config())
     terms = prepare_log(log, model, friction, time_base="nominal")
     assert terms.metadata["time_base"] == "nominal"
-    wrong = np.abs(terms.t - instants) > 1e-5  # backlog samples around a drop may be a period off
-    assert wrong.mean() < 1e-3
+    # the positions put each drop of a backlog where it was: every sample on its instant
+    np.testing.assert_allclose(terms.t, instants, rtol=0, atol=1e-5)
     on_nominal = compute_signals(terms, _config())
     quiet = _quiet(terms.t)
     rate_stamps = np.abs(on_stamps.rate[quiet]).max(axis=0)

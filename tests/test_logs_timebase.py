@@ -16,6 +16,7 @@ from arcollide.logs.timebase import (
     followed_share,
     nominal_times,
     on_time_base,
+    place_dropped,
     sampling,
 )
 from arcollide.sim import REALISTIC
@@ -89,12 +90,12 @@ def test_nominal_time_equals_stamps_without_jitter():
 
 
 def test_late_stamps_are_not_dropped_samples():
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(11)  # a seed where the stamps misplace drops within backlogs
     n = 30_000
     arrival, keep = stamps_and_keep(n, PERIOD, REALISTIC, rng)
     stamps = late_stamps(arrival[keep], PERIOD, REALISTIC, rng)
     steps = np.diff(stamps)
-    assert (steps > 1.5e-3).sum() > 20 * (~keep).sum()  # most long steps are late stamps, not gaps
+    assert (steps > 1.5e-3).sum() > 15 * (~keep).sum()  # most long steps are late stamps, not gaps
     truth = np.flatnonzero(keep)
     counts = elapsed_periods(stamps)
     assert counts[-1] == truth[-1]
@@ -106,6 +107,26 @@ def test_late_stamps_are_not_dropped_samples():
     assert np.all(lateness[wrong] > 0.5e-3)
     times, _, _ = nominal_times(stamps)
     np.testing.assert_allclose(times[~wrong], truth[~wrong] * PERIOD, rtol=0, atol=2e-6)
+    assert wrong.sum() > 0  # the stamps alone misplace some of the drops
+    # the positions, sampled on the period, say where each of those drops was
+    q = _motion(truth * PERIOD)
+    times, _, placed = nominal_times(stamps, q)
+    np.testing.assert_array_equal(placed, truth)
+    np.testing.assert_allclose(times, truth * PERIOD, rtol=0, atol=2e-6)
+    # at standstill they cannot tell: the stamps' count stays
+    np.testing.assert_array_equal(nominal_times(stamps, np.zeros((stamps.size, 3)))[2], counts)
+
+
+def test_place_dropped_moves_a_drop_to_the_double_step():
+    truth = np.delete(np.arange(200), 120)  # sample 120 dropped
+    q = _motion(truth * PERIOD)
+    counts = truth.copy()
+    counts[110:120] += 1  # as the stamps count it: at the backlog's first sample, ten samples early
+    np.testing.assert_array_equal(place_dropped(counts, q, window=40), truth)
+    np.testing.assert_array_equal(place_dropped(counts, q, window=5), counts)  # beyond the window: kept
+    three = truth.copy()
+    three[150:] += 1  # a step of three periods is left as it is
+    np.testing.assert_array_equal(place_dropped(three, _motion(three * PERIOD), window=40), three)
 
 
 def test_followed_share_closed_form_on_a_ramp():

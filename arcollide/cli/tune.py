@@ -92,6 +92,10 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
               help="Times the observer steps on, written to the detector (detect and evaluate then use it): "
                    "the log's stamps; the nominal period; or auto: nominal where the samples are uniform and "
                    "only the stamps jitter or run late (see info), else the stamps.")
+@click.option("--velocity", type=click.Choice(["log", "positions", "auto"]), default="auto", show_default=True,
+              help="Velocity the observer takes, written to the detector: the log's; the backward difference "
+                   "of the positions on the time base; or auto: per joint, the positions' where its noise is "
+                   "below half the log's velocity's.")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes over logs (0: one per core).")
 @scheduler_option()
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
@@ -102,7 +106,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
          residual_filters, per_joint_rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
          rises, margin, watch_all_joints, max_candidates,
-         tolerance, refractory, settle, saturation_margin, saturation_hold, virtual, seed, time_base, jobs,
+         tolerance, refractory, settle, saturation_margin, saturation_hold, virtual, seed, time_base, velocity, jobs,
          scheduler, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
 
@@ -126,8 +130,10 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
 
     Every log is put on --time-base as it is read (auto: the nominal
     period where the samples are uniform and only the stamps jitter or run
-    late); the detector records it, and detect, evaluate, sensitivity and
-    report run it on the same base.
+    late), and each joint's velocity taken as --velocity says (auto: the
+    encoder's difference where the drive's velocity is the noisier); the
+    detector records both, and detect, evaluate, sensitivity and report
+    run it the same way.
     """
     from arcollide._fileio import atomic_path, check_output
     from arcollide._parallel import using_scheduler
@@ -194,7 +200,7 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True, prune=not watch_all_joints,
                        saturation=SaturationSettings(margin=saturation_margin, hold_s=saturation_hold),
-                       virtual=virtual_count, time_base=time_base)
+                       virtual=virtual_count, time_base=time_base, velocity=velocity)
     with using_scheduler(scheduler, jobs):
         result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:

@@ -20,6 +20,7 @@ for every joint)::
     rate_estimate = "first_order"  # low-pass 1/(1+sT), or "second_order": 1/(1+sT)^2 (band-limited)
     residual_filter_s = 0.0      # T_r of the residual criterion's low-pass 1/(1+sT_r) [s], 0 = none
     time_base = "auto"           # times the filters step on: stamps (missing key) | nominal | auto
+    velocity = "auto"            # the observer's velocity: log (missing key) | positions | auto
     standstill = "deadband"      # velocity | deadband | target | presliding | stiction
     deadband = "auto"            # [rad/s]: number, per-joint table or "auto"
     deadband_factor = 3.0        # "auto" = factor x estimated velocity resolution
@@ -92,7 +93,9 @@ from arcollide.detect.gates import GATE_KINDS
 from arcollide.detect.isolation import ISOLATION_FILTER_S, ISOLATION_HORIZON_S, ISOLATION_LEVEL
 from arcollide.errors import DetectError
 from arcollide.logs.saturation import DEFAULT_MARGIN
+from arcollide.logs.readwrite import Reading
 from arcollide.logs.timebase import TIME_BASES
+from arcollide.logs.velocity import VELOCITY_SOURCES
 
 FORMAT = "arcollide-detector"
 FORMAT_VERSION = 1
@@ -208,6 +211,7 @@ class DetectorConfig:
     rate_estimate: str = "first_order"
     residual_filter_s: float = 0.0
     time_base: str = "stamps"
+    velocity: str = "log"
     standstill: str = "velocity"
     deadband: PerJoint | str = "auto"
     deadband_factor: float = 3.0
@@ -287,6 +291,9 @@ class DetectorConfig:
         if self.time_base not in TIME_BASES:
             raise self._fail("[observer] time_base", f"{self.time_base!r} is unknown (expected one of "
                              f"{', '.join(TIME_BASES)})")
+        if self.velocity not in VELOCITY_SOURCES:
+            raise self._fail("[observer] velocity", f"{self.velocity!r} is unknown (expected one of "
+                             f"{', '.join(VELOCITY_SOURCES)})")
         if self.standstill not in STANDSTILL_MODES:
             raise self._fail("[observer] standstill", f"{self.standstill!r} is unknown (expected one of {', '.join(STANDSTILL_MODES)})")
         if not (isinstance(self.deadband, str) and self.deadband == "auto"):
@@ -378,6 +385,11 @@ class DetectorConfig:
         return []
 
     # -- use --------------------------------------------------------------
+    @property
+    def reading(self) -> Reading:
+        """The time base and velocity the detector takes a log on."""
+        return Reading(self.time_base, self.velocity)
+
     @property
     def criteria(self) -> tuple[str, ...]:
         """Criteria of this detector kind."""
@@ -516,6 +528,7 @@ def detector_from_dict(doc: Mapping[str, Any], source: Path | None = None) -> De
             rate_estimate=get(obs, "rate_estimate", "first_order"),
             residual_filter_s=get(obs, "residual_filter_s", 0.0),
             time_base=get(obs, "time_base", "stamps"),
+            velocity=get(obs, "velocity", "log"),
             standstill=get(obs, "standstill", "velocity"),
             deadband=_per_joint_from_doc(get(obs, "deadband", "auto")),
             deadband_factor=get(obs, "deadband_factor", 3.0),
@@ -598,6 +611,7 @@ def detector_to_dict(config: DetectorConfig) -> dict[str, Any]:
             **({"rate_estimate": config.rate_estimate} if config.rate_estimate != "first_order" else {}),
             **({"residual_filter_s": config.residual_filter_s} if config.residual_filter_s else {}),
             **({"time_base": config.time_base} if config.time_base != "stamps" else {}),
+            **({"velocity": config.velocity} if config.velocity != "log" else {}),
             "standstill": config.standstill,
             "deadband": config.deadband,
             "deadband_factor": config.deadband_factor,

@@ -318,7 +318,8 @@ class LogTerms:
         self.cache.clear()
 
 
-def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None, workers: int = 1) -> LogTerms:
+def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None, workers: int = 1,
+                velocity: str = "log") -> LogTerms:
     """Model terms of one log, computed once (see module docstring).
 
     Parameters
@@ -342,6 +343,9 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None,
     workers : int
         Processes the model terms of a long log are shared between (this one
         included, :func:`arcollide.robot.dynamics.observer_terms`); the same terms.
+    velocity : str
+        The velocity the terms take, on that time base: ``log`` (the log's),
+        ``positions`` or ``auto`` (:func:`arcollide.logs.velocity.on_velocity`).
 
     Returns
     -------
@@ -354,11 +358,11 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None,
     FrictionError
         The friction file has no entry for a joint (other joint names).
     """
-    from arcollide.logs.timebase import on_time_base
+    from arcollide.logs.readwrite import Reading
     from arcollide.robot.dynamics import observer_terms
 
     names = tuple(model.joint_names)
-    log = on_time_base(log.reorder(names), time_base)
+    log = Reading(time_base, velocity).apply(log.reorder(names))
     friction.static_levels(names)  # fails early, naming the friction file, on other joint names
     terms = observer_terms(model, log.q, log.dq, workers=workers)
     drive_tau = None
@@ -687,6 +691,7 @@ def detect_log(log, model, friction, config: DetectorConfig, time_base: str | No
                workers: int = 1) -> DetectionResult:
     """Run one detector on one log: model terms (on ``time_base``, None: the detector's, and ``workers``,
     see :func:`prepare_log`), signals, events."""
-    terms = prepare_log(log, model, friction, time_base or config.time_base, workers=workers)
+    terms = prepare_log(log, model, friction, time_base or config.time_base, workers=workers,
+                        velocity=config.velocity)
     signals = compute_signals(terms, config)
     return DetectionResult(terms, signals, detect_events(signals, config))

@@ -491,16 +491,17 @@ def trial_margin_s(config: DetectorConfig, joint_names: Sequence[str], tolerance
     return max(MIN_MARGIN_S, config.refractory_s + tolerance + decay)
 
 
-def _read_free_log(path: Path, model, time_base: str):
-    """A collision-free log, its joints in the model's order, on the detector's time base (trials are
-    placed, injected and timed on the times the detector steps on)."""
+def _read_free_log(path: Path, model, reading):
+    """A collision-free log, its joints in the model's order, on the detector's time base and velocity
+    (:class:`~arcollide.logs.Reading`; trials are placed, injected and timed on the times the detector
+    steps on)."""
     from arcollide.logs import read_labels, read_log
 
     labels = read_labels(path)
     if labels is not None and len(labels):
         raise DetectError(f"{labels.source}: labels {len(labels)} collision(s); sensitivity needs collision-free "
                           "logs (a header-only labels sidecar, or none): score labeled logs with evaluate")
-    return read_log(path, robot=model, time_base=time_base).reorder(model.joint_names)
+    return read_log(path, robot=model, reading=reading).reorder(model.joint_names)
 
 
 def survey_log(path: Path, model, friction, config: DetectorConfig, tolerance: float) -> LogSurvey:
@@ -508,7 +509,7 @@ def survey_log(path: Path, model, friction, config: DetectorConfig, tolerance: f
     from arcollide.logs.phases import PHASES
     from arcollide.sim.virtual import log_phases
 
-    log = _read_free_log(path, model, config.time_base)
+    log = _read_free_log(path, model, config.reading)
     terms = prepare_log(log, model, friction)
     events = _detections(compute_signals(terms, config), config)
     codes = log_phases(log)
@@ -524,7 +525,7 @@ def run_log_trials(path: Path, model, friction, config: DetectorConfig, specs, s
     """Place ``specs`` on copies of one log, inject, detect and match (see the module docstring)."""
     from arcollide.sim.virtual import inject, log_phases, plan_passes
 
-    log = _read_free_log(path, model, config.time_base)
+    log = _read_free_log(path, model, config.reading)
     terms = prepare_log(log, model, friction)
     compute_signals(terms, config)  # fills the caches every copy starts from (friction, target acceleration)
     t0, t1 = float(log.t[0]), float(log.t[-1])

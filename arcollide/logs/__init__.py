@@ -17,7 +17,7 @@ from arcollide.logs.labels import (
 )
 from arcollide.logs.mcap import DEFAULT_STATE_TOPIC, DEFAULT_TARGET_TOPIC
 from arcollide.logs.paths import LOG_SUFFIXES, expand_log_paths
-from arcollide.logs.readwrite import read_log, write_log
+from arcollide.logs.readwrite import Reading, read_log, write_log
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +56,35 @@ def _current_to_torque(log: JointLog, robot) -> JointLog:
     return replace(log, tau=log.tau * (kt * gear), metadata=meta)
 
 
+@dataclass(frozen=True)
+class Reading:
+    """How a log's samples are put before a detector: the times its filters step on and the velocity.
+
+    Attributes
+    ----------
+    time_base : str
+        ``stamps``, ``nominal`` or ``auto`` (:func:`arcollide.logs.timebase.on_time_base`).
+    velocity : str
+        ``log``, ``positions`` or ``auto`` (:func:`arcollide.logs.velocity.on_velocity`),
+        taken on that time base.
+    """
+
+    time_base: str = "stamps"
+    velocity: str = "log"
+
+    def apply(self, log: JointLog) -> JointLog:
+        """The log on this time base, with this velocity (the same object when both are the log's own)."""
+        if self.time_base != "stamps":
+            from arcollide.logs.timebase import on_time_base
+
+            log = on_time_base(log, self.time_base)
+        if self.velocity != "log":
+            from arcollide.logs.velocity import on_velocity
+
+            log = on_velocity(log, self.velocity)
+        return log
+
+
 def read_log(
     path: str | Path,
     robot=None,
@@ -63,7 +92,7 @@ def read_log(
     target_topic: str | None = None,
     effort: str = "torque",
     velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-    time_base: str = "stamps",
+    reading: Reading | None = None,
 ) -> JointLog:
     """Read a joint log (``.mcap``, ``.csv``, ``.parquet`` or a rosbag2 directory).
 
@@ -88,11 +117,10 @@ def read_log(
         (needs ``robot``).
     velocity_cutoff_hz : float
         Low-pass cutoff [Hz] when velocity must be differentiated from position.
-    time_base : str
-        The times the log comes with: ``stamps`` (its own), ``nominal`` or
-        ``auto`` (:func:`arcollide.logs.timebase.on_time_base`), for work
-        that places things in time on the base a detector steps on (tune's
-        and sensitivity's virtual contacts).
+    reading : Reading, optional
+        The time base and velocity the log comes with (default: its own
+        stamps and velocity), for work that places things in time on the
+        base a detector steps on (tune's and sensitivity's virtual contacts).
 
     Returns
     -------
@@ -137,11 +165,7 @@ def read_log(
     log.metadata.setdefault("effort_source", "torque")
     if effort == "current":
         log = _current_to_torque(log, robot)
-    if time_base != "stamps":
-        from arcollide.logs.timebase import on_time_base
-
-        log = on_time_base(log, time_base)
-    return log
+    return log if reading is None else reading.apply(log)
 
 
 def write_log(log: JointLog, path: str | Path, **options) -> Path:

@@ -62,6 +62,14 @@ DECIDED_SE = 0.1
 """Standard error of the followed share below which the test decides."""
 DECIDED_BAND = 0.25
 """Largest distance of the followed share from 0 (uniform) or 1 (jittered) the test accepts."""
+PLACE_WINDOW_S = ON_TIME_WINDOW_S
+"""How far either side of where the stamps put a dropped sample the positions may move it, s: the stamps'
+count is decided over their on-time look-ahead, so a drop they misplace (inside a backlog, or where a
+stall and its catch-up straddle it) is within that of its place."""
+PLACE_MARGIN = 10.0
+"""How much better, in typical per-step changes of the per-period position step, the positions must fit
+a dropped sample elsewhere before it is moved from where the stamps put it (at standstill they cannot
+tell, and it stays)."""
 
 
 def ahead_min(x: np.ndarray, size: int) -> np.ndarray:
@@ -184,6 +192,90 @@ def _dropped(offset: np.ndarray, size: int, bound: float) -> np.ndarray:
     return np.maximum.accumulate(dropped - dropped[0]).astype(np.int64)
 
 
+def _move_gain(w: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Change of the summed squared step-to-step change of ``w`` when ``w[s]`` is halved, each ``s`` alone."""
+    half = 0.5 * w[s]
+    gain = np.zeros(s.size)
+    left = s > 0
+    if left.any():
+        prev = w[s[left] - 1]
+        gain[left] += np.sum((half[left] - prev) ** 2 - (w[s[left]] - prev) ** 2, axis=1)
+    right = s < w.shape[0] - 1
+    if right.any():
+        nxt = w[s[right] + 1]
+        gain[right] += np.sum((nxt - half[right]) ** 2 - (nxt - w[s[right]]) ** 2, axis=1)
+    return gain
+
+
+def place_dropped(counts: np.ndarray, q: np.ndarray, window: int) -> np.ndarray:
+    """Periods elapsed, each single dropped sample moved to where the positions say it was.
+
+    The stamps place a dropped sample only roughly where a recorder's stalls
+    and catch-ups surround it (:func:`elapsed_periods`); the positions,
+    sampled on the period, place it exactly wherever a joint moves: the step
+    across a dropped sample holds two periods of motion. With ``w`` the
+    position steps divided by the periods each spans, a drop is moved to the
+    step within ``window`` steps either side where ``w`` then changes least
+    from step to step (summed squares over joints), if that beats the
+    stamps' place by :data:`PLACE_MARGIN` times the window's mean change per
+    step (else, as at standstill, the stamps' place stays). Drops are taken
+    in order, each given the places of the others; a step of three periods
+    or more stays where it is, and no drop moves onto another.
+
+    Parameters
+    ----------
+    counts : ndarray of int, shape (N,)
+        Periods elapsed (:func:`elapsed_periods`).
+    q : ndarray, shape (N, n)
+        Joint positions in rad.
+    window : int
+        Steps either side of the stamps' place that are tried.
+
+    Returns
+    -------
+    ndarray of int64, shape (N,)
+        The counts, each single drop possibly moved; the total unchanged.
+    """
+    counts = np.array(counts, dtype=np.int64)
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 1:
+        q = q[:, None]
+    steps = np.diff(counts)
+    if steps.size < 3 or q.shape[0] != counts.size:
+        return counts
+    w = np.diff(q, axis=0) / steps[:, None]
+    change = np.sum(np.diff(w, axis=0) ** 2, axis=1)  # between steps i and i + 1
+    for a in np.flatnonzero(steps == 2).tolist():
+        lo, hi = max(a - window, 0), min(a + window, steps.size - 1)
+        cand = np.arange(lo, hi + 1)
+        cand = cand[steps[cand] == 1]
+        if cand.size == 0:
+            continue
+        # the stamps' place as one period (w[a] doubles), then each candidate as two (halved) given that:
+        # exact for neighbours of a too
+        wa = w[a].copy()
+        w[a] = 2.0 * wa
+        gain = _move_gain(w, cand)
+        a_lo, a_hi = max(a - 1, 0), min(a + 1, steps.size - 1)
+        undo = np.sum(np.diff(w[a_lo:a_hi + 1], axis=0) ** 2) - np.sum(change[a_lo:a_hi])
+        best = int(np.argmin(gain))
+        typical = float(np.mean(change[lo:hi])) if hi > lo else 0.0
+        if undo + gain[best] < -PLACE_MARGIN * typical and undo + gain[best] < 0.0:
+            s = int(cand[best])
+            w[s] *= 0.5
+            if s > a:
+                counts[a + 1:s + 1] -= 1
+            else:
+                counts[s + 1:a + 1] += 1
+            steps[a], steps[s] = 1, 2
+            for i in {a - 1, a, s - 1, s}:
+                if 0 <= i < change.size:
+                    change[i] = np.sum((w[i + 1] - w[i]) ** 2)
+        else:
+            w[a] = wa
+    return counts
+
+
 def fit_grid(t: np.ndarray, counts: np.ndarray) -> tuple[float, float]:
     """Start and period of the grid ``start + period * counts`` that the on-time stamps sit on.
 
@@ -227,16 +319,20 @@ def fit_grid(t: np.ndarray, counts: np.ndarray) -> tuple[float, float]:
     return start, period
 
 
-def nominal_times(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+def nominal_times(t: np.ndarray, q: np.ndarray | None = None) -> tuple[np.ndarray, float, np.ndarray]:
     """Each sample's instant on the nominal period: ``start + period * elapsed periods``.
 
     A gap of two periods (a dropped sample) stays two periods; a late stamp
-    is put back on its period.
+    is put back on its period. With the positions, a sample dropped during a
+    recorder's backlog is put where the positions say
+    (:func:`place_dropped`), not at the backlog's first sample.
 
     Parameters
     ----------
     t : ndarray, shape (N,)
         Strictly increasing stamps in s.
+    q : ndarray, shape (N, n), optional
+        Joint positions in rad, sampled on the nominal period.
 
     Returns
     -------
@@ -251,6 +347,8 @@ def nominal_times(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     counts = elapsed_periods(t)
     if t.size < 2:
         return t.copy(), 0.0, counts
+    if q is not None:
+        counts = place_dropped(counts, q, max(1, round(PLACE_WINDOW_S / float(np.median(np.diff(t))))))
     start, period = fit_grid(t, counts)
     return start + period * counts.astype(np.float64), period, counts
 
@@ -352,7 +450,7 @@ def sampling(t: np.ndarray, q: np.ndarray) -> dict[str, Any]:
                            "stamp_offset_std_s": None, "stamp_offset_max_s": None}
     if t.size < 3:
         return out
-    times, period, counts = nominal_times(t)
+    times, period, counts = nominal_times(t, q)
     offset = t - times
     out.update(period_s=period, missing_samples=int(counts[-1] - (t.size - 1)),
                stamp_offset_std_s=float(np.std(offset)), stamp_offset_max_s=float(offset.max()))
@@ -404,5 +502,5 @@ def on_time_base(log, time_base: str):
     head = slice(0, MAX_TEST_SAMPLES)
     if time_base == "auto" and sampling(log.t[head], log.q[head])["kind"] != "uniform":
         return replace(log, metadata={**log.metadata, "time_base": "stamps"})
-    times, period, _ = nominal_times(log.t)
+    times, period, _ = nominal_times(log.t, log.q)
     return replace(log, t=times, metadata={**log.metadata, "time_base": "nominal", "nominal_period_s": period})

@@ -143,19 +143,19 @@ def make_tune_log(log, labels, model, friction, path: Path | None = None, drive_
     return TuneLog(terms, table, peak, phase, kind, as_path(path) if path is not None else log.source)
 
 
-def read_tune_log(path: Path, model, friction, time_base: str = "stamps") -> TuneLog | None:
+def read_tune_log(path: Path, model, friction, reading=None) -> TuneLog | None:
     """Read one log file and its sidecar; None when it has no labels sidecar.
 
-    The log is put on ``time_base`` as it is read, before its labels are
-    checked, so that everything after steps on the times the tuned detector
-    will run on.
+    The log is put on ``reading`` (a :class:`~arcollide.logs.Reading`: time
+    base and velocity) as it is read, before its labels are checked, so that
+    everything after steps on the times the tuned detector will run on.
     """
     from arcollide.logs import read_labels, read_log
 
     labels = read_labels(path)
     if labels is None:
         return None
-    return make_tune_log(read_log(path, robot=model, time_base=time_base), labels, model, friction,
+    return make_tune_log(read_log(path, robot=model, reading=reading), labels, model, friction,
                          as_path(path))
 
 

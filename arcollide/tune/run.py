@@ -34,6 +34,7 @@ from arcollide.detect.metrics import LogMetrics
 from arcollide.detect.pipeline import saturation_for
 from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
 from arcollide.errors import DetectError, TuneError
+from arcollide.logs.readwrite import Reading
 from arcollide.tune.blocks import MAX_BLOCKS_PER_LOG, candidate_blocks, merge_statistics
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
 from arcollide.tune.isolation import calibrated_level, isolation_figures, relabel_links
@@ -121,6 +122,10 @@ class TuneOptions:
         Times the observer steps on in every log (``stamps``, ``nominal`` or
         ``auto``, :func:`arcollide.logs.timebase.on_time_base`); written to
         the detector, which ``detect`` and ``evaluate`` then run on by default.
+    velocity : str
+        The velocity the observer takes in every log, on that time base
+        (``log``, ``positions`` or ``auto``, :func:`arcollide.logs.velocity.on_velocity`);
+        written to the detector.
     """
 
     tolerance: float = 0.1
@@ -136,6 +141,12 @@ class TuneOptions:
     virtual: int | None = None
     virtual_velocity_error: bool = False
     time_base: str = "auto"
+    velocity: str = "auto"
+
+    @property
+    def reading(self) -> Reading:
+        """How every log is taken: time base and velocity."""
+        return Reading(self.time_base, self.velocity)
 
 
 @dataclass
@@ -168,16 +179,16 @@ def _load_models(robot_path, friction_path):
 
 
 def _stats_worker(args) -> LogStatistics:
-    path, robot_path, friction_path, time_base, candidates, tolerance, settle_s, after_s, saturation = args
+    path, robot_path, friction_path, reading, candidates, tolerance, settle_s, after_s, saturation = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = load_tune_log(path, model, friction, time_base)
+    tlog = load_tune_log(path, model, friction, reading)
     return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
 
 
 def _load_tune_log(args) -> TuneLog:
-    path, robot_path, friction_path, time_base = args
+    path, robot_path, friction_path, reading = args
     model, friction = _load_models(robot_path, friction_path)
-    return load_tune_log(path, model, friction, time_base)
+    return load_tune_log(path, model, friction, reading)
 
 
 def _block_worker(tlog: TuneLog, args) -> LogStatistics:
@@ -199,9 +210,9 @@ def _check_worker(args) -> dict:
 
 
 def _exact_worker(args) -> list[LogMetrics]:
-    path, robot_path, friction_path, time_base, configs, tolerance = args
+    path, robot_path, friction_path, reading, configs, tolerance = args
     model, friction = _load_models(robot_path, friction_path)
-    tlog = load_tune_log(path, model, friction, time_base)
+    tlog = load_tune_log(path, model, friction, reading)
     return [exact_metrics(tlog, c, tolerance) for c in configs]
 
 
@@ -210,11 +221,11 @@ class _LogSet:
 
     def __init__(self, logs: Sequence[TuneLog] | None = None, paths: Sequence[Path] | None = None,
                  robot_path=None, friction_path=None, jobs: int = 1, blocks: int | None = None,
-                 time_base: str = "stamps"):
+                 reading: Reading | None = None):
         self.logs = list(logs) if logs is not None else None
         self.paths = list(paths) if paths is not None else [l.path for l in self.logs]
         self.robot_path, self.friction_path, self.jobs = robot_path, friction_path, jobs
-        self.blocks, self.time_base = blocks, time_base
+        self.blocks, self.reading = blocks, reading
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -226,14 +237,14 @@ class _LogSet:
                                 self.logs, jobs=1, progress=label if progress else None, local=True)
         cluster = active_cluster()
         if cluster is None:
-            args = [(p, self.robot_path, self.friction_path, self.time_base, candidates, tolerance, settle_s,
+            args = [(p, self.robot_path, self.friction_path, self.reading, candidates, tolerance, settle_s,
                      after_s, saturation) for p in self.paths]
             return parallel_map(_stats_worker, args, jobs=self.jobs, progress=label if progress else None)
         # on a cluster: per (log, candidate block), beside the log's model terms; only statistics travel
         n_blocks = self.blocks or min(MAX_BLOCKS_PER_LOG, -(-2 * cluster.workers // max(1, len(self.paths))))
         ranges = candidate_blocks(candidates, n_blocks)
         work = [(list(candidates[a:b]), tolerance, settle_s, after_s, saturation) for a, b in ranges]
-        shared = [(p, self.robot_path, self.friction_path, self.time_base) for p in self.paths]
+        shared = [(p, self.robot_path, self.friction_path, self.reading) for p in self.paths]
         per_log = grouped_map(_load_tune_log, shared, _block_worker, [work] * len(shared),
                               progress=f"{label} x candidate block" if progress else None)
         return [merge_statistics([(a, st) for (a, _), st in zip(ranges, parts)]) for parts in per_log]
@@ -243,7 +254,7 @@ class _LogSet:
         if self.logs is not None:
             return self.logs[i]
         model, friction = _load_models(self.robot_path, self.friction_path)
-        return load_tune_log(self.paths[i], model, friction, self.time_base)
+        return load_tune_log(self.paths[i], model, friction, self.reading)
 
     def subset(self, indices: Sequence[int]) -> "_LogSet":
         """The logs at ``indices``, same loading rules."""
@@ -251,12 +262,12 @@ class _LogSet:
             return _LogSet([self.logs[i] for i in indices])
         return _LogSet(paths=[self.paths[i] for i in indices], robot_path=self.robot_path,
                        friction_path=self.friction_path, jobs=self.jobs, blocks=self.blocks,
-                       time_base=self.time_base)
+                       reading=self.reading)
 
     def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
         if self.logs is not None:
             return [[exact_metrics(l, c, tolerance) for c in cfgs] for l, cfgs in zip(self.logs, configs_per_log)]
-        args = [(p, self.robot_path, self.friction_path, self.time_base, list(c), tolerance)
+        args = [(p, self.robot_path, self.friction_path, self.reading, list(c), tolerance)
                 for p, c in zip(self.paths, configs_per_log)]
         return parallel_map(_exact_worker, args, jobs=self.jobs, progress="tune: evaluate" if progress else None)
 
@@ -631,6 +642,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "refractory_s": opts.refractory_s,
             "settle_s": opts.settle_s,
             "time_base": opts.time_base,
+            "velocity": opts.velocity,
             "rise_source": "all",
             "quiet_s": quiet,
             "presliding": presliding.summary() if presliding is not None else None,
@@ -681,7 +693,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     }
     if virtual is not None:
         training["virtual"] = virtual
-    config = config.with_changes(provenance=record, training=toml_ready(training), time_base=opts.time_base)
+    config = config.with_changes(provenance=record, training=toml_ready(training), time_base=opts.time_base,
+                                 velocity=opts.velocity)
     return TuneResult(config, summary, scores)
 
 
@@ -720,8 +733,9 @@ def tune_logs(train: Sequence[TuneLog], space: SearchSpace | None = None, holdou
     """
     if not train:
         raise TuneError("no labeled log among the inputs: tune needs <log stem>.labels.csv sidecars")
-    # the logs' model terms are made: the detector runs on the time base they were made on
-    opts = replace(options or TuneOptions(), time_base=_time_base_of([*train, *(holdout or [])]))
+    # the logs' model terms are made: the detector runs on the time base and velocity they were made on
+    logs = [*train, *(holdout or [])]
+    opts = replace(options or TuneOptions(), time_base=_time_base_of(logs), velocity=_velocity_of(logs))
     space = space or SearchSpace()
     names = train[0].terms.joint_names
     has_target = all(l.terms.dq_ref is not None for l in train) and all(l.terms.dq_ref is not None for l in holdout or [])
@@ -735,6 +749,18 @@ def _time_base_of(logs: Sequence[TuneLog]) -> str:
     nominal period, some not)."""
     bases = {l.terms.metadata.get("time_base", "stamps") for l in logs}
     return bases.pop() if len(bases) == 1 else "auto"
+
+
+def _velocity_of(logs: Sequence[TuneLog]) -> str:
+    """The velocity in-memory tune logs were made with: ``log`` when none was changed, ``positions``
+    when every joint of every log takes the positions' difference, else ``auto``
+    (:func:`arcollide.logs.velocity.on_velocity`)."""
+    chosen = [l.terms.metadata.get("observer_velocity") for l in logs]
+    if all(c is None for c in chosen):
+        return "log"
+    if all(c is not None and set(c.values()) == {"positions"} for c in chosen):
+        return "positions"
+    return "auto"
 
 
 def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: Sequence[Path] = (),
@@ -791,7 +817,7 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
             unlabeled = []
         plan = plan_training(labeled, is_labeled, model, opts.virtual, opts.seed,
                              settle_margin_s(space, opts.tolerance, opts.refractory_s), opts.settle_s,
-                             opts.tolerance, opts.refractory_s, keep_in_memory, reason, opts.time_base)
+                             opts.tolerance, opts.refractory_s, keep_in_memory, reason, opts.reading)
         if not opts.virtual_velocity_error:
             plan.doc["gates_not_searched"] = list(GATES_NOT_SEARCHED)
     holdout_labeled = [as_path(p) for p in holdout_paths if read_labels(p) is not None]
@@ -809,7 +835,7 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                 plan.logs[i] = None  # each log read is let go once its model terms are made
         for group, store in ((to_read, train_logs), (holdout_labeled, hold_logs)):
             for p in group:
-                tl = read_tune_log(p, model, friction, opts.time_base)
+                tl = read_tune_log(p, model, friction, opts.reading)
                 has_target &= tl.terms.dq_ref is not None
                 store.append(tl)
         log_inputs, hold_inputs = _log_inputs(labeled), _log_inputs(holdout_labeled)
@@ -836,9 +862,9 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
     else:
         train = _LogSet(paths=labeled if plan is None else plan.sources, robot_path=robot_path,
                         friction_path=friction_path, jobs=opts.jobs, blocks=opts.candidate_blocks,
-                        time_base=opts.time_base)
+                        reading=opts.reading)
         hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
-                        blocks=opts.candidate_blocks, time_base=opts.time_base) if holdout_labeled else None)
+                        blocks=opts.candidate_blocks, reading=opts.reading) if holdout_labeled else None)
     return _run(train, hold, names, has_target, space, opts, inputs, plan.doc if plan is not None else None)
 
 

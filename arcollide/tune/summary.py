@@ -104,7 +104,8 @@ def format_summary(summary: dict) -> str:
     lines = [
         f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
         f"({s['quiet_s'] / 60:.1f} min quiet time) in "
-        f"{sum(s['time_s'].values()):.1f} s, time base {s.get('time_base', 'stamps')}",
+        f"{sum(s['time_s'].values()):.1f} s, time base {s.get('time_base', 'stamps')}, "
+        f"velocity {s.get('velocity', 'log')}",
         f"selected: {c['kind']}  {gain_text(c)}  {_rate_filter(c)}  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s"
         f"{' per joint' if c['gate'].get('per_joint') else ''}"

@@ -285,15 +285,15 @@ def injected_tune_log(source: InjectedLog, log, model, friction) -> TuneLog:
     return make_tune_log(out, table, model, friction, source.path, drive_log=log)
 
 
-def load_tune_log(source, model, friction, time_base: str = "stamps") -> TuneLog:
+def load_tune_log(source, model, friction, reading=None) -> TuneLog:
     """A training log from its file: a plain path (:func:`arcollide.tune.data.read_tune_log`) or an
     :class:`InjectedLog`, read and injected as planned (the same arithmetic in every process), on
-    ``time_base`` (the plan's)."""
+    ``reading`` (the plan's :class:`~arcollide.logs.Reading`: time base and velocity)."""
     if not isinstance(source, InjectedLog):
-        return read_tune_log(as_path(source), model, friction, time_base)
+        return read_tune_log(as_path(source), model, friction, reading)
     from arcollide.logs import read_log
 
-    return injected_tune_log(source, read_log(source.path, robot=model, time_base=time_base), model, friction)
+    return injected_tune_log(source, read_log(source.path, robot=model, reading=reading), model, friction)
 
 
 def settle_margin_s(space, tolerance: float, refractory_s: float) -> float:
@@ -328,7 +328,7 @@ class VirtualPlan:
 
 def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: int | None, seed: int,
                   margin_s: float, settle_s: float, tolerance: float, refractory_s: float,
-                  keep_logs: bool, reason: str, time_base: str = "stamps") -> VirtualPlan:
+                  keep_logs: bool, reason: str, reading=None) -> VirtualPlan:
     """Read the training logs, share the virtual collisions over their collision-free time and place them.
 
     Parameters
@@ -351,9 +351,10 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         Keep the logs read (tuning in this process).
     reason : str
         Why there are virtual collisions (the summary says it).
-    time_base : str
-        The logs' times as the observer steps on them (``read_log(..., time_base=)``):
-        contacts are placed and labelled on that base.
+    reading : Reading, optional
+        The logs' time base and velocity as the observer takes them
+        (``read_log(..., reading=)``): contacts are placed and labelled on
+        that time base.
 
     Raises
     ------
@@ -369,7 +370,7 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
     logs, exclusions, codes, free = [], [], [], []
     has_target = True
     for p in paths:
-        log = read_log(p, robot=model, time_base=time_base)
+        log = read_log(p, robot=model, reading=reading)
         table = read_labels_or_empty(p)
         check_labels(table, log.t, str(p))
         has_target &= log.dq_ref is not None

@@ -1,4 +1,4 @@
-"""Noise levels of simulated logs against a real arm's, and the observer on either time base.
+"""Noise levels of simulated logs against a real arm's, and the observer on either time base and velocity.
 
 Run as a script (not collected by pytest):
 
@@ -20,7 +20,9 @@ measures:
   and max, and the rate residual's RMS and max with T = 10 ms and 50 ms,
   over the whole log after the detector's 0.5 s settle time, with the
   observer stepping on the stamps and on the nominal period
-  (``--time-base``). The detector is given the nominal model (20 % mass and
+  (``--time-base``), and on the nominal period with the velocity ``auto``
+  (``--velocity``: the encoder's backward difference where the drive's
+  velocity is the noisier, :mod:`arcollide.logs.velocity`). The detector is given the nominal model (20 % mass and
   inertia error, an unknown 1-2 kg payload) and the true steady-state
   friction, and then the true rigid-body model (payload included), which
   leaves what noise, stamps and friction make of the signals.
@@ -77,10 +79,14 @@ def true_friction(robot) -> FrictionSet:
     })
 
 
-def observer_figures(log, model, friction, config, time_base):
-    """{name: (rms (n,), max (n,))} for r and the rate residuals on one time base."""
+READINGS = (("stamps", "log"), ("nominal", "log"), ("nominal", "auto"))
+"""(time base, velocity) the observer is run on."""
+
+
+def observer_figures(log, model, friction, config, time_base, velocity="log"):
+    """{name: (rms (n,), max (n,))} for r and the rate residuals on one time base and velocity."""
     out = {}
-    terms = prepare_log(log, model, friction, time_base)
+    terms = prepare_log(log, model, friction, time_base, velocity=velocity)
     quiet = terms.t >= terms.t[0] + config.settle_s
     for tc in RATE_FILTERS_S:
         sig = compute_signals(terms, replace(config, gain=GAIN, rate_filter_s=tc))
@@ -133,9 +139,9 @@ def main() -> None:
                                s["missing_samples"], log.metadata["dropped_samples"], s["kind"],
                                s["followed_share"], s["stamp_offset_std_s"], s["stamp_offset_max_s"]))
             for which, model in (("nominal model", nominal), ("true model", robot.true_model)):
-                for base in ("stamps", "nominal"):
-                    for key, val in observer_figures(log, model, friction, config, base).items():
-                        rows.setdefault(f"{which}/{key}/{base}", []).append(val)
+                for base, velocity in READINGS:
+                    for key, val in observer_figures(log, model, friction, config, base, velocity).items():
+                        rows.setdefault(f"{which}/{key}/{base}/{velocity}", []).append(val)
         elapsed = time.perf_counter() - t0
         print(f"\n== sensors: {model_name}  ({args.seeds} log(s) of {args.seconds:g} s, {elapsed:.0f} s) ==")
         print(f"  {'per joint':<40} " + " ".join(f"{n:>8}" for n in names))
@@ -148,14 +154,15 @@ def main() -> None:
             return rms, peak
 
         for which in ("nominal model", "true model"):
-            print(f"  observer with the {which}, time base stamps | nominal:")
+            print(f"  observer with the {which}, time base / velocity " + " | ".join(f"{b}/{v}" for b, v in READINGS)
+                  + ":")
             for label, key in [("r, K = 25/s [N m]", "r"), ("rate, T = 10 ms [N m/s]", "rate0.01"),
                                ("rate, T = 50 ms [N m/s]", "rate0.05")]:
                 spec = "8.3f" if key == "r" else "8.1f"
                 for stat in (0, 1):
-                    for base in ("stamps", "nominal"):
-                        value = pooled(f"{which}/{key}/{base}")[stat]
-                        name = f"{label} {('RMS', 'max')[stat]}, {base}"
+                    for base, velocity in READINGS:
+                        value = pooled(f"{which}/{key}/{base}/{velocity}")[stat]
+                        name = f"{label} {('RMS', 'max')[stat]}, {base}/{velocity}"
                         print(f"    {name:<38} {fmt(value, spec)}")
         for i, (sd, lo, hi, gaps, missing, dropped, kind, share, off_sd, off_max) in enumerate(stamp_rows):
             share_txt = "-" if share is None else f"{share:.3f}"

@@ -118,6 +118,8 @@ RESIDUAL_FILTERS: list[float] | None = None
 """``--residual-filters``: the residual low-passes T_r searched, s (None: tune's default)."""
 TIME_BASE = "auto"
 """tune's --time-base in every run here (``--time-base``)."""
+VELOCITY = "auto"
+"""tune's --velocity in every run here (``--velocity``)."""
 
 
 def search_space(name: str):
@@ -140,7 +142,7 @@ def speed(data: Path, jobs: int, n_candidates: int, space: str = "default") -> N
     hours = duration_of(paths) / 3600.0
     t0 = time.perf_counter()
     result = tune_files(paths, ROBOT, data / "friction.toml", (), search_space(space),
-                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE))
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE, velocity=VELOCITY))
     total = time.perf_counter() - t0
     ts = result.summary["search"]["time_s"]
     n = result.summary["search"]["candidates"]
@@ -182,7 +184,7 @@ def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, sav
     else:
         print(f"bar: robot model {robot}", flush=True)
     result = tune_files(train, robot, data / "friction.toml", test, search_space(space),
-                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE))
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE, velocity=VELOCITY))
     s = result.summary
     if save is not None:
         print(f"wrote {write_result(result, save)}")
@@ -244,7 +246,7 @@ def virtual_bar(data: Path, jobs: int, n_candidates: int, robot: Path | None, ve
           f"velocity-error gates {'searched' if velocity_error else 'not searched (default)'}", flush=True)
     t0 = time.perf_counter()
     result = tune_files(train, robot, data / "friction.toml", test, search_space("default"),
-                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, seed=seed, time_base=TIME_BASE,
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, seed=seed, time_base=TIME_BASE, velocity=VELOCITY,
                                     virtual_velocity_error=velocity_error))
     print(format_summary(result.summary))
     print(f"  (whole run {time.perf_counter() - t0:.1f} s)")
@@ -351,7 +353,7 @@ def simulated_recall(data: Path, jobs: int, detector: Path, robot: Path, sensors
     model, friction, cfg = load_robot(robot), load_friction(data / "friction.toml"), load_detector(detector)
     counts = {name: [0, 0] for name in TORQUE_BIN_NAMES}
     for path in sorted(out.glob("collisions_*.mcap")):
-        for row in exact_metrics(read_tune_log(path, model, friction, cfg.time_base), cfg).labels:
+        for row in exact_metrics(read_tune_log(path, model, friction, cfg.reading), cfg).labels:
             if row["peak_tau_ext"] is not None:
                 c = counts[_torque_bin(row["peak_tau_ext"])]
                 c[0] += int(bool(row["detected"]))
@@ -488,14 +490,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="tune's --seed for the virtual parts.")
     ap.add_argument("--time-base", choices=("stamps", "nominal", "auto"), default="auto",
                     help="tune's --time-base (default: tune's, auto); the detectors then run on it.")
+    ap.add_argument("--velocity", choices=("log", "positions", "auto"), default="auto",
+                    help="tune's --velocity (default: tune's, auto); the detectors then take it.")
     ap.add_argument("--no-generate", action="store_true", help="Use the logs already in --data as they are.")
     ap.add_argument("--save", type=Path, help="Write the bar's tuned detector TOML here (summary JSON beside it).")
     ap.add_argument("--robot", type=Path, default=None,
                     help="Robot model for the bar part (default: fit-model on the train logs, made once into "
                          "--data; configs/ar10.toml for the nominal model).")
     args = ap.parse_args()
-    global RESIDUAL_FILTERS, TIME_BASE
-    TIME_BASE = args.time_base
+    global RESIDUAL_FILTERS, TIME_BASE, VELOCITY
+    TIME_BASE, VELOCITY = args.time_base, args.velocity
     if args.residual_filters is not None:
         RESIDUAL_FILTERS = [float(x) for x in args.residual_filters.split(",")]
     if not args.no_generate:
