@@ -60,6 +60,7 @@ def test_fit_model_shrinks_residual_on_held_apart_log(sim_set, capsys):
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["holdout_logs"] == [str(held[0])]
+    assert (summary["time_base"], summary["velocity"]) == ("auto", "auto")  # as tune's, by default
     residual = summary["residual"]["holdout"]
     assert summary["residual"]["friction"] == "presliding"
     for joint in (1, 2):  # shoulder and elbow: joint_2, joint_3

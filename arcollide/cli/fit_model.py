@@ -27,13 +27,19 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
               help="Integration window of the momentum form, s.")
 @click.option("--regularization", type=FINITE_FLOAT, default=3.0, show_default=True,
               help="Strength of the pull toward the nominal model.")
+@click.option("--time-base", type=click.Choice(["stamps", "nominal", "auto"]), default="auto", show_default=True,
+              help="Times the equations integrate on: the log's stamps; the nominal period; or auto: nominal "
+                   "where the samples are uniform and only the stamps jitter or run late (see info).")
+@click.option("--velocity", type=click.Choice(["log", "positions", "auto"]), default="auto", show_default=True,
+              help="Velocity the equations take: the log's; the backward difference of the positions on the "
+                   "time base; or auto: per joint, the positions' where its noise is below half the log's.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @click.option("--summary", "summary_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON summary to this file (the report reads it).")
 @click.option("--jobs", type=JOBS, default=1, show_default=True, help="Worker processes (0: one per core).")
 @scheduler_option()
 def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robust, window_s, regularization,
-              as_json, summary_path, jobs, scheduler):
+              time_base, velocity, as_json, summary_path, jobs, scheduler):
     """Identify payload, rotor inertia and link corrections from collision-free LOGS.
 
     Labeled logs may be given: their label windows are left out. The dynamics
@@ -49,7 +55,7 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
     from arcollide.errors import IdentificationError
     from arcollide.identify import fit_model as run
     from arcollide.identify import format_key_parameters, write_fitted_model
-    from arcollide.logs import expand_log_paths
+    from arcollide.logs import Reading, expand_log_paths
 
     if window_s <= 0:
         raise IdentificationError(f"--window must be positive, got {window_s}")
@@ -65,7 +71,8 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
         check_output(summary_path, IdentificationError, "--summary", inputs=[*paths, out_path])
     with using_scheduler(scheduler, jobs):
         report = run(paths, robot_path, as_path(friction_path), holdout=held, unloaded=unloaded_paths,
-                     robust=robust, window_s=window_s, regularization=regularization, jobs=jobs)
+                     robust=robust, window_s=window_s, regularization=regularization, jobs=jobs,
+                     reading=Reading(time_base, velocity))
     summary = report.summary()
     summary["model_file"] = str(out_path)
     text = to_json(summary)

@@ -33,7 +33,7 @@ from arcollide.identify.fit import (
     identify,
     window_equations,
 )
-from arcollide.logs import JointLog, read_labels, read_log, validate_labels
+from arcollide.logs import JointLog, Reading, read_labels, read_log, validate_labels
 from arcollide.robot import RobotModel, load_robot
 from arcollide.robot.write import write_model
 
@@ -62,14 +62,17 @@ class LoadedLog:
     windows: np.ndarray | None
 
 
-def load_logs(paths: Sequence[Path], robot: RobotModel, jobs: int = 1) -> list[LoadedLog]:
-    """Read logs in the model's joint order, with their label windows."""
-    return parallel_map(_load_one, [(as_path(p), robot) for p in paths], jobs=jobs, progress="reading logs")
+def load_logs(paths: Sequence[Path], robot: RobotModel, jobs: int = 1,
+              reading: Reading | None = None) -> list[LoadedLog]:
+    """Read logs in the model's joint order, with their label windows, on ``reading`` (time base and
+    velocity, :class:`~arcollide.logs.Reading`; default the logs' own)."""
+    return parallel_map(_load_one, [(as_path(p), robot, reading) for p in paths], jobs=jobs,
+                        progress="reading logs")
 
 
 def _load_one(args) -> LoadedLog:
-    path, robot = args
-    log = read_log(path, robot=robot)
+    path, robot, reading = args
+    log = read_log(path, robot=robot, reading=reading)
     labels = read_labels(path)
     if labels is None:
         return LoadedLog(log, None)
@@ -353,6 +356,7 @@ class FitModelReport:
     unidentified: list[str]
     unloaded_paths: list[Path] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    reading: Reading = field(default_factory=Reading)
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (the ``--json`` output)."""
@@ -407,6 +411,8 @@ class FitModelReport:
             "condition_number": res.condition,
             "equations": res.rows,
             "moving_time_s": res.duration_s,
+            "time_base": self.reading.time_base,
+            "velocity": self.reading.velocity,
             "residual": self.residual,
             "payload_mass_source": (
                 "the difference between the logs with the payload and the --unloaded logs of the same arm"
@@ -467,6 +473,7 @@ def fit_model(
     regressor_step: int = 5,
     use_presliding: bool = True,
     unloaded: Sequence[Path] = (),
+    reading: Reading | None = None,
 ) -> FitModelReport:
     """Identify payload, rotor inertia and link corrections from logs.
 
@@ -497,6 +504,13 @@ def fit_model(
         Estimate presliding distances from the fitting logs and use the
         ``presliding`` friction setting in the equations and the residual
         figures (default); else the friction of the measured velocity.
+    reading : Reading, optional
+        The time base the equations integrate on and the velocity they take
+        (:class:`~arcollide.logs.Reading`; default: the logs' stamps and
+        velocity). ``Reading("auto", "auto")`` (the command's default) puts
+        uniform samples with late stamps on the nominal period and takes the
+        encoder's difference where the drive's velocity is the noisier, as
+        ``tune`` does.
     """
     nominal = load_robot(robot_path)
     friction = load_friction(friction_path)
@@ -504,13 +518,14 @@ def fit_model(
     fit_paths, held_paths = split_holdout(paths, holdout)
     if not fit_paths:
         raise IdentificationError("fit-model: every log is held apart; nothing left to fit on")
-    fit_logs = load_logs(fit_paths, nominal, jobs)
-    held_logs = load_logs(held_paths, nominal, jobs) if held_paths else []
+    reading = reading or Reading()
+    fit_logs = load_logs(fit_paths, nominal, jobs, reading)
+    held_logs = load_logs(held_paths, nominal, jobs, reading) if held_paths else []
     unloaded_paths = [as_path(p) for p in unloaded]
     overlap = sorted(set(unloaded_paths) & (set(fit_paths) | set(held_paths)))
     if overlap:
         raise IdentificationError(f"{overlap[0]}: given both as a log with the payload and as --unloaded")
-    unloaded_logs = load_logs(unloaded_paths, nominal, jobs) if unloaded_paths else []
+    unloaded_logs = load_logs(unloaded_paths, nominal, jobs, reading) if unloaded_paths else []
     names = _names([*fit_paths, *unloaded_paths])
     check_log_time([*fit_logs, *unloaded_logs], names, window_s)
     presliding = estimate_log_presliding(nominal, friction, fit_logs) if use_presliding else None
@@ -549,7 +564,8 @@ def fit_model(
         bare = nominal.with_links(result.links).with_rotor_inertia(result.rotor_inertia)
         residual["unloaded"] = {"nominal": _stats(nominal, friction, unloaded_logs, distance),
                                 "identified": _stats(bare, friction, unloaded_logs, distance)}
-    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified, unloaded_paths, warnings)
+    return FitModelReport(result, nominal, fit_paths, held_paths, residual, unidentified, unloaded_paths, warnings,
+                          reading)
 
 
 def write_fitted_model(report: FitModelReport, out: Path, friction_path: Path) -> Path:
