@@ -244,35 +244,39 @@ def place_dropped(counts: np.ndarray, q: np.ndarray, window: int) -> np.ndarray:
     if steps.size < 3 or q.shape[0] != counts.size:
         return counts
     w = np.diff(q, axis=0) / steps[:, None]
+    last = steps.size - 1
     change = np.sum(np.diff(w, axis=0) ** 2, axis=1)  # between steps i and i + 1
+    # each step's gain as a candidate, computed once; a move refreshes the few it touches
+    gain = _move_gain(w, np.arange(steps.size))
+    gain[steps != 1] = np.inf  # no drop moves onto another
     for a in np.flatnonzero(steps == 2).tolist():
-        lo, hi = max(a - window, 0), min(a + window, steps.size - 1)
-        cand = np.arange(lo, hi + 1)
-        cand = cand[steps[cand] == 1]
-        if cand.size == 0:
-            continue
-        # the stamps' place as one period (w[a] doubles), then each candidate as two (halved) given that:
-        # exact for neighbours of a too
+        lo, hi = max(a - window, 0), min(a + window, last)
         wa = w[a].copy()
-        w[a] = 2.0 * wa
-        gain = _move_gain(w, cand)
-        a_lo, a_hi = max(a - 1, 0), min(a + 1, steps.size - 1)
+        w[a] = 2.0 * wa  # the stamps' place as one period; each candidate as two (halved) given that
+        local = gain[lo:hi + 1].copy()
+        near = np.array([i for i in (a - 1, a + 1) if lo <= i <= hi and steps[i] == 1], dtype=np.int64)
+        if near.size:  # beside the stamps' place the two changes overlap: exact, with w[a] doubled
+            local[near - lo] = _move_gain(w, near)
+        best = int(np.argmin(local))
+        a_lo, a_hi = max(a - 1, 0), min(a + 1, last)
         undo = np.sum(np.diff(w[a_lo:a_hi + 1], axis=0) ** 2) - np.sum(change[a_lo:a_hi])
-        best = int(np.argmin(gain))
+        delta = undo + local[best]
         typical = float(np.mean(change[lo:hi])) if hi > lo else 0.0
-        if undo + gain[best] < -PLACE_MARGIN * typical and undo + gain[best] < 0.0:
-            s = int(cand[best])
-            w[s] *= 0.5
-            if s > a:
-                counts[a + 1:s + 1] -= 1
-            else:
-                counts[s + 1:a + 1] += 1
-            steps[a], steps[s] = 1, 2
-            for i in {a - 1, a, s - 1, s}:
-                if 0 <= i < change.size:
-                    change[i] = np.sum((w[i + 1] - w[i]) ** 2)
-        else:
+        if not (np.isfinite(delta) and delta < 0.0 and delta < -PLACE_MARGIN * typical):
             w[a] = wa
+            continue
+        s = lo + best
+        w[s] *= 0.5
+        if s > a:
+            counts[a + 1:s + 1] -= 1
+        else:
+            counts[s + 1:a + 1] += 1
+        steps[a], steps[s] = 1, 2
+        for i in (a - 1, a, s - 1, s):
+            if 0 <= i < change.size:
+                change[i] = np.sum((w[i + 1] - w[i]) ** 2)
+        touched = np.unique(np.clip([a - 1, a, a + 1, s - 1, s, s + 1], 0, last))
+        gain[touched] = np.where(steps[touched] == 1, _move_gain(w, touched), np.inf)
     return counts
 
 
