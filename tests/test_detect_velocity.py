@@ -86,3 +86,16 @@ def test_the_detector_file_carries_its_velocity(tmp_path):
     bad.write_text((tmp_path / "auto.toml").read_text().replace('velocity = "auto"', 'velocity = "encoder"'))
     with pytest.raises(DetectError, match=r"\[observer\] velocity 'encoder' is unknown"):
         load_detector(bad)
+
+
+def test_tune_writes_the_velocity_its_logs_took():
+    from arcollide.tune.run import velocity_choice
+
+    names = ("a", "b")
+    encoder = {"a": "positions", "b": "positions"}
+    assert velocity_choice("auto", [encoder, encoder], names) == ("positions", encoder)
+    assert velocity_choice("auto", [None, None], names) == ("log", {"a": "log", "b": "log"})
+    mixed = {"a": "positions", "b": "log"}
+    assert velocity_choice("auto", [mixed, mixed], names) == ("auto", mixed)
+    assert velocity_choice("auto", [encoder, mixed], names) == ("auto", {"a": "positions", "b": "mixed"})
+    assert velocity_choice("log", [encoder], names)[0] == "log"  # asked for: kept

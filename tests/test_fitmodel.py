@@ -80,6 +80,15 @@ def test_fit_model_shrinks_residual_on_held_apart_log(sim_set, capsys):
     doc = tomllib.loads(out.read_text())
     assert doc["payload"]["mass"] == pytest.approx(summary["payload"]["mass"], rel=1e-6)
     assert doc["provenance"]["nominal"]["sha256"]
+    # the report's fit-model page takes the log as fit-model did, so its figures are the summary's
+    from arcollide.friction import load_friction
+    from arcollide.identify import RESIDUAL_GAIN
+    from arcollide.report.fitmodel_page import model_residual, residual_settings, summary_reading
+
+    page = model_residual(held[0], load_robot(nominal_path), model, load_friction(friction_path),
+                          *residual_settings(summary, RESIDUAL_GAIN), reading=summary_reading(summary))
+    np.testing.assert_allclose(page.rms_identified, residual["identified"]["rms"], rtol=1e-6)  # model file: rounded
+    np.testing.assert_allclose(page.max_nominal, residual["nominal"]["max"], rtol=1e-6)
 
 
 @pytest.fixture(scope="module")

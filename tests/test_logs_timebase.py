@@ -124,9 +124,26 @@ def test_place_dropped_moves_a_drop_to_the_double_step():
     counts[110:120] += 1  # as the stamps count it: at the backlog's first sample, ten samples early
     np.testing.assert_array_equal(place_dropped(counts, q, window=40), truth)
     np.testing.assert_array_equal(place_dropped(counts, q, window=5), counts)  # beyond the window: kept
-    three = truth.copy()
-    three[150:] += 1  # a step of three periods is left as it is
-    np.testing.assert_array_equal(place_dropped(three, _motion(three * PERIOD), window=40), three)
+    # a step of three periods is left as it is, and no drop moves onto it
+    three = np.delete(np.arange(200), [146, 150, 151])
+    misplaced = three.copy()
+    misplaced[141:146] += 1  # the single drop before it counted five samples early
+    placed = place_dropped(misplaced, _motion(three * PERIOD), window=40)
+    np.testing.assert_array_equal(placed, three)
+
+
+def test_place_dropped_keeps_a_drop_the_stamps_placed_right():
+    # two drops, the first where the stamps put it, the second 22 samples late where the joint moves faster:
+    # the first must not be moved onto the second's true place
+    steps = np.ones(799, dtype=np.int64)
+    steps[[100, 330]] = 2
+    truth = np.concatenate([[0], np.cumsum(steps)])
+    stamped = steps.copy()
+    stamped[330], stamped[352] = 1, 2
+    counts = np.concatenate([[0], np.cumsum(stamped)])
+    t = truth * PERIOD
+    q = np.round((0.5 * 5.0 * t**2 + 0.2 * t)[:, None] / STEP) * STEP  # accelerating
+    np.testing.assert_array_equal(place_dropped(counts, q, window=250), truth)
 
 
 def test_followed_share_closed_form_on_a_ramp():

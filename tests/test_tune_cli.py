@@ -100,6 +100,12 @@ def test_output_file_has_provenance_metrics_and_ablation(tuned, simset):
     # tuned on the nominal period where the samples are uniform (the default), and written so
     assert summary["search"]["time_base"] == cfg.time_base == "auto"
     assert 'time_base = "auto"' in out.read_text()
+    # --velocity auto (the default): the bundled (clean) drives' velocity is the quieter on every joint of
+    # every log, and the detector says so (no key: the log's velocity)
+    assert summary["search"]["velocity"] == "auto"
+    assert set(summary["search"]["velocity_per_joint"].values()) == {"log"}
+    assert summary["search"]["velocity_written"] == cfg.velocity == "log"
+    assert "velocity =" not in out.read_text()
     # every threshold positive and per joint
     for crit, thr in cfg.thresholds.items():
         assert set(thr) == set(load_robot(ROBOT).joint_names) and min(thr.values()) > 0

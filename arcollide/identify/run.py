@@ -473,7 +473,7 @@ def fit_model(
     regressor_step: int = 5,
     use_presliding: bool = True,
     unloaded: Sequence[Path] = (),
-    reading: Reading | None = None,
+    reading: Reading = Reading("auto", "auto"),
 ) -> FitModelReport:
     """Identify payload, rotor inertia and link corrections from logs.
 
@@ -504,13 +504,13 @@ def fit_model(
         Estimate presliding distances from the fitting logs and use the
         ``presliding`` friction setting in the equations and the residual
         figures (default); else the friction of the measured velocity.
-    reading : Reading, optional
+    reading : Reading
         The time base the equations integrate on and the velocity they take
-        (:class:`~arcollide.logs.Reading`; default: the logs' stamps and
-        velocity). ``Reading("auto", "auto")`` (the command's default) puts
-        uniform samples with late stamps on the nominal period and takes the
-        encoder's difference where the drive's velocity is the noisier, as
-        ``tune`` does.
+        (:class:`~arcollide.logs.Reading`). The default, as the command's
+        and ``tune``'s, ``Reading("auto", "auto")``, puts uniform samples
+        with late stamps on the nominal period and takes the encoder's
+        difference where the drive's velocity is the noisier; ``Reading()``
+        takes the logs' own stamps and velocity.
     """
     nominal = load_robot(robot_path)
     friction = load_friction(friction_path)
@@ -518,7 +518,6 @@ def fit_model(
     fit_paths, held_paths = split_holdout(paths, holdout)
     if not fit_paths:
         raise IdentificationError("fit-model: every log is held apart; nothing left to fit on")
-    reading = reading or Reading()
     fit_logs = load_logs(fit_paths, nominal, jobs, reading)
     held_logs = load_logs(held_paths, nominal, jobs, reading) if held_paths else []
     unloaded_paths = [as_path(p) for p in unloaded]

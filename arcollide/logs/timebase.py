@@ -218,9 +218,10 @@ def place_dropped(counts: np.ndarray, q: np.ndarray, window: int) -> np.ndarray:
     step within ``window`` steps either side where ``w`` then changes least
     from step to step (summed squares over joints), if that beats the
     stamps' place by :data:`PLACE_MARGIN` times the window's mean change per
-    step (else, as at standstill, the stamps' place stays). Drops are taken
-    in order, each given the places of the others; a step of three periods
-    or more stays where it is, and no drop moves onto another.
+    step, and only if the positions reject the stamps' place itself (else,
+    as at standstill, it stays). Drops are taken in order, each given the
+    places of the others; a step of three periods or more stays where it
+    is, and no drop moves onto another.
 
     Parameters
     ----------
@@ -241,7 +242,8 @@ def place_dropped(counts: np.ndarray, q: np.ndarray, window: int) -> np.ndarray:
     if q.ndim == 1:
         q = q[:, None]
     steps = np.diff(counts)
-    if steps.size < 3 or q.shape[0] != counts.size:
+    drops = np.flatnonzero(steps == 2)
+    if steps.size < 3 or q.shape[0] != counts.size or drops.size == 0:
         return counts
     w = np.diff(q, axis=0) / steps[:, None]
     last = steps.size - 1
@@ -249,7 +251,7 @@ def place_dropped(counts: np.ndarray, q: np.ndarray, window: int) -> np.ndarray:
     # each step's gain as a candidate, computed once; a move refreshes the few it touches
     gain = _move_gain(w, np.arange(steps.size))
     gain[steps != 1] = np.inf  # no drop moves onto another
-    for a in np.flatnonzero(steps == 2).tolist():
+    for a in drops.tolist():
         lo, hi = max(a - window, 0), min(a + window, last)
         wa = w[a].copy()
         w[a] = 2.0 * wa  # the stamps' place as one period; each candidate as two (halved) given that
@@ -262,7 +264,9 @@ def place_dropped(counts: np.ndarray, q: np.ndarray, window: int) -> np.ndarray:
         undo = np.sum(np.diff(w[a_lo:a_hi + 1], axis=0) ** 2) - np.sum(change[a_lo:a_hi])
         delta = undo + local[best]
         typical = float(np.mean(change[lo:hi])) if hi > lo else 0.0
-        if not (np.isfinite(delta) and delta < 0.0 and delta < -PLACE_MARGIN * typical):
+        # the positions must reject the stamps' place itself (undo < 0), or a drop placed right could be
+        # moved onto a later drop's true place where the joint moves faster
+        if not (np.isfinite(delta) and undo < 0.0 and delta < 0.0 and delta < -PLACE_MARGIN * typical):
             w[a] = wa
             continue
         s = lo + best

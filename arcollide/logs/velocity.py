@@ -93,7 +93,8 @@ def on_velocity(log, source: str):
     The result's ``metadata["observer_velocity"]`` names, per joint name,
     what it carries (``log`` or ``positions``); with ``auto`` also
     ``metadata["velocity_noise"]``: joint name -> both measures, rad/s, on
-    the first :data:`MAX_NOISE_SAMPLES` samples. Target velocity and everything
+    the first :data:`MAX_NOISE_SAMPLES` samples (but the very first, which
+    has no step before it). Target velocity and everything
     else are kept.
 
     Parameters

@@ -288,13 +288,14 @@ def fit_model_page_for(inputs: ReportInputs, friction, rows: Sequence[MetricRow]
         load_fit_model_summary,
         model_residual,
         residual_settings,
+        summary_reading,
     )
     from arcollide.robot import load_robot
 
     summary = load_fit_model_summary(inputs.fit_model_summary)
     nominal_path, identified_path, held = fit_model_inputs(summary, Path(inputs.fit_model_summary), inputs.logs)
     res = model_residual(held, load_robot(nominal_path), load_robot(identified_path), friction,
-                         *residual_settings(summary, RESIDUAL_GAIN))
+                         *residual_settings(summary, RESIDUAL_GAIN), reading=summary_reading(summary))
     comparison = []
     main = next((r for r in rows if r.source.startswith("evaluated here on")), None)
     base = next((r for r in rows if r.name == inputs.baseline_name), None)

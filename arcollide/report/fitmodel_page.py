@@ -69,20 +69,31 @@ def residual_settings(summary: dict[str, Any], default_gain: float) -> tuple[flo
     return gain, np.array([float(table[j]) for j in summary["joints"]])
 
 
+def summary_reading(summary: dict):
+    """The time base and velocity a fit-model summary's logs were taken on (a summary from before
+    the keys: the logs' own stamps and velocity)."""
+    from arcollide.logs import Reading
+
+    return Reading(summary.get("time_base", "stamps"), summary.get("velocity", "log"))
+
+
 def model_residual(log_path: Path, nominal, identified, friction, gain: float,
-                   presliding: np.ndarray | None = None, n_buckets: int = DEFAULT_BUCKETS) -> ModelResidual:
+                   presliding: np.ndarray | None = None, n_buckets: int = DEFAULT_BUCKETS,
+                   reading=None) -> ModelResidual:
     """Momentum-observer residual of one log with the nominal and the identified model.
 
     The drawn residual is the whole log's r with fit-model's friction
     setting (``presliding`` distances in rad from its summary, else the
     friction of the measured velocity). RMS and max are over the samples
-    fit-model counts (:func:`arcollide.identify.residual_with_mask`), so they
-    equal the summary's before/after figures.
+    fit-model counts (:func:`arcollide.identify.residual_with_mask`), on
+    the log taken as fit-model took it (``reading``, a
+    :class:`~arcollide.logs.Reading` from the summary: :func:`summary_reading`),
+    so they equal the summary's before/after figures.
     """
     from arcollide.identify import LoadedLog, residual_with_mask
     from arcollide.logs import read_labels, read_log
 
-    log = read_log(log_path, robot=nominal)
+    log = read_log(log_path, robot=nominal, reading=reading)
     labels = read_labels(log_path)
     windows = np.column_stack((labels.start, labels.end)) if labels is not None and len(labels) else None
     item = LoadedLog(log.reorder(nominal.joint_names), windows)

@@ -148,5 +148,5 @@ def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistic
         ends=ref.ends, window_signals=signals, window_gates=gates, window_rise=rise, window_label=ref.window_label,
         in_window=ref.in_window, window_t=ref.window_t, duration_s=ref.duration_s, settle_until=ref.settle_until,
         window_saturated=ref.window_saturated, saturated_s=ref.saturated_s,
-        saturation_episodes=ref.saturation_episodes, residual_noise=noise,
+        saturation_episodes=ref.saturation_episodes, residual_noise=noise, velocity=ref.velocity,
     )

@@ -575,6 +575,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     quiet = sum(s.quiet_s for s in stats)
     if quiet <= 0:
         raise TuneError(NO_QUIET_TIME)
+    velocity, velocity_per_joint = velocity_choice(opts.velocity, [s.velocity for s in stats], names)
     n_drawn = len(candidates)
     t_search = time.perf_counter()
     scores = score_candidates(stats, candidates, opts.prune)
@@ -643,6 +644,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "settle_s": opts.settle_s,
             "time_base": opts.time_base,
             "velocity": opts.velocity,
+            "velocity_written": velocity,
+            "velocity_per_joint": velocity_per_joint,
             "rise_source": "all",
             "quiet_s": quiet,
             "presliding": presliding.summary() if presliding is not None else None,
@@ -694,7 +697,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     if virtual is not None:
         training["virtual"] = virtual
     config = config.with_changes(provenance=record, training=toml_ready(training), time_base=opts.time_base,
-                                 velocity=opts.velocity)
+                                 velocity=velocity)
     return TuneResult(config, summary, scores)
 
 
@@ -752,15 +755,50 @@ def _time_base_of(logs: Sequence[TuneLog]) -> str:
 
 
 def _velocity_of(logs: Sequence[TuneLog]) -> str:
-    """The velocity in-memory tune logs were made with: ``log`` when none was changed, ``positions``
-    when every joint of every log takes the positions' difference, else ``auto``
+    """The velocity source in-memory tune logs were made with: ``auto`` where any was chosen by its
+    noise, ``positions`` where every one took the positions' difference, else ``log``
     (:func:`arcollide.logs.velocity.on_velocity`)."""
-    chosen = [l.terms.metadata.get("observer_velocity") for l in logs]
-    if all(c is None for c in chosen):
-        return "log"
-    if all(c is not None and set(c.values()) == {"positions"} for c in chosen):
+    meta = [l.terms.metadata for l in logs]
+    if any("velocity_noise" in m for m in meta):
+        return "auto"
+    if meta and all(m.get("observer_velocity") is not None for m in meta):
         return "positions"
-    return "auto"
+    return "log"
+
+
+def velocity_choice(source: str, chosen: Sequence[dict | None], names: Sequence[str]) -> tuple[str, dict]:
+    """The velocity a tuned detector is written with, and what the training logs took per joint.
+
+    ``auto`` decides per log; where every training log took the same on
+    every joint, the detector says so (``log`` or ``positions``), so it
+    takes on every log the velocity its thresholds were set on. It stays
+    ``auto`` where the logs or joints differ.
+
+    Parameters
+    ----------
+    source : str
+        tune's ``--velocity``.
+    chosen : sequence of dict or None
+        Per training log, joint name -> ``log`` or ``positions``
+        (:attr:`LogStatistics.velocity`; None: the log's own, no choice).
+    names : sequence of str
+        Joint names.
+
+    Returns
+    -------
+    velocity : str
+        ``log``, ``positions`` or ``auto``.
+    per_joint : dict
+        Joint name -> ``log``, ``positions`` or ``mixed`` (over the logs).
+    """
+    per_joint = {}
+    for j in names:
+        seen = {("log" if c is None else c.get(j, "log")) for c in chosen}
+        per_joint[j] = seen.pop() if len(seen) == 1 else "mixed"
+    if source != "auto":
+        return source, per_joint
+    kinds = set(per_joint.values())
+    return (kinds.pop() if len(kinds) == 1 and kinds != {"mixed"} else "auto"), per_joint
 
 
 def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: Sequence[Path] = (),

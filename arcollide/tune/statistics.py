@@ -94,6 +94,10 @@ class LogStatistics:
         (n,) in N m^2, count) of the isolation residual's change over the
         isolation horizon in quiet time
         (:func:`arcollide.detect.isolation.residual_change_noise`).
+    velocity : dict or None
+        Joint name -> the velocity the log's terms took (``log`` or
+        ``positions``, :func:`arcollide.logs.velocity.on_velocity`); None
+        where the log's own was kept without a choice.
     """
 
     name: str
@@ -115,6 +119,7 @@ class LogStatistics:
     saturation_episodes: int | None = None
     label_peaks: dict = field(default_factory=dict, repr=False)
     residual_noise: dict = field(default_factory=dict)
+    velocity: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -332,6 +337,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         window_label=np.concatenate(label_parts) if label_parts else np.zeros(0, dtype=np.int64),
         in_window=np.concatenate(inw_parts) if inw_parts else np.zeros(0, dtype=bool),
         window_t=t[window_index], duration_s=float(t[-1] - t[0]), settle_until=float(t[0] + settle_s),
+        velocity=terms.metadata.get("observer_velocity"),
     )
     n_settle = int(np.searchsorted(t, t[0] + settle_s, side="left")) if settle_s > 0 else 0
     found = saturation_for(terms, saturation if saturation is not None else SaturationSettings())

@@ -96,6 +96,17 @@ def _virtual(doc: dict | None) -> list[str]:
     return lines
 
 
+def _velocity_note(search: dict) -> str:
+    """`` (every joint positions: written positions)``-like note on what --velocity auto chose."""
+    per_joint = search.get("velocity_per_joint")
+    if search.get("velocity") != "auto" or not per_joint:
+        return ""
+    kinds = set(per_joint.values())
+    chosen = (f"every joint {kinds.pop()}" if len(kinds) == 1
+              else ", ".join(f"{j} {v}" for j, v in per_joint.items()))
+    return f" ({chosen}: written {search.get('velocity_written', 'auto')})"
+
+
 def format_summary(summary: dict) -> str:
     """Text summary: selected detector, figures, recall by torque bin and phase, ablation."""
     sel = summary["selected"]
@@ -105,7 +116,7 @@ def format_summary(summary: dict) -> str:
         f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
         f"({s['quiet_s'] / 60:.1f} min quiet time) in "
         f"{sum(s['time_s'].values()):.1f} s, time base {s.get('time_base', 'stamps')}, "
-        f"velocity {s.get('velocity', 'log')}",
+        f"velocity {s.get('velocity', 'log')}{_velocity_note(s)}",
         f"selected: {c['kind']}  {gain_text(c)}  {_rate_filter(c)}  standstill {c['standstill']}  "
         f"gate {c['gate']['kind']} {c['gate']['threshold']:g}/{c['gate']['hold_s']:g} s"
         f"{' per joint' if c['gate'].get('per_joint') else ''}"

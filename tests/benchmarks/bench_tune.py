@@ -96,13 +96,14 @@ def naive_per_candidate(paths, friction_path, candidates) -> float:
     """Median seconds per candidate when every candidate runs arcollide.detect on every log."""
     from arcollide.detect.pipeline import compute_signals, detect_events
     from arcollide.friction import load_friction
+    from arcollide.logs import Reading
     from arcollide.robot import load_robot
     from arcollide.tune import read_tune_log
     from arcollide.tune.detector import candidate_config
     from arcollide.tune.levels import CriterionLevels
 
     model, friction = load_robot(ROBOT), load_friction(friction_path)
-    logs = [read_tune_log(p, model, friction) for p in paths]
+    logs = [read_tune_log(p, model, friction, Reading(TIME_BASE, VELOCITY)) for p in paths]
     times = []
     for cand in candidates:
         thr = CriterionLevels({c: np.full(model.n, 1e9) for c in cand.criteria})
@@ -142,7 +143,8 @@ def speed(data: Path, jobs: int, n_candidates: int, space: str = "default") -> N
     hours = duration_of(paths) / 3600.0
     t0 = time.perf_counter()
     result = tune_files(paths, ROBOT, data / "friction.toml", (), search_space(space),
-                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE, velocity=VELOCITY))
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE,
+                                    velocity=VELOCITY))
     total = time.perf_counter() - t0
     ts = result.summary["search"]["time_s"]
     n = result.summary["search"]["candidates"]
@@ -184,7 +186,8 @@ def bar(data: Path, jobs: int, n_candidates: int, robot: Path | None = None, sav
     else:
         print(f"bar: robot model {robot}", flush=True)
     result = tune_files(train, robot, data / "friction.toml", test, search_space(space),
-                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE, velocity=VELOCITY))
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, time_base=TIME_BASE,
+                                    velocity=VELOCITY))
     s = result.summary
     if save is not None:
         print(f"wrote {write_result(result, save)}")
@@ -246,7 +249,8 @@ def virtual_bar(data: Path, jobs: int, n_candidates: int, robot: Path | None, ve
           f"velocity-error gates {'searched' if velocity_error else 'not searched (default)'}", flush=True)
     t0 = time.perf_counter()
     result = tune_files(train, robot, data / "friction.toml", test, search_space("default"),
-                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, seed=seed, time_base=TIME_BASE, velocity=VELOCITY,
+                        TuneOptions(max_candidates=n_candidates, jobs=jobs, progress=False, seed=seed, time_base=TIME_BASE,
+                                    velocity=VELOCITY,
                                     virtual_velocity_error=velocity_error))
     print(format_summary(result.summary))
     print(f"  (whole run {time.perf_counter() - t0:.1f} s)")
@@ -272,20 +276,24 @@ def virtual_gates(data: Path, jobs: int, n_candidates: int, robot: Path | None, 
     """What a velocity-error gate learns from virtual collisions: the same detector on held-out virtual and
     held-out simulated collisions, for the best velocity-error-gated candidate and the selected one."""
     from arcollide.friction import load_friction
+    from arcollide.logs import Reading
     from arcollide.robot import load_robot
     from arcollide.tune import read_tune_log
     from arcollide.tune.detector import candidate_config
     from arcollide.tune.scoring import exact_metrics
     from arcollide.tune.virtual import injected_tune_log, plan_training
+    from arcollide.logs import Reading
 
     result, robot = virtual_bar(data, jobs, n_candidates, robot, velocity_error=True, seed=seed)
     model, friction = load_robot(robot), load_friction(data / "friction.toml")
     names = model.joint_names
     test = logs_of(data, "test")
     free = free_logs(data, "test")
-    plan = plan_training(free, [True] * len(free), model, None, seed + 1, 0.5, 0.5, 0.1, 0.2, True, "held out")
+    reading = Reading(TIME_BASE, VELOCITY)  # as the detectors were tuned
+    plan = plan_training(free, [True] * len(free), model, None, seed + 1, 0.5, 0.5, 0.1, 0.2, True, "held out",
+                         reading)
     virtual_logs = [injected_tune_log(src, log, model, friction) for src, log in zip(plan.sources, plan.logs)]
-    simulated = [read_tune_log(p, model, friction) for p in test if not p.name.startswith("free")]
+    simulated = [read_tune_log(p, model, friction, reading) for p in test if not p.name.startswith("free")]
     picks = [("selected", result.scores[0])]
     for kind in ("velocity_error", "target", "none"):
         best = next((s for s in result.scores if s.candidate.gate.kind == kind and s.candidate.kind != "torque"
