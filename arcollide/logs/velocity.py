@@ -94,17 +94,19 @@ def on_velocity(log, source: str):
     what it carries (``log`` or ``positions``); with ``auto`` also
     ``metadata["velocity_noise"]``: joint name -> both measures, rad/s, on
     the first :data:`MAX_NOISE_SAMPLES` samples (but the very first, which
-    has no step before it). Target velocity and everything
-    else are kept.
+    has no step before it). Target velocity and everything else are kept.
 
     Parameters
     ----------
     log : JointLog
+        On the time base the difference is to be taken on.
     source : str
+        One of :data:`VELOCITY_SOURCES`.
 
     Returns
     -------
     JointLog
+        ``log`` itself for ``log``; else a copy with the chosen velocity in ``dq`` (rad/s).
 
     Raises
     ------
