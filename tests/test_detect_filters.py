@@ -198,6 +198,11 @@ def test_several_rate_filters_in_one_pass_equal_one_pass_each(rough_log):
         assert rel_err(rates[3][:, j], alone[:, j]) < 1e-12
     r_only, none = filters.observer_and_rates(t, p, u, GAINS, [])
     assert none == [] and np.array_equal(r_only, r)
+    # a second order's first stage taken from the first order of the same T: the same numbers as alone
+    for tc in (0.02, np.array([0.0, 0.02, 0.1, 0.01])):
+        _, (first, second) = filters.observer_and_rates(t, p, u, GAINS, [(tc, 2), (tc, 1)])
+        assert np.array_equal(second, filters.observer_and_rate(t, p, u, GAINS, tc, order=1)[1])
+        assert np.array_equal(first, filters.observer_and_rate(t, p, u, GAINS, tc, order=2)[1])
 
 
 def test_many_gaps_in_one_block_use_the_loop_and_stay_exact():

@@ -544,6 +544,14 @@ def _observer_chunks(t, p, u, gains, rate_filters, r0, out=None):
     # per filter: the first stage's scan, the second stage's (order 2) and the first stage's last state
     stages = [[_Scan(n, k_lp, block, 0.0), _Scan(n, k_lp, block, 0.0) if order == 2 else None, np.zeros(n)]
               for _, k_lp, order in specs]
+    # a second-order filter's first stage is the first-order filter of the same T: where the list has
+    # both (tune asks for every T in both orders), the second reads the first's output (the same numbers)
+    first_stage = {}
+    for i, (filtered, k_lp, order) in enumerate(specs):
+        if order == 2:
+            first_stage[i] = next((j for j, (f1, k1, o1) in enumerate(specs)
+                                   if o1 == 1 and np.array_equal(f1, filtered) and np.array_equal(k1, k_lp)), None)
+    sequence = sorted(range(len(specs)), key=lambda i: specs[i][2])  # first orders first
     raw_prev = np.zeros(n)
     for s in range(0, h.size, obs.rows):
         e = min(h.size, s + obs.rows)
@@ -570,21 +578,25 @@ def _observer_chunks(t, p, u, gains, rate_filters, r0, out=None):
         raw = tau_raw
         raw -= r_c
         raw *= gain_factor
-        for (filtered, _, order), stage, rate in zip(specs, stages, rates):
+        for i in sequence:
+            (filtered, _, order), stage, rate = specs[i], stages[i], rates[i]
             dest = rate[s + 1 : e + 1]
             if not filtered.any():
                 dest[...] = raw
                 continue
             lp, lp2, y1_prev = stage
-            _, v0, v1 = _hold_weights(hc, lp.k)
-            # first-order-hold input of the low-pass: v0 raw_(i-1) + v1 raw_i
-            b_lp = v1 * raw
-            b_lp[1:] += v0[1:] * raw[:-1]
-            b_lp[0] += v0[0] * raw_prev
+            shared = first_stage.get(i)
+            if shared is None:
+                _, v0, v1 = _hold_weights(hc, lp.k)
+                # first-order-hold input of the low-pass: v0 raw_(i-1) + v1 raw_i
+                b_lp = v1 * raw
+                b_lp[1:] += v0[1:] * raw[:-1]
+                b_lp[0] += v0[0] * raw_prev
             if order == 1:
                 y = lp.step(hc, b_lp, out=dest)
             else:
-                y1 = lp.step(hc, b_lp)
+                # (its unfiltered columns hold the raw rate there: they are overwritten below all the same)
+                y1 = lp.step(hc, b_lp) if shared is None else rates[shared][s + 1 : e + 1]
                 # second stage: x a y1_(i-1) + v0 raw_(i-1) + v1 raw_i (module docstring)
                 c1, x0w, x1w = _second_stage_weights(hc, lp2.k)
                 b2 = x1w * raw
