@@ -18,7 +18,7 @@ from arcollide.detect import DetectorConfig, GateSettings, compute_signals, prep
 from arcollide.detect.run import run_files
 from arcollide.errors import DetectError, LogError
 from arcollide.friction import FrictionSet, JointFriction, write_friction
-from arcollide.logs import JointLog, Labels, write_labels, write_log
+from arcollide.logs import JointLog, Labels, Reading, write_labels, write_log
 from arcollide.robot import load_robot
 from arcollide.robot.dynamics import inverse_dynamics
 from arcollide.sim import REALISTIC
@@ -97,7 +97,7 @@ def _quiet(t):
 def test_nominal_time_base_removes_the_stamps_error(model, friction):
     log, instants = uniform_log(model, friction)
     on_stamps = compute_signals(prepare_log(log, model, friction), _config())
-    terms = prepare_log(log, model, friction, time_base="nominal")
+    terms = prepare_log(log, model, friction, Reading("nominal"))
     assert terms.metadata["time_base"] == "nominal"
     # the positions put each drop of a backlog where it was: every sample on its instant
     np.testing.assert_allclose(terms.t, instants, rtol=0, atol=1e-5)
@@ -120,15 +120,15 @@ def test_nominal_time_base_removes_the_stamps_error(model, friction):
 
 def test_auto_uses_nominal_only_for_uniform_samples(model, friction):
     log, _ = uniform_log(model, friction, seed=1)
-    auto = prepare_log(log, model, friction, time_base="auto")
-    nominal = prepare_log(log, model, friction, time_base="nominal")
+    auto = prepare_log(log, model, friction, Reading("auto"))
+    nominal = prepare_log(log, model, friction, Reading("nominal"))
     np.testing.assert_array_equal(auto.t, nominal.t)
     jittered = jittered_log(model, friction)
-    auto = prepare_log(jittered, model, friction, time_base="auto")
+    auto = prepare_log(jittered, model, friction, Reading("auto"))
     assert auto.metadata["time_base"] == "stamps"
     np.testing.assert_array_equal(auto.t, jittered.t)
     with pytest.raises(LogError, match="unknown time base 'grid'"):
-        prepare_log(log, model, friction, time_base="grid")
+        prepare_log(log, model, friction, Reading("grid"))
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,8 @@ from arcollide.detect import DetectorConfig, compute_signals, load_detector, pre
 from arcollide.errors import DetectError, LogError
 from arcollide.friction import FrictionSet, JointFriction
 from arcollide.logs import Reading
-from arcollide.logs.velocity import backward_difference, on_velocity, velocity_noise
+from arcollide.logs.derivative import backward_difference
+from arcollide.logs.velocity import on_velocity, velocity_noise
 
 
 def test_backward_difference_matches_a_per_sample_loop():
@@ -65,7 +66,7 @@ def test_the_encoder_difference_quiets_the_rate_residual(sensor_model_logs, ar10
     quiet = log.t > 0.5
     peaks = {}
     for velocity in ("log", "auto"):
-        terms = prepare_log(log, ar10, friction, time_base="nominal", velocity=velocity)
+        terms = prepare_log(log, ar10, friction, Reading("nominal", velocity))
         peaks[velocity] = np.abs(compute_signals(terms, config).rate[quiet]).max(axis=0)
     # shoulder and elbow carry the most inertia, so the most drive noise (p = M dq); joint 1's peak
     # here is the nominal model's error on the true arm, the same with either velocity

@@ -90,12 +90,12 @@ def test_nominal_time_equals_stamps_without_jitter():
 
 
 def test_late_stamps_are_not_dropped_samples():
-    rng = np.random.default_rng(11)  # a seed where the stamps misplace drops within backlogs
+    rng = np.random.default_rng(5)
     n = 30_000
     arrival, keep = stamps_and_keep(n, PERIOD, REALISTIC, rng)
     stamps = late_stamps(arrival[keep], PERIOD, REALISTIC, rng)
     steps = np.diff(stamps)
-    assert (steps > 1.5e-3).sum() > 15 * (~keep).sum()  # most long steps are late stamps, not gaps
+    assert (steps > 1.5e-3).sum() > 20 * (~keep).sum()  # most long steps are late stamps, not gaps
     truth = np.flatnonzero(keep)
     counts = elapsed_periods(stamps)
     assert counts[-1] == truth[-1]
@@ -107,6 +107,20 @@ def test_late_stamps_are_not_dropped_samples():
     assert np.all(lateness[wrong] > 0.5e-3)
     times, _, _ = nominal_times(stamps)
     np.testing.assert_allclose(times[~wrong], truth[~wrong] * PERIOD, rtol=0, atol=2e-6)
+
+
+def test_the_positions_place_the_drops_the_stamps_misplace():
+    # the first realistic recording (30 s) whose stamps alone put some drop a period off: found by
+    # search, not by a fixed seed, so another numpy's random streams cannot leave the test without one
+    for seed in range(5, 60):
+        rng = np.random.default_rng(seed)
+        arrival, keep = stamps_and_keep(30_000, PERIOD, REALISTIC, rng)
+        stamps = late_stamps(arrival[keep], PERIOD, REALISTIC, rng)
+        truth = np.flatnonzero(keep)
+        counts = elapsed_periods(stamps)
+        wrong = counts != truth
+        if wrong.any():
+            break
     assert wrong.sum() > 0  # the stamps alone misplace some of the drops
     # the positions, sampled on the period, say where each of those drops was
     q = _motion(truth * PERIOD)

@@ -65,6 +65,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from arcollide.logs.derivative import backward_difference
+
 # exp(-36) is below double precision relative to 1: a step that decays the
 # state by more than this forgets it entirely, so clipping the per-step decay
 # here changes nothing and keeps the in-block exponents bounded.
@@ -799,19 +801,7 @@ def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     ndarray, same shape as ``x``
         Derivative in U/s; sample 0 repeats sample 1 (0 for a single sample).
     """
-    t = np.asarray(t, dtype=np.float64)
-    x = np.asarray(x, dtype=np.float64)
-    if t.size < 2:
-        return np.zeros_like(x)
-    h = np.diff(t)
-    if x.ndim == 2:
-        h = h[:, None]
-    # into the output, no temporaries: an hour of 6 joints is 170 MB an array
-    out = np.empty_like(x)
-    np.subtract(x[1:], x[:-1], out=out[1:])
-    out[1:] /= h
-    out[0] = out[1]
-    return out
+    return backward_difference(t, x)  # the one implementation: the observer's velocity takes it too
 
 
 def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray | float = 0.0,

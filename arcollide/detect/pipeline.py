@@ -16,7 +16,7 @@ Two steps, so tuning can rerun only the second:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from arcollide.detect.isolation import isolate_events
 from arcollide.detect.saturation import Saturation, saturation, saturation_events
 from arcollide.errors import DetectError
 from arcollide.friction import standstill
+from arcollide.logs.readwrite import Reading
 from arcollide.logs.resolution import velocity_resolution
 
 
@@ -318,8 +319,7 @@ class LogTerms:
         self.cache.clear()
 
 
-def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None, workers: int = 1,
-                velocity: str = "log") -> LogTerms:
+def prepare_log(log, model, friction, reading: Reading = Reading(), drive_log=None, workers: int = 1) -> LogTerms:
     """Model terms of one log, computed once (see module docstring).
 
     Parameters
@@ -330,12 +330,14 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None,
         Robot model (nominal or identified).
     friction : FrictionSet
         Friction per joint; must cover every model joint.
-    time_base : str
-        Times the filters step on: ``stamps`` (the log's own), ``nominal``
-        (each sample on the nominal period, dropped samples counted) or
-        ``auto`` (nominal where the samples are uniform and only the stamps
-        jitter); see :func:`arcollide.logs.timebase.on_time_base`. The
-        result's ``t`` (and so every event time) is on that base.
+    reading : Reading
+        The time base the filters step on (``stamps``, the log's own;
+        ``nominal``, each sample on the nominal period, dropped samples
+        counted; ``auto``, nominal where the samples are uniform and only the
+        stamps jitter: :func:`arcollide.logs.timebase.on_time_base`) and the
+        velocity the terms take on it (``log``, ``positions`` or ``auto``:
+        :func:`arcollide.logs.velocity.on_velocity`). The result's ``t`` (and
+        so every event time) is on that time base. Default: the log as it is.
     drive_log : JointLog, optional
         The same samples with the torque the drives gave, where ``log``'s is
         not it (``log`` carries virtual collisions, :func:`arcollide.sim.virtual.inject`):
@@ -343,9 +345,6 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None,
     workers : int
         Processes the model terms of a long log are shared between (this one
         included, :func:`arcollide.robot.dynamics.observer_terms`); the same terms.
-    velocity : str
-        The velocity the terms take, on that time base: ``log`` (the log's),
-        ``positions`` or ``auto`` (:func:`arcollide.logs.velocity.on_velocity`).
 
     Returns
     -------
@@ -358,11 +357,10 @@ def prepare_log(log, model, friction, time_base: str = "stamps", drive_log=None,
     FrictionError
         The friction file has no entry for a joint (other joint names).
     """
-    from arcollide.logs.readwrite import Reading
     from arcollide.robot.dynamics import observer_terms
 
     names = tuple(model.joint_names)
-    log = Reading(time_base, velocity).apply(log.reorder(names))
+    log = reading.apply(log.reorder(names))
     friction.static_levels(names)  # fails early, naming the friction file, on other joint names
     terms = observer_terms(model, log.q, log.dq, workers=workers)
     drive_tau = None
@@ -689,9 +687,9 @@ class DetectionResult:
 
 def detect_log(log, model, friction, config: DetectorConfig, time_base: str | None = None,
                workers: int = 1) -> DetectionResult:
-    """Run one detector on one log: model terms (on ``time_base``, None: the detector's, and ``workers``,
-    see :func:`prepare_log`), signals, events."""
-    terms = prepare_log(log, model, friction, time_base or config.time_base, workers=workers,
-                        velocity=config.velocity)
+    """Run one detector on one log: model terms (on the detector's time base, or ``time_base`` where given,
+    with its velocity, and ``workers``, see :func:`prepare_log`), signals, events."""
+    reading = config.reading if time_base is None else replace(config.reading, time_base=time_base)
+    terms = prepare_log(log, model, friction, reading, workers=workers)
     signals = compute_signals(terms, config)
     return DetectionResult(terms, signals, detect_events(signals, config))

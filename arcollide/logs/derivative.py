@@ -11,6 +11,38 @@ DEFAULT_CUTOFF_HZ = 50.0
 _ORDER = 2
 
 
+def backward_difference(t: np.ndarray, x: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:
+    """Backward difference ``(x_i - x_i-1) / h_i`` on the actual steps: causal, half a step behind.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times in s.
+    x : ndarray, shape (N, n) or (N,)
+        Signal, unit U.
+    first : ndarray, optional
+        Value at sample 0, which has no step before it (U/s); default: sample 1's.
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        Derivative in U/s (0 for a single sample without ``first``).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    if t.size < 2:
+        return np.zeros_like(x) if first is None else np.broadcast_to(first, x.shape).astype(np.float64)
+    h = np.diff(t)
+    if x.ndim == 2:
+        h = h[:, None]
+    # into the output, no temporaries: an hour of 6 joints is 170 MB an array
+    out = np.empty_like(x)
+    np.subtract(x[1:], x[:-1], out=out[1:])
+    out[1:] /= h
+    out[0] = out[1] if first is None else first
+    return out
+
+
 def differentiate(t: np.ndarray, q: np.ndarray, cutoff_hz: float = DEFAULT_CUTOFF_HZ
                   ) -> tuple[np.ndarray, str]:
     """Joint velocity from joint position: central difference, then zero-phase low-pass.

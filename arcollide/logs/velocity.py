@@ -28,6 +28,7 @@ from dataclasses import replace
 import numpy as np
 
 from arcollide.errors import LogError
+from arcollide.logs.derivative import backward_difference
 
 VELOCITY_SOURCES = ("log", "positions", "auto")
 """``log``: the log's velocity (recorded, or differentiated by the reader); ``positions``: the
@@ -46,30 +47,6 @@ NOISE_ORDER = 3
 
 MAX_NOISE_SAMPLES = 300_000
 """Samples the noise measure looks at (5 min at 1 kHz; the sensors do not change within a log)."""
-
-
-def backward_difference(t: np.ndarray, q: np.ndarray, first: np.ndarray) -> np.ndarray:
-    """Velocity as ``(q_k - q_k-1) / (t_k - t_k-1)``: causal, half a step behind.
-
-    Parameters
-    ----------
-    t : ndarray, shape (N,)
-        Strictly increasing times in s.
-    q : ndarray, shape (N, n)
-        Positions in rad.
-    first : ndarray, shape (n,)
-        Velocity at the first sample (which has no step before it), rad/s.
-
-    Returns
-    -------
-    ndarray, shape (N, n)
-        rad/s.
-    """
-    q = np.asarray(q, dtype=np.float64)
-    out = np.empty_like(q)
-    out[0] = first
-    out[1:] = np.diff(q, axis=0) / np.diff(np.asarray(t, dtype=np.float64))[:, None]
-    return out
 
 
 def velocity_noise(v: np.ndarray) -> np.ndarray:

@@ -736,9 +736,10 @@ def tune_logs(train: Sequence[TuneLog], space: SearchSpace | None = None, holdou
     """
     if not train:
         raise TuneError("no labeled log among the inputs: tune needs <log stem>.labels.csv sidecars")
-    # the logs' model terms are made: the detector runs on the time base and velocity they were made on
+    # the logs' model terms are made: the detector runs on the time base they were made on, and with the
+    # velocity they took (velocity_choice, from what each log's terms record)
     logs = [*train, *(holdout or [])]
-    opts = replace(options or TuneOptions(), time_base=_time_base_of(logs), velocity=_velocity_of(logs))
+    opts = replace(options or TuneOptions(), time_base=_time_base_of(logs), velocity="auto")
     space = space or SearchSpace()
     names = train[0].terms.joint_names
     has_target = all(l.terms.dq_ref is not None for l in train) and all(l.terms.dq_ref is not None for l in holdout or [])
@@ -752,18 +753,6 @@ def _time_base_of(logs: Sequence[TuneLog]) -> str:
     nominal period, some not)."""
     bases = {l.terms.metadata.get("time_base", "stamps") for l in logs}
     return bases.pop() if len(bases) == 1 else "auto"
-
-
-def _velocity_of(logs: Sequence[TuneLog]) -> str:
-    """The velocity source in-memory tune logs were made with: ``auto`` where any was chosen by its
-    noise, ``positions`` where every one took the positions' difference, else ``log``
-    (:func:`arcollide.logs.velocity.on_velocity`)."""
-    meta = [l.terms.metadata for l in logs]
-    if any("velocity_noise" in m for m in meta):
-        return "auto"
-    if meta and all(m.get("observer_velocity") is not None for m in meta):
-        return "positions"
-    return "log"
 
 
 def velocity_choice(source: str, chosen: Sequence[dict | None], names: Sequence[str]) -> tuple[str, dict]:

@@ -362,9 +362,9 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         Every log at standstill; no room for any virtual collision; a label
         window outside its log.
     """
+    from arcollide.logs import read_log
     from arcollide.logs.phases import PHASES
     from arcollide.sim.virtual import log_phases
-    from arcollide.logs import read_log
     from arcollide.tune.data import check_labels
 
     logs, exclusions, codes, free = [], [], [], []

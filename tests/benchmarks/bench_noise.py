@@ -40,9 +40,10 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from arcollide.detect import compute_signals, load_detector, prepare_log
+from arcollide.logs import Reading
+from arcollide.logs.velocity import velocity_noise
 from arcollide.friction import FrictionSet, JointFriction
 from arcollide.logs.timebase import sampling
 from arcollide.robot import load_robot
@@ -50,8 +51,6 @@ from arcollide.sim import SimSettings, make_true_robot, sensor_model, simulate_c
 
 ROOT = Path(__file__).resolve().parents[2]
 
-SG_WINDOW = 31
-SG_ORDER = 3
 GAIN = 25.0
 RATE_FILTERS_S = (0.01, 0.05)
 
@@ -66,8 +65,9 @@ REAL = {
 
 
 def sg_noise(x: np.ndarray) -> np.ndarray:
-    """Std of x minus its 31-sample cubic Savitzky-Golay fit, per column."""
-    return np.std(x - savgol_filter(x, SG_WINDOW, SG_ORDER, axis=0), axis=0)
+    """Std of x minus its 31-sample cubic Savitzky-Golay fit, per column (the measure ``--velocity auto``
+    decides by, :func:`arcollide.logs.velocity.velocity_noise`)."""
+    return velocity_noise(x)
 
 
 def true_friction(robot) -> FrictionSet:
@@ -86,7 +86,7 @@ READINGS = (("stamps", "log"), ("nominal", "log"), ("nominal", "auto"))
 def observer_figures(log, model, friction, config, time_base, velocity="log"):
     """{name: (rms (n,), max (n,))} for r and the rate residuals on one time base and velocity."""
     out = {}
-    terms = prepare_log(log, model, friction, time_base, velocity=velocity)
+    terms = prepare_log(log, model, friction, Reading(time_base, velocity))
     quiet = terms.t >= terms.t[0] + config.settle_s
     for tc in RATE_FILTERS_S:
         sig = compute_signals(terms, replace(config, gain=GAIN, rate_filter_s=tc))
