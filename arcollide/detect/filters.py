@@ -65,7 +65,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from arcollide.logs.derivative import backward_difference
+# the backward difference on the actual steps (sample 0 repeats sample 1) under the filters' name for it:
+# one implementation, which the observer's velocity (arcollide.logs.velocity) takes too
+from arcollide.logs.derivative import backward_difference as derivative  # noqa: F401
 
 # exp(-36) is below double precision relative to 1: a step that decays the
 # state by more than this forgets it entirely, so clipping the per-step decay
@@ -784,24 +786,6 @@ def rate_residual(
         raise ValueError(f"rate low-pass order must be one of {RATE_ORDERS}, got {order!r}")
     lowpass = first_order_lowpass if order == 1 else second_order_lowpass
     return lowpass(t, raw, time_constant, y0=0.0)
-
-
-def derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Backward difference ``(x_i - x_i-1) / h_i`` on the actual steps.
-
-    Parameters
-    ----------
-    t : ndarray, shape (N,)
-        Sample times in s.
-    x : ndarray, shape (N, n) or (N,)
-        Signal, unit U.
-
-    Returns
-    -------
-    ndarray, same shape as ``x``
-        Derivative in U/s; sample 0 repeats sample 1 (0 for a single sample).
-    """
-    return backward_difference(t, x)  # the one implementation: the observer's velocity takes it too
 
 
 def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray | float = 0.0,
