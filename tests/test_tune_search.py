@@ -18,7 +18,7 @@ from arcollide.tune import (
     enumerate_candidates,
     window_detection,
 )
-from arcollide.tune.kernels import block_max_rows, block_split, trailing_any, trailing_min_rows
+from arcollide.tune.kernels import masked_runs, max_over, trailing_any, trailing_min_rows, valid_runs
 from arcollide.tune.levels import CriterionLevels
 from arcollide.tune.statistics import LogStatistics, PeakKey
 from arcollide.tune.thresholds import label_peaks, prune_unreached
@@ -270,17 +270,28 @@ def test_prune_switches_off_only_joints_no_label_reaches():
     assert prune_unreached(thr, [{"rate": np.zeros((1, 3)), "residual": np.zeros((1, 3))}]) is thr
 
 
-def test_block_quiet_max_is_exact():
+def test_quiet_max_over_runs_is_exact():
     rng = np.random.default_rng(0)
-    x = rng.normal(size=(3, 10_007)).astype(np.float32)
-    valid = np.ones(10_007, bool)
-    valid[rng.integers(0, 10_007, 40)] = False
+    n = 10_007
+    x = rng.normal(size=(3, n)).astype(np.float32)
+    valid = np.ones(n, bool)
+    valid[rng.integers(0, n, 40)] = False
     valid[5000:6000] = False
-    full, rows = block_split(valid)
-    bm = block_max_rows(x)
-    assert full.size and rows.size
-    got = np.maximum(bm[:, full].max(axis=1), x[:, rows].max(axis=1))
-    assert np.array_equal(got, x[:, valid].max(axis=1))
+    cases = [valid, ~valid, np.ones(n, bool), np.zeros(n, bool)]
+    for first, last in ((False, True), (True, False), (False, False)):
+        v = valid.copy()
+        v[0], v[-1] = first, last
+        cases.append(v)
+    single = np.zeros(n, bool)
+    single[[0, 17, n - 1]] = True  # runs of one sample, at both ends too
+    cases.append(single)
+    for v in cases:
+        ref = np.where(v, x, -np.inf).max(axis=1)
+        assert np.array_equal(max_over(x, valid_runs(v)), ref)
+    # a per-joint mask: one set of runs per joint
+    per_joint = rng.random((n, 3)) > 0.3
+    ref = np.array([np.where(valid & per_joint[:, j], x[j], -np.inf).max() for j in range(3)])
+    assert np.array_equal(max_over(x, masked_runs(valid, per_joint)), ref)
     for d in (2, 3, 4, 5, 7, 8, 60):  # trailing windows [i - d + 1, i] against plain loops, odd and even d
         y = rng.normal(size=(50, 2))
         y[rng.random((50, 2)) < 0.1] = np.inf  # excluded samples, as the quiet maximum marks them

@@ -1,12 +1,15 @@
-"""Array kernels of the search: trailing-window minima, block maxima, segment maxima.
+"""Array kernels of the search: trailing-window minima, maxima over runs of samples, segment maxima.
 
 The quiet maximum of a candidate is a maximum over most of a log's samples,
 taken for a thousand candidates; what makes it affordable is that the
 samples a candidate may not count (label windows, a closed gate, start-up,
-a drive at its limit) are few and clustered. Samples are grouped in blocks
-of :data:`BLOCK` rows: the maximum of a block that is entirely countable is
-precomputed once per signal, and only the blocks cut by an edge are looked
-at row by row. Exact either way.
+a drive at its limit) are few and clustered. The countable samples are
+described once per mask as their runs (:func:`valid_runs`), and a maximum
+over them is one ``np.maximum.reduceat`` over the signal at the run edges
+(:func:`max_over`): a single pass over the samples, about as fast as a
+plain maximum. (Precomputing maxima of fixed blocks of 64 samples per
+signal cost 12x a plain maximum, and most signals serve one or two masks.)
+Exact either way.
 
 Signals are laid out with joints as rows (``(n, N)``) so every pass over a
 joint's samples is contiguous.
@@ -14,12 +17,10 @@ joint's samples is contiguous.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.ndimage import maximum_filter1d
-
-BLOCK = 64
-"""Rows per block of the quiet-maximum shortcut: small enough that a gate or label
-edge spoils few rows, large enough that the block maxima are a small array."""
 
 
 def trailing_any(mask: np.ndarray, d: int) -> np.ndarray:
@@ -57,65 +58,54 @@ def trailing_min_rows(x: np.ndarray, d: int, overwrite: bool = False) -> np.ndar
     return out
 
 
-def block_max_rows(x: np.ndarray) -> np.ndarray:
-    """Maximum of each block of :data:`BLOCK` samples along axis 1, shape (n, ceil(N / BLOCK))."""
-    n, m = x.shape
-    nb = -(-m // BLOCK)
-    full = m // BLOCK
-    out = np.empty((n, nb), dtype=x.dtype)
-    out[:, :full] = x[:, : full * BLOCK].reshape(n, full, BLOCK).max(axis=2)
-    if nb > full:
-        out[:, full] = x[:, full * BLOCK:].max(axis=1)
-    return out
+@dataclass(frozen=True)
+class Runs:
+    """The valid samples of a mask as runs, for :func:`max_over`.
 
-
-def block_split(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Blocks that are entirely valid, and the valid rows of the partly valid blocks.
-
-    Parameters
+    Attributes
     ----------
-    valid : ndarray of bool, shape (N,)
-
-    Returns
-    -------
-    full_blocks : ndarray of int
-        Indices of the blocks whose every sample is valid.
-    rows : ndarray of int
-        The valid samples of the other blocks.
+    edges : ndarray of intp
+        Start of each valid run, then the first sample after it, in order,
+        without a last edge at the end of the samples (``np.maximum.reduceat``
+        takes a segment to the end); the valid runs are the segments at even
+        positions.
     """
-    nb = -(-valid.size // BLOCK)
-    v = np.zeros(nb * BLOCK, dtype=bool)
-    v[: valid.size] = valid
-    v = v.reshape(nb, BLOCK)
-    full = v.all(axis=1)
-    part = np.flatnonzero(v.any(axis=1) & ~full)
-    rows = (part[:, None] * BLOCK + np.arange(BLOCK)).ravel()
-    rows = rows[v.ravel()[rows]]
-    return np.flatnonzero(full), rows
+
+    edges: np.ndarray
+
+    @property
+    def empty(self) -> bool:
+        """No valid sample."""
+        return self.edges.size == 0
 
 
-def masked_split(valid: np.ndarray, mask: np.ndarray):
-    """:func:`block_split` of ``valid & mask``; a list of them, one per joint, for a per-joint (N, n) mask."""
+def valid_runs(valid: np.ndarray) -> Runs:
+    """The runs of True samples of ``valid`` (N,) bool."""
+    edges = np.flatnonzero(np.diff(valid.view(np.int8), prepend=0, append=0))
+    if edges.size and edges[-1] == valid.size:
+        edges = edges[:-1]  # the last run reaches the end: reduceat's last segment does
+    return Runs(edges.astype(np.intp, copy=False))
+
+
+def masked_runs(valid: np.ndarray, mask: np.ndarray):
+    """:func:`valid_runs` of ``valid & mask``; a list of them, one per joint, for a per-joint (N, n) mask."""
     if mask.ndim == 1:
-        return block_split(valid & mask)
-    return [block_split(valid & mask[:, j]) for j in range(mask.shape[1])]
+        return valid_runs(valid & mask)
+    return [valid_runs(valid & mask[:, j]) for j in range(mask.shape[1])]
 
 
-def split_max(x: np.ndarray, block_max: np.ndarray, full: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Per row (joint) maximum of ``x`` over the valid samples of a :func:`block_split`; -inf when none."""
-    parts = []
-    if full.size:
-        parts.append(block_max[:, full].max(axis=1))
-    if rows.size:
-        parts.append(x[:, rows].max(axis=1))
-    return np.max(parts, axis=0).astype(np.float64) if parts else np.full(x.shape[0], -np.inf)
+def runs_max(x: np.ndarray, runs: Runs) -> np.ndarray:
+    """Per row (joint) maximum of ``x`` (n, N) over the samples of ``runs``, float64; -inf when none."""
+    if runs.empty:
+        return np.full(x.shape[0], -np.inf)
+    return np.maximum.reduceat(x, runs.edges, axis=1)[:, 0::2].max(axis=1).astype(np.float64)
 
 
-def max_over(x: np.ndarray, block_max: np.ndarray, split) -> np.ndarray:
-    """:func:`split_max` over a :func:`block_split`, or per joint over a list of them (a per-joint gate)."""
-    if isinstance(split, list):
-        return np.array([split_max(x[j:j + 1], block_max[j:j + 1], *sp)[0] for j, sp in enumerate(split)])
-    return split_max(x, block_max, *split)
+def max_over(x: np.ndarray, runs) -> np.ndarray:
+    """:func:`runs_max` over one :class:`Runs`, or per joint over a list of them (a per-joint gate)."""
+    if isinstance(runs, list):
+        return np.array([runs_max(x[j:j + 1], r)[0] for j, r in enumerate(runs)])
+    return runs_max(x, runs)
 
 
 def segment_max(values: np.ndarray, segment: np.ndarray, n_segments: int) -> np.ndarray:

@@ -180,6 +180,7 @@ class _LogMasks:
         self.excluded, self.n_settle, self.saturated = excluded, n_settle, saturated
         self.gate = functools.cache(self._gate)
         self.rise = functools.cache(self._rise)
+        self.rise_row = functools.cache(self._rise_row)
         self.quiet_split = functools.cache(self._quiet_split)
         self.closed_split = functools.cache(self._closed_split)
 
@@ -207,8 +208,13 @@ class _LogMasks:
         self.stats.window_rise[c] = out[self.window_index]
         return out
 
+    def _rise_row(self, c: float) -> np.ndarray:
+        """The rise factor as one float32 row (N,), what the signal passes divide by."""
+        return self.rise(c)[:, 0].astype(np.float32)
+
     def _quiet_split(self, gate: GateChoice | None, debounce: int):
-        """The samples where a run of ``debounce`` samples ends that a quiet maximum counts (a block split)."""
+        """The samples where a run of ``debounce`` samples ends that a quiet maximum counts
+        (:class:`~arcollide.tune.kernels.Runs`, or one per joint for a per-joint gate)."""
         valid = ~self.excluded
         if self.n_settle:
             # no alarm during start-up: runs start after it
@@ -217,9 +223,9 @@ class _LogMasks:
             # nor at a drive's limit: a run needs every one of its samples unsaturated
             valid &= ~kernels.trailing_any(self.saturated, debounce)
         if gate is None:
-            return kernels.block_split(valid)
+            return kernels.valid_runs(valid)
         # a run of d samples needs every one of them ungated
-        return kernels.masked_split(valid, ~kernels.trailing_any(self.gate(gate), debounce))
+        return kernels.masked_runs(valid, ~kernels.trailing_any(self.gate(gate), debounce))
 
     def _closed_split(self, gate: GateChoice):
         """The single samples a closed maximum counts: gate closed, quiet, past start-up, not saturated."""
@@ -227,7 +233,7 @@ class _LogMasks:
         live[: self.n_settle] = False
         if self.saturated is not None:
             live &= ~self.saturated
-        return kernels.masked_split(live, self.gate(gate))
+        return kernels.masked_runs(live, self.gate(gate))
 
 
 class _SignalPass:
@@ -240,38 +246,43 @@ class _SignalPass:
         # rounding to float32 commute exactly)
         self.magnitude = signal.T.astype(np.float32)
         np.abs(self.magnitude, out=self.magnitude)
+        self.magnitude.flags.writeable = False  # normalized(0) is this array: no pass may write into it
+        self.normalized = functools.cache(self._normalized)
         self.quiet_runs = functools.cache(self._quiet_runs)
-        self.single_samples = functools.cache(self._single_samples)
         self.closed_max = functools.cache(self._closed_max)
         # candidates that differ in margin only, or in kind (rate, rate+residual), share it
         self.quiet_max = functools.cache(self._quiet_max)
 
-    def normalized(self, c: float) -> np.ndarray:
-        """|signal| / (1 + c a(t)), joints as rows, float32: every pass below is contiguous
-        (the margin >= 1 and the exact check cover the rounding)."""
-        mag = self.magnitude
-        return mag / self.masks.rise(c)[:, 0].astype(np.float32) if c > 0 else mag.copy()
+    def _normalized(self, c: float) -> np.ndarray:
+        """|signal| / (1 + c a(t)), joints as rows, float32, read-only: every pass below is
+        contiguous (the margin >= 1 and the exact check cover the rounding)."""
+        if c == 0:
+            return self.magnitude
+        x = self.magnitude / self.masks.rise_row(c)
+        x.flags.writeable = False
+        return x
 
-    def _quiet_runs(self, c: float, debounce: int) -> tuple[np.ndarray, np.ndarray]:
-        """The smallest normalized value of each run of ``debounce`` samples (inf where excluded), and its block maxima."""
+    def _quiet_runs(self, c: float, debounce: int) -> np.ndarray:
+        """The smallest normalized value of each run of ``debounce`` samples (inf where it holds an
+        excluded sample; read-only). A run of one sample is the sample itself: the quiet and closed
+        splits never count an excluded one."""
         x = self.normalized(c)
+        if debounce <= 1:
+            return x
+        x = x.copy()
         x[:, self.masks.excluded] = np.inf
         x = kernels.trailing_min_rows(x, debounce, overwrite=True)  # x is this pass's own copy
-        return x, kernels.block_max_rows(x)
-
-    def _single_samples(self, c: float) -> tuple[np.ndarray, np.ndarray]:
-        x = self.normalized(c)
-        return x, kernels.block_max_rows(x)
+        x.flags.writeable = False
+        return x
 
     def _closed_max(self, c: float, gate: GateChoice) -> np.ndarray:
         """The largest single sample where a soft gate is closed: a closed threshold above it lets
         no run with a closed sample fire (the open samples are covered by the open maximum)."""
-        return kernels.max_over(*self.single_samples(c), self.masks.closed_split(gate))
+        return kernels.max_over(self.quiet_runs(c, 1), self.masks.closed_split(gate))
 
     def _quiet_max(self, c: float, debounce: int, gate: GateChoice | None) -> np.ndarray:
         """The largest run of ``debounce`` normalized samples in quiet time, ungated by ``gate`` (n,)."""
-        x, bmax = self.quiet_runs(c, debounce)
-        return kernels.max_over(x, bmax, self.masks.quiet_split(gate, debounce))
+        return kernels.max_over(self.quiet_runs(c, debounce), self.masks.quiet_split(gate, debounce))
 
 
 def _quiet_maxima(cand: Candidate, passes: dict[str, _SignalPass]) -> CriterionLevels:
