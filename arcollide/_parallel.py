@@ -173,3 +173,165 @@ def grouped_map(
         return _cluster.grouped_map(load, shared, work, items, progress)
     return parallel_map(_grouped_task, [(load, s, work, list(xs)) for s, xs in zip(shared, items)],
                         jobs=jobs, progress=progress)
+
+
+# -- worker processes that keep what they loaded -------------------------------
+
+RESIDENT_MEMORY_SHARE = 0.6
+"""Share of the machine's memory the resident values of all workers may take together: past it a
+worker forgets its least recently used values (and loads them again when asked)."""
+
+
+class _ResidentStore:
+    """The values one worker process loaded, by group index, least recently used first."""
+
+    def __init__(self, load: Callable, shared: dict, budget_bytes: int | None) -> None:
+        from collections import OrderedDict
+
+        self.load, self.shared, self.budget = load, shared, budget_bytes
+        self.values: OrderedDict = OrderedDict()
+
+    def get(self, group: int):
+        if group in self.values:
+            self.values.move_to_end(group)
+        else:
+            self.values[group] = self.load(self.shared[group])
+        return self.values[group]
+
+    def trim(self) -> None:
+        """Forget the least recently used values while this process is over its memory budget."""
+        if self.budget is None:
+            return
+        while len(self.values) > 1 and _resident_bytes() > self.budget:
+            self.values.popitem(last=False)
+
+
+_store: _ResidentStore | None = None
+"""In a worker of :class:`ResidentGroups`: its loaded values."""
+
+
+def _resident_bytes() -> int:
+    """Resident memory of this process in bytes (Linux; 0 where /proc is not there: no limit)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def _memory_bytes() -> int | None:
+    """Physical memory of the machine in bytes, or None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def _resident_init(load: Callable, shared: dict, budget_bytes: int | None) -> None:
+    global _store
+    _store = _ResidentStore(load, shared, budget_bytes)
+
+
+def _resident_task(group: int, work: Callable, item):
+    try:
+        return work(_store.get(group), item)
+    finally:
+        _store.trim()
+
+
+class ResidentGroups:
+    """``work(load(shared[i]), item)`` in worker processes that keep each ``load(shared[i])``.
+
+    For work that comes back to the same expensive inputs several times (a
+    tuning run's passes over its logs' model terms): each group belongs to
+    one worker, which loads it on first use and keeps it for the pool's
+    life, so later calls cost only the work. A worker over its share of
+    :data:`RESIDENT_MEMORY_SHARE` of the machine's memory forgets the values
+    it used least recently (they are loaded again when asked): the results
+    never depend on what was kept. With one job everything runs in this
+    process, which keeps every value.
+
+    Parameters
+    ----------
+    load : callable
+        Module-level function of one ``shared`` item.
+    shared : sequence
+        One input of ``load`` per group (picklable, small: a path).
+    jobs : int
+        Worker processes (0: one per core), at most one per group.
+    budget_bytes : int, optional
+        Resident memory per worker past which it forgets values, bytes
+        (default: its share of :data:`RESIDENT_MEMORY_SHARE` of the machine's).
+
+    Use as a context manager (the workers end with it), or call :meth:`close`.
+    """
+
+    def __init__(self, load: Callable, shared: Sequence, jobs: int = 1, budget_bytes: int | None = None) -> None:
+        self.load, self.shared = load, list(shared)
+        self.jobs = min(resolve_jobs(jobs), max(1, len(self.shared)))
+        # groups dealt out in turn: neighbouring logs (often alike in length) go to different workers
+        self.owner = [i % self.jobs for i in range(len(self.shared))]
+        self._pools: list = []
+        self._local: _ResidentStore | None = None
+        if self.jobs == 1:
+            self._local = _ResidentStore(load, dict(enumerate(self.shared)), None)
+            return
+        from concurrent.futures import ProcessPoolExecutor
+
+        budget = budget_bytes
+        if budget is None:
+            memory = _memory_bytes()
+            budget = int(memory * RESIDENT_MEMORY_SHARE / self.jobs) if memory else None
+        for w in range(self.jobs):
+            owned = {i: s for i, s in enumerate(self.shared) if self.owner[i] == w}
+            self._pools.append(ProcessPoolExecutor(max_workers=1, initializer=_resident_init,
+                                                   initargs=(load, owned, budget)))
+
+    def __len__(self) -> int:
+        return len(self.shared)
+
+    def map(self, work: Callable, items: dict, progress: str | None = None) -> dict:
+        """``{i: work(load(shared[i]), item)}`` for each group ``i`` and its ``item`` in ``items``.
+
+        ``work`` is a module-level function when the pool has workers. The
+        first exception raised by ``work`` or ``load`` propagates unchanged.
+        """
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(items), desc=progress, disable=progress is None or None, leave=False)
+        try:
+            if self._local is not None:
+                out = {}
+                for i, item in items.items():
+                    out[i] = work(self._local.get(i), item)
+                    bar.update()
+                return out
+            from concurrent.futures import FIRST_EXCEPTION, wait
+
+            futures = {i: self._pools[self.owner[i]].submit(_resident_task, i, work, item)
+                       for i, item in items.items()}
+            pending = set(futures.values())
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_EXCEPTION)
+                bar.update(len(done))
+                failed = next((f for f in done if f.exception() is not None), None)
+                if failed is not None:
+                    for f in pending:
+                        f.cancel()
+                    raise failed.exception()
+            return {i: f.result() for i, f in futures.items()}
+        finally:
+            bar.close()
+
+    def close(self) -> None:
+        """End the workers (their values go with them)."""
+        for pool in self._pools:
+            pool.shutdown(wait=True, cancel_futures=True)
+        self._pools = []
+        self._local = None
+
+    def __enter__(self) -> "ResidentGroups":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -357,3 +357,57 @@ def test_a_space_drawn_whole_still_gets_its_per_joint_choice(freeset, monkeypatc
     search = result.summary["search"]
     assert search["filter_variants_for_the_per_joint_choice"] == 0 and search["per_joint_seeds"] > 0
     assert calls == [4]  # the four drawn candidates, one group
+
+
+RACE_SPACE = SearchSpace(detectors=["residual", "rate", "rate+residual"], gains=[25.0, 50.0],
+                         rate_filters_s=[0.01, 0.02], standstill=["presliding"], gates=["none", "target"],
+                         target_accel_thresholds=[0.5], hold_s=[0.3], gate_scopes=["arm"], gate_modes=["hard"],
+                         debounce=[1, 3], rise=[0.0], margins=[1.5, 2.0], residual_filters_s=[0.0])
+
+
+@pytest.fixture
+def small_race(monkeypatch):
+    """The race on the three training logs: one log in the first round, the best 8 kept (and the best 2 of
+    each family and rate estimate, and the seeds)."""
+    import arcollide.tune.race as race
+
+    monkeypatch.setattr(race, "MIN_LOGS", 3)
+    monkeypatch.setattr(race, "KEEP_LEAST", 8)
+    monkeypatch.setattr(race, "KEEP_SHARE", 0.05)
+    monkeypatch.setattr(race, "KEEP_PER_GROUP", 2)
+
+
+def _race_and_full(freeset, jobs=1):
+    return [tune_files(freeset["train"], ROBOT, freeset["friction"], (), RACE_SPACE,
+                       TuneOptions(jobs=jobs, seed=4, progress=False, race=race)) for race in (True, False)]
+
+
+def test_the_race_scores_the_candidates_it_keeps_exactly_as_the_full_search(freeset, small_race):
+    raced, full = _race_and_full(freeset)
+    race = raced.summary["search"]["race"]
+    drawn = full.summary["search"]["candidates"] - full.summary["search"]["per_joint_filter_candidates"]
+    assert race["candidates"] == drawn and race["kept"] < drawn / 2
+    assert race["first_round_logs"] == [freeset["train"][0].name]
+    assert full.summary["search"]["race"] is None
+    by_candidate = {s.candidate: s for s in full.scores}
+    kept = [s for s in raced.scores if not s.candidate.per_joint_filters]
+    assert len(kept) == race["kept"]
+    for s in kept:  # on all three logs: the same thresholds, detections, delays and leave-one-out alarms
+        other = by_candidate[s.candidate]
+        assert s.thresholds.equals(other.thresholds)
+        assert (s.detected, s.collisions, s.loo_alarm_logs) == (other.detected, other.collisions, other.loo_alarm_logs)
+        assert np.array_equal(s.delays_s, other.delays_s) and np.array_equal(s.peak_ratio, other.peak_ratio)
+    # every family the full search reports in its ablation is there after the race
+    def families(result):
+        return [r["family"] for r in result.summary["ablation"] if "name" not in r]  # not the rate filter rows
+
+    assert families(raced) == families(full) and len(families(full)) == 4
+
+
+def test_the_race_gives_the_same_detector_with_jobs_1_and_2(freeset, small_race):
+    a, b = (tune_files(freeset["train"], ROBOT, freeset["friction"], (), RACE_SPACE,
+                       TuneOptions(jobs=jobs, seed=4, progress=False, race=True)) for jobs in (1, 2))
+    assert a.summary["search"]["race"]["kept"] == b.summary["search"]["race"]["kept"]
+    assert a.summary["selected"]["candidate"] == b.summary["selected"]["candidate"]
+    assert a.summary["selected"]["thresholds"] == b.summary["selected"]["thresholds"]
+    assert a.summary["selected"]["training_per_log"] == b.summary["selected"]["training_per_log"]

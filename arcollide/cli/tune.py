@@ -69,6 +69,10 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
                    "reaches is switched off (inf): it could only raise false alarms.")
 @click.option("--max-candidates", type=int, default=1000, show_default=True,
               help="Candidate budget (families share it equally).")
+@click.option("--race", is_flag=True,
+              help="Race the candidates (6 training logs or more): every one scored on a third of the logs, the "
+                   "best tenth and the best of each family on all. Faster; it may miss the detector the full search "
+                   "finds (docs/method.md, The search in two rounds).")
 @click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
               help="An event matches a label when start <= t <= end + tolerance [s].")
 @click.option("--refractory", type=FINITE_FLOAT, default=0.2, show_default=True,
@@ -105,7 +109,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
 def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains, rate_filters, rate_estimates,
          residual_filters, per_joint_rate_filters, standstill,
          deadbands, velocity_error_thresholds, target_accel_thresholds, holds, gate_scopes, gate_modes, debounce,
-         rises, margin, watch_all_joints, max_candidates,
+         rises, margin, watch_all_joints, max_candidates, race,
          tolerance, refractory, settle, saturation_margin, saturation_hold, virtual, seed, time_base, velocity, jobs,
          scheduler, summary_path, note, as_json):
     """Tune a detector on labeled LOGS (files, directories or globs).
@@ -200,7 +204,8 @@ def tune(logs, robot_path, friction_path, out, holdout, detectors, gates, gains,
     opts = TuneOptions(tolerance=tolerance, refractory_s=refractory, settle_s=settle, max_candidates=max_candidates, seed=seed,
                        jobs=jobs, progress=True, prune=not watch_all_joints,
                        saturation=SaturationSettings(margin=saturation_margin, hold_s=saturation_hold),
-                       virtual=virtual_count, time_base=time_base, velocity=velocity)
+                       virtual=virtual_count, time_base=time_base, velocity=velocity,
+                       race=race)
     with using_scheduler(scheduler, jobs):
         result = tune_files(paths, robot_path, friction_path, hold_paths, space, opts, command=command)
     if note:

@@ -17,7 +17,7 @@ otherwise pull the estimate.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,8 +122,12 @@ def edge_warning(joint: str, distance: float, grid: np.ndarray = GRID_RAD) -> st
             "stops); the distance is not settled")
 
 
-def _sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndarray) -> np.ndarray:
-    """Sum over quiet samples of the squared rate residual per joint, (N m/s)^2 (n,)."""
+def sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndarray) -> np.ndarray:
+    """Sum over quiet samples of the squared rate residual per joint, (N m/s)^2 (n,).
+
+    ``items``: per log its terms and the (N, n) bool samples that count; ``distance``: presliding
+    distance per joint, rad.
+    """
     n = distance.size
     total = np.zeros(n)
     gains = np.full(n, CRITERION_GAIN)
@@ -135,6 +139,17 @@ def _sum_squares(items: Sequence[tuple[LogTerms, np.ndarray]], distance: np.ndar
         _, rate = filters.observer_and_rate(terms.t, terms.p, u, gains, CRITERION_FILTER_S)
         total += np.sum(np.where(quiet, rate, 0.0) ** 2, axis=0)
     return total
+
+
+def budgeted(quiet: np.ndarray, shape: tuple[int, int], remaining: int) -> np.ndarray:
+    """A log's quiet samples (N,) or (N, n) as (N, n), cut after its first ``remaining`` quiet samples."""
+    quiet = np.asarray(quiet, dtype=bool)
+    if quiet.ndim == 1:
+        quiet = quiet[:, None]
+    quiet = np.broadcast_to(quiet, shape).copy()
+    # the budget counts quiet samples: logs mostly inside label windows do not use it up
+    quiet[np.cumsum(quiet[:, 0]) > int(remaining)] = False
+    return quiet
 
 
 def estimate_presliding(
@@ -167,12 +182,7 @@ def estimate_presliding(
     items: list[tuple[LogTerms, np.ndarray]] = []
     used = 0
     for terms, quiet in logs:
-        quiet = np.asarray(quiet, dtype=bool)
-        if quiet.ndim == 1:
-            quiet = quiet[:, None]
-        quiet = np.broadcast_to(quiet, terms.tau_m.shape).copy()
-        # the budget counts quiet samples: logs mostly inside label windows do not use it up
-        quiet[np.cumsum(quiet[:, 0]) > int(max_samples) - used] = False
+        quiet = budgeted(quiet, terms.tau_m.shape, int(max_samples) - used)
         items.append((terms, quiet))
         used += int(quiet[:, 0].sum())
         if used >= max_samples:
@@ -180,13 +190,36 @@ def estimate_presliding(
     if not items:
         raise DetectError("presliding estimate: no log given")
     names = tuple(items[0][0].joint_names)
-    n = len(names)
     samples = int(sum(q[:, 0].sum() for _, q in items))
+    return search_presliding(lambda d: sum_squares(items, d), names, samples)
+
+
+def search_presliding(sums_of: Callable[[np.ndarray], np.ndarray], joint_names: Sequence[str],
+                      samples: int) -> PreslidingEstimate:
+    """The search of :func:`estimate_presliding` over a criterion computed elsewhere.
+
+    Parameters
+    ----------
+    sums_of : callable
+        Presliding distance per joint (n,) in rad -> :func:`sum_squares` over
+        the quiet samples, (n,) in (N m/s)^2 (a caller may sum it over logs
+        held in other processes).
+    joint_names : sequence of str
+    samples : int
+        Quiet samples the sums are over.
+
+    Raises
+    ------
+    DetectError
+        No quiet sample.
+    """
+    names = tuple(joint_names)
+    n = len(names)
     if samples == 0:
         raise DetectError("presliding estimate: the logs have no collision-free sample to estimate from")
 
     grid = GRID_RAD
-    sums = np.array([_sum_squares(items, np.full(n, d)) for d in grid])
+    sums = np.array([sums_of(np.full(n, d)) for d in grid])
     best = np.argmin(sums, axis=0)
     # Golden section in log distance inside the bracket around each joint's best grid point.
     lo = np.log(grid[np.maximum(best - 1, 0)])
@@ -194,14 +227,14 @@ def estimate_presliding(
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
     a = hi - ratio * (hi - lo)
     b = lo + ratio * (hi - lo)
-    fa, fb = _sum_squares(items, np.exp(a)), _sum_squares(items, np.exp(b))
+    fa, fb = sums_of(np.exp(a)), sums_of(np.exp(b))
     for _ in range(GOLDEN_STEPS):
         left = fa < fb  # per joint: the minimum lies in [lo, b]
         hi = np.where(left, b, hi)
         lo = np.where(left, lo, a)
         new_a = np.where(left, hi - ratio * (hi - lo), b)
         new_b = np.where(left, a, lo + ratio * (hi - lo))
-        f_trial = _sum_squares(items, np.exp(np.where(left, new_a, new_b)))
+        f_trial = sums_of(np.exp(np.where(left, new_a, new_b)))
         fa, fb = np.where(left, f_trial, fb), np.where(left, fa, f_trial)
         a, b = new_a, new_b
     refined = np.exp(np.where(fa < fb, a, b))

@@ -31,6 +31,7 @@ the drives' limits) is the log's and the same in every block.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -150,3 +151,14 @@ def merge_statistics(parts: Sequence[tuple[int, LogStatistics]]) -> LogStatistic
         window_saturated=ref.window_saturated, saturated_s=ref.saturated_s,
         saturation_episodes=ref.saturation_episodes, residual_noise=noise, velocity=ref.velocity,
     )
+
+
+def select_statistics(stats: LogStatistics, indices: Sequence[int], candidates: Sequence[Candidate]) -> LogStatistics:
+    """A log's statistics over some of its candidates: those at ``indices`` (ascending), which are ``candidates``.
+
+    The window signals of settings none of them uses are let go; the label
+    peaks memo (keyed by candidate position) starts empty.
+    """
+    used = {c.signals for c in candidates}
+    return replace(stats, quiet_max=[stats.quiet_max[i] for i in indices],
+                   window_signals={k: v for k, v in stats.window_signals.items() if k in used}, label_peaks={})

@@ -33,8 +33,9 @@ Which candidates get the choice: the search first scores the drawn
 candidates with one gain and filter each, then gives the best
 :data:`SEEDS_PER_GROUP` of each family and rate estimate
 (:func:`per_joint_seeds`) their other gains and filters, the variants'
-statistics computed in a second pass over the logs (with ``--jobs`` or a
-cluster that pass reads each log and computes its model terms again). Every
+statistics computed in a second pass over the logs (with ``--jobs`` the
+workers keep each log's model terms from the first pass; on a cluster the
+pass reads each log and computes its model terms again). Every
 group of two or more is composed: the seeds' and any drawn candidates that
 already differ only in gain and filter (a small search space draws them
 all). Making every drawn observer candidate a group multiplied

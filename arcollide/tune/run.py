@@ -3,8 +3,13 @@
 :func:`tune_logs` works on in-memory :class:`~arcollide.tune.data.TuneLog`
 objects (the library entry point); :func:`tune_files` reads log files
 (what ``arcollide tune`` calls) and with ``jobs > 1`` runs the per-log work
-in worker processes, each reading its log itself (the arrays are never
-pickled).
+in worker processes (:class:`~arcollide._parallel.ResidentGroups`): each
+training log is read, planned, injected and given its model terms by the
+worker that keeps it for the whole run (the virtual collision plan, the
+presliding estimate, every search pass and the exact rounds), so the arrays
+are never pickled and never made twice. The search scores every drawn
+candidate on every training log, or races them (``race``,
+:mod:`arcollide.tune.race`).
 
 The selected detector is the best-ranked candidate of the whole search. The
 ablation repeats the selection within the ``torque`` and ``residual``
@@ -15,6 +20,7 @@ evaluation on the same held-out logs (``--holdout``) and by leave-one-log-out.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -25,20 +31,28 @@ import numpy as np
 
 from arcollide import __version__
 from arcollide._fileio import file_record, provenance, sha256_file
-from arcollide._parallel import active_cluster, grouped_map, parallel_map, runs_elsewhere
+from arcollide._parallel import ResidentGroups, active_cluster, grouped_map, parallel_map, runs_elsewhere
 from arcollide._serialize import toml_ready
 from arcollide._storage import as_path
 from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings, write_detector
 from arcollide.detect.isolation import ISOLATION_LEVEL
 from arcollide.detect.metrics import LogMetrics
 from arcollide.detect.pipeline import saturation_for
-from arcollide.detect.presliding import PreslidingEstimate, estimate_presliding
+from arcollide.detect.presliding import (
+    MAX_SAMPLES,
+    PreslidingEstimate,
+    budgeted,
+    estimate_presliding,
+    search_presliding,
+    sum_squares,
+)
 from arcollide.errors import DetectError, TuneError
 from arcollide.logs.readwrite import Reading
-from arcollide.tune.blocks import MAX_BLOCKS_PER_LOG, candidate_blocks, merge_statistics
-from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, read_tune_log, torque_bin
+from arcollide.tune.blocks import MAX_BLOCKS_PER_LOG, candidate_blocks, merge_statistics, select_statistics
+from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, make_tune_log, read_tune_log, torque_bin
 from arcollide.tune.isolation import calibrated_level, isolation_figures, relabel_links
 from arcollide.tune.perjoint import compose_per_joint, filter_variants, per_joint_seeds
+from arcollide.tune.race import KEEP_PER_GROUP, KEEP_SHARE, kept_indices, race_plan
 from arcollide.tune.detector import candidate_config, needs_target
 from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidates, totals
 from arcollide.tune.statistics import LogStatistics, isolation_noise, log_statistics
@@ -47,11 +61,16 @@ from arcollide.tune.space import SearchSpace, enumerate_candidates
 from arcollide.tune.summary import gain_text
 from arcollide.tune.virtual import (
     GATES_NOT_SEARCHED,
+    InjectedLog,
+    LogSurvey,
+    PlannedLogs,
     injected_tune_log,
     load_tune_log,
     parse_count,
+    place_log,
     plan_training,
     settle_margin_s,
+    survey_log,
     without_virtual_gates,
 )
 
@@ -126,6 +145,10 @@ class TuneOptions:
         The velocity the observer takes in every log, on that time base
         (``log``, ``positions`` or ``auto``, :func:`arcollide.logs.velocity.on_velocity`);
         written to the detector.
+    race : bool
+        Race the drawn candidates (:mod:`arcollide.tune.race`: every one on a
+        third of the training logs, the best of them on all); False scores
+        every drawn candidate on every training log.
     """
 
     tolerance: float = 0.1
@@ -142,6 +165,7 @@ class TuneOptions:
     virtual_velocity_error: bool = False
     time_base: str = "auto"
     velocity: str = "auto"
+    race: bool = False
 
     @property
     def reading(self) -> Reading:
@@ -178,13 +202,6 @@ def _load_models(robot_path, friction_path):
     return load_robot(robot_path), load_friction(friction_path)
 
 
-def _stats_worker(args) -> LogStatistics:
-    path, robot_path, friction_path, reading, candidates, tolerance, settle_s, after_s, saturation = args
-    model, friction = _load_models(robot_path, friction_path)
-    tlog = load_tune_log(path, model, friction, reading)
-    return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
-
-
 def _load_tune_log(args) -> TuneLog:
     path, robot_path, friction_path, reading = args
     model, friction = _load_models(robot_path, friction_path)
@@ -216,30 +233,132 @@ def _exact_worker(args) -> list[LogMetrics]:
     return [exact_metrics(tlog, c, tolerance) for c in configs]
 
 
+class _ResidentLog:
+    """A training log as a worker of the run's pool keeps it: the file as read, until its TuneLog
+    (read, injected with the planned contacts, model terms made) is what every later pass uses."""
+
+    def __init__(self, path, robot_path, friction_path, reading: Reading) -> None:
+        self.path, self.reading = path, reading
+        self.model, self.friction = _load_models(robot_path, friction_path)
+        self._read = None  # (JointLog, motion phase codes)
+        self._tune: TuneLog | None = None
+
+    def log(self):
+        """The log as read on the run's reading, and its motion phases (:func:`arcollide.sim.virtual.log_phases`)."""
+        if self._read is None:
+            from arcollide.logs import read_log
+            from arcollide.sim.virtual import log_phases
+
+            log = read_log(self.path, robot=self.model, reading=self.reading)
+            self._read = (log, log_phases(log))
+        return self._read
+
+    def tune_log(self, source) -> TuneLog:
+        """The TuneLog of ``source`` (this log's path, or its :class:`~arcollide.tune.virtual.InjectedLog`)."""
+        if self._tune is None:
+            if isinstance(source, InjectedLog):
+                self._tune = injected_tune_log(source, self.log()[0], self.model, self.friction)
+            else:
+                from arcollide.logs import read_labels
+
+                self._tune = make_tune_log(self.log()[0], read_labels(self.path), self.model, self.friction,
+                                           as_path(self.path))
+            self._read = None  # the passes need the TuneLog only
+        return self._tune
+
+
+def _resident_log(args) -> _ResidentLog:
+    return _ResidentLog(*args)
+
+
+def _check_work(slot: _ResidentLog, _) -> dict:
+    """Labels against their log, whether it has a target, and the file hashes (in the pool)."""
+    from arcollide.detect.metrics import label_table
+    from arcollide.logs import read_labels
+    from arcollide.tune.data import check_labels
+
+    log = slot.log()[0]
+    check_labels(label_table(read_labels(slot.path), source=str(slot.path)), log.t, str(slot.path))
+    return {"has_target": log.dq_ref is not None, "entry": _log_entry(slot.path)}
+
+
+def _survey_work(slot: _ResidentLog, args) -> LogSurvey:
+    log, codes = slot.log()
+    return survey_log(log, slot.path, codes, *args)
+
+
+def _place_work(slot: _ResidentLog, task) -> list:
+    log, codes = slot.log()
+    return place_log(log, slot.path, slot.model, *task, codes)
+
+
+def _stats_work(slot: _ResidentLog, args) -> LogStatistics:
+    source, candidates, tolerance, settle_s, after_s, saturation = args
+    return log_statistics(slot.tune_log(source), candidates, tolerance, settle_s, after_s, saturation)
+
+
+def _exact_work(slot: _ResidentLog, args) -> list[LogMetrics]:
+    source, configs, tolerance = args
+    tlog = slot.tune_log(source)
+    return [exact_metrics(tlog, c, tolerance) for c in configs]
+
+
+class ResidentTraining(PlannedLogs):
+    """The training logs of a run with worker processes, as :func:`~arcollide.tune.virtual.plan_training`
+    reads them: each read by the worker that keeps it, surveyed and its contacts placed there."""
+
+    def __init__(self, pool: ResidentGroups, paths: Sequence[Path]) -> None:
+        super().__init__(paths, None)
+        self.pool = pool
+
+    def surveys(self, tolerance: float, refractory_s: float) -> list[LogSurvey]:
+        got = self.pool.map(_survey_work, {i: (tolerance, refractory_s) for i in range(len(self.paths))})
+        return [got[i] for i in range(len(self.paths))]
+
+    def placements(self, tasks: Sequence[tuple]) -> list[list]:
+        got = self.pool.map(_place_work, dict(enumerate(tasks)))
+        return [got[i] for i in range(len(tasks))]
+
+
 class _LogSet:
-    """Training or held-out logs: in memory, or files reloaded by workers."""
+    """Training or held-out logs: in memory, files kept loaded by worker processes, or files reloaded
+    where the work runs (a cluster, or logs evaluated once).
+
+    ``pool`` (a :class:`~arcollide._parallel.ResidentGroups` of the log files) keeps each log's model
+    terms in the worker that loaded it for the whole run: the search's passes and the exact rounds
+    come back to every training log several times, and loading one (reading, the model terms, the
+    virtual collisions) costs about a second. ``groups`` are the logs' indices in the pool.
+    """
 
     def __init__(self, logs: Sequence[TuneLog] | None = None, paths: Sequence[Path] | None = None,
                  robot_path=None, friction_path=None, jobs: int = 1, blocks: int | None = None,
-                 reading: Reading | None = None):
+                 reading: Reading | None = None, pool: ResidentGroups | None = None,
+                 groups: Sequence[int] | None = None):
         self.logs = list(logs) if logs is not None else None
         self.paths = list(paths) if paths is not None else [l.path for l in self.logs]
         self.robot_path, self.friction_path, self.jobs = robot_path, friction_path, jobs
         self.blocks, self.reading = blocks, reading
+        self.pool = pool
+        self.groups = list(groups) if groups is not None else list(range(len(self.paths)))
 
     def __len__(self) -> int:
         return len(self.paths)
 
     def statistics(self, candidates, tolerance, settle_s, after_s, saturation, progress,
                    label: str = "tune: logs") -> list[LogStatistics]:
+        """:func:`~arcollide.tune.statistics.log_statistics` of every log over ``candidates``."""
+        bar = label if progress else None
         if self.logs is not None:
             return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s, saturation),
-                                self.logs, jobs=1, progress=label if progress else None, local=True)
+                                self.logs, jobs=1, progress=bar, local=True)
+        if self.pool is not None:
+            work = (list(candidates), tolerance, settle_s, after_s, saturation)
+            got = self.pool.map(_stats_work, {g: (src, *work) for g, src in zip(self.groups, self.paths)},
+                                progress=bar)
+            return [got[g] for g in self.groups]
         cluster = active_cluster()
         if cluster is None:
-            args = [(p, self.robot_path, self.friction_path, self.reading, candidates, tolerance, settle_s,
-                     after_s, saturation) for p in self.paths]
-            return parallel_map(_stats_worker, args, jobs=self.jobs, progress=label if progress else None)
+            raise ValueError("training logs in files need the run's worker pool or a cluster")
         # on a cluster: per (log, candidate block), beside the log's model terms; only statistics travel
         n_blocks = self.blocks or min(MAX_BLOCKS_PER_LOG, -(-2 * cluster.workers // max(1, len(self.paths))))
         ranges = candidate_blocks(candidates, n_blocks)
@@ -257,16 +376,21 @@ class _LogSet:
         return load_tune_log(self.paths[i], model, friction, self.reading)
 
     def subset(self, indices: Sequence[int]) -> "_LogSet":
-        """The logs at ``indices``, same loading rules."""
+        """The logs at ``indices``, same loading rules (and the same pool)."""
         if self.logs is not None:
             return _LogSet([self.logs[i] for i in indices])
         return _LogSet(paths=[self.paths[i] for i in indices], robot_path=self.robot_path,
                        friction_path=self.friction_path, jobs=self.jobs, blocks=self.blocks,
-                       reading=self.reading)
+                       reading=self.reading, pool=self.pool, groups=[self.groups[i] for i in indices])
 
     def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
         if self.logs is not None:
             return [[exact_metrics(l, c, tolerance) for c in cfgs] for l, cfgs in zip(self.logs, configs_per_log)]
+        if self.pool is not None:
+            got = self.pool.map(_exact_work, {g: (src, list(c), tolerance)
+                                              for g, src, c in zip(self.groups, self.paths, configs_per_log)},
+                                progress="tune: evaluate" if progress else None)
+            return [got[g] for g in self.groups]
         args = [(p, self.robot_path, self.friction_path, self.reading, list(c), tolerance)
                 for p, c in zip(self.paths, configs_per_log)]
         return parallel_map(_exact_worker, args, jobs=self.jobs, progress="tune: evaluate" if progress else None)
@@ -502,29 +626,45 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
     return [{**out[position[s.index]], "role": role} for role, s in wanted]
 
 
-def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
+def _presliding_quiet(tlog: TuneLog, opts: TuneOptions) -> np.ndarray:
+    """The samples of a training log the presliding estimate counts: outside label windows, past start-up,
+    no drive at its limit (N,) bool."""
+    t = tlog.terms.t
+    mask = t >= t[0] + max(opts.settle_s, PRESLIDING_SETTLE_S)
+    i0 = np.searchsorted(t, tlog.labels.start - opts.tolerance, side="left")
+    i1 = np.searchsorted(t, tlog.labels.end + opts.tolerance + opts.refractory_s, side="right")
+    for a, b in zip(i0, i1):
+        mask[a:b] = False
+    sat = saturation_for(tlog.terms, opts.saturation)
+    if sat is not None:  # a drive at its limit: the unplanned motion says nothing of friction
+        mask &= ~sat.suppressed
+    return mask
+
+
+def _presliding_count_work(slot: _ResidentLog, args) -> int:
+    source, opts = args
+    return int(_presliding_quiet(slot.tune_log(source), opts).sum())
+
+
+def _presliding_sums_work(slot: _ResidentLog, args) -> np.ndarray:
+    source, opts, remaining, distance = args
+    terms = slot.tune_log(source).terms
+    quiet = budgeted(_presliding_quiet(slot.tune_log(source), opts), terms.tau_m.shape, remaining)
+    return sum_squares([(terms, quiet)], distance)
+
+
+def _presliding(train: _LogSet, opts: TuneOptions, names: Sequence[str]) -> PreslidingEstimate:
     """Presliding distances from the training logs' collision-free time (outside label windows)."""
-
-    def quiet(tlog: TuneLog) -> np.ndarray:
-        t = tlog.terms.t
-        mask = t >= t[0] + max(opts.settle_s, PRESLIDING_SETTLE_S)
-        i0 = np.searchsorted(t, tlog.labels.start - opts.tolerance, side="left")
-        i1 = np.searchsorted(t, tlog.labels.end + opts.tolerance + opts.refractory_s, side="right")
-        for a, b in zip(i0, i1):
-            mask[a:b] = False
-        sat = saturation_for(tlog.terms, opts.saturation)
-        if sat is not None:  # a drive at its limit: the unplanned motion says nothing of friction
-            mask &= ~sat.suppressed
-        return mask
-
+    if train.pool is not None:
+        return _presliding_in_pool(train, opts, names)
     any_quiet = False
 
     def pairs():
         nonlocal any_quiet
-        # Logs are read on demand (files with --jobs): the estimate stops at its sample budget.
+        # Logs are read on demand (files on a cluster): the estimate stops at its sample budget.
         for i in range(len(train)):
             tlog = train.load(i)
-            mask = quiet(tlog)
+            mask = _presliding_quiet(tlog, opts)
             any_quiet |= bool(mask.any())
             yield tlog.terms, mask
 
@@ -532,6 +672,31 @@ def _presliding(train: _LogSet, opts: TuneOptions) -> PreslidingEstimate:
         return estimate_presliding(pairs())
     except DetectError as exc:
         raise TuneError(NO_QUIET_TIME if not any_quiet else f"presliding distance estimate: {exc}") from None
+
+
+def _presliding_in_pool(train: _LogSet, opts: TuneOptions, names: Sequence[str]) -> PreslidingEstimate:
+    """:func:`_presliding` with the logs in the run's workers: the same logs, samples and search
+    (:func:`~arcollide.detect.presliding.estimate_presliding`'s budget in log order), each criterion
+    evaluation summed over the workers."""
+    pool, sources = train.pool, dict(zip(train.groups, train.paths))
+    counts = pool.map(_presliding_count_work, {g: (sources[g], opts) for g in train.groups})
+    budget, used = {}, 0
+    for g in train.groups:
+        if used >= MAX_SAMPLES:
+            break
+        budget[g] = MAX_SAMPLES - used
+        used += min(counts[g], budget[g])
+    if used == 0:
+        raise TuneError(NO_QUIET_TIME)
+
+    def sums_of(distance: np.ndarray) -> np.ndarray:
+        got = pool.map(_presliding_sums_work, {g: (sources[g], opts, r, distance) for g, r in budget.items()})
+        total = np.zeros(len(names))
+        for g in budget:  # in log order, as estimate_presliding adds them: the same sums to the bit
+            total += got[g]
+        return total
+
+    return search_presliding(sums_of, names, used)
 
 
 def _detects_none(sel: dict, scores: list[CandidateScore], virtual: dict | None) -> str:
@@ -553,12 +718,98 @@ def _detects_none(sel: dict, scores: list[CandidateScore], virtual: dict | None)
             f"training false alarm; {why}")
 
 
+@dataclass
+class _Searched:
+    """The search's statistics on every training log, and the scores of the drawn candidates kept.
+
+    ``drawn`` are the candidates scored on all logs (every drawn one, or those the first round of a race
+    kept: :mod:`arcollide.tune.race`), ``helpers`` the per-joint choice's variants after them (statistics
+    only), ``stats`` per log over ``drawn + helpers``; ``race`` is the summary's account of the race
+    (None: one round). Times in s.
+    """
+
+    stats: list
+    scores: list
+    drawn: list
+    helpers: list
+    seeds: list
+    race: dict | None
+    statistics_s: float
+    scoring_s: float
+
+
+def _variants(space: SearchSpace, ranked: Sequence[CandidateScore], drawn: Sequence) -> tuple[list, list]:
+    """The per-joint choice's seeds (from a ranking) and their gain and filter variants not among ``drawn``."""
+    if not space.per_joint_rate_filters:
+        return [], []
+    seeds = per_joint_seeds([s.candidate for s in ranked])
+    return seeds, filter_variants(seeds, space.gains, space.rate_filters_s, drawn=drawn)
+
+
+def _search(train: _LogSet, candidates: list, space: SearchSpace, opts: TuneOptions, after_s: float) -> _Searched:
+    """Statistics and scores of the drawn candidates, in one round or raced (:mod:`arcollide.tune.race`)."""
+    settings = (opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress)
+    t0 = time.perf_counter()
+    plan = race_plan(len(train), len(candidates)) if opts.race else None
+    if plan is not None:
+        first = train.subset(plan.first)
+        first_stats = first.statistics(candidates, *settings, label="tune: first round")
+        t1 = time.perf_counter()
+        ranked = score_candidates(first_stats, candidates, opts.prune) if sum(s.quiet_s for s in first_stats) else []
+        t2 = time.perf_counter()
+        if ranked:
+            return _second_round(train, candidates, space, opts, settings, plan, first_stats, ranked,
+                                 t1 - t0, t2 - t1)
+        # no quiet time in the first round's logs to rank on: one round on all of them
+    stats = train.statistics(candidates, *settings)
+    if sum(s.quiet_s for s in stats) <= 0:
+        raise TuneError(NO_QUIET_TIME)
+    t1 = time.perf_counter()
+    scores = score_candidates(stats, candidates, opts.prune)
+    t2 = time.perf_counter()
+    # the per-joint choice for the best drawn candidates: their other gains and filters, statistics only,
+    # in a second pass over the logs (arcollide.tune.perjoint says why not for every candidate)
+    seeds, helpers = _variants(space, scores, candidates)
+    if helpers:
+        more = train.statistics(helpers, *settings, label="tune: per-joint variants")
+        stats = [merge_statistics([(0, a), (len(candidates), b)]) for a, b in zip(stats, more)]
+    t3 = time.perf_counter()
+    return _Searched(stats, scores, list(candidates), helpers, seeds, None, (t1 - t0) + (t3 - t2), t2 - t1)
+
+
+def _second_round(train: _LogSet, candidates: list, space: SearchSpace, opts: TuneOptions, settings: tuple,
+                  plan, first_stats: list, ranked: list, statistics_s: float, scoring_s: float) -> _Searched:
+    """The race's second round: the kept candidates on the other logs, scored on all; then the per-joint
+    variants of the best of them (ranked on all logs, as the one-round search picks them) on all logs."""
+    t0 = time.perf_counter()
+    keep = kept_indices(ranked, candidates)
+    kept = [candidates[i] for i in keep]
+    rest = dict(zip(plan.rest, train.subset(plan.rest).statistics(kept, *settings, label="tune: second round")))
+    first_of = dict(zip(plan.first, first_stats))
+    stats = [select_statistics(first_of[i], keep, kept) if i in first_of else rest[i] for i in range(len(train))]
+    if sum(s.quiet_s for s in stats) <= 0:
+        raise TuneError(NO_QUIET_TIME)
+    t1 = time.perf_counter()
+    scores = score_candidates(stats, kept, opts.prune)
+    t2 = time.perf_counter()
+    seeds, helpers = _variants(space, scores, kept)
+    if helpers:
+        more = train.statistics(helpers, *settings, label="tune: per-joint variants")
+        stats = [merge_statistics([(0, a), (len(kept), b)]) for a, b in zip(stats, more)]
+    t3 = time.perf_counter()
+    race = {"first_round_logs": [stats[i].name for i in plan.first], "candidates": len(candidates),
+            "kept": len(kept), "kept_share": KEEP_SHARE, "kept_per_group": KEEP_PER_GROUP,
+            "first_round_statistics_s": statistics_s, "first_round_scoring_s": scoring_s}
+    return _Searched(stats, scores, kept, helpers, seeds, race, statistics_s + (t1 - t0) + (t3 - t2),
+                     scoring_s + (t2 - t1))
+
+
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
          space: SearchSpace, opts: TuneOptions, inputs: dict, virtual: dict | None = None) -> TuneResult:
     t_start = time.perf_counter()
     presliding = None
     if any(ss in PRESLIDING_MODES for ss in space.standstill):
-        presliding = _presliding(train, opts)
+        presliding = _presliding(train, opts, names)
     candidates = enumerate_candidates(space, opts.max_candidates, opts.seed,
                                       presliding.as_table().items() if presliding is not None else ())
     t_presliding = time.perf_counter()
@@ -571,25 +822,16 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             raise TuneError("every candidate of the search space needs the target velocity, and some training "
                             "log has none: use --gates none --standstill velocity,deadband --rises 0")
     after_s = max(opts.refractory_s, space.response_tail_s())
-    stats = train.statistics(candidates, opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress)
-    quiet = sum(s.quiet_s for s in stats)
-    if quiet <= 0:
-        raise TuneError(NO_QUIET_TIME)
-    velocity, velocity_per_joint = velocity_choice(opts.velocity, [s.velocity for s in stats], names)
+    n_searched = len(candidates)
+    found = _search(train, candidates, space, opts, after_s)
+    t_found = time.perf_counter()
+    stats, scores, helpers, seeds = found.stats, found.scores, found.helpers, found.seeds
+    candidates = found.drawn
     n_drawn = len(candidates)
-    t_search = time.perf_counter()
-    scores = score_candidates(stats, candidates, opts.prune)
-    t_scored = time.perf_counter()
-    seeds, helpers, composites = [], [], []
+    velocity, velocity_per_joint = velocity_choice(opts.velocity, [s.velocity for s in stats], names)
+    quiet = sum(s.quiet_s for s in stats)
+    composites = []
     if space.per_joint_rate_filters:
-        # the per-joint choice for the best drawn candidates: their other gains and filters, statistics only,
-        # in a second pass over the logs (arcollide.tune.perjoint says why not for every candidate)
-        seeds = per_joint_seeds([s.candidate for s in scores])
-        helpers = filter_variants(seeds, space.gains, space.rate_filters_s, drawn=candidates)
-        if helpers:
-            more = train.statistics(helpers, opts.tolerance, opts.settle_s, after_s, opts.saturation, opts.progress,
-                                    label="tune: per-joint variants")
-            stats = [merge_statistics([(0, a), (n_drawn, b)]) for a, b in zip(stats, more)]
         # drawn candidates that differ only in gain and filter are groups too (a small space draws them all)
         composites = compose_per_joint(stats, candidates + helpers)
     candidates = candidates + helpers + composites
@@ -631,7 +873,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),
-            "candidates": n_drawn + len(composites),
+            "candidates": n_searched + len(composites),
+            "race": found.race,
             "per_joint_filter_candidates": len(composites),
             "per_joint_seeds": len(seeds),
             "filter_variants_for_the_per_joint_choice": len(helpers),
@@ -651,8 +894,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
             "presliding": presliding.summary() if presliding is not None else None,
             "saturation": _saturation_doc(stats, opts.saturation),
             "time_s": {"presliding": t_presliding - t_start,
-                       "statistics": (t_search - t_presliding) + (t_composed - t_scored),
-                       "scoring": (t_scored - t_search) + (t_rescored - t_composed),
+                       "statistics": found.statistics_s + (t_composed - t_found),
+                       "scoring": found.scoring_s + (t_rescored - t_composed),
                        "exact_evaluation": t_done - t_rescored},
             "ranking": "leave-one-log-out alarm logs, then recall, watched joint criteria, median delay, "
                        "p95 delay, safety margin, detection margin",
@@ -680,7 +923,7 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     }
     config = sel["config"]
     record = provenance("arcollide tune", inputs=inputs, search_space=space.as_dict(),
-                        candidates=n_drawn + len(composites))
+                        candidates=n_searched + len(composites))
     if virtual is not None:
         record["virtual_collisions"] = {k: virtual[k] for k in ("reason", "injected", "seed", "mix",
                                                                   "gates_not_searched")}
@@ -830,69 +1073,89 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                         "tune needs <log stem>.labels.csv sidecars (header only for a collision-free log), "
                         "or --virtual N to tune on virtual collisions in them as collision-free logs")
     keep_in_memory = not runs_elsewhere(opts.jobs)
-    plan = None
+    plan_reason = None
+    is_labeled = [True] * len(labeled)
     if opts.virtual is not None or n_labels == 0:
-        reason = (f"--virtual {opts.virtual}" if opts.virtual is not None
-                  else "no labeled collision among the training logs")
+        plan_reason = (f"--virtual {opts.virtual}" if opts.virtual is not None
+                       else "no labeled collision among the training logs")
         if not opts.virtual_velocity_error:
             space = without_virtual_gates(space)
         # the sidecars were read above: the logs without one are the unlabeled, added with --virtual
-        is_labeled = [True] * len(labeled)
         if opts.virtual is not None:
             is_labeled += [False] * len(unlabeled)
             labeled = labeled + unlabeled
             unlabeled = []
-        plan = plan_training(labeled, is_labeled, model, opts.virtual, opts.seed,
-                             settle_margin_s(space, opts.tolerance, opts.refractory_s), opts.settle_s,
-                             opts.tolerance, opts.refractory_s, keep_in_memory, reason, opts.reading)
-        if not opts.virtual_velocity_error:
-            plan.doc["gates_not_searched"] = list(GATES_NOT_SEARCHED)
     holdout_labeled = [as_path(p) for p in holdout_paths if read_labels(p) is not None]
     if holdout_paths and not holdout_labeled:
         raise TuneError(f"no labeled log among the --holdout logs ({holdout_paths[0]}, ...)")
-    # cheap checks first: labels against their logs, and the target velocity (the plan checked its logs)
-    has_target = True if plan is None else plan.has_target
-    train_logs: list[TuneLog] = []
-    hold_logs: list[TuneLog] = []
-    to_read = labeled if plan is None else []
-    if keep_in_memory:
-        if plan is not None:
-            for i, src in enumerate(plan.sources):
-                train_logs.append(injected_tune_log(src, plan.logs[i], model, friction))
-                plan.logs[i] = None  # each log read is let go once its model terms are made
-        for group, store in ((to_read, train_logs), (holdout_labeled, hold_logs)):
-            for p in group:
-                tl = read_tune_log(p, model, friction, opts.reading)
-                has_target &= tl.terms.dq_ref is not None
-                store.append(tl)
-        log_inputs, hold_inputs = _log_inputs(labeled), _log_inputs(holdout_labeled)
-    else:
-        # every log is read where the work runs: only what the checks found comes back
-        checked = parallel_map(_check_worker, [(p, robot_path) for p in to_read + holdout_labeled],
-                               jobs=opts.jobs, progress="tune: check logs" if opts.progress else None)
-        has_target &= all(c["has_target"] for c in checked)
-        entries = [c["entry"] for c in checked]
-        log_inputs = entries[:len(to_read)] if plan is None else _log_inputs(labeled)
-        hold_inputs = entries[len(to_read):]
-    inputs = {
-        "robot": file_record(robot_path),
-        "friction": file_record(friction_path),
-        "logs": log_inputs,
-        "holdout": hold_inputs,
-        "unlabeled_skipped": [str(p) for p in unlabeled],
-    }
-    if command:
-        inputs["command"] = command
-    if keep_in_memory:
-        train = _LogSet(train_logs)
-        hold = _LogSet(hold_logs) if hold_logs else None
-    else:
-        train = _LogSet(paths=labeled if plan is None else plan.sources, robot_path=robot_path,
-                        friction_path=friction_path, jobs=opts.jobs, blocks=opts.candidate_blocks,
-                        reading=opts.reading)
+    with contextlib.ExitStack() as stack:
+        pool = None
+        if not keep_in_memory and active_cluster() is None:
+            # worker processes that keep the training logs loaded from the plan to the last exact round
+            # (held-out logs are evaluated once: not kept)
+            pool = stack.enter_context(ResidentGroups(_resident_log, [(p, robot_path, friction_path, opts.reading)
+                                                                      for p in labeled], opts.jobs))
+        plan = None
+        if plan_reason is not None:
+            planned = ResidentTraining(pool, labeled) if pool is not None else None
+            plan = plan_training(labeled, is_labeled, model, opts.virtual, opts.seed,
+                                 settle_margin_s(space, opts.tolerance, opts.refractory_s), opts.settle_s,
+                                 opts.tolerance, opts.refractory_s, keep_in_memory, plan_reason, opts.reading,
+                                 logs=planned)
+            if not opts.virtual_velocity_error:
+                plan.doc["gates_not_searched"] = list(GATES_NOT_SEARCHED)
+        # cheap checks first: labels against their logs, and the target velocity (the plan checked its logs)
+        has_target = True if plan is None else plan.has_target
+        train_logs: list[TuneLog] = []
+        hold_logs: list[TuneLog] = []
+        to_read = labeled if plan is None else []
+        if keep_in_memory:
+            if plan is not None:
+                for i, src in enumerate(plan.sources):
+                    train_logs.append(injected_tune_log(src, plan.logs[i], model, friction))
+                    plan.logs[i] = None  # each log read is let go once its model terms are made
+            for group, store in ((to_read, train_logs), (holdout_labeled, hold_logs)):
+                for p in group:
+                    tl = read_tune_log(p, model, friction, opts.reading)
+                    has_target &= tl.terms.dq_ref is not None
+                    store.append(tl)
+            log_inputs, hold_inputs = _log_inputs(labeled), _log_inputs(holdout_labeled)
+        else:
+            # every log is read where the work runs: only what the checks found comes back
+            if pool is not None and to_read:
+                got = pool.map(_check_work, {i: None for i in range(len(to_read))},
+                               progress="tune: check logs" if opts.progress else None)
+                train_checked = [got[i] for i in range(len(to_read))]
+                others = holdout_labeled
+            else:
+                train_checked, others = [], to_read + holdout_labeled
+            checked = train_checked + parallel_map(_check_worker, [(p, robot_path) for p in others], jobs=opts.jobs,
+                                                   progress="tune: check logs" if opts.progress else None)
+            has_target &= all(c["has_target"] for c in checked)
+            entries = [c["entry"] for c in checked]
+            log_inputs = entries[:len(to_read)] if plan is None else _log_inputs(labeled)
+            hold_inputs = entries[len(to_read):]
+        inputs = {
+            "robot": file_record(robot_path),
+            "friction": file_record(friction_path),
+            "logs": log_inputs,
+            "holdout": hold_inputs,
+            "unlabeled_skipped": [str(p) for p in unlabeled],
+        }
+        if command:
+            inputs["command"] = command
+        virtual = plan.doc if plan is not None else None
+        if keep_in_memory:
+            train = _LogSet(train_logs)
+            hold = _LogSet(hold_logs) if hold_logs else None
+            return _run(train, hold, names, has_target, space, opts, inputs, virtual)
+        sources = labeled if plan is None else plan.sources
         hold = (_LogSet(paths=holdout_labeled, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
                         blocks=opts.candidate_blocks, reading=opts.reading) if holdout_labeled else None)
-    return _run(train, hold, names, has_target, space, opts, inputs, plan.doc if plan is not None else None)
+        # on a cluster each log's terms stay beside its candidate blocks (grouped_map); else in the pool
+        train = _LogSet(paths=sources, robot_path=robot_path, friction_path=friction_path, jobs=opts.jobs,
+                        blocks=opts.candidate_blocks, reading=opts.reading, pool=pool)
+        return _run(train, hold, names, has_target, space, opts, inputs, virtual)
 
 
 def write_result(result: TuneResult, out: str | Path) -> Path:

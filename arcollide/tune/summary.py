@@ -107,14 +107,22 @@ def _velocity_note(search: dict) -> str:
     return f" ({chosen}: written {search.get('velocity_written', 'auto')})"
 
 
+def _race_note(race: dict | None) -> str:
+    """How the search raced its candidates (arcollide.tune.race), for the first line."""
+    if not race:
+        return ""
+    return (f", raced: all on {len(race['first_round_logs'])} logs, the best {race['kept']} of "
+            f"{race['candidates']} on all")
+
+
 def format_summary(summary: dict) -> str:
     """Text summary: selected detector, figures, recall by torque bin and phase, ablation."""
     sel = summary["selected"]
     c = sel["candidate"]
     s = summary["search"]
     lines = [
-        f"searched {s['scored']} candidates on {len(summary['inputs']['logs'])} labeled logs "
-        f"({s['quiet_s'] / 60:.1f} min quiet time) in "
+        f"searched {s['candidates']} candidates on {len(summary['inputs']['logs'])} labeled logs "
+        f"({s['quiet_s'] / 60:.1f} min quiet time){_race_note(s.get('race'))} in "
         f"{sum(s['time_s'].values()):.1f} s, time base {s.get('time_base', 'stamps')}, "
         f"velocity {s.get('velocity', 'log')}{_velocity_note(s)}",
         f"selected: {c['kind']}  {gain_text(c)}  {_rate_filter(c)}  standstill {c['standstill']}  "

@@ -326,9 +326,97 @@ class VirtualPlan:
     has_target: bool
 
 
+@dataclass(frozen=True)
+class LogSurvey:
+    """What the plan needs of one training log before the collisions are shared out.
+
+    Attributes
+    ----------
+    exclusions : tuple of (float, float)
+        Its label windows widened by the tolerance and refractory time, s.
+    free_s : float
+        Collision-free time, s.
+    has_target : bool
+        The log has the target velocity.
+    moves : bool
+        Some sample is not at standstill.
+    """
+
+    exclusions: tuple
+    free_s: float
+    has_target: bool
+    moves: bool
+
+
+def survey_log(log, path, phase_codes: np.ndarray, tolerance: float, refractory_s: float) -> LogSurvey:
+    """Check a training log's labels against it and measure what :func:`plan_training` shares out by.
+
+    ``phase_codes``: :func:`arcollide.sim.virtual.log_phases` of the log.
+    """
+    from arcollide.logs.phases import PHASES
+    from arcollide.tune.data import check_labels
+
+    table = read_labels_or_empty(path)
+    check_labels(table, log.t, str(path))
+    excl = label_exclusions(table, tolerance, refractory_s)
+    return LogSurvey(tuple(excl), collision_free_s(log.t, excl), log.dq_ref is not None,
+                     bool(np.any(phase_codes != PHASES.index("standstill"))))
+
+
+class PlannedLogs:
+    """The training logs as the plan reads them: read here, one after the other (``keep`` them or not).
+
+    :func:`plan_training` asks it for each log's survey and for the placement of its contacts; a
+    tuning run with worker processes gives it a version whose logs stay in the workers
+    (:class:`arcollide.tune.run.ResidentTraining`).
+    """
+
+    def __init__(self, paths: Sequence[Path], model, reading=None, keep: bool = False) -> None:
+        self.paths, self.model, self.reading, self.keep = list(paths), model, reading, keep
+        self.logs: list = [None] * len(self.paths)
+        self._codes: list = [None] * len(self.paths)
+
+    def _log(self, i: int):
+        from arcollide.logs import read_log
+        from arcollide.sim.virtual import log_phases
+
+        if self.logs[i] is None:
+            self.logs[i] = read_log(self.paths[i], robot=self.model, reading=self.reading)
+            self._codes[i] = log_phases(self.logs[i])
+        return self.logs[i], self._codes[i]
+
+    def surveys(self, tolerance: float, refractory_s: float) -> list[LogSurvey]:
+        out = []
+        for i, p in enumerate(self.paths):
+            log, codes = self._log(i)
+            out.append(survey_log(log, p, codes, tolerance, refractory_s))
+        return out
+
+    def placements(self, tasks: Sequence[tuple]) -> list[list]:
+        """Per log, :func:`plan_log` of ``(specs, torques, seed, exclude, margin_s, settle_s)``."""
+        out = []
+        for i, (specs, torques, seed, exclude, margin_s, settle_s) in enumerate(tasks):
+            log, codes = self._log(i)
+            out.append(place_log(log, self.paths[i], self.model, specs, torques, seed, exclude, margin_s, settle_s,
+                                 codes))
+            if not self.keep:
+                self.logs[i] = self._codes[i] = None
+        return out
+
+
+def place_log(log, path, model, specs, torques, seed: int, exclude, margin_s: float, settle_s: float,
+              phase_codes: np.ndarray) -> list:
+    """:func:`plan_log` of one training log, its failure a TuneError naming the log."""
+    try:
+        return plan_log(log, model, specs, torques, seed, exclude=exclude, margin_s=margin_s, settle_s=settle_s,
+                        phase_codes=phase_codes)
+    except SimError as exc:
+        raise TuneError(f"{path}: virtual collisions: {exc}") from None
+
+
 def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: int | None, seed: int,
                   margin_s: float, settle_s: float, tolerance: float, refractory_s: float,
-                  keep_logs: bool, reason: str, reading=None) -> VirtualPlan:
+                  keep_logs: bool, reason: str, reading=None, logs: PlannedLogs | None = None) -> VirtualPlan:
     """Read the training logs, share the virtual collisions over their collision-free time and place them.
 
     Parameters
@@ -355,6 +443,9 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         The logs' time base and velocity as the observer takes them
         (``read_log(..., reading=)``): contacts are placed and labelled on
         that time base.
+    logs : PlannedLogs, optional
+        Where the logs are read and the contacts placed (default: here, one
+        after the other); the plan is the same wherever.
 
     Raises
     ------
@@ -362,53 +453,35 @@ def plan_training(paths: Sequence[Path], labeled: Sequence[bool], model, count: 
         Every log at standstill; no room for any virtual collision; a label
         window outside its log.
     """
-    from arcollide.logs import read_log
-    from arcollide.logs.phases import PHASES
-    from arcollide.sim.virtual import log_phases
-    from arcollide.tune.data import check_labels
-
-    logs, exclusions, codes, free = [], [], [], []
-    has_target = True
-    for p in paths:
-        log = read_log(p, robot=model, reading=reading)
-        table = read_labels_or_empty(p)
-        check_labels(table, log.t, str(p))
-        has_target &= log.dq_ref is not None
-        excl = label_exclusions(table, tolerance, refractory_s)
-        logs.append(log)
-        exclusions.append(excl)
-        codes.append(log_phases(log))
-        free.append(collision_free_s(log.t, excl))
-    still = PHASES.index("standstill")
-    if all(np.all(c == still) for c in codes):
+    logs = logs if logs is not None else PlannedLogs(paths, model, reading, keep_logs)
+    surveys = logs.surveys(tolerance, refractory_s)
+    if not any(s.moves for s in surveys):
         shown = ", ".join(str(p) for p in list(paths)[:3]) + (", ..." if len(paths) > 3 else "")
         raise TuneError(f"{shown}: every training log is at standstill: thresholds set there would not hold once "
                         "the arm moves, and virtual collisions would be tried at standstill only; record the arm "
                         "moving")
+    free = [s.free_s for s in surveys]
     total_free = float(sum(free))
     requested = count
     count = default_count(total_free) if count is None else int(count)
     capacity = [max(0, int((f - settle_s) // MIN_SLOT_S)) for f in free]
     counts = [min(c, cap) for c, cap in zip(share(count, free), capacity)]
     specs, torques = draw_collisions(model, count, seed)
-    sources, start = [], 0
-    for i, (p, log, excl, c, n) in enumerate(zip(paths, logs, exclusions, codes, counts)):
+    tasks, start = [], 0
+    for i, (sv, n) in enumerate(zip(surveys, counts)):
         part = slice(start, start + n)
         start += n
         log_seed = int(np.random.SeedSequence([int(seed), STREAM, 2, i]).generate_state(1)[0])
-        try:
-            placed = plan_log(log, model, specs[part], torques[part], log_seed, exclude=excl, margin_s=margin_s,
-                              settle_s=settle_s, phase_codes=c)
-        except SimError as exc:
-            raise TuneError(f"{p}: virtual collisions: {exc}") from None
-        sources.append(InjectedLog(as_path(p), tuple(placed), bool(labeled[i])))
+        tasks.append((specs[part], torques[part], log_seed, sv.exclusions, margin_s, settle_s))
+    sources = [InjectedLog(as_path(p), tuple(placed), bool(labeled[i]))
+               for i, (p, placed) in enumerate(zip(paths, logs.placements(tasks)))]
     placed = [c for s in sources for c in s.collisions]
     if not placed:
         raise TuneError(f"no room for a virtual collision in the training logs ({total_free:.1f} s of collision-free "
                         f"time; each needs {MIN_SLOT_S:g} s of a log past its first {settle_s:g} s): nothing to "
                         "detect; record longer collision-free logs")
     doc = virtual_doc(sources, requested, count, total_free, seed, reason)
-    return VirtualPlan(sources, logs if keep_logs else None, doc, has_target)
+    return VirtualPlan(sources, logs.logs if keep_logs else None, doc, all(s.has_target for s in surveys))
 
 
 def virtual_doc(sources: Sequence[InjectedLog], requested: int | None, count: int, free_s: float, seed: int,
