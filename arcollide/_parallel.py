@@ -3,7 +3,10 @@
 Every parallel step of every command goes through :func:`parallel_map` (and
 :func:`grouped_map`). Inside :func:`using_scheduler` they run on a
 dask.distributed cluster instead of a process pool: the same functions, the
-same inputs, the same results (see :mod:`arcollide._cluster`).
+same inputs, the same results (see :mod:`arcollide._cluster`). The one
+exception is :class:`ResidentGroups`, worker processes on this machine that
+keep what they loaded between calls (tune's training logs with ``--jobs``;
+on a cluster tune uses :func:`grouped_map`).
 """
 
 from __future__ import annotations
@@ -178,32 +181,33 @@ def grouped_map(
 # -- worker processes that keep what they loaded -------------------------------
 
 RESIDENT_MEMORY_SHARE = 0.6
-"""Share of the machine's memory the resident values of all workers may take together: past it a
-worker forgets its least recently used values (and loads them again when asked)."""
+"""Share of the machine's memory (or of the container's limit) the worker processes of a
+:class:`ResidentGroups` may take together, measured as their resident memory: past its share a worker
+does not keep the value it has just used (it is loaded again when asked next time)."""
 
 
 class _ResidentStore:
-    """The values one worker process loaded, by group index, least recently used first."""
+    """The values one worker process loaded, by group index."""
 
     def __init__(self, load: Callable, shared: dict, budget_bytes: int | None) -> None:
-        from collections import OrderedDict
-
         self.load, self.shared, self.budget = load, shared, budget_bytes
-        self.values: OrderedDict = OrderedDict()
+        self.values: dict = {}
 
     def get(self, group: int):
-        if group in self.values:
-            self.values.move_to_end(group)
-        else:
+        if group not in self.values:
             self.values[group] = self.load(self.shared[group])
         return self.values[group]
 
-    def trim(self) -> None:
-        """Forget the least recently used values while this process is over its memory budget."""
-        if self.budget is None:
-            return
-        while len(self.values) > 1 and _resident_bytes() > self.budget:
-            self.values.popitem(last=False)
+    def after(self, group: int) -> None:
+        """Past the memory budget, forget the value just used (not the oldest: every pass visits a
+        worker's groups in the same order, and forgetting the oldest would forget each one just before
+        it is needed, so none would stay; this way the first ones stay and only the rest are loaded
+        again)."""
+        if self.budget is not None and len(self.values) > 1 and _resident_bytes() > self.budget:
+            self.values.pop(group, None)
+
+    def clear(self) -> None:
+        self.values.clear()
 
 
 _store: _ResidentStore | None = None
@@ -220,11 +224,20 @@ def _resident_bytes() -> int:
 
 
 def _memory_bytes() -> int | None:
-    """Physical memory of the machine in bytes, or None where the OS does not say."""
+    """Memory this process may use in bytes: the machine's, or a container's (cgroup v2) limit below it;
+    None where the OS does not say."""
     try:
-        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+        total = int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
     except (OSError, ValueError, AttributeError):
         return None
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            limit = fh.read().strip()
+        if limit.isdigit():
+            total = min(total, int(limit))
+    except OSError:
+        pass
+    return total
 
 
 def _resident_init(load: Callable, shared: dict, budget_bytes: int | None) -> None:
@@ -236,7 +249,11 @@ def _resident_task(group: int, work: Callable, item):
     try:
         return work(_store.get(group), item)
     finally:
-        _store.trim()
+        _store.after(group)
+
+
+def _resident_clear(_) -> None:
+    _store.clear()
 
 
 class ResidentGroups:
@@ -245,11 +262,11 @@ class ResidentGroups:
     For work that comes back to the same expensive inputs several times (a
     tuning run's passes over its logs' model terms): each group belongs to
     one worker, which loads it on first use and keeps it for the pool's
-    life, so later calls cost only the work. A worker over its share of
-    :data:`RESIDENT_MEMORY_SHARE` of the machine's memory forgets the values
-    it used least recently (they are loaded again when asked): the results
-    never depend on what was kept. With one job everything runs in this
-    process, which keeps every value.
+    life, so later calls cost only the work. A worker past its share of
+    :data:`RESIDENT_MEMORY_SHARE` does not keep what it loads from then on
+    (it loads it again when asked): the results never depend on what was
+    kept. With one job everything runs in this process, which keeps every
+    value.
 
     Parameters
     ----------
@@ -260,19 +277,25 @@ class ResidentGroups:
     jobs : int
         Worker processes (0: one per core), at most one per group.
     budget_bytes : int, optional
-        Resident memory per worker past which it forgets values, bytes
-        (default: its share of :data:`RESIDENT_MEMORY_SHARE` of the machine's).
+        Resident memory per worker past which it keeps no more values, bytes
+        (default: its share of :data:`RESIDENT_MEMORY_SHARE`).
+    owners : sequence of int, optional
+        The worker of each group (``owners[i] % jobs``); default: dealt out in
+        turn. A caller whose passes take only some of the groups spreads those
+        over the workers this way.
 
     Use as a context manager (the workers end with it), or call :meth:`close`.
     """
 
-    def __init__(self, load: Callable, shared: Sequence, jobs: int = 1, budget_bytes: int | None = None) -> None:
+    def __init__(self, load: Callable, shared: Sequence, jobs: int = 1, budget_bytes: int | None = None,
+                 owners: Sequence[int] | None = None) -> None:
         self.load, self.shared = load, list(shared)
         self.jobs = min(resolve_jobs(jobs), max(1, len(self.shared)))
-        # groups dealt out in turn: neighbouring logs (often alike in length) go to different workers
-        self.owner = [i % self.jobs for i in range(len(self.shared))]
+        self.owner = [int(w) % self.jobs for w in owners] if owners is not None else [
+            i % self.jobs for i in range(len(self.shared))]
         self._pools: list = []
         self._local: _ResidentStore | None = None
+        self._closed = False
         if self.jobs == 1:
             self._local = _ResidentStore(load, dict(enumerate(self.shared)), None)
             return
@@ -293,9 +316,13 @@ class ResidentGroups:
     def map(self, work: Callable, items: dict, progress: str | None = None) -> dict:
         """``{i: work(load(shared[i]), item)}`` for each group ``i`` and its ``item`` in ``items``.
 
-        ``work`` is a module-level function when the pool has workers. The
-        first exception raised by ``work`` or ``load`` propagates unchanged.
+        ``work`` is a module-level function when the pool has workers. An
+        exception raised by ``work`` or ``load`` propagates unchanged: the one
+        of the first failing group in the order of ``items``, as with one
+        job (the groups after it that have not started are cancelled).
         """
+        if self._closed:
+            raise RuntimeError("ResidentGroups.map after close()")
         from tqdm import tqdm
 
         bar = tqdm(total=len(items), desc=progress, disable=progress is None or None, leave=False)
@@ -306,22 +333,28 @@ class ResidentGroups:
                     out[i] = work(self._local.get(i), item)
                     bar.update()
                 return out
-            from concurrent.futures import FIRST_EXCEPTION, wait
-
             futures = {i: self._pools[self.owner[i]].submit(_resident_task, i, work, item)
                        for i, item in items.items()}
-            pending = set(futures.values())
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_EXCEPTION)
-                bar.update(len(done))
-                failed = next((f for f in done if f.exception() is not None), None)
-                if failed is not None:
-                    for f in pending:
-                        f.cancel()
-                    raise failed.exception()
-            return {i: f.result() for i, f in futures.items()}
+            for f in futures.values():
+                f.add_done_callback(lambda _: bar.update())
+            out = {}
+            for i, f in futures.items():
+                try:
+                    out[i] = f.result()
+                except BaseException:
+                    for other in futures.values():
+                        other.cancel()
+                    raise
+            return out
         finally:
             bar.close()
+
+    def clear(self) -> None:
+        """Every worker forgets its values (the groups are loaded again if asked)."""
+        if self._local is not None:
+            self._local.clear()
+        for pool in self._pools:
+            pool.submit(_resident_clear, None).result()
 
     def close(self) -> None:
         """End the workers (their values go with them)."""
@@ -329,6 +362,7 @@ class ResidentGroups:
             pool.shutdown(wait=True, cancel_futures=True)
         self._pools = []
         self._local = None
+        self._closed = True
 
     def __enter__(self) -> "ResidentGroups":
         return self

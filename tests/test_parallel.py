@@ -21,7 +21,9 @@ def _work(loaded, factor):
 
 
 def _fail(loaded, _):
-    if loaded["value"] == 2:
+    if loaded["value"] in (2, 3):
+        if loaded["value"] == 2:
+            time.sleep(0.3)  # the later group fails first in time
         raise ValueError(f"group {loaded['value']} failed")
     return loaded["value"]
 
@@ -45,11 +47,24 @@ def test_a_worker_over_its_memory_budget_loads_again_with_the_same_results():
         first = pool.map(_work, {i: 2 for i in range(4)})
         again = pool.map(_work, {i: 2 for i in range(4)})
     assert [r[0] for r in first.values()] == [r[0] for r in again.values()] == [2, 4, 6, 8]
-    assert sum(again[i][2] != first[i][2] for i in range(4)) >= 2  # the older value of each worker was reloaded
+    # each worker keeps the first value it loaded and loads its second again
+    assert [again[i][2] == first[i][2] for i in range(4)] == [True, True, False, False]
 
 
-def test_the_first_failure_propagates_unchanged():
-    with ResidentGroups(_load, [1, 2, 3], 2) as pool:
-        with pytest.raises(ValueError, match="group 2 failed"):
-            pool.map(_fail, {i: None for i in range(3)})
-        assert pool.map(_fail, {0: None, 2: None}) == {0: 1, 2: 3}  # and the pool still works
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_the_first_failure_in_order_propagates_unchanged(jobs):
+    with ResidentGroups(_load, [1, 2, 3, 4], jobs) as pool:
+        with pytest.raises(ValueError, match="group 2 failed"):  # not group 3's, which fails sooner
+            pool.map(_fail, {i: None for i in range(4)})
+        assert pool.map(_fail, {0: None, 3: None}) == {0: 1, 3: 4}  # and the pool still works
+
+
+def test_clear_forgets_and_close_ends():
+    pool = ResidentGroups(_load, [1, 2], 2)
+    first = pool.map(_work, {0: 1, 1: 1})
+    pool.clear()
+    again = pool.map(_work, {0: 1, 1: 1})
+    assert all(again[i][2] != first[i][2] for i in range(2))
+    pool.close()
+    with pytest.raises(RuntimeError, match="after close"):
+        pool.map(_work, {0: 1})

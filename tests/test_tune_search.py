@@ -499,3 +499,13 @@ def test_the_no_detector_message_names_a_gain_chosen_per_joint():
     best = SimpleNamespace(recall=0.0, detected=0, collisions=4, loo_alarm_logs=0)
     line = _detects_none(sel, [best], None)
     assert "gain [1/s] 25,50,100" in line and "detects none of the 4 training collisions" in line
+
+
+def test_the_race_runs_on_every_third_log_only_with_logs_and_candidates_to_spare():
+    from arcollide.tune.race import KEEP_LEAST, MIN_LOGS, keep_count, race_plan
+
+    assert race_plan(MIN_LOGS - 1, 1000) is None  # a first round of one log ranks on nothing
+    assert race_plan(20, KEEP_LEAST) is None  # it would keep them all
+    plan = race_plan(10, 1000)
+    assert plan.first == (0, 3, 6, 9) and plan.rest == (1, 2, 4, 5, 7, 8)
+    assert keep_count(1000) == 100 and keep_count(200) == KEEP_LEAST

@@ -91,6 +91,13 @@ def race_plan(n_logs: int, n_candidates: int) -> RacePlan | None:
     return RacePlan(first, tuple(i for i in range(n_logs) if i % FIRST_ROUND_EVERY))
 
 
+def spread_over_workers(n_logs: int) -> list[int]:
+    """A worker number per training log such that the first round's logs, and the others, are dealt out in
+    turn (for :class:`arcollide._parallel.ResidentGroups`; taken modulo the number of workers). Logs
+    0, 1, 2, ... in turn would give every first-round log to one worker when there are three."""
+    return [i // FIRST_ROUND_EVERY + i % FIRST_ROUND_EVERY for i in range(n_logs)]
+
+
 def keep_count(n_candidates: int) -> int:
     """Candidates the first round keeps from its ranking, before the per-group best are added."""
     return max(KEEP_LEAST, int(round(KEEP_SHARE * n_candidates)))

@@ -7,7 +7,7 @@ in worker processes (:class:`~arcollide._parallel.ResidentGroups`): each
 training log is read, planned, injected and given its model terms by the
 worker that keeps it for the whole run (the virtual collision plan, the
 presliding estimate, every search pass and the exact rounds), so the arrays
-are never pickled and never made twice. The search scores every drawn
+are never pickled, and made once unless a worker runs short of memory. The search scores every drawn
 candidate on every training log, or races them (``race``,
 :mod:`arcollide.tune.race`).
 
@@ -52,7 +52,8 @@ from arcollide.tune.blocks import MAX_BLOCKS_PER_LOG, candidate_blocks, merge_st
 from arcollide.tune.data import TORQUE_BIN_NAMES, TuneLog, make_tune_log, read_tune_log, torque_bin
 from arcollide.tune.isolation import calibrated_level, isolation_figures, relabel_links
 from arcollide.tune.perjoint import compose_per_joint, filter_variants, per_joint_seeds
-from arcollide.tune.race import KEEP_PER_GROUP, KEEP_SHARE, kept_indices, race_plan
+from arcollide.tune import race as racing
+from arcollide.tune.race import kept_indices, race_plan, spread_over_workers
 from arcollide.tune.detector import candidate_config, needs_target
 from arcollide.tune.scoring import CandidateScore, exact_metrics, score_candidates, totals
 from arcollide.tune.statistics import LogStatistics, isolation_noise, log_statistics
@@ -214,14 +215,15 @@ def _block_worker(tlog: TuneLog, args) -> LogStatistics:
 
 
 def _check_worker(args) -> dict:
-    """Labels against their log, whether it has a target, and the file hashes (on a worker)."""
+    """Labels against their log (on the run's reading, as the tuning reads it), whether it has a target,
+    and the file hashes (on a worker)."""
     from arcollide.detect.metrics import label_table
     from arcollide.logs import read_labels, read_log
     from arcollide.robot import load_robot
     from arcollide.tune.data import check_labels
 
-    path, robot_path = args
-    log = read_log(path, robot=load_robot(robot_path))
+    path, robot_path, reading = args
+    log = read_log(path, robot=load_robot(robot_path), reading=reading)
     check_labels(label_table(read_labels(path), source=str(path)), log.t, str(path))
     return {"has_target": log.dq_ref is not None, "entry": _log_entry(path)}
 
@@ -367,6 +369,11 @@ class _LogSet:
         per_log = grouped_map(_load_tune_log, shared, _block_worker, [work] * len(shared),
                               progress=f"{label} x candidate block" if progress else None)
         return [merge_statistics([(a, st) for (a, _), st in zip(ranges, parts)]) for parts in per_log]
+
+    def release(self) -> None:
+        """Let the pool's workers forget the logs (in memory: nothing to do)."""
+        if self.pool is not None:
+            self.pool.clear()
 
     def load(self, i: int) -> TuneLog:
         """Log ``i`` with its model terms (read from its file when not in memory)."""
@@ -593,6 +600,8 @@ def _evaluate_selected(scores: list[CandidateScore], stats: list[LogStatistics],
         loo_res = [[] for _ in range(len(train))]
         for li, r in zip(need, got):
             loo_res[li] = r
+    if holdout:
+        train.release()  # the training logs are done with: their workers' memory goes to the held-out ones
     hold_res = holdout.exact([configs] * len(holdout), opts.tolerance, opts.progress) if holdout else None
     out = []
     for i, (role, s) in enumerate(picked):
@@ -798,7 +807,7 @@ def _second_round(train: _LogSet, candidates: list, space: SearchSpace, opts: Tu
         stats = [merge_statistics([(0, a), (len(kept), b)]) for a, b in zip(stats, more)]
     t3 = time.perf_counter()
     race = {"first_round_logs": [stats[i].name for i in plan.first], "candidates": len(candidates),
-            "kept": len(kept), "kept_share": KEEP_SHARE, "kept_per_group": KEEP_PER_GROUP,
+            "kept": len(kept), "kept_share": racing.KEEP_SHARE, "kept_per_group": racing.KEEP_PER_GROUP,
             "first_round_statistics_s": statistics_s, "first_round_scoring_s": scoring_s}
     return _Searched(stats, scores, kept, helpers, seeds, race, statistics_s + (t1 - t0) + (t3 - t2),
                      scoring_s + (t2 - t1))
@@ -1094,7 +1103,8 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
             # worker processes that keep the training logs loaded from the plan to the last exact round
             # (held-out logs are evaluated once: not kept)
             pool = stack.enter_context(ResidentGroups(_resident_log, [(p, robot_path, friction_path, opts.reading)
-                                                                      for p in labeled], opts.jobs))
+                                                                      for p in labeled], opts.jobs,
+                                                      owners=spread_over_workers(len(labeled))))
         plan = None
         if plan_reason is not None:
             planned = ResidentTraining(pool, labeled) if pool is not None else None
@@ -1129,7 +1139,8 @@ def tune_files(paths: Sequence[Path], robot_path, friction_path, holdout_paths: 
                 others = holdout_labeled
             else:
                 train_checked, others = [], to_read + holdout_labeled
-            checked = train_checked + parallel_map(_check_worker, [(p, robot_path) for p in others], jobs=opts.jobs,
+            checked = train_checked + parallel_map(_check_worker, [(p, robot_path, opts.reading) for p in others],
+                                                   jobs=opts.jobs,
                                                    progress="tune: check logs" if opts.progress else None)
             has_target &= all(c["has_target"] for c in checked)
             entries = [c["entry"] for c in checked]

@@ -121,7 +121,8 @@ def format_summary(summary: dict) -> str:
     c = sel["candidate"]
     s = summary["search"]
     lines = [
-        f"searched {s['candidates']} candidates on {len(summary['inputs']['logs'])} labeled logs "
+        f"searched {s['candidates'] if s.get('race') else s['scored']} candidates on "
+        f"{len(summary['inputs']['logs'])} labeled logs "
         f"({s['quiet_s'] / 60:.1f} min quiet time){_race_note(s.get('race'))} in "
         f"{sum(s['time_s'].values()):.1f} s, time base {s.get('time_base', 'stamps')}, "
         f"velocity {s.get('velocity', 'log')}{_velocity_note(s)}",
