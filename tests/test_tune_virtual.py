@@ -411,3 +411,11 @@ def test_the_race_gives_the_same_detector_with_jobs_1_and_2(freeset, small_race)
     assert a.summary["selected"]["candidate"] == b.summary["selected"]["candidate"]
     assert a.summary["selected"]["thresholds"] == b.summary["selected"]["thresholds"]
     assert a.summary["selected"]["training_per_log"] == b.summary["selected"]["training_per_log"]
+
+
+def test_race_on_the_command_line_says_what_it_kept(freeset, small_race, tmp_path, capsys):
+    code, out, err = _run(["tune", *freeset["train"], "--robot", ROBOT, "--friction", freeset["friction"],
+                           "--out", tmp_path / "d.toml", "--race", *SPACE], capsys)
+    assert code == 0, err
+    first = out.splitlines()[0]
+    assert ", raced: all on 1 log, the best " in first and " on all in " in first

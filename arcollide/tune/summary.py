@@ -111,7 +111,8 @@ def _race_note(race: dict | None) -> str:
     """How the search raced its candidates (arcollide.tune.race), for the first line."""
     if not race:
         return ""
-    return (f", raced: all on {len(race['first_round_logs'])} logs, the best {race['kept']} of "
+    n = len(race["first_round_logs"])
+    return (f", raced: all on {n} log{'' if n == 1 else 's'}, the best {race['kept']} of "
             f"{race['candidates']} on all")
 
 
