@@ -72,7 +72,7 @@ from arcollide.cli.types import FINITE_FLOAT, JOBS, robot_option, scheduler_opti
 @click.option("--race", is_flag=True,
               help="Race the candidates (6 training logs or more): every one scored on a third of the logs, the "
                    "best tenth and the best of each family on all. Faster; it may miss the detector the full search "
-                   "finds (docs/method.md, The search in two rounds).")
+                   "finds (docs/method.md, Tuning: the search in two rounds).")
 @click.option("--tolerance", type=FINITE_FLOAT, default=0.1, show_default=True,
               help="An event matches a label when start <= t <= end + tolerance [s].")
 @click.option("--refractory", type=FINITE_FLOAT, default=0.2, show_default=True,
