@@ -771,19 +771,31 @@ def _search(train: _LogSet, candidates: list, space: SearchSpace, opts: TuneOpti
                                  t1 - t0, t2 - t1)
         # no quiet time in the first round's logs to rank on: one round on all of them
     stats = train.statistics(candidates, *settings)
+    t1 = time.perf_counter()
+    stats, scores, seeds, helpers, scoring_s, variants_s = _scored_with_variants(train, stats, candidates, space,
+                                                                                 opts, settings)
+    return _Searched(stats, scores, list(candidates), helpers, seeds, None, (t1 - t0) + variants_s, scoring_s)
+
+
+def _scored_with_variants(train: _LogSet, stats: list, drawn: list, space: SearchSpace, opts: TuneOptions,
+                          settings: tuple) -> tuple:
+    """The scores of ``drawn`` on every training log, and the per-joint choice's variants of the best of
+    them computed on every log (their statistics merged after the drawn ones').
+
+    Returns ``(stats, scores, seeds, helpers, scoring_s, variants_s)``, times in s.
+    """
     if sum(s.quiet_s for s in stats) <= 0:
         raise TuneError(NO_QUIET_TIME)
+    t0 = time.perf_counter()
+    scores = score_candidates(stats, drawn, opts.prune)
     t1 = time.perf_counter()
-    scores = score_candidates(stats, candidates, opts.prune)
-    t2 = time.perf_counter()
     # the per-joint choice for the best drawn candidates: their other gains and filters, statistics only,
     # in a second pass over the logs (arcollide.tune.perjoint says why not for every candidate)
-    seeds, helpers = _variants(space, scores, candidates)
+    seeds, helpers = _variants(space, scores, drawn)
     if helpers:
         more = train.statistics(helpers, *settings, label="tune: per-joint variants")
-        stats = [merge_statistics([(0, a), (len(candidates), b)]) for a, b in zip(stats, more)]
-    t3 = time.perf_counter()
-    return _Searched(stats, scores, list(candidates), helpers, seeds, None, (t1 - t0) + (t3 - t2), t2 - t1)
+        stats = [merge_statistics([(0, a), (len(drawn), b)]) for a, b in zip(stats, more)]
+    return stats, scores, seeds, helpers, t1 - t0, time.perf_counter() - t1
 
 
 def _second_round(train: _LogSet, candidates: list, space: SearchSpace, opts: TuneOptions, settings: tuple,
@@ -796,21 +808,14 @@ def _second_round(train: _LogSet, candidates: list, space: SearchSpace, opts: Tu
     rest = dict(zip(plan.rest, train.subset(plan.rest).statistics(kept, *settings, label="tune: second round")))
     first_of = dict(zip(plan.first, first_stats))
     stats = [select_statistics(first_of[i], keep, kept) if i in first_of else rest[i] for i in range(len(train))]
-    if sum(s.quiet_s for s in stats) <= 0:
-        raise TuneError(NO_QUIET_TIME)
     t1 = time.perf_counter()
-    scores = score_candidates(stats, kept, opts.prune)
-    t2 = time.perf_counter()
-    seeds, helpers = _variants(space, scores, kept)
-    if helpers:
-        more = train.statistics(helpers, *settings, label="tune: per-joint variants")
-        stats = [merge_statistics([(0, a), (len(kept), b)]) for a, b in zip(stats, more)]
-    t3 = time.perf_counter()
+    stats, scores, seeds, helpers, second_scoring_s, variants_s = _scored_with_variants(train, stats, kept, space,
+                                                                                        opts, settings)
     race = {"first_round_logs": [stats[i].name for i in plan.first], "candidates": len(candidates),
             "kept": len(kept), "kept_share": racing.KEEP_SHARE, "kept_per_group": racing.KEEP_PER_GROUP,
             "first_round_statistics_s": statistics_s, "first_round_scoring_s": scoring_s}
-    return _Searched(stats, scores, kept, helpers, seeds, race, statistics_s + (t1 - t0) + (t3 - t2),
-                     scoring_s + (t2 - t1))
+    return _Searched(stats, scores, kept, helpers, seeds, race, statistics_s + (t1 - t0) + variants_s,
+                     scoring_s + second_scoring_s)
 
 
 def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_target: bool,
