@@ -281,3 +281,19 @@ def test_presliding_estimate_at_the_edge_of_its_range_is_a_warning(sim_set, tmp_
 
     page = " ".join(" ".join(summary_lines(summary)).split())  # lines wrapped anywhere
     assert page.count("warning: presliding distance of joint_") == len(summary["joints"])
+
+
+def test_an_output_in_the_other_format_is_refused_before_the_fit(tmp_path, capsys):
+    """A URDF's fitted model is written as a URDF: --out model.toml ends at once, naming --out and the
+    nominal file (not after the fit, nor naming the temporary file it writes to)."""
+    friction = tmp_path / "friction.toml"
+    model = load_robot(CONFIGS / "ur5e.urdf")
+    write_friction(friction, FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 1.0, "sigma2": 0.5})
+                                          for j in model.joint_names}))
+    out = tmp_path / "model.toml"
+    code, _, err = _run(["fit-model", str(DATA / "free_01.mcap"), "--robot", str(CONFIGS / "ur5e.urdf"),
+                         "--friction", str(friction), "--out", str(out)], capsys)
+    assert code == 2
+    assert err.strip() == (f"arcollide: error: --out {out}: the model came from a URDF "
+                           f"({CONFIGS / 'ur5e.urdf'}), so the output must be .urdf")
+    assert not out.exists() and not list(tmp_path.glob(".model*"))

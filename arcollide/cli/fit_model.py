@@ -67,6 +67,9 @@ def fit_model(logs, robot_path, friction_path, out_path, holdout, unloaded, robu
         paths = sorted(set(paths) | set(held))
     unloaded_paths = expand_log_paths(list(unloaded)) if unloaded else []
     check_output(out_path, IdentificationError, "--out", inputs=[*paths, *unloaded_paths, robot_path, friction_path])
+    from arcollide.robot.write import check_model_output
+
+    check_model_output(robot_path, out_path, shown=f"--out {out_path}")  # before the fit, not after it
     if summary_path:
         check_output(summary_path, IdentificationError, "--summary", inputs=[*paths, out_path])
     with using_scheduler(scheduler, jobs):

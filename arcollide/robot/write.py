@@ -8,6 +8,7 @@ else in the file (kinematics, limits, names, comments in URDF) is kept.
 from __future__ import annotations
 
 import copy
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -64,14 +65,35 @@ def write_model(
     """
     path = Path(path)
     if nominal.source_format == "dh-toml":
-        if path.suffix.lower() != ".toml":
-            raise RobotError(f"{path}: the model came from a TOML file, so the output must be .toml")
+        check_model_output(nominal.source, path)
         return _write_toml(nominal, links, rotor_inertia, payload, path, provenance)
     if nominal.source_format == "urdf":
-        if path.suffix.lower() not in (".urdf", ".xml"):
-            raise RobotError(f"{path}: the model came from a URDF, so the output must be .urdf")
+        check_model_output(nominal.source, path)
         return _write_urdf(nominal, links, rotor_inertia, payload, path, provenance)
     raise RobotError(f"{nominal.where}: cannot write a model of format {nominal.source_format!r}")
+
+
+OUTPUT_SUFFIXES = {".toml": (".toml",), ".urdf": (".urdf", ".xml"), ".xml": (".urdf", ".xml")}
+"""Suffix of a nominal model file -> the suffixes a model written from it may have (its own format)."""
+
+
+def check_model_output(nominal_path, out_path, shown=None) -> None:
+    """RobotError unless ``out_path`` has a suffix of the nominal model's format (a model is written in
+    the format it was read from).
+
+    ``shown``: the path to name in the message (default ``out_path``; a caller writing to a temporary
+    file names the user's).
+    """
+    allowed = OUTPUT_SUFFIXES.get(Path(_name(nominal_path)).suffix.lower())
+    if allowed is None or Path(_name(out_path)).suffix.lower() in allowed:
+        return
+    kind = "a TOML file" if allowed == (".toml",) else "a URDF"
+    raise RobotError(f"{shown if shown is not None else _name(out_path)}: the model came from {kind} "
+                     f"({_name(nominal_path)}), so the output must be {allowed[0]}")
+
+
+def _name(path) -> str:
+    return os.fspath(path) if isinstance(path, os.PathLike) else str(path)
 
 
 def _write_toml(nominal, links, rotor_inertia, payload, path, provenance) -> Path:
