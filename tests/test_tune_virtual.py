@@ -419,3 +419,13 @@ def test_race_on_the_command_line_says_what_it_kept(freeset, small_race, tmp_pat
     assert code == 0, err
     first = out.splitlines()[0]
     assert ", raced: all on 1 log, the best " in first and " on all in " in first
+
+
+def test_race_with_too_few_logs_says_it_searched_in_one_round(freeset, tmp_path, capsys):
+    code, out, err = _run(["tune", *freeset["train"], "--robot", ROBOT, "--friction", freeset["friction"],
+                           "--out", tmp_path / "d.toml", "--race", "--json", *SPACE], capsys)
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["search"]["race"] is None
+    assert "--race: every candidate was scored on every log (3 training logs, fewer than the 6 it needs)" in \
+        summary["warnings"]

@@ -777,6 +777,17 @@ def _search(train: _LogSet, candidates: list, space: SearchSpace, opts: TuneOpti
     return _Searched(stats, scores, list(candidates), helpers, seeds, None, (t1 - t0) + variants_s, scoring_s)
 
 
+def _race_warning(n_logs: int, n_candidates: int) -> list[str]:
+    """Why ``--race`` searched in one round after all."""
+    if n_logs < racing.MIN_LOGS:
+        why = f"{n_logs} training logs, fewer than the {racing.MIN_LOGS} it needs"
+    elif n_candidates <= racing.keep_count(n_candidates):
+        why = f"{n_candidates} candidates, no more than it would keep"
+    else:
+        why = "the first round's logs have no quiet time to rank on"
+    return [f"--race: every candidate was scored on every log ({why})"]
+
+
 def _scored_with_variants(train: _LogSet, stats: list, drawn: list, space: SearchSpace, opts: TuneOptions,
                           settings: tuple) -> tuple:
     """The scores of ``drawn`` on every training log, and the per-joint choice's variants of the best of
@@ -883,7 +894,8 @@ def _run(train: _LogSet, holdout: _LogSet | None, names: Sequence[str], has_targ
     summary = {
         "toolkit_version": __version__,
         "warnings": quiet_time_warnings(quiet) + (presliding.warnings() if presliding is not None else [])
-                    + ([] if sel["training"]["collisions"] else [NO_COLLISION]),
+                    + ([] if sel["training"]["collisions"] else [NO_COLLISION])
+                    + (_race_warning(len(train), n_searched) if opts.race and found.race is None else []),
         "inputs": inputs,
         "search": {
             "space": space.as_dict(),
