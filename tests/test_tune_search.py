@@ -360,9 +360,10 @@ def test_search_space_validation(change, word):
         space.validate()
 
 
-def test_quiet_maxima_match_detect_signals_sample_by_sample():
-    """log_statistics' fast path (float32, blocks, cached gates) against detect's own signals
-    and plain masks, for arm-wide and per-joint gates, debounce and threshold rise."""
+def test_quiet_maxima_match_detect_signals_sample_by_sample(monkeypatch):
+    """log_statistics' fast path (float32, valid runs, cached gates, one rate filter for the settings
+    that differ in their residual filter only) against detect's own signals and plain masks, for
+    arm-wide and per-joint gates, debounce and threshold rise."""
     import pandas as pd
 
     from arcollide.detect.pipeline import compute_signals, gate_mask
@@ -395,7 +396,17 @@ def test_quiet_maxima_match_detect_signals_sample_by_sample():
     cands += [dataclasses.replace(cands[3], residual_filter_s=0.1),
               dataclasses.replace(_candidate("residual", debounce=3), residual_filter_s=0.05)]
     tolerance, settle, after = 0.1, 0.5, 0.2
+    from arcollide.detect import filters
+
+    runs = []
+    real = filters.observer_and_rates
+    monkeypatch.setattr(filters, "observer_and_rates",
+                        lambda t, p, u, g, specs: runs.append(specs) or real(t, p, u, g, specs))
     stats = log_statistics(tlog, cands, tolerance, settle, after)
+    for specs in runs:  # each rate filter once per observer run
+        keys = [(tuple(np.asarray(tc).tolist()), order) for tc, order in specs]
+        assert len(keys) == len(set(keys))
+    assert any(len(specs) > 1 for specs in runs)
     t = tlog.terms.t
     n = len(nominal.joint_names)
     excluded = np.zeros(t.size, bool)

@@ -164,11 +164,17 @@ def observer_signals(tlog: TuneLog, cand: Candidate, settings: Sequence[SignalSe
     n = len(terms.joint_names)
     u = observer_input_for(terms, candidate_config(cand, None, terms.joint_names))
     gains = np.broadcast_to(np.asarray(cand.gain, dtype=np.float64), (n,))
-    specs = [(np.broadcast_to(np.asarray(st.rate_filter_s, dtype=np.float64), (n,)),
-              RATE_ESTIMATES.index(st.rate_estimate) + 1) for st in settings]
+    # settings that differ only in their residual filter share one rate filter: each runs once, and
+    # its array is returned for each of them (the same object)
+    filter_of = [(st.rate_filter_s, st.rate_estimate) for st in settings]
+    unique = list(dict.fromkeys(filter_of))
+    specs = [(np.broadcast_to(np.asarray(tf, dtype=np.float64), (n,)), RATE_ESTIMATES.index(est) + 1)
+             for tf, est in unique]
     if not specs:
         return filters.momentum_observer(terms.t, terms.p, u, gains), []
-    return filters.observer_and_rates(terms.t, terms.p, u, gains, specs)
+    r, rates = filters.observer_and_rates(terms.t, terms.p, u, gains, specs)
+    rate_of = dict(zip(unique, rates))
+    return r, [rate_of[f] for f in filter_of]
 
 
 class _LogMasks:
@@ -386,6 +392,7 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         # the residual criterion's signal, its window samples and its pass once per residual filter
         residual_of: dict[float, tuple[np.ndarray, _SignalPass]] = {}
         rate_of = dict(zip(rated, rates))
+        rate_pass: dict[tuple, tuple[np.ndarray, _SignalPass]] = {}  # (T, estimate) -> window samples, pass
         del rates
         for setting, members in settings.items():
             tr = setting.residual_filter_s
@@ -398,8 +405,10 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
             passes = {"residual": residual}
             if setting in rate_of:
                 rate = rate_of.pop(setting)
-                window["rate"] = rate[window_index]
-                passes["rate"] = _SignalPass(rate, masks)
+                rate_filter = (setting.rate_filter_s, setting.rate_estimate)  # settings differing in T_r share it
+                if rate_filter not in rate_pass:
+                    rate_pass[rate_filter] = (rate[window_index], _SignalPass(rate, masks))
+                window["rate"], passes["rate"] = rate_pass[rate_filter]
                 del rate
             stats.window_signals[setting] = window
             for k in members:
