@@ -37,7 +37,8 @@ selected instead raised a held-out false alarm.
 
 Why it is not the default: on the benchmark's realistic sensors (an hour of
 collision-free logs, virtual collisions, 1000 candidates, 2 cores) the race
-took 151 s against the full search's 225 s, and selected another detector:
+took 151 s against the full search's 225 s (before each rate filter ran once
+per observer run; the full search now takes 138 s), and selected another detector:
 105 of the 120 training collisions against 106, and one false alarm in the
 40 held-out minutes where the full search's detector raised none (the
 benchmark's bar). The full search's pick, a gain and filter per joint with a
