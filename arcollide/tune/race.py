@@ -84,9 +84,18 @@ class RacePlan:
     rest: tuple[int, ...]
 
 
+def why_not_raced(n_logs: int, n_candidates: int) -> str | None:
+    """Why a search of ``n_logs`` training logs and ``n_candidates`` runs in one round (None: it races)."""
+    if n_logs < MIN_LOGS:
+        return f"{n_logs} training logs, fewer than the {MIN_LOGS} it needs"
+    if n_candidates <= keep_count(n_candidates):
+        return f"{n_candidates} candidates, no more than it would keep"
+    return None
+
+
 def race_plan(n_logs: int, n_candidates: int) -> RacePlan | None:
-    """The first round's logs, or None when the search runs in one round (too few logs or candidates)."""
-    if n_logs < MIN_LOGS or n_candidates <= keep_count(n_candidates):
+    """The first round's logs, or None when the search runs in one round (:func:`why_not_raced`)."""
+    if why_not_raced(n_logs, n_candidates) is not None:
         return None
     first = tuple(range(0, n_logs, FIRST_ROUND_EVERY))
     return RacePlan(first, tuple(i for i in range(n_logs) if i % FIRST_ROUND_EVERY))

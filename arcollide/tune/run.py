@@ -7,9 +7,9 @@ in worker processes (:class:`~arcollide._parallel.ResidentGroups`): each
 training log is read, planned, injected and given its model terms by the
 worker that keeps it for the whole run (the virtual collision plan, the
 presliding estimate, every search pass and the exact rounds), so the arrays
-are never pickled, and made once unless a worker runs short of memory. The search scores every drawn
-candidate on every training log, or races them (``race``,
-:mod:`arcollide.tune.race`).
+are never pickled, and made once unless a worker runs short of memory. The
+search scores every drawn candidate on every training log, or races them
+(``race``, :mod:`arcollide.tune.race`).
 
 The selected detector is the best-ranked candidate of the whole search. The
 ablation repeats the selection within the ``torque`` and ``residual``
@@ -70,6 +70,7 @@ from arcollide.tune.virtual import (
     parse_count,
     place_log,
     plan_training,
+    read_for_plan,
     settle_margin_s,
     survey_log,
     without_virtual_gates,
@@ -215,15 +216,20 @@ def _block_worker(tlog: TuneLog, args) -> LogStatistics:
 
 
 def _check_worker(args) -> dict:
-    """Labels against their log (on the run's reading, as the tuning reads it), whether it has a target,
-    and the file hashes (on a worker)."""
-    from arcollide.detect.metrics import label_table
-    from arcollide.logs import read_labels, read_log
+    """:func:`_checked` of a log read on the run's reading, as the tuning reads it (on a worker)."""
+    from arcollide.logs import read_log
     from arcollide.robot import load_robot
-    from arcollide.tune.data import check_labels
 
     path, robot_path, reading = args
-    log = read_log(path, robot=load_robot(robot_path), reading=reading)
+    return _checked(read_log(path, robot=load_robot(robot_path), reading=reading), path)
+
+
+def _checked(log, path) -> dict:
+    """A labelled log's labels checked against it; whether it has a target, and the file hashes."""
+    from arcollide.detect.metrics import label_table
+    from arcollide.logs import read_labels
+    from arcollide.tune.data import check_labels
+
     check_labels(label_table(read_labels(path), source=str(path)), log.t, str(path))
     return {"has_target": log.dq_ref is not None, "entry": _log_entry(path)}
 
@@ -246,13 +252,10 @@ class _ResidentLog:
         self._tune: TuneLog | None = None
 
     def log(self):
-        """The log as read on the run's reading, and its motion phases (:func:`arcollide.sim.virtual.log_phases`)."""
+        """The log as read on the run's reading, and its motion phases
+        (:func:`~arcollide.tune.virtual.read_for_plan`)."""
         if self._read is None:
-            from arcollide.logs import read_log
-            from arcollide.sim.virtual import log_phases
-
-            log = read_log(self.path, robot=self.model, reading=self.reading)
-            self._read = (log, log_phases(log))
+            self._read = read_for_plan(self.path, self.model, self.reading)
         return self._read
 
     def tune_log(self, source) -> TuneLog:
@@ -274,14 +277,7 @@ def _resident_log(args) -> _ResidentLog:
 
 
 def _check_work(slot: _ResidentLog, _) -> dict:
-    """Labels against their log, whether it has a target, and the file hashes (in the pool)."""
-    from arcollide.detect.metrics import label_table
-    from arcollide.logs import read_labels
-    from arcollide.tune.data import check_labels
-
-    log = slot.log()[0]
-    check_labels(label_table(read_labels(slot.path), source=str(slot.path)), log.t, str(slot.path))
-    return {"has_target": log.dq_ref is not None, "entry": _log_entry(slot.path)}
+    return _checked(slot.log()[0], slot.path)
 
 
 def _survey_work(slot: _ResidentLog, args) -> LogSurvey:
@@ -657,9 +653,9 @@ def _presliding_count_work(slot: _ResidentLog, args) -> int:
 
 def _presliding_sums_work(slot: _ResidentLog, args) -> np.ndarray:
     source, opts, remaining, distance = args
-    terms = slot.tune_log(source).terms
-    quiet = budgeted(_presliding_quiet(slot.tune_log(source), opts), terms.tau_m.shape, remaining)
-    return sum_squares([(terms, quiet)], distance)
+    tlog = slot.tune_log(source)
+    quiet = budgeted(_presliding_quiet(tlog, opts), tlog.terms.tau_m.shape, remaining)
+    return sum_squares([(tlog.terms, quiet)], distance)
 
 
 def _presliding(train: _LogSet, opts: TuneOptions, names: Sequence[str]) -> PreslidingEstimate:
@@ -779,12 +775,7 @@ def _search(train: _LogSet, candidates: list, space: SearchSpace, opts: TuneOpti
 
 def _race_warning(n_logs: int, n_candidates: int) -> list[str]:
     """Why ``--race`` searched in one round after all."""
-    if n_logs < racing.MIN_LOGS:
-        why = f"{n_logs} training logs, fewer than the {racing.MIN_LOGS} it needs"
-    elif n_candidates <= racing.keep_count(n_candidates):
-        why = f"{n_candidates} candidates, no more than it would keep"
-    else:
-        why = "the first round's logs have no quiet time to rank on"
+    why = racing.why_not_raced(n_logs, n_candidates) or "the first round's logs have no quiet time to rank on"
     return [f"--race: every candidate was scored on every log ({why})"]
 
 

@@ -102,6 +102,12 @@ class SignalSetting:
         return replace(self, rate_filter_s=0.0, rate_estimate="first_order", residual_filter_s=0.0)
 
     @property
+    def rate_filter(self) -> tuple[float | tuple[float, ...], str]:
+        """The low-pass of its rate, ``(T in s, estimate)``: settings that differ only in their residual
+        filter share it."""
+        return (self.rate_filter_s, self.rate_estimate)
+
+    @property
     def order(self) -> str:
         """Sort key: the text of the fields that matter for the kind, so the search meets each setting
         once and the settings of one observer one after the other."""

@@ -151,30 +151,25 @@ def _torque_error(tlog: TuneLog, cand: Candidate) -> np.ndarray:
     return terms.tau_m - (terms.rigid_torque(TORQUE_ACCEL_FILTER_S) + friction_for(terms, cfg))
 
 
-def observer_signals(tlog: TuneLog, cand: Candidate, settings: Sequence[SignalSetting]
-                     ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """The residual (N m) of a candidate's observer and the rate (N m/s) of each signal setting of it.
+def observer_signals(tlog: TuneLog, cand: Candidate, rate_filters: Sequence[tuple]
+                     ) -> tuple[np.ndarray, dict[tuple, np.ndarray]]:
+    """The residual (N m) of a candidate's observer and its rate (N m/s) through each of ``rate_filters``.
 
-    Every setting in ``settings`` shares the candidate's observer (gain and
-    friction: :attr:`SignalSetting.observer`); the observer and the raw rate
-    run once, each setting's low-pass on the same raw rate
-    (:func:`arcollide.detect.filters.observer_and_rates`).
+    ``rate_filters``: distinct :attr:`SignalSetting.rate_filter` values ``(T in s, estimate)``. The
+    observer (the candidate's gain and friction: :attr:`SignalSetting.observer`) and the raw rate run
+    once, each low-pass on the same raw rate (:func:`arcollide.detect.filters.observer_and_rates`).
+    Returns ``(r, {rate filter: rate})``.
     """
     terms = tlog.terms
     n = len(terms.joint_names)
     u = observer_input_for(terms, candidate_config(cand, None, terms.joint_names))
     gains = np.broadcast_to(np.asarray(cand.gain, dtype=np.float64), (n,))
-    # settings that differ only in their residual filter share one rate filter: each runs once, and
-    # its array is returned for each of them (the same object)
-    filter_of = [(st.rate_filter_s, st.rate_estimate) for st in settings]
-    unique = list(dict.fromkeys(filter_of))
     specs = [(np.broadcast_to(np.asarray(tf, dtype=np.float64), (n,)), RATE_ESTIMATES.index(est) + 1)
-             for tf, est in unique]
+             for tf, est in rate_filters]
     if not specs:
-        return filters.momentum_observer(terms.t, terms.p, u, gains), []
+        return filters.momentum_observer(terms.t, terms.p, u, gains), {}
     r, rates = filters.observer_and_rates(terms.t, terms.p, u, gains, specs)
-    rate_of = dict(zip(unique, rates))
-    return r, [rate_of[f] for f in filter_of]
+    return r, dict(zip(rate_filters, rates))
 
 
 class _LogMasks:
@@ -386,14 +381,15 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
             for k in settings[key]:
                 quiet_max[k] = _quiet_maxima(candidates[k], passes)
             continue
-        rated = [st for st, ks in settings.items() if any("rate" in candidates[k].criteria for k in ks)]
-        r, rates = observer_signals(tlog, first, rated)
+        rated = {st for st, ks in settings.items() if any("rate" in candidates[k].criteria for k in ks)}
+        # settings that differ only in their residual filter share one rate filter: each runs once
+        r, rate_of = observer_signals(tlog, first, list(dict.fromkeys(st.rate_filter for st in settings
+                                                                     if st in rated)))
         stats.residual_noise[key] = residual_change_noise(t, r, quiet_samples)
-        # the residual criterion's signal, its window samples and its pass once per residual filter
+        # the residual criterion's signal, its window samples and its pass once per residual filter,
+        # the rate's once per rate filter
         residual_of: dict[float, tuple[np.ndarray, _SignalPass]] = {}
-        rate_of = dict(zip(rated, rates))
-        rate_pass: dict[tuple, tuple[np.ndarray, _SignalPass]] = {}  # (T, estimate) -> window samples, pass
-        del rates
+        rate_pass: dict[tuple, tuple[np.ndarray, _SignalPass]] = {}
         for setting, members in settings.items():
             tr = setting.residual_filter_s
             if tr not in residual_of:
@@ -403,13 +399,13 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
             window_residual, residual = residual_of[tr]
             window = {"residual": window_residual}
             passes = {"residual": residual}
-            if setting in rate_of:
-                rate = rate_of.pop(setting)
-                rate_filter = (setting.rate_filter_s, setting.rate_estimate)  # settings differing in T_r share it
-                if rate_filter not in rate_pass:
-                    rate_pass[rate_filter] = (rate[window_index], _SignalPass(rate, masks))
-                window["rate"], passes["rate"] = rate_pass[rate_filter]
-                del rate
+            if setting in rated:
+                f = setting.rate_filter
+                if f not in rate_pass:
+                    rate = rate_of.pop(f)  # (its float64 array goes once its pass and window samples are made)
+                    rate_pass[f] = (rate[window_index], _SignalPass(rate, masks))
+                    del rate
+                window["rate"], passes["rate"] = rate_pass[f]
             stats.window_signals[setting] = window
             for k in members:
                 quiet_max[k] = _quiet_maxima(candidates[k], passes)

@@ -363,6 +363,16 @@ def survey_log(log, path, phase_codes: np.ndarray, tolerance: float, refractory_
                      bool(np.any(phase_codes != PHASES.index("standstill"))))
 
 
+def read_for_plan(path, model, reading=None):
+    """A training log as the plan reads it, on ``reading``, and its motion phases
+    (:func:`arcollide.sim.virtual.log_phases`): ``(JointLog, codes)``."""
+    from arcollide.logs import read_log
+    from arcollide.sim.virtual import log_phases
+
+    log = read_log(path, robot=model, reading=reading)
+    return log, log_phases(log)
+
+
 class PlannedLogs:
     """The training logs as the plan reads them: read here, one after the other (``keep`` them or not).
 
@@ -377,12 +387,8 @@ class PlannedLogs:
         self._codes: list = [None] * len(self.paths)
 
     def _log(self, i: int):
-        from arcollide.logs import read_log
-        from arcollide.sim.virtual import log_phases
-
         if self.logs[i] is None:
-            self.logs[i] = read_log(self.paths[i], robot=self.model, reading=self.reading)
-            self._codes[i] = log_phases(self.logs[i])
+            self.logs[i], self._codes[i] = read_for_plan(self.paths[i], self.model, self.reading)
         return self.logs[i], self._codes[i]
 
     def surveys(self, tolerance: float, refractory_s: float) -> list[LogSurvey]:
