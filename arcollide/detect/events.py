@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arcollide.detect._rows import any_columns, max_columns, row_block
+from arcollide._columns import any_columns, max_columns, row_block
 from arcollide.logs.saturation import episodes
 
 # Rows per chunk when scanning (N, n) signals: keeps temporaries in cache.

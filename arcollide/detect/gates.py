@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from arcollide.detect._rows import any_columns, row_block
+from arcollide._columns import any_columns, row_block
 from arcollide.detect.filters import derivative
 
 GATE_KINDS = ("none", "velocity_error", "target")

@@ -547,7 +547,7 @@ def threshold_spec(
     if not np.any(slope > 0) or target_acc is None:
         return base
     if source == "all":
-        from arcollide.detect._rows import abs_max_columns
+        from arcollide._columns import abs_max_columns
 
         a = abs_max_columns(target_acc)[:, None]
     else:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arcollide._columns import max_columns
 from arcollide.detect.config import DetectorConfig
 from arcollide.detect.metrics import LogMetrics, evaluate_log, total_metrics
 from arcollide.detect.pipeline import compute_signals, criteria_of, detect_events
@@ -52,7 +53,7 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: Criterio
         if cand.gated(crit) and gmask is not None:
             # a hard gate: 0; a soft one: against the raised thresholds
             r = np.where(kernels.joint_mask(gmask), 0.0 if closed is None else r / closed, r)
-        np.maximum(ratio, r.max(axis=1), out=ratio)
+        np.maximum(ratio, max_columns(r), out=ratio)
     if stats.window_saturated is not None:
         ratio[stats.window_saturated] = 0.0  # nothing counts where a drive saturates
     over = (ratio > 1.0) & (stats.window_t >= stats.settle_until)
@@ -228,7 +229,7 @@ def quiet_alarm_factor(signals, config: DetectorConfig, labels, tolerance: float
     t = signals.t
     worst = np.zeros(t.size)
     for crit in criteria_of(signals, config):
-        np.maximum(worst, crit.ratio().max(axis=1), out=worst)
+        np.maximum(worst, max_columns(crit.ratio()), out=worst)
     worst[: np.searchsorted(t, t[0] + config.settle_s, side="left")] = 0.0
     d = max(1, int(config.debounce))
     # runs[k]: the smallest of worst[k - d + 1 .. k], the run that fires at k (none before sample d - 1)
