@@ -93,6 +93,16 @@ def test_position_resolution_is_one_encoder_count():
     assert position_resolution(np.cumsum(1e-6 * rng.standard_normal(5000)))[0] == 0.0
 
 
+def test_the_encoder_counts_percentile_is_numpys():
+    from arcollide.logs.resolution import _lower_percentile
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 3, 999, 1000, 1001, 1002, 12_345, 600_000):
+        x = rng.exponential(size=n)
+        for p in (0.0, 0.1, 1.0, 50.0, 99.9, 100.0):
+            assert _lower_percentile(x.copy(), p) == np.percentile(x, p, method="lower"), (n, p)
+
+
 def test_encoder_dither_does_not_ratchet_presliding_friction():
     """A joint at rest between two counts: the raw reading walks the state to 0, its travel does not."""
     count = 5e-7

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arcollide._columns import any_columns
 from arcollide.detect.gates import hold
 from arcollide.logs.saturation import at_limit, episodes, has_limits
 
@@ -86,7 +87,7 @@ def saturation(t: np.ndarray, tau_m: np.ndarray, tau_max: np.ndarray | None, mar
         return None
     lim = np.asarray(tau_max, dtype=np.float64)
     limited = at_limit(tau_m, lim, margin)
-    return Saturation(limited, hold(t, limited.any(axis=1), hold_s), tau_m, lim)
+    return Saturation(limited, hold(t, any_columns(limited), hold_s), tau_m, lim)
 
 
 def saturation_events(t: np.ndarray, sat: Saturation, joint_names: Sequence[str]) -> list[dict]:
