@@ -403,3 +403,20 @@ def test_a_virtual_impact_past_a_drive_limit_is_judged_on_the_recorded_drive(arm
     assert np.array_equal(saturation_for(again, cfg.saturation).suppressed,
                           saturation_for(own, cfg.saturation).suppressed)
     assert saturation_for(own, cfg.saturation).suppressed.any()
+
+
+def test_at_limit_in_row_blocks_is_the_plain_comparison():
+    from arcollide.logs.saturation import _ROWS, at_limit
+
+    rng = np.random.default_rng(8)
+    lim = np.array([100.0, np.inf, 0.0, 20.0])
+    level = np.where(np.isfinite(lim) & (lim > 0), 0.98 * lim, np.inf)
+    for rows in (0, 1, 5, _ROWS, 2 * _ROWS + 3):
+        tau = rng.normal(0.0, 60.0, (rows, 4))
+        tau[::7, 0] = 98.0  # at the level itself: at the limit
+        for x in (tau, tau.astype(np.float32), tau[:, ::-1].T.T):
+            got = at_limit(x, lim, 0.02)
+            assert got.shape == x.shape and got.dtype == bool
+            np.testing.assert_array_equal(got, np.abs(x.astype(np.float64)) >= level)
+    one = rng.normal(0.0, 60.0, 50)
+    np.testing.assert_array_equal(at_limit(one, np.array([30.0]), 0.02), np.abs(one) >= 29.4)

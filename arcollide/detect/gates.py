@@ -55,6 +55,8 @@ def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
     trigger = np.asarray(trigger, dtype=bool)
     if hold_s <= 0.0:
         return trigger.copy()
+    if not trigger.any():  # the usual drive-saturation mask: nothing to hold (0.19 s an hour otherwise)
+        return np.zeros(trigger.shape, dtype=bool)
     tt = t if trigger.ndim == 1 else t[:, None]
     last = np.where(trigger, tt, -np.inf)
     np.maximum.accumulate(last, axis=0, out=last)

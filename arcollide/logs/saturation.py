@@ -13,6 +13,9 @@ import numpy as np
 
 from arcollide._defaults import SATURATION_MARGIN as DEFAULT_MARGIN  # why 2 %: there
 
+_ROWS = 1 << 14
+"""Rows per block of :func:`at_limit` (6 joints: 768 kB of float64, in cache)."""
+
 
 def has_limits(tau_max: np.ndarray | None) -> bool:
     """Whether some joint has an effort limit (finite, positive, N m)."""
@@ -40,7 +43,18 @@ def at_limit(tau: np.ndarray, tau_max: np.ndarray, margin: float = DEFAULT_MARGI
     """
     lim = np.asarray(tau_max, dtype=np.float64)
     level = np.where(np.isfinite(lim) & (lim > 0), (1.0 - float(margin)) * lim, np.inf)
-    return np.abs(np.asarray(tau, dtype=np.float64)) >= level
+    tau = np.asarray(tau)
+    if tau.ndim == 1:
+        return np.abs(tau.astype(np.float64, copy=False)) >= level
+    # in row blocks: |tau| of an hour at once is a 170 MB temporary, its first touch
+    # most of the cost (0.16 s against 0.03 s on (3.6 million, 6))
+    out = np.empty(tau.shape, dtype=bool)
+    buf = np.empty((min(_ROWS, tau.shape[0]), tau.shape[1]))
+    for s in range(0, tau.shape[0], _ROWS):
+        part = buf[: min(_ROWS, tau.shape[0] - s)]
+        np.abs(tau[s : s + _ROWS], out=part)
+        np.greater_equal(part, level, out=out[s : s + _ROWS])
+    return out
 
 
 def mask_time(t: np.ndarray, mask: np.ndarray) -> float:
