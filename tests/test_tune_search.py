@@ -91,7 +91,7 @@ def test_window_detection_matches_detect_event_rules(debounce, per_joint, closed
 
 @pytest.mark.parametrize("closed_factor", [np.inf, 2.0])
 @pytest.mark.parametrize("per_joint", [False, True])
-@pytest.mark.parametrize("debounce", [1, 3])
+@pytest.mark.parametrize("debounce", [1, 3, 7])  # 7: runs longer than the lead-ins of 4, reset at the windows' edges
 def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor):
     rng = np.random.default_rng(10 + debounce)
     t = np.arange(8000) * 1e-3
@@ -127,6 +127,22 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
             want[st.window_label[k], j] = max(want[st.window_label[k], j], min(run))
     assert np.array_equal(got, want)
     assert label_peaks(st, 0, cand, closed)["residual"] is got  # cached per candidate and factor
+
+
+def test_label_spans_find_each_window_proper():
+    from arcollide.tune.kernels import LabelSpans, segment_max
+
+    # label 0: lead-in 2 (clipped at the log's start), label 1: none in the log, label 2: lead-in 4,
+    # label 3: lead-in 4, its window running to the end of the arrays
+    label = np.array([0] * 5 + [2] * 7 + [3] * 6)
+    inw = np.array([0, 0, 1, 1, 1] + [0, 0, 0, 0, 1, 1, 1] + [0, 0, 0, 0, 1, 1], bool)
+    spans = LabelSpans.of(label, inw, 4)
+    assert spans.start.tolist() == [2, 5, 9, 16] and spans.stop.tolist() == [5, 5, 12, 18]
+    assert spans.block.tolist() == [0, 5, 5, 12]
+    assert spans.lead_ins_hold(5) and not spans.lead_ins_hold(6)  # the first window has nothing before it
+    values = np.random.default_rng(2).normal(0.0, 1.0, (label.size, 3))
+    np.testing.assert_array_equal(spans.max_in(values), segment_max(values[inw], label[inw], 4))
+    assert spans.max_in(values[:, 0]).shape == (4,)
 
 
 @pytest.mark.parametrize("debounce", [1, 3])

@@ -124,6 +124,64 @@ def segment_max(values: np.ndarray, segment: np.ndarray, n_segments: int) -> np.
     return out
 
 
+@dataclass(frozen=True)
+class LabelSpans:
+    """Where each label's window lies in a log's label-window arrays (window samples in label order).
+
+    Attributes
+    ----------
+    start, stop : ndarray of int, (L,)
+        The window proper of each label, ``[start, stop)`` (``start == stop``
+        for a label with no sample in the log).
+    block : ndarray of int, (L,)
+        First sample of the label's block: its debounce lead-in, then the
+        window proper.
+    """
+
+    start: np.ndarray
+    stop: np.ndarray
+    block: np.ndarray
+
+    @classmethod
+    def of(cls, label: np.ndarray, in_window: np.ndarray, n_labels: int) -> "LabelSpans":
+        """From the label of each window sample (sorted) and whether it lies in the window proper."""
+        ids = np.arange(n_labels)
+        block = np.searchsorted(label, ids, side="left")
+        end = np.searchsorted(label, ids, side="right")
+        # each block is its lead-in then its window proper: the window proper is the block's last
+        # (in-window count) samples
+        count = np.concatenate(([0], np.cumsum(in_window, dtype=np.int64)))
+        start = end - (count[end] - count[block])
+        return cls(start=start.astype(np.int64), stop=end.astype(np.int64), block=block.astype(np.int64))
+
+    def lead_ins_hold(self, debounce: int) -> bool:
+        """Whether every block after the first has a lead-in of at least ``debounce - 1`` samples.
+
+        Then a run of ``debounce`` samples ending in a window proper never
+        reaches into the block before it, so the runs need no reset at block
+        edges there.
+        """
+        later = (self.stop > self.start) & (self.block > 0)
+        return bool(np.all(self.start[later] - self.block[later] >= debounce - 1))
+
+    def max_in(self, values: np.ndarray) -> np.ndarray:
+        """Per label, the largest of ``values`` (M, ...) in its window proper, at least 0; 0 for none.
+
+        :func:`segment_max` over the window samples proper, without first
+        gathering them: one ``np.maximum.reduceat`` at the (start, stop)
+        pairs, every other result kept.
+        """
+        out = np.zeros((self.start.size,) + values.shape[1:])
+        present = np.flatnonzero(self.stop > self.start)
+        if present.size == 0:
+            return out
+        edges = np.column_stack((self.start[present], self.stop[present])).ravel()
+        if edges[-1] >= values.shape[0]:  # the last window runs to the end: reduceat's last segment does
+            edges = edges[:-1]
+        out[present] = np.maximum(np.maximum.reduceat(values, edges, axis=0)[0::2], 0.0)
+        return out
+
+
 def joint_mask(mask: np.ndarray) -> np.ndarray:
     """A gate mask as (M, n) or (M, 1): per joint, or one column for the whole arm."""
     return mask if mask.ndim == 2 else mask[:, None]

@@ -57,24 +57,34 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: Criterio
     if stats.window_saturated is not None:
         ratio[stats.window_saturated] = 0.0  # nothing counts where a drive saturates
     over = (ratio > 1.0) & (stats.window_t >= stats.settle_until)
-    # run lengths of consecutive over-threshold samples, reset at each window
-    idx = np.arange(over.size)
-    label = stats.window_label
-    label_start = np.concatenate(([True], label[1:] != label[:-1]))
-    breaks = np.where(~over, idx, np.where(label_start, idx - 1, -1))
-    last_break = np.maximum.accumulate(breaks)
-    run = np.where(over, idx - last_break, 0)
-    fire = over & (run >= cand.debounce) & stats.in_window
+    spans = stats.label_spans
+    d = cand.debounce
+    if spans.lead_ins_hold(d):
+        # d over-threshold samples in a row: with lead-ins that long, the run ending at a window
+        # proper's sample never reaches the window before it (the first window has nothing before
+        # it: no run is complete in its first d - 1 samples)
+        fire = over.copy()
+        for j in range(1, d):
+            fire[j:] &= over[:-j]
+        fire[: d - 1] = False
+    else:
+        # run lengths of consecutive over-threshold samples, reset at each window
+        idx = np.arange(over.size)
+        label = stats.window_label
+        label_start = np.concatenate(([True], label[1:] != label[:-1]))
+        breaks = np.where(~over, idx, np.where(label_start, idx - 1, -1))
+        last_break = np.maximum.accumulate(breaks)
+        fire = over & (np.where(over, idx - last_break, 0) >= d)
+    fire &= stats.in_window
     detected = np.zeros(L, dtype=bool)
     delay = np.full(L, np.nan)
-    if fire.any():
-        fi = np.flatnonzero(fire)
-        labels, first = np.unique(label[fi], return_index=True)
-        detected[labels] = True
-        delay[labels] = stats.window_t[fi[first]] - stats.starts[labels]
-    inw = stats.in_window
-    peak = kernels.segment_max(ratio[inw], label[inw], L)
-    return detected, delay, peak
+    fi = np.flatnonzero(fire)
+    if fi.size:
+        # each label's first firing sample: the first at or after its window proper's start, if before its end
+        first = fi[np.minimum(np.searchsorted(fi, spans.start), fi.size - 1)]
+        detected = (first >= spans.start) & (first < spans.stop)
+        delay[detected] = stats.window_t[first[detected]] - stats.starts[detected]
+    return detected, delay, stats.label_spans.max_in(ratio)
 
 
 @dataclass(kw_only=True)

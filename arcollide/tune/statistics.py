@@ -121,6 +121,11 @@ class LogStatistics:
     residual_noise: dict = field(default_factory=dict)
     velocity: dict | None = None
 
+    @functools.cached_property
+    def label_spans(self) -> kernels.LabelSpans:
+        """Where each label's window lies in the window arrays (made on first use; they do not change)."""
+        return kernels.LabelSpans.of(self.window_label, self.in_window, self.n_labels)
+
 
 @dataclass(frozen=True)
 class PeakKey:

@@ -58,7 +58,9 @@ def window_runs(stats: LogStatistics, cand: Candidate, crit: str, closed: np.nda
     Returns
     -------
     ndarray, shape (M, n), or None
-        Signal unit; None when the log has no label or no such signal.
+        Signal unit, exact at the samples of the windows proper
+        (``stats.in_window``; the lead-in samples only serve the runs after
+        them); None when the log has no label or no such signal.
     """
     sig = stats.window_signals.get(cand.signals, {}) if stats.n_labels else {}
     if crit not in sig:
@@ -76,9 +78,16 @@ def window_runs(stats: LogStatistics, cand: Candidate, crit: str, closed: np.nda
             off = off | kernels.joint_mask(gmask)
     x = np.where(off, 0.0, x)
     run = x.copy()
+    # where every lead-in is a debounce long, no run ending in a window proper reaches the window
+    # before it, and the runs need no reset at the windows' edges (the lead-in samples' own runs may
+    # then reach back, and nothing reads them)
+    reset = not stats.label_spans.lead_ins_hold(cand.debounce)
     for j in range(1, cand.debounce):
-        same = stats.window_label[j:] == stats.window_label[:-j]
-        np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
+        if reset:
+            same = stats.window_label[j:] == stats.window_label[:-j]
+            np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
+        else:
+            np.minimum(run[j:], x[:-j], out=run[j:])
     return run
 
 
@@ -106,8 +115,7 @@ def label_peaks(stats: LogStatistics, cand_index: int, cand: Candidate,
         if run is None:
             out[crit] = np.zeros((L, 0 if crit not in sig else sig[crit].shape[1]))
             continue
-        inw = stats.in_window
-        out[crit] = kernels.segment_max(run[inw], stats.window_label[inw], L)
+        out[crit] = stats.label_spans.max_in(run)
     stats.label_peaks[key] = out
     return out
 
