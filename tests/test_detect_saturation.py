@@ -420,3 +420,20 @@ def test_at_limit_in_row_blocks_is_the_plain_comparison():
             np.testing.assert_array_equal(got, np.abs(x.astype(np.float64)) >= level)
     one = rng.normal(0.0, 60.0, 50)
     np.testing.assert_array_equal(at_limit(one, np.array([30.0]), 0.02), np.abs(one) >= 29.4)
+
+
+def test_episodes_are_the_runs_of_a_plain_difference():
+    from arcollide.logs.saturation import episodes
+
+    def reference(mask):  # the padded difference: +1 where a run starts, -1 after it ends
+        d = np.diff(np.asarray(mask, dtype=np.int8), prepend=0, append=0)
+        return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+
+    rng = np.random.default_rng(5)
+    masks = [np.zeros(0, bool), np.array([True]), np.array([False]), np.ones(7, bool), np.zeros(7, bool)]
+    masks += [rng.random(n) < p for n in (2, 3, 50, 10_000) for p in (0.05, 0.5, 0.95)]
+    for mask in masks:
+        got, want = episodes(mask), reference(mask)
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w)
+    assert episodes(np.array([[True], [True], [False]]))[1].tolist() == [1]  # (N, 1) read as (N,)

@@ -71,6 +71,16 @@ def mask_time(t: np.ndarray, mask: np.ndarray) -> float:
 
 def episodes(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First and last (inclusive) sample index of each run of ``True`` in a (N,) mask."""
-    m = np.asarray(mask, dtype=np.int8).reshape(-1)
-    d = np.diff(m, prepend=0, append=0)
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    m = np.asarray(mask, dtype=bool).reshape(-1)
+    if m.size == 0:
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    # where the value changes, by one comparison of neighbours: the difference of the padded
+    # mask as int8 was 6 passes over it (0.23 s of an hour's detect)
+    change = np.flatnonzero(m[1:] != m[:-1]) + 1
+    rises = m[change]
+    starts, ends = change[rises], change[~rises] - 1
+    if m[0]:
+        starts = np.concatenate(([0], starts))
+    if m[-1]:
+        ends = np.concatenate((ends, [m.size - 1]))
+    return starts, ends
