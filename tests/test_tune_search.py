@@ -51,7 +51,7 @@ def _stats(signal, starts, ends, t, tolerance=0.1, gate=None, lead=5):
 
 @pytest.mark.parametrize("closed_factor", [np.inf, 1.5])
 @pytest.mark.parametrize("per_joint", [False, True])
-@pytest.mark.parametrize("debounce", [1, 3, 5])
+@pytest.mark.parametrize("debounce", [1, 3, 5, 7])  # 7: runs longer than the lead-ins of 4, reset at the windows' edges
 def test_window_detection_matches_detect_event_rules(debounce, per_joint, closed_factor):
     rng = np.random.default_rng(debounce)
     t = np.cumsum(rng.uniform(0.0009, 0.0011, 20_000))
