@@ -414,7 +414,7 @@ def test_at_limit_in_row_blocks_is_the_plain_comparison():
     for rows in (0, 1, 5, _ROWS, 2 * _ROWS + 3):
         tau = rng.normal(0.0, 60.0, (rows, 4))
         tau[::7, 0] = 98.0  # at the level itself: at the limit
-        for x in (tau, tau.astype(np.float32), tau[:, ::-1].T.T):
+        for x in (tau, tau.astype(np.float32), np.asfortranarray(tau), tau[:, ::-1]):
             got = at_limit(x, lim, 0.02)
             assert got.shape == x.shape and got.dtype == bool
             np.testing.assert_array_equal(got, np.abs(x.astype(np.float64)) >= level)
@@ -437,3 +437,12 @@ def test_episodes_are_the_runs_of_a_plain_difference():
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, w)
     assert episodes(np.array([[True], [True], [False]]))[1].tolist() == [1]  # (N, 1) read as (N,)
+
+
+def test_a_hold_of_nothing_suppresses_nothing_unless_it_is_endless():
+    from arcollide.detect.gates import hold
+
+    t = np.arange(5) * 0.1
+    assert not hold(t, np.zeros(5, bool), 0.3).any()
+    assert hold(t, np.zeros(5, bool), np.inf).all()  # |t - (-inf)| <= inf, as for any trigger
+    assert hold(t, np.zeros((5, 2), bool), 0.3).shape == (5, 2)

@@ -129,8 +129,18 @@ def test_label_peaks_match_a_per_sample_loop(debounce, per_joint, closed_factor)
     assert label_peaks(st, 0, cand, closed)["residual"] is got  # cached per candidate and factor
 
 
+def _segment_max(values, segment, n_segments):
+    """The reference: gather each label's window samples proper, then reduce them (0 for none)."""
+    out = np.zeros((n_segments,) + values.shape[1:])
+    for k in range(n_segments):
+        rows = values[segment == k]
+        if rows.shape[0]:
+            out[k] = np.maximum(rows.max(axis=0), 0.0)
+    return out
+
+
 def test_label_spans_find_each_window_proper():
-    from arcollide.tune.kernels import LabelSpans, segment_max
+    from arcollide.tune.kernels import LabelSpans
 
     # label 0: lead-in 2 (clipped at the log's start), label 1: none in the log, label 2: lead-in 4,
     # label 3: lead-in 4, its window running to the end of the arrays
@@ -138,10 +148,10 @@ def test_label_spans_find_each_window_proper():
     inw = np.array([0, 0, 1, 1, 1] + [0, 0, 0, 0, 1, 1, 1] + [0, 0, 0, 0, 1, 1], bool)
     spans = LabelSpans.of(label, inw, 4)
     assert spans.start.tolist() == [2, 5, 9, 16] and spans.stop.tolist() == [5, 5, 12, 18]
-    assert spans.block.tolist() == [0, 5, 5, 12]
-    assert spans.lead_ins_hold(5) and not spans.lead_ins_hold(6)  # the first window has nothing before it
+    assert spans.block_start.tolist() == [0, 5, 5, 12]
+    assert spans.lead_ins_cover(5) and not spans.lead_ins_cover(6)  # the first window has nothing before it
     values = np.random.default_rng(2).normal(0.0, 1.0, (label.size, 3))
-    np.testing.assert_array_equal(spans.max_in(values), segment_max(values[inw], label[inw], 4))
+    np.testing.assert_array_equal(spans.max_in(values), _segment_max(values[inw], label[inw], 4))
     assert spans.max_in(values[:, 0]).shape == (4,)
 
 

@@ -55,7 +55,7 @@ def hold(t: np.ndarray, trigger: np.ndarray, hold_s: float) -> np.ndarray:
     trigger = np.asarray(trigger, dtype=bool)
     if hold_s <= 0.0:
         return trigger.copy()
-    if not trigger.any():  # the usual drive-saturation mask: nothing to hold (0.19 s an hour otherwise)
+    if not trigger.any() and np.isfinite(hold_s):  # the usual drive-saturation mask: nothing to hold (0.19 s an hour)
         return np.zeros(trigger.shape, dtype=bool)
     tt = t if trigger.ndim == 1 else t[:, None]
     last = np.where(trigger, tt, -np.inf)

@@ -1,4 +1,4 @@
-"""Array kernels of the search: trailing-window minima, maxima over runs of samples, segment maxima.
+"""Array kernels of the search: trailing-window minima, maxima over runs of samples, label-window maxima.
 
 The quiet maximum of a candidate is a maximum over most of a log's samples,
 taken for a thousand candidates; what makes it affordable is that the
@@ -108,68 +108,88 @@ def max_over(x: np.ndarray, runs) -> np.ndarray:
     return runs_max(x, runs)
 
 
-def segment_max(values: np.ndarray, segment: np.ndarray, n_segments: int) -> np.ndarray:
-    """Maximum of ``values`` per segment (``segment`` sorted, as the label windows are); 0 for an empty one.
-
-    ``np.maximum.reduceat`` over the segment starts: ``np.maximum.at`` does the
-    same an order of magnitude slower.
-    """
-    out = np.zeros((n_segments,) + values.shape[1:])
-    if values.shape[0] == 0:
-        return out
-    starts = np.searchsorted(segment, np.arange(n_segments), side="left")
-    present = np.flatnonzero(starts < np.searchsorted(segment, np.arange(n_segments), side="right"))
-    if present.size:
-        out[present] = np.maximum(np.maximum.reduceat(values, starts[present], axis=0), 0.0)
-    return out
-
-
 @dataclass(frozen=True)
 class LabelSpans:
     """Where each label's window lies in a log's label-window arrays (window samples in label order).
 
+    Each label's samples are one block: its debounce lead-in, then its
+    window proper (``in_window``). Made once per log
+    (:attr:`arcollide.tune.statistics.LogStatistics.label_spans`).
+
     Attributes
     ----------
     start, stop : ndarray of int, (L,)
-        The window proper of each label, ``[start, stop)`` (``start == stop``
-        for a label with no sample in the log).
-    block : ndarray of int, (L,)
-        First sample of the label's block: its debounce lead-in, then the
-        window proper.
+        The window proper of each label, samples ``[start, stop)``
+        (``start == stop`` for a label with no sample in the log).
+    block_start : ndarray of int, (L,)
+        First sample of the label's block (its lead-in).
     """
 
     start: np.ndarray
     stop: np.ndarray
-    block: np.ndarray
+    block_start: np.ndarray
 
     @classmethod
     def of(cls, label: np.ndarray, in_window: np.ndarray, n_labels: int) -> "LabelSpans":
-        """From the label of each window sample (sorted) and whether it lies in the window proper."""
-        ids = np.arange(n_labels)
-        block = np.searchsorted(label, ids, side="left")
-        end = np.searchsorted(label, ids, side="right")
-        # each block is its lead-in then its window proper: the window proper is the block's last
-        # (in-window count) samples
-        count = np.concatenate(([0], np.cumsum(in_window, dtype=np.int64)))
-        start = end - (count[end] - count[block])
-        return cls(start=start.astype(np.int64), stop=end.astype(np.int64), block=block.astype(np.int64))
+        """The spans of a log's window arrays.
 
-    def lead_ins_hold(self, debounce: int) -> bool:
+        Parameters
+        ----------
+        label : ndarray of int, (M,)
+            Label of each window sample, sorted.
+        in_window : ndarray of bool, (M,)
+            Whether the sample lies in its label's window proper (the last
+            samples of each block).
+        n_labels : int
+            Labels of the log, L.
+
+        Returns
+        -------
+        LabelSpans
+        """
+        ids = np.arange(n_labels)
+        block_start = np.searchsorted(label, ids, side="left")
+        stop = np.searchsorted(label, ids, side="right")
+        # the window proper is the block's last (in-window count) samples
+        count = np.concatenate(([0], np.cumsum(in_window, dtype=np.int64)))
+        start = stop - (count[stop] - count[block_start])
+        return cls(start=start.astype(np.int64), stop=stop.astype(np.int64),
+                   block_start=block_start.astype(np.int64))
+
+    def lead_ins_cover(self, debounce: int) -> bool:
         """Whether every block after the first has a lead-in of at least ``debounce - 1`` samples.
 
         Then a run of ``debounce`` samples ending in a window proper never
-        reaches into the block before it, so the runs need no reset at block
-        edges there.
+        reaches into the block before it, and the runs need no reset at the
+        blocks' edges (the first block has nothing before it).
+
+        Parameters
+        ----------
+        debounce : int
+            Run length, samples (>= 1).
+
+        Returns
+        -------
+        bool
         """
-        later = (self.stop > self.start) & (self.block > 0)
-        return bool(np.all(self.start[later] - self.block[later] >= debounce - 1))
+        later = (self.stop > self.start) & (self.block_start > 0)
+        return bool(np.all(self.start[later] - self.block_start[later] >= debounce - 1))
 
     def max_in(self, values: np.ndarray) -> np.ndarray:
-        """Per label, the largest of ``values`` (M, ...) in its window proper, at least 0; 0 for none.
+        """Per label, the largest of ``values`` in its window proper, at least 0; 0 for a label with none.
 
-        :func:`segment_max` over the window samples proper, without first
-        gathering them: one ``np.maximum.reduceat`` at the (start, stop)
-        pairs, every other result kept.
+        One ``np.maximum.reduceat`` at the (start, stop) pairs, every other
+        result kept: the window samples proper are not gathered first (a
+        copy of most of the arrays for every candidate).
+
+        Parameters
+        ----------
+        values : ndarray, (M,) or (M, n)
+            A value per window sample (signal unit).
+
+        Returns
+        -------
+        ndarray, (L,) or (L, n)
         """
         out = np.zeros((self.start.size,) + values.shape[1:])
         present = np.flatnonzero(self.stop > self.start)

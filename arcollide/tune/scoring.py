@@ -59,7 +59,7 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: Criterio
     over = (ratio > 1.0) & (stats.window_t >= stats.settle_until)
     spans = stats.label_spans
     d = cand.debounce
-    if spans.lead_ins_hold(d):
+    if spans.lead_ins_cover(d):
         # d over-threshold samples in a row: with lead-ins that long, the run ending at a window
         # proper's sample never reaches the window before it (the first window has nothing before
         # it: no run is complete in its first d - 1 samples)
@@ -78,13 +78,13 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: Criterio
     fire &= stats.in_window
     detected = np.zeros(L, dtype=bool)
     delay = np.full(L, np.nan)
-    fi = np.flatnonzero(fire)
-    if fi.size:
+    firing = np.flatnonzero(fire)
+    if firing.size:
         # each label's first firing sample: the first at or after its window proper's start, if before its end
-        first = fi[np.minimum(np.searchsorted(fi, spans.start), fi.size - 1)]
+        first = firing[np.minimum(np.searchsorted(firing, spans.start), firing.size - 1)]
         detected = (first >= spans.start) & (first < spans.stop)
         delay[detected] = stats.window_t[first[detected]] - stats.starts[detected]
-    return detected, delay, stats.label_spans.max_in(ratio)
+    return detected, delay, spans.max_in(ratio)
 
 
 @dataclass(kw_only=True)

@@ -81,7 +81,7 @@ def window_runs(stats: LogStatistics, cand: Candidate, crit: str, closed: np.nda
     # where every lead-in is a debounce long, no run ending in a window proper reaches the window
     # before it, and the runs need no reset at the windows' edges (the lead-in samples' own runs may
     # then reach back, and nothing reads them)
-    reset = not stats.label_spans.lead_ins_hold(cand.debounce)
+    reset = not stats.label_spans.lead_ins_cover(cand.debounce)
     for j in range(1, cand.debounce):
         if reset:
             same = stats.window_label[j:] == stats.window_label[:-j]
