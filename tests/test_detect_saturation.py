@@ -410,7 +410,7 @@ def test_at_limit_in_row_blocks_is_the_plain_comparison():
 
     rng = np.random.default_rng(8)
     lim = np.array([100.0, np.inf, 0.0, 20.0])
-    level = np.where(np.isfinite(lim) & (lim > 0), 0.98 * lim, np.inf)
+    level = np.where(np.isfinite(lim) & (lim > 0), (1.0 - 0.02) * lim, np.inf)  # the documented rule
     for rows in (0, 1, 5, _ROWS, 2 * _ROWS + 3):
         tau = rng.normal(0.0, 60.0, (rows, 4))
         tau[::7, 0] = 98.0  # at the level itself: at the limit
@@ -419,7 +419,7 @@ def test_at_limit_in_row_blocks_is_the_plain_comparison():
             assert got.shape == x.shape and got.dtype == bool
             np.testing.assert_array_equal(got, np.abs(x.astype(np.float64)) >= level)
     one = rng.normal(0.0, 60.0, 50)
-    np.testing.assert_array_equal(at_limit(one, np.array([30.0]), 0.02), np.abs(one) >= 29.4)
+    np.testing.assert_array_equal(at_limit(one, np.array([30.0]), 0.02), np.abs(one) >= (1.0 - 0.02) * 30.0)
 
 
 def test_episodes_are_the_runs_of_a_plain_difference():

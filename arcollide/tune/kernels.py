@@ -114,7 +114,9 @@ class LabelSpans:
 
     Each label's samples are one block: its debounce lead-in, then its
     window proper (``in_window``). Made once per log
-    (:attr:`arcollide.tune.statistics.LogStatistics.label_spans`).
+    (:attr:`arcollide.tune.statistics.LogStatistics.label_spans`), with what
+    every candidate's scoring asks of it (:meth:`lead_ins_cover`,
+    :meth:`max_in`) worked out here, not per call.
 
     Attributes
     ----------
@@ -123,11 +125,23 @@ class LabelSpans:
         (``start == stop`` for a label with no sample in the log).
     block_start : ndarray of int, (L,)
         First sample of the label's block (its lead-in).
+    shortest_lead_in : float
+        Fewest lead-in samples of a block with samples after the first
+        (``inf`` when there is none: the first block has nothing before it).
+    present : ndarray of intp
+        The labels with samples.
+    edges : ndarray of intp
+        Their (start, stop) pairs in one row for ``np.maximum.reduceat``,
+        without a last stop at the end of the arrays (its last segment runs
+        there).
     """
 
     start: np.ndarray
     stop: np.ndarray
     block_start: np.ndarray
+    shortest_lead_in: float
+    present: np.ndarray
+    edges: np.ndarray
 
     @classmethod
     def of(cls, label: np.ndarray, in_window: np.ndarray, n_labels: int) -> "LabelSpans":
@@ -148,13 +162,19 @@ class LabelSpans:
         LabelSpans
         """
         ids = np.arange(n_labels)
-        block_start = np.searchsorted(label, ids, side="left")
-        stop = np.searchsorted(label, ids, side="right")
+        block_start = np.searchsorted(label, ids, side="left").astype(np.int64)
+        stop = np.searchsorted(label, ids, side="right").astype(np.int64)
         # the window proper is the block's last (in-window count) samples
         count = np.concatenate(([0], np.cumsum(in_window, dtype=np.int64)))
         start = stop - (count[stop] - count[block_start])
-        return cls(start=start.astype(np.int64), stop=stop.astype(np.int64),
-                   block_start=block_start.astype(np.int64))
+        present = np.flatnonzero(stop > start)
+        later = present[block_start[present] > 0]
+        leads = start[later] - block_start[later]
+        edges = np.column_stack((start[present], stop[present])).ravel()
+        if edges.size and edges[-1] >= label.size:
+            edges = edges[:-1]
+        return cls(start=start, stop=stop, block_start=block_start,
+                   shortest_lead_in=float(leads.min()) if leads.size else np.inf, present=present, edges=edges)
 
     def lead_ins_cover(self, debounce: int) -> bool:
         """Whether every block after the first has a lead-in of at least ``debounce - 1`` samples.
@@ -172,8 +192,7 @@ class LabelSpans:
         -------
         bool
         """
-        later = (self.stop > self.start) & (self.block_start > 0)
-        return bool(np.all(self.start[later] - self.block_start[later] >= debounce - 1))
+        return self.shortest_lead_in >= debounce - 1
 
     def max_in(self, values: np.ndarray) -> np.ndarray:
         """Per label, the largest of ``values`` in its window proper, at least 0; 0 for a label with none.
@@ -192,13 +211,8 @@ class LabelSpans:
         ndarray, (L,) or (L, n)
         """
         out = np.zeros((self.start.size,) + values.shape[1:])
-        present = np.flatnonzero(self.stop > self.start)
-        if present.size == 0:
-            return out
-        edges = np.column_stack((self.start[present], self.stop[present])).ravel()
-        if edges[-1] >= values.shape[0]:  # the last window runs to the end: reduceat's last segment does
-            edges = edges[:-1]
-        out[present] = np.maximum(np.maximum.reduceat(values, edges, axis=0)[0::2], 0.0)
+        if self.present.size:
+            out[self.present] = np.maximum(np.maximum.reduceat(values, self.edges, axis=0)[0::2], 0.0)
         return out
 
 

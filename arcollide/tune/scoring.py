@@ -60,12 +60,10 @@ def window_detection(stats: LogStatistics, cand: Candidate, thresholds: Criterio
     spans = stats.label_spans
     d = cand.debounce
     if spans.lead_ins_cover(d):
-        # d over-threshold samples in a row: with lead-ins that long, the run ending at a window
-        # proper's sample never reaches the window before it (the first window has nothing before
-        # it: no run is complete in its first d - 1 samples)
-        fire = over.copy()
-        for j in range(1, d):
-            fire[j:] &= over[:-j]
+        # d over-threshold samples in a row (the smallest of the trailing d): with lead-ins that long,
+        # the run ending at a window proper's sample never reaches the window before it (the first
+        # window has nothing before it: no run is complete in its first d - 1 samples)
+        fire = kernels.trailing_min_rows(over.view(np.uint8)[None, :], d)[0].view(bool)
         fire[: d - 1] = False
     else:
         # run lengths of consecutive over-threshold samples, reset at each window

@@ -77,17 +77,15 @@ def window_runs(stats: LogStatistics, cand: Candidate, crit: str, closed: np.nda
         else:
             off = off | kernels.joint_mask(gmask)
     x = np.where(off, 0.0, x)
+    if stats.label_spans.lead_ins_cover(cand.debounce):
+        # every lead-in a debounce long: no run ending in a window proper reaches the window before
+        # it, so no reset at the windows' edges (the lead-in samples' own runs may reach back, and
+        # nothing reads them); samples as rows for the kernel, in place in x, the function's own copy
+        return kernels.trailing_min_rows(x.T, cand.debounce, overwrite=True).T
     run = x.copy()
-    # where every lead-in is a debounce long, no run ending in a window proper reaches the window
-    # before it, and the runs need no reset at the windows' edges (the lead-in samples' own runs may
-    # then reach back, and nothing reads them)
-    reset = not stats.label_spans.lead_ins_cover(cand.debounce)
     for j in range(1, cand.debounce):
-        if reset:
-            same = stats.window_label[j:] == stats.window_label[:-j]
-            np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
-        else:
-            np.minimum(run[j:], x[:-j], out=run[j:])
+        same = stats.window_label[j:] == stats.window_label[:-j]
+        np.minimum(run[j:], np.where(same[:, None], x[:-j], 0.0), out=run[j:])
     return run
 
 
