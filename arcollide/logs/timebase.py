@@ -176,18 +176,23 @@ def elapsed_periods(t: np.ndarray, period: float | None = None,
         centres, phase = _block_phases(u, PHASE_BLOCK)
     level = _running_median(phase, min(PHASE_SMOOTH_BLOCKS, phase.size))
     offset = u - np.interp(index, centres, level)
-    size = round(window_s / period)
-    dropped = _dropped(offset, size, -0.5)
+    # both passes take the window minimum of the offset less a bound; rounding is monotone, so the
+    # minimum less the bound is the bound's minimum to the bit and one window pass serves both
+    ahead = ahead_min(offset, round(window_s / period))
+    dropped = _dropped(ahead, -0.5)
     # Second pass with the lowest on-time offset seen, less a margin, as the bound: the sample before
     # a drop, if late by more than half a period, is then not taken for the dropped one early.
     early, middle = np.quantile(offset - dropped, [EARLY_QUANTILE, 0.5])
     bound = min(max(early - EARLY_EXTRA * (middle - early), -0.5), -EARLY_MARGIN)
-    return index + _dropped(offset, size, bound)
+    return index + _dropped(ahead, bound)
 
 
-def _dropped(offset: np.ndarray, size: int, bound: float) -> np.ndarray:
-    """Dropped samples before each sample: stamps never earlier than ``bound`` periods, late ones soon on time."""
-    dropped = np.floor(ahead_min(offset - bound, size))
+def _dropped(ahead: np.ndarray, bound: float) -> np.ndarray:
+    """Dropped samples before each sample: stamps never earlier than ``bound`` periods, late ones soon on time.
+
+    ``ahead`` is the offset's minimum over the look-ahead window (:func:`ahead_min`), periods.
+    """
+    dropped = np.floor(ahead - bound)
     # an early outlier can dip the count for the window before it: the count never falls
     return np.maximum.accumulate(dropped - dropped[0]).astype(np.int64)
 
@@ -307,21 +312,22 @@ def fit_grid(t: np.ndarray, counts: np.ndarray) -> tuple[float, float]:
     c = np.asarray(counts, dtype=np.float64)
     if t.size < 2:
         return float(t[0]), 0.0
-    use = np.ones(t.size, dtype=bool)
+    use = None  # every stamp, in the first round
     start = period = 0.0
     for _ in range(3):
-        cu = c[use]
+        cu, tu = (c, t) if use is None else (c[use], t[use])
         # centred, so the normal equations stay well conditioned on long logs
         c_mean = cu.mean()
-        t_mean = t[use].mean()
+        t_mean = tu.mean()
         dc = cu - c_mean
-        period = float(np.dot(dc, t[use] - t_mean) / np.dot(dc, dc))
+        period = float(np.dot(dc, tu - t_mean) / np.dot(dc, dc))
         start = float(t_mean - period * c_mean)
         res = t - (start + period * c)
         med = np.median(res)
-        scale = 1.4826 * np.median(np.abs(res - med))
-        keep = np.abs(res - med) <= OUTLIER_SCALE * scale + 1e-12 * period
-        if keep.sum() < 2 or np.array_equal(keep, use):
+        distance = np.abs(res - med)
+        scale = 1.4826 * np.median(distance)
+        keep = distance <= OUTLIER_SCALE * scale + 1e-12 * period
+        if keep.sum() < 2 or (keep.all() if use is None else np.array_equal(keep, use)):
             break
         use = keep
     return start, period
@@ -352,11 +358,12 @@ def nominal_times(t: np.ndarray, q: np.ndarray | None = None) -> tuple[np.ndarra
         Periods elapsed since the first sample (:func:`elapsed_periods`).
     """
     t = np.asarray(t, dtype=np.float64)
-    counts = elapsed_periods(t)
     if t.size < 2:
-        return t.copy(), 0.0, counts
+        return t.copy(), 0.0, elapsed_periods(t)
+    step = float(np.median(np.diff(t)))  # elapsed_periods' first estimate of the period, found once
+    counts = elapsed_periods(t, step)
     if q is not None:
-        counts = place_dropped(counts, q, max(1, round(PLACE_WINDOW_S / float(np.median(np.diff(t))))))
+        counts = place_dropped(counts, q, max(1, round(PLACE_WINDOW_S / step)))
     start, period = fit_grid(t, counts)
     return start + period * counts.astype(np.float64), period, counts
 
@@ -460,9 +467,10 @@ def sampling(t: np.ndarray, q: np.ndarray) -> dict[str, Any]:
         return out
     times, period, counts = nominal_times(t, q)
     offset = t - times
+    spread = float(np.std(offset))
     out.update(period_s=period, missing_samples=int(counts[-1] - (t.size - 1)),
-               stamp_offset_std_s=float(np.std(offset)), stamp_offset_max_s=float(offset.max()))
-    if np.std(offset) <= REGULAR_JITTER * period:
+               stamp_offset_std_s=spread, stamp_offset_max_s=float(offset.max()))
+    if spread <= REGULAR_JITTER * period:
         out["kind"] = "regular"
         return out
     m = min(t.size, MAX_TEST_SAMPLES)
