@@ -55,6 +55,7 @@ def assert_joint_state_identical(path, topic):
         rows = [getattr(m, key) for _, m in ref]
         if all(len(r) == 0 for r in rows):
             assert not dec.present[key].any()
+            assert dec.values[key].shape == (len(ref), len(dec.names)) and np.isnan(dec.values[key]).all()
             continue
         # Columns follow the first message's names; map each message by name.
         expect = np.array([[r[list(m.name).index(nm)] for nm in dec.names]
@@ -68,6 +69,13 @@ def bag(tmp_path):
     log = make_log()
     path = write_log(log, tmp_path / "run.mcap")
     return log, path
+
+
+def test_a_field_no_message_fills_is_one_nan_view_not_an_array_in_memory(bag):
+    _log, path = bag
+    dec, _ = assert_joint_state_identical(path, "/joint_commands")  # a target without effort
+    effort = dec.values["effort"]
+    assert effort.strides == (0, 0) and not effort.flags.writeable
 
 
 def test_fast_decoder_matches_mcap_ros2_joint_state(bag):

@@ -407,7 +407,8 @@ class DecodedTopic:
     stamp_sec, stamp_nanosec : ndarray of int64, shape (M,)
         ``header.stamp``.
     values : dict of str -> ndarray (M, n)
-        Each float64 field, NaN where a message left it empty.
+        Each float64 field, NaN where a message left it empty (a read-only
+        view of one NaN for a field no message fills).
     present : dict of str -> ndarray of bool (M,)
         Whether each message filled the field.
     layouts : int
@@ -494,6 +495,8 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
     canonical = groups[0].layout.names
     field_names = list(groups[0].layout.fields)
     n = len(canonical)
+    # fields some message fills (a target topic's effort is usually empty in all)
+    filled = {f for g in groups for f, (_off, k) in g.layout.fields.items() if k}
     parts_log, parts_chunk, parts_rec, parts_sec, parts_nsec = [], [], [], [], []
     parts_val = {f: [] for f in field_names}
     parts_present = {f: [] for f in field_names}
@@ -517,8 +520,9 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
         for f in field_names:
             off, k = g.layout.fields[f]
             if k == 0:
-                parts_val[f].append(np.full((m, n), np.nan))
                 parts_present[f].append(np.zeros(m, dtype=bool))
+                if f in filled:  # empty in every message: one NaN view below, not (M, n) of them in memory
+                    parts_val[f].append(np.full((m, n), np.nan))
                 continue
             if k != len(names):
                 raise CdrFormatError(f"{f} has {k} values for {len(names)} joints")
@@ -546,7 +550,8 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
         log_time=log_time if identity else log_time[order],
         stamp_sec=arrange(parts_sec),
         stamp_nanosec=arrange(parts_nsec),
-        values={f: np.ascontiguousarray(arrange(parts_val[f]), dtype=np.float64) for f in field_names},
+        values={f: np.ascontiguousarray(arrange(parts_val[f]), dtype=np.float64) if f in filled
+                else np.broadcast_to(np.float64(np.nan), (chunk.size, n)) for f in field_names},
         present={f: arrange(parts_present[f]) for f in field_names},
         layouts=len({g.layout.same_as() for g in groups}),
     )
