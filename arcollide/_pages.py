@@ -21,11 +21,22 @@ numpy reads its switch, the environment variable ``NUMPY_MADVISE_HUGEPAGE``,
 once, when it is imported: :func:`prefer_small_pages` sets it before that
 for the commands of :data:`SMALL_PAGE_COMMANDS`, and leaves a value the user
 set alone. Worker processes (``--jobs``, ``--scheduler local``) inherit it.
+
+The same commands make and drop many arrays of a few MB to a few hundred
+(each sample's value of one quantity): glibc's allocator serves each from a
+fresh memory mapping, or trims the heap after it, so the next array of that
+size faults its pages in again. :func:`keep_freed_memory` asks it to keep
+:data:`FREED_MEMORY_KEPT` at the top of its heap (``mallopt(M_TOP_PAD)``),
+from which those arrays are carved and to which they return. ``info`` of a
+10-minute bag: 112 000 page faults -> 74 000, wall time 1.07 -> 1.00 s
+(medians of 11, alternately, 2-core machine); ``detect`` of an hour:
+490 000 -> 435 000 faults.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Sequence
 
 HUGEPAGE_ENV = "NUMPY_MADVISE_HUGEPAGE"
@@ -54,3 +65,37 @@ def prefer_small_pages(command: str | None) -> None:
     """
     if command in SMALL_PAGE_COMMANDS:
         os.environ.setdefault(HUGEPAGE_ENV, "0")
+
+
+FREED_MEMORY_KEPT = 256 << 20
+"""Bytes of freed memory the C allocator keeps at the top of its heap for :data:`SMALL_PAGE_COMMANDS`: more
+than the arrays of a 10-minute log (29 MB for six joints) and one of an hour (173 MB)."""
+_M_TOP_PAD = -2
+"""glibc's ``mallopt`` parameter number of ``M_TOP_PAD`` (malloc.h)."""
+
+
+def keep_freed_memory(command: str | None) -> bool:
+    """Have glibc's allocator keep :data:`FREED_MEMORY_KEPT` bytes of freed memory for ``command`` (module docstring).
+
+    Parameters
+    ----------
+    command : str or None
+        The subcommand about to run; only those of :data:`SMALL_PAGE_COMMANDS`
+        change anything.
+
+    Returns
+    -------
+    bool
+        Whether the allocator took the setting (False for other commands,
+        and where the C library has no ``mallopt``, as on macOS and Windows).
+    """
+    if command not in SMALL_PAGE_COMMANDS or not sys.platform.startswith("linux"):
+        return False
+    import ctypes  # numpy imports it in any case, so the command pays nothing more for it
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    return bool(mallopt(_M_TOP_PAD, FREED_MEMORY_KEPT))

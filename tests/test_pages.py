@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 
@@ -54,3 +55,38 @@ def test_the_entry_point_sets_it_before_numpy_is_imported(command, expected):
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split()[-1] == expected
+
+
+_FAULT_PROBE = """
+import resource, sys
+import numpy as np
+from arcollide._pages import keep_freed_memory
+took = keep_freed_memory(sys.argv[1])
+small = [np.ones(1000) for _ in range(20000)]  # ordinary small allocations grow the heap as a command's do
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(6):
+    block = np.ones(8 << 20)  # 64 MB, made and dropped as a command's per-sample arrays are
+    del block
+print(took, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_read_once_commands_reuse_freed_memory_without_faulting_it_in_again():
+    def faults(command):
+        # ordinary pages in both (as these commands have them), so the faults count pages
+        env = dict(os.environ, **{HUGEPAGE_ENV: "0"})
+        res = subprocess.run([sys.executable, "-c", _FAULT_PROBE, command], capture_output=True, text=True,
+                             timeout=60, env=env)
+        assert res.returncode == 0, res.stderr
+        took, count = res.stdout.split()
+        return took == "True", int(count)
+
+    took, kept = faults("info")
+    if not took:
+        pytest.skip("this C library has no mallopt(M_TOP_PAD)")
+    untouched, default = faults("tune")
+    assert not untouched
+    pages = (64 << 20) // resource.getpagesize()
+    assert default >= 5 * pages  # the allocator's default: each 64 MB array mapped and faulted in afresh
+    assert kept < 2 * pages  # kept: faulted in once, then reused

@@ -14,7 +14,7 @@ import warnings
 import click
 
 from arcollide import __version__
-from arcollide._pages import command_of, prefer_small_pages
+from arcollide._pages import command_of, keep_freed_memory, prefer_small_pages
 from arcollide.errors import ArcollideError, ArcollideWarning
 
 # (command name, module under arcollide.cli, attribute). Listed in the order
@@ -65,7 +65,9 @@ _python_showwarning = warnings.showwarning
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the click group, map user errors to exit 2, warnings to one line."""
     # before anything imports numpy; arcollide/_pages.py says why and for which commands
-    prefer_small_pages(command_of(sys.argv[1:] if argv is None else argv))
+    command = command_of(sys.argv[1:] if argv is None else argv)
+    prefer_small_pages(command)
+    keep_freed_memory(command)
     warnings.showwarning = _warning_line
     try:
         cli.main(args=argv, prog_name="arcollide", standalone_mode=False)
