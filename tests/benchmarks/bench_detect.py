@@ -45,9 +45,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from arcollide._pages import prefer_small_pages
+from arcollide._pages import keep_freed_memory, prefer_small_pages
 
 prefer_small_pages("detect")  # as `arcollide detect` does, before numpy is imported (arcollide/_pages.py)
+keep_freed_memory("detect")  # and its allocator setting (the same module)
 
 import numpy as np
 
