@@ -83,3 +83,25 @@ def test_reading_an_mcap_log_for_info_imports_no_heavy_package(tmp_path):
     )
     # nor scipy: its start-up (scipy.ndimage alone) costs more than decoding a 10-minute bag's state
     assert imported_after(code) & set(HEAVY + ("scipy",)) == set()
+
+
+def test_detect_with_the_bundled_detector_imports_no_scipy(tmp_path):
+    # its threshold rise and presliding friction take running maxima and minima (arcollide/_windows.py):
+    # scipy.ndimage's import alone was 0.2 s of a 10-second log's 0.6 s detect
+    from .conftest import DATA
+
+    joints = [f"joint_{i}" for i in range(1, 7)]
+    friction = write_friction(tmp_path / "friction.toml", FrictionSet(
+        {j: JointFriction(j, "coulomb_viscous", {"Fc": 2.0, "sigma2": 1.0}) for j in joints}))
+    code = (
+        "from arcollide.detect import load_detector\n"
+        "from arcollide.detect.run import run_one\n"
+        "from arcollide.friction import load_friction\n"
+        "from arcollide.robot import load_robot\n"
+        f"config = load_detector({str(CONFIGS / 'ar10-detector.toml')!r})\n"
+        "assert config.presliding is not None and config.threshold_rise\n"
+        f"out = run_one({str(DATA / 'free_01.mcap')!r}, load_robot({str(CONFIGS / 'ar10.toml')!r}), "
+        f"load_friction({str(friction)!r}), config)\n"
+        "assert out.duration_s > 5\n"
+    )
+    assert imported_after(code) & set(HEAVY + ("scipy",)) == set()

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from arcollide._windows import ahead_min
 from arcollide.errors import LogError
 from arcollide.logs import JointLog
 from arcollide.logs.timebase import (
-    ahead_min,
     elapsed_periods,
     followed_share,
     nominal_times,
@@ -41,13 +41,6 @@ def _grid_and_stamps(n: int, seed: int, drops=(), jitter=0.2e-3):
     stamps = grid + np.clip(rng.normal(0.0, jitter, k.size), -0.45 * PERIOD, 0.45 * PERIOD)
     stamps[0] = 0.0
     return k, grid, stamps
-
-
-def test_ahead_min_matches_a_per_sample_loop():
-    x = np.random.default_rng(0).standard_normal(1000)
-    for size in (1, 2, 7, 64, 1000, 5000):
-        expected = [x[k:k + size].min() for k in range(x.size)]
-        np.testing.assert_array_equal(ahead_min(x, size), expected)
 
 
 def test_numpy_window_filters_match_scipy_ndimage():

@@ -553,12 +553,10 @@ def threshold_spec(
     else:
         a = np.abs(target_acc)
     if hold_s > 0 and a.shape[0] > 1:
-        from scipy.ndimage import maximum_filter1d
+        from arcollide._windows import trailing_max
 
         dt = float(np.median(np.diff(t[: min(t.size, 100_000)])))
-        size = max(1, int(round(hold_s / dt)) + 1)
-        # trailing window [k - size + 1, k]
-        a = maximum_filter1d(a, size=size, axis=0, origin=(size - 1) // 2, mode="nearest")
+        a = trailing_max(a, max(1, int(round(hold_s / dt)) + 1))
     return ThresholdSeries(base, slope, a)
 
 

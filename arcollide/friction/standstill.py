@@ -168,16 +168,15 @@ def sticking(t: np.ndarray, q: np.ndarray, distance: np.ndarray, stick_s: float,
     ndarray of bool, shape (N, n)
         True from the end of the first full window on.
     """
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+    from arcollide._windows import trailing_max, trailing_min
 
     n_rows = q.shape[0]
     dt = float(np.median(np.diff(t[: min(t.size, 100_000)]))) if t.size > 1 else 1.0
     size = round(stick_s / dt) + 1
     if size < 2 or size > n_rows:  # a one-sample window has no travel; a window longer than the log is never full
         return np.zeros(q.shape, dtype=bool)
-    origin = (size - 1) // 2  # trailing window [k - size + 1, k]
-    span = maximum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
-    span -= minimum_filter1d(q, size, axis=0, origin=origin, mode="nearest")
+    span = trailing_max(q, size)
+    span -= trailing_min(q, size)
     out = span < travel * np.asarray(distance, dtype=np.float64)
     out[: size - 1] = False  # the window reaches back before the log
     return out

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from arcollide._windows import ahead_min
 from arcollide.errors import LogError
 
 TIME_BASES = ("stamps", "nominal", "auto")
@@ -70,30 +71,6 @@ PLACE_MARGIN = 10.0
 """How much better, in typical per-step changes of the per-period position step, the positions must fit
 a dropped sample elsewhere before it is moved from where the stamps put it (at standstill they cannot
 tell, and it stays)."""
-
-
-def ahead_min(x: np.ndarray, size: int) -> np.ndarray:
-    """Minimum of ``x[k : k + size]`` at every k (the window shortened at the end), (N,).
-
-    Parameters
-    ----------
-    x : ndarray, shape (N,)
-    size : int
-        Window length in samples, >= 1.
-    """
-    x = np.asarray(x)
-    n = x.size
-    size = int(max(1, min(size, n)))
-    if size == 1:
-        return x.copy()
-    # van Herk / Gil-Werman: in blocks of `size`, the window [k, k + size - 1] is the suffix of k's block
-    # and the prefix of the next, so two running minima give every window (numpy only: `info` reads a
-    # log without scipy's start-up). Repeating the last value past the end leaves a shortened window's
-    # minimum as it is.
-    blocks = np.concatenate([x, np.full(size - n % size + size, x[-1])]).reshape(-1, size)
-    prefix = np.minimum.accumulate(blocks, axis=1).ravel()
-    suffix = np.minimum.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
-    return np.minimum(suffix[:n], prefix[size - 1:size - 1 + n])
 
 
 def _running_median(x: np.ndarray, size: int) -> np.ndarray:
