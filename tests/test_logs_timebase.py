@@ -235,3 +235,10 @@ def test_info_says_which_sampling(tmp_path, capsys):
     found = {Path(entry["path"]).stem: entry["sampling"] for entry in doc["logs"]}
     assert found["uniform"]["kind"] == "uniform" and found["jittered"]["kind"] == "jittered"
     assert found["uniform"]["missing_samples"] == 1
+
+
+def test_a_log_slower_than_the_look_ahead_is_counted_sample_by_sample():
+    # at 1 Hz the 0.25 s look-ahead holds no further sample: each sample's window is itself
+    t = np.arange(50) * 1.0 + np.random.default_rng(0).normal(0.0, 0.01, 50)
+    np.testing.assert_array_equal(elapsed_periods(t), np.arange(50))
+    np.testing.assert_array_equal(nominal_times(t)[2], np.arange(50))

@@ -155,7 +155,7 @@ def elapsed_periods(t: np.ndarray, period: float | None = None,
     offset = u - np.interp(index, centres, level)
     # both passes take the window minimum of the offset less a bound; rounding is monotone, so the
     # minimum less the bound is the bound's minimum to the bit and one window pass serves both
-    ahead = ahead_min(offset, round(window_s / period))
+    ahead = ahead_min(offset, max(1, round(window_s / period)))  # a log slower than the window: one sample
     dropped = _dropped(ahead, -0.5)
     # Second pass with the lowest on-time offset seen, less a margin, as the bound: the sample before
     # a drop, if late by more than half a period, is then not taken for the dropped one early.
