@@ -242,3 +242,32 @@ def test_a_log_slower_than_the_look_ahead_is_counted_sample_by_sample():
     t = np.arange(50) * 1.0 + np.random.default_rng(0).normal(0.0, 0.01, 50)
     np.testing.assert_array_equal(elapsed_periods(t), np.arange(50))
     np.testing.assert_array_equal(nominal_times(t)[2], np.arange(50))
+
+
+_THREADS_PROBE = """
+import hashlib
+import numpy as np
+from arcollide.logs.timebase import nominal_times
+rng = np.random.default_rng(5)
+t = 3.0 + np.arange(20_000) * 1e-3 + np.abs(rng.normal(0.0, 2e-4, 20_000))  # differed in its last bit
+times, period, _ = nominal_times(t)
+print(repr(period), hashlib.sha256(times.tobytes()).hexdigest())
+"""
+
+
+def test_nominal_times_do_not_follow_the_blas_thread_count():
+    # a dask worker runs one BLAS thread, a --jobs process as many as the machine has cores: the time
+    # base (and so every event time) must be the same to the bit in both
+    import os
+    import subprocess
+    import sys
+
+    def run(threads):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads),
+                   MKL_NUM_THREADS=str(threads))
+        res = subprocess.run([sys.executable, "-c", _THREADS_PROBE], capture_output=True, text=True, env=env,
+                             timeout=120)
+        assert res.returncode == 0, res.stderr
+        return res.stdout.split()
+
+    assert run(1) == run(2)

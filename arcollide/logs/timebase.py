@@ -297,7 +297,10 @@ def fit_grid(t: np.ndarray, counts: np.ndarray) -> tuple[float, float]:
         c_mean = cu.mean()
         t_mean = tu.mean()
         dc = cu - c_mean
-        period = float(np.dot(dc, tu - t_mean) / np.dot(dc, dc))
+        # numpy's own sums, not np.dot: BLAS splits a long dot product between its threads (OpenBLAS past
+        # 10 000 values), so its last bits followed the thread count, and a dask worker's one BLAS
+        # thread gave other nominal times than --jobs' processes
+        period = float(np.sum(dc * (tu - t_mean)) / np.sum(dc * dc))
         start = float(t_mean - period * c_mean)
         res = t - (start + period * c)
         med = np.median(res)
