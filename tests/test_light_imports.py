@@ -105,3 +105,20 @@ def test_detect_with_the_bundled_detector_imports_no_scipy(tmp_path):
         "assert out.duration_s > 5\n"
     )
     assert imported_after(code) & set(HEAVY + ("scipy",)) == set()
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv"])
+def test_reading_a_tabular_log_imports_no_pandas(tmp_path, suffix):
+    # pyarrow's to_numpy imports pandas (0.3-0.5 s); the columns are read as views of Arrow's buffers
+    t = np.arange(300) / 1000.0
+    rng = np.random.default_rng(0)
+    log = JointLog(t=t, q=rng.standard_normal((300, 2)), dq=rng.standard_normal((300, 2)),
+                   tau=rng.standard_normal((300, 2)), joint_names=("a", "b"))
+    path = write_log(log, tmp_path / f"run{suffix}")
+    code = (
+        "import numpy as np\n"
+        "from arcollide.logs import read_log\n"
+        f"log = read_log({str(path)!r})\n"
+        "assert log.n_samples == 300\n"
+    )
+    assert imported_after(code) & set(HEAVY) == set()

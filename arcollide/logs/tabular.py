@@ -184,6 +184,35 @@ def _stack(cols: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+_ARROW_NUMPY = {"double": np.float64, "float": np.float32, "int64": np.int64, "int32": np.int32,
+                "int16": np.int16, "int8": np.int8, "uint64": np.uint64, "uint32": np.uint32,
+                "uint16": np.uint16, "uint8": np.uint8}
+"""numpy dtype of each Arrow number type (by the type's name) read as a view of its buffer."""
+
+
+def _values(array) -> np.ndarray:
+    """The numbers of one pyarrow Array (a column of one batch or chunk) as a numpy array.
+
+    A column without nulls is a view of Arrow's own buffer; pyarrow's
+    ``to_numpy`` would import pandas for it (0.3-0.5 s, more than reading
+    a ten-minute log). Columns with nulls (NaN then) and other types go
+    through ``to_numpy``.
+    """
+    dtype = _ARROW_NUMPY.get(str(array.type))
+    if dtype is None or array.null_count:
+        return np.asarray(array.to_numpy(zero_copy_only=False))
+    itemsize = np.dtype(dtype).itemsize
+    return np.frombuffer(array.buffers()[1], dtype=dtype, count=len(array), offset=array.offset * itemsize)
+
+
+def _column(chunked) -> np.ndarray:
+    """A pyarrow ChunkedArray (a table's column) as one float64 array."""
+    parts = [_values(chunk) for chunk in chunked.chunks]
+    if not parts:
+        return np.empty(0)
+    return np.asarray(parts[0] if len(parts) == 1 else np.concatenate(parts), dtype=np.float64)
+
+
 def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> JointLog:
     """Read a CSV log.
 
@@ -226,8 +255,7 @@ def read_csv(path: str | Path, velocity_cutoff_hz: float = DEFAULT_CUTOFF_HZ) ->
     except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
         msg = str(exc).splitlines()[0]
         raise LogError(f"{path}: not a numeric CSV log ({msg})") from None
-    columns = {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=np.float64)
-               for name in header}
+    columns = {name: _column(table.column(name)) for name in header}
     return _build(path, "csv", columns, None, velocity_cutoff_hz)
 
 
@@ -296,7 +324,7 @@ def _parquet_log(pf, path, velocity_cutoff_hz: float) -> JointLog:
         for batch in pf.iter_batches(batch_size=_STACK_ROWS, columns=numeric):
             end = row + batch.num_rows
             for k, where in enumerate(dests):
-                values = batch.column(k).to_numpy(zero_copy_only=False)
+                values = _values(batch.column(k))
                 for dest in where:
                     dest[row:end] = values
             row = end
