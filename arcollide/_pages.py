@@ -27,10 +27,16 @@ The same commands make and drop many arrays of a few MB to a few hundred
 fresh memory mapping, or trims the heap after it, so the next array of that
 size faults its pages in again. :func:`keep_freed_memory` asks it to keep
 :data:`FREED_MEMORY_KEPT` at the top of its heap (``mallopt(M_TOP_PAD)``),
-from which those arrays are carved and to which they return. ``info`` of a
-10-minute bag: 112 000 page faults -> 74 000, wall time 1.07 -> 1.00 s
-(medians of 11, alternately, 2-core machine); ``detect`` of an hour:
-490 000 -> 435 000 faults.
+from which those arrays are carved and to which they return, and to take
+arrays up to :data:`HEAP_ARRAYS_UP_TO` from the heap: setting any of
+glibc's thresholds freezes the one it otherwise adapts (from 128 KiB up to
+that ceiling), and at 128 KiB every array that did not fit the heap's top
+would be mapped and faulted in afresh each time. ``info`` of a 10-minute
+bag: 112 000 page faults -> 74 000, wall time 1.07 -> 1.00 s (medians of
+11, alternately, 2-core machine); ``detect`` of an hour: 490 000 ->
+435 000 faults within one process (a fresh one faults its arrays in once
+either way). Where the user tunes glibc's allocator (its ``MALLOC_*_``
+variables or ``GLIBC_TUNABLES``), it is left as they set it.
 """
 
 from __future__ import annotations
@@ -70,8 +76,12 @@ def prefer_small_pages(command: str | None) -> None:
 FREED_MEMORY_KEPT = 256 << 20
 """Bytes of freed memory the C allocator keeps at the top of its heap for :data:`SMALL_PAGE_COMMANDS`: more
 than the arrays of a 10-minute log (29 MB for six joints) and one of an hour (173 MB)."""
-_M_TOP_PAD = -2
-"""glibc's ``mallopt`` parameter number of ``M_TOP_PAD`` (malloc.h)."""
+HEAP_ARRAYS_UP_TO = 32 << 20
+"""Bytes: larger allocations are memory mappings of their own. The ceiling of glibc's adaptive threshold
+(4 Mi * sizeof(long)) and the largest it accepts; an hour's arrays are mapped whatever the setting."""
+_M_TOP_PAD, _M_MMAP_THRESHOLD = -2, -3
+"""glibc's ``mallopt`` parameter numbers (malloc.h)."""
+_USER_SETTINGS = ("MALLOC_TOP_PAD_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_MAX_")
 
 
 def keep_freed_memory(command: str | None) -> bool:
@@ -86,16 +96,20 @@ def keep_freed_memory(command: str | None) -> bool:
     Returns
     -------
     bool
-        Whether the allocator took the setting (False for other commands,
-        and where the C library has no ``mallopt``, as on macOS and Windows).
+        Whether the allocator took the settings (False for other commands,
+        where the user tunes the allocator, and where the C library has no
+        ``mallopt``, as on macOS and Windows, or only a stub, as musl).
     """
     if command not in SMALL_PAGE_COMMANDS or not sys.platform.startswith("linux"):
         return False
-    import ctypes  # numpy imports it in any case, so the command pays nothing more for it
-
+    if any(name in os.environ for name in _USER_SETTINGS) or "malloc" in os.environ.get("GLIBC_TUNABLES", ""):
+        return False
     try:
+        import ctypes  # numpy imports it where it is there, so the command pays nothing more for it
+
         mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
+    except (ImportError, OSError, AttributeError):
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    return bool(mallopt(_M_TOP_PAD, FREED_MEMORY_KEPT))
+    # the threshold first: should the pad be refused, the allocator still serves the usual arrays from its heap
+    return bool(mallopt(_M_MMAP_THRESHOLD, HEAP_ARRAYS_UP_TO)) and bool(mallopt(_M_TOP_PAD, FREED_MEMORY_KEPT))

@@ -14,7 +14,9 @@ scipy on random arrays, windows and edges.
 
 Edges: a window that reaches past the log is shortened to the samples
 inside it (the same as scipy's ``mode="nearest"``, which repeats the edge
-sample, because the edge sample is in every such window).
+sample, because the edge sample is in every such window). For finite
+values (a JointLog holds no other): a NaN spreads to every window that
+holds it here, while scipy's result depends on where it falls.
 """
 
 from __future__ import annotations

@@ -61,32 +61,47 @@ _FAULT_PROBE = """
 import resource, sys
 import numpy as np
 from arcollide._pages import keep_freed_memory
-took = keep_freed_memory(sys.argv[1])
-small = [np.ones(1000) for _ in range(20000)]  # ordinary small allocations grow the heap as a command's do
+command, megabytes, warm = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+took = keep_freed_memory(command)
+small = [np.ones(1000) for _ in range(warm)]  # ordinary small allocations, which grow the heap
+kept = []
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(6):
-    block = np.ones(8 << 20)  # 64 MB, made and dropped as a command's per-sample arrays are
+    block = np.ones(megabytes << 17)  # made and dropped as a command's per-sample arrays are
+    kept.append(np.ones(16))  # and something small kept between them
     del block
 print(took, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
-def test_read_once_commands_reuse_freed_memory_without_faulting_it_in_again():
-    def faults(command):
-        # ordinary pages in both (as these commands have them), so the faults count pages
-        env = dict(os.environ, **{HUGEPAGE_ENV: "0"})
-        res = subprocess.run([sys.executable, "-c", _FAULT_PROBE, command], capture_output=True, text=True,
-                             timeout=60, env=env)
-        assert res.returncode == 0, res.stderr
-        took, count = res.stdout.split()
-        return took == "True", int(count)
+def _faults(command, megabytes, warm, **env):
+    # ordinary pages in both (as these commands have them), so the faults count pages
+    env = dict(os.environ, **{HUGEPAGE_ENV: "0"}, **env)
+    res = subprocess.run([sys.executable, "-c", _FAULT_PROBE, command, str(megabytes), str(warm)],
+                         capture_output=True, text=True, timeout=60, env=env)
+    assert res.returncode == 0, res.stderr
+    took, count = res.stdout.split()
+    return took == "True", int(count)
 
-    took, kept = faults("info")
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+@pytest.mark.parametrize("megabytes, warm", [(64, 20000), (5, 0), (24, 0)])
+def test_read_once_commands_reuse_freed_memory_without_faulting_it_in_again(megabytes, warm):
+    took, kept = _faults("info", megabytes, warm)
     if not took:
         pytest.skip("this C library has no mallopt(M_TOP_PAD)")
-    untouched, default = faults("tune")
+    untouched, default = _faults("tune", megabytes, warm)
     assert not untouched
-    pages = (64 << 20) // resource.getpagesize()
-    assert default >= 5 * pages  # the allocator's default: each 64 MB array mapped and faulted in afresh
-    assert kept < 2 * pages  # kept: faulted in once, then reused
+    pages = (megabytes << 20) // resource.getpagesize()
+    assert kept < 2 * pages  # faulted in once, then reused
+    assert kept <= default  # never more than the allocator's own way (64 MB: mapped and faulted afresh each time)
+    if megabytes > 32:
+        assert default >= 5 * pages
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_an_allocator_the_user_tunes_is_left_alone():
+    took, _ = _faults("info", 5, 0, MALLOC_TOP_PAD_="0")
+    assert not took
+    took, _ = _faults("info", 5, 0, GLIBC_TUNABLES="glibc.malloc.mmap_threshold=65536")
+    assert not took

@@ -521,7 +521,8 @@ def _assemble(groups: list[_Group]) -> DecodedTopic:
             off, k = g.layout.fields[f]
             if k == 0:
                 parts_present[f].append(np.zeros(m, dtype=bool))
-                if f in filled:  # empty in every message: one NaN view below, not (M, n) of them in memory
+                # a field empty in every message is one NaN view below, not (M, n) of them in memory
+                if f in filled:
                     parts_val[f].append(np.full((m, n), np.nan))
                 continue
             if k != len(names):

@@ -193,16 +193,18 @@ _ARROW_NUMPY = {"double": np.float64, "float": np.float32, "int64": np.int64, "i
 def _values(array) -> np.ndarray:
     """The numbers of one pyarrow Array (a column of one batch or chunk) as a numpy array.
 
-    A column without nulls is a view of Arrow's own buffer; pyarrow's
-    ``to_numpy`` would import pandas for it (0.3-0.5 s, more than reading
-    a ten-minute log). Columns with nulls (NaN then) and other types go
-    through ``to_numpy``.
+    A column without nulls is a read-only view of Arrow's own buffer;
+    pyarrow's ``to_numpy`` would import pandas for it (0.3-0.5 s, more than
+    reading a ten-minute log). Columns with nulls (NaN then) and other
+    types go through ``to_numpy``.
     """
     dtype = _ARROW_NUMPY.get(str(array.type))
     if dtype is None or array.null_count:
         return np.asarray(array.to_numpy(zero_copy_only=False))
     itemsize = np.dtype(dtype).itemsize
-    return np.frombuffer(array.buffers()[1], dtype=dtype, count=len(array), offset=array.offset * itemsize)
+    view = np.frombuffer(array.buffers()[1], dtype=dtype, count=len(array), offset=array.offset * itemsize)
+    view.flags.writeable = False  # Arrow's memory: the table may share it
+    return view
 
 
 def _column(chunked) -> np.ndarray:
