@@ -30,7 +30,8 @@ each log again for the exact evaluation, which a cluster must do).
 Evaluate (``--part evaluate``): ``evaluate --json`` over ``eval/`` in this
 process, on a 2-worker LocalCluster undisturbed, and again with one worker
 killed (SIGKILL) half way through; bar: the three JSON documents are
-identical. Also the evaluation cost per hour of log.
+identical. Also the evaluation cost per hour of log. The detector: the tune
+part's (``--jobs 2``), or ``--detector FILE``, else one tuned on ``train/``.
 
 Last, the costs per hour of log and what a nightly evaluation of 800 hours
 and a monthly retune of 240 hours cost in cores and minutes on N workers,
@@ -238,12 +239,13 @@ def evaluate_json(paths, friction: Path, detector: Path, scheduler: str | None =
     return json.loads(to_json(doc)), wall
 
 
-def part_evaluate(data: Path) -> dict:
+def part_evaluate(data: Path, detector: Path | None = None) -> dict:
     from arcollide._cluster import Cluster
 
     paths = logs_in(data / "eval")
     friction = data / "friction.toml"
-    detector = next((data / n for n in ("det_jobs2.toml", "det_cluster2.toml") if (data / n).is_file()), None)
+    if detector is None:
+        detector = next((data / n for n in ("det_jobs2.toml", "det_cluster2.toml") if (data / n).is_file()), None)
     if detector is None:
         detector = data / "det_eval.toml"
         tune_once(logs_in(data / "train"), friction, detector, 200, jobs=2)
@@ -313,6 +315,8 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2, help="processes for making the data")
     ap.add_argument("--part", default="tune,evaluate")
     ap.add_argument("--no-inprocess", action="store_true", help="skip the in-process tune (memory)")
+    ap.add_argument("--detector", type=Path, default=None,
+                    help="detector for --part evaluate (default: the tune part's, else one tuned on train/)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     make_data(args.data, args.hours, args.log_minutes, args.eval_logs, args.eval_seconds, args.jobs)
@@ -323,7 +327,7 @@ def main() -> None:
         res.update(part_tune(args.data, args.candidates, hours_of(logs_in(args.data / "train")),
                              inprocess=not args.no_inprocess))
     if "evaluate" in parts:
-        res.update(part_evaluate(args.data))
+        res.update(part_evaluate(args.data, args.detector))
     on_paper(res, args.candidates)
     print(json.dumps(res, indent=2))
 
