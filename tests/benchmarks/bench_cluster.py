@@ -37,9 +37,9 @@ Last, the costs per hour of log and what a nightly evaluation of 800 hours
 and a monthly retune of 240 hours cost in cores and minutes on N workers,
 on paper, from the measured per-hour figures.
 
-Generating the data is the slow part: about 18 s of one core per simulated
-minute (8 h and the 50 evaluation logs: about 80 min on two idle cores, 6 GB
-of MCAP); the runs then take about 30 min. The in-process tune keeps every
+Generating the data is the slow part: 18-25 s of one core per simulated
+minute (8 h and the 50 evaluation logs: 90-110 min on two cores, 6 GB of
+MCAP); the tune runs then take about an hour. The in-process tune keeps every
 log's model terms in memory (about 1.2 GB per hour of log: 10 GB for 8 h);
 ``--no-inprocess`` leaves it out (and overhead (b) with it).
 """
