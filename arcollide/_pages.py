@@ -82,6 +82,7 @@ HEAP_ARRAYS_UP_TO = 32 << 20
 _M_TOP_PAD, _M_MMAP_THRESHOLD = -2, -3
 """glibc's ``mallopt`` parameter numbers (malloc.h)."""
 _USER_SETTINGS = ("MALLOC_TOP_PAD_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_MAX_")
+"""glibc's environment variables for these settings: where the user sets one, the allocator stays theirs."""
 
 
 def keep_freed_memory(command: str | None) -> bool:
