@@ -38,7 +38,7 @@ and a monthly retune of 240 hours cost in cores and minutes on N workers,
 on paper, from the measured per-hour figures.
 
 Generating the data is the slow part: 18-25 s of one core per simulated
-minute (8 h and the 50 evaluation logs: 90-110 min on two cores, 6 GB of
+minute (8 h and the 50 evaluation logs: 112 min on two shared cores, 6 GB of
 MCAP); the tune runs then take about an hour. The in-process tune keeps every
 log's model terms in memory (about 1.2 GB per hour of log: 10 GB for 8 h);
 ``--no-inprocess`` leaves it out (and overhead (b) with it).
