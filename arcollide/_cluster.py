@@ -140,8 +140,9 @@ class Cluster:
         left: dict[int, int] = {}
         loads: dict = {}
         done = as_completed(loop=self.client.loop, raise_errors=False)
-
-        submitted: list = []
+        # the futures not yet collected: a collected one is released at once, or its result (a log's
+        # statistics) would stay in its worker's memory until the end, every log's piling up there
+        outstanding: set = set()
 
         def start_next() -> bool:
             g = next(pending, None)
@@ -155,7 +156,7 @@ class Cluster:
             for k, x in enumerate(items[g]):
                 fut = self.client.submit(work, loads[g], x, pure=False)
                 where[fut.key] = (g, k)
-                submitted.append(fut)
+                outstanding.add(fut)
                 done.add(fut)
             return True
 
@@ -168,6 +169,8 @@ class Cluster:
                 if fut.status == "error":
                     fut.result()
                 out[g][k] = fut.result()
+                outstanding.discard(fut)
+                fut.release()
                 bar.update()
                 left[g] -= 1
                 if left[g] == 0:
@@ -176,4 +179,4 @@ class Cluster:
             return out
         finally:
             bar.close()
-            self.client.cancel(submitted + list(loads.values()))
+            self.client.cancel(list(outstanding) + list(loads.values()))
