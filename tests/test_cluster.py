@@ -395,3 +395,25 @@ def test_tune_on_virtual_collisions_on_a_cluster_matches_this_process(logs, clus
     assert code == 0, err
     assert json.loads(there)["virtual"]["injected"] == json.loads(here)["virtual"]["injected"] > 0
     assert _selected(there) == _selected(here)
+
+
+def _group_value(x):
+    return np.full(1000, float(x))
+
+
+def _keys_held(value, _x):
+    from distributed import get_worker
+
+    return len(get_worker().data)
+
+
+def test_grouped_map_releases_each_result_once_collected():
+    # a collected result left on its worker (a log's statistics) piled up with every log until the
+    # workers paused at their memory limit (8 hours of logs: "No valid workers found")
+    from arcollide._cluster import Cluster
+
+    with Cluster("local", workers=1, processes=False) as cluster:
+        out = cluster.grouped_map(_group_value, list(range(40)), _keys_held, [[0, 1, 2]] * 40)
+    held = [n for xs in out for n in xs]
+    assert len(held) == 120
+    assert max(held) <= 20  # what is in flight (a few groups and their tasks), not the 120 done
