@@ -28,14 +28,10 @@ it also switches off glibc's adaptive mmap threshold, so every large numpy
 temporary becomes a fresh mapping and page faults: the tune search ran
 about 1.5-2x slower on such a worker than in a plain process. One BLAS
 thread per worker (dask's default) keeps workers from oversubscribing cores."""
-GROUPS_IN_FLIGHT_PER_WORKER = 1
-"""Shared inputs (a tuning log with its model terms and signals) alive at once
-per worker. One: a 10-minute log tuned over 1000 candidates holds about 4 GB
-on its worker, and with two per worker both workers of the 8-hour benchmark
-passed dask's pause threshold (80 % of a worker's share of memory, 9.4 GB
-here) and the run stopped. The next group is loaded when one is done, a
-round trip of milliseconds beside minutes of work per log; memory stays
-bounded however many logs there are."""
+GROUPS_IN_FLIGHT_PER_WORKER = 2
+"""Shared inputs (a tuning log's model terms, hundreds of MB for an hour of
+log) alive at once per worker: one being worked on and one ready, so a
+worker never waits, and memory stays bounded however many logs there are."""
 
 
 class ClusterError(ArcollideError):
