@@ -6,6 +6,7 @@ import os
 import resource
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -84,7 +85,16 @@ def _faults(command, megabytes, warm, **env):
     return took == "True", int(count)
 
 
+def _huge_pages_always() -> bool:
+    """The kernel gives anonymous memory huge pages unasked: faults then count 2 MiB pages, not 4 KiB ones."""
+    try:
+        return "[always]" in Path("/sys/kernel/mm/transparent_hugepage/enabled").read_text()
+    except OSError:
+        return False
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+@pytest.mark.skipif(_huge_pages_always(), reason="transparent huge pages 'always': page faults count other pages")
 @pytest.mark.parametrize("megabytes, warm", [(64, 20000), (5, 0), (24, 0)])
 def test_read_once_commands_reuse_freed_memory_without_faulting_it_in_again(megabytes, warm):
     took, kept = _faults("info", megabytes, warm)
