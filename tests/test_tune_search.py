@@ -546,3 +546,35 @@ def test_the_race_runs_on_every_third_log_only_with_logs_and_candidates_to_spare
     plan = race_plan(10, 1000)
     assert plan.first == (0, 3, 6, 9) and plan.rest == (1, 2, 4, 5, 7, 8)
     assert keep_count(1000) == 100 and keep_count(200) == KEEP_LEAST
+
+
+def test_log_statistics_leaves_no_garbage_for_the_cycle_collector():
+    """Each observer setting's signal passes and the log's masks go with their last reference: a
+    reference cycle kept them (GBs on a long log) until the cyclic collector ran, which on a cluster
+    worker tuning log after log was too late."""
+    import gc
+
+    import pandas as pd
+
+    from arcollide.robot import load_robot
+    from arcollide.sim import make_true_robot, simulate_collision_log
+    from arcollide.tune import statistics
+    from arcollide.tune.data import make_tune_log
+    from tests.true_friction import true_steady_friction
+
+    nominal = load_robot(Path(__file__).resolve().parents[1] / "configs" / "ar10.toml")
+    robot = make_true_robot(nominal, robot_seed=0)
+    sim = simulate_collision_log(robot, duration=8.0, n_collisions=1, seed=5, force_range=(20.0, 100.0))
+    tlog = make_tune_log(sim.log, pd.DataFrame(sim.labels), nominal, true_steady_friction(robot))
+    gated = GateChoice("target", 0.5, 0.1, False, True)
+    cands = [_candidate("rate+residual", gate=gate, debounce=d, rise=rise, rate_filter_s=tf)
+             for gate in (GateChoice("none"), gated) for d, rise in ((1, 0.0), (3, 1.0)) for tf in (0.01, 0.05)]
+    gc.collect()
+    gc.disable()
+    try:
+        stats = statistics.log_statistics(tlog, cands, 0.1, 0.5, 0.2)
+        left = [o for o in gc.get_objects() if isinstance(o, (statistics._SignalPass, statistics._LogMasks))]
+    finally:
+        gc.enable()
+    assert all(q is not None for q in stats.quiet_max)
+    assert left == []

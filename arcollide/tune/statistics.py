@@ -177,6 +177,29 @@ def observer_signals(tlog: TuneLog, cand: Candidate, rate_filters: Sequence[tupl
     return r, dict(zip(rate_filters, rates))
 
 
+def _memoized(method):
+    """``functools.cache`` for a method, its memo kept in the instance without a reference back to it.
+
+    ``self.f = functools.cache(self._f)`` makes a cycle (instance -> memo ->
+    bound method -> instance): the instance and every array it memoized
+    then wait for the cyclic garbage collector instead of going with their
+    last reference. For one 10-minute log over 1000 candidates that made
+    the peak 2.98 GB instead of 1.29 GB (traced by tracemalloc), and on a
+    cluster worker running log after log the garbage piled up until dask
+    paused the worker.
+    """
+    memo_name = f"_memo_{method.__name__}"
+
+    @functools.wraps(method)
+    def memoized(self, *args):
+        memo = self.__dict__.setdefault(memo_name, {})
+        if args not in memo:
+            memo[args] = method(self, *args)
+        return memo[args]
+
+    return memoized
+
+
 class _LogMasks:
     """A log's masks and rise factors, each computed once (methods memoized on their arguments)."""
 
@@ -184,13 +207,9 @@ class _LogMasks:
                  n_settle: int, saturated: np.ndarray | None) -> None:
         self.tlog, self.stats, self.window_index = tlog, stats, window_index
         self.excluded, self.n_settle, self.saturated = excluded, n_settle, saturated
-        self.gate = functools.cache(self._gate)
-        self.rise = functools.cache(self._rise)
-        self.rise_row = functools.cache(self._rise_row)
-        self.quiet_split = functools.cache(self._quiet_split)
-        self.closed_split = functools.cache(self._closed_split)
 
-    def _gate(self, choice: GateChoice) -> np.ndarray:
+    @_memoized
+    def gate(self, choice: GateChoice) -> np.ndarray:
         """(N,) for an arm-wide gate, (N, n) for a per-joint one (``choice``: a candidate's ``gate.mask``)."""
         terms = self.tlog.terms
         # the mask depends on the gate alone: any candidate with it serves to build the detector's gate
@@ -200,7 +219,8 @@ class _LogMasks:
         self.stats.window_gates[choice] = mask[self.window_index]
         return mask
 
-    def _rise(self, c: float) -> np.ndarray:
+    @_memoized
+    def rise(self, c: float) -> np.ndarray:
         """(N, 1) factor ``1 + c a(t)`` of the threshold rise (ones for c = 0)."""
         terms = self.tlog.terms
         t = terms.t
@@ -214,11 +234,13 @@ class _LogMasks:
         self.stats.window_rise[c] = out[self.window_index]
         return out
 
-    def _rise_row(self, c: float) -> np.ndarray:
+    @_memoized
+    def rise_row(self, c: float) -> np.ndarray:
         """The rise factor as one float32 row (N,), what the signal passes divide by."""
         return self.rise(c)[:, 0].astype(np.float32)
 
-    def _quiet_split(self, gate: GateChoice | None, debounce: int):
+    @_memoized
+    def quiet_split(self, gate: GateChoice | None, debounce: int):
         """The samples where a run of ``debounce`` samples ends that a quiet maximum counts
         (:class:`~arcollide.tune.kernels.Runs`, or one per joint for a per-joint gate)."""
         valid = ~self.excluded
@@ -233,7 +255,8 @@ class _LogMasks:
         # a run of d samples needs every one of them ungated
         return kernels.masked_runs(valid, ~kernels.trailing_any(self.gate(gate), debounce))
 
-    def _closed_split(self, gate: GateChoice):
+    @_memoized
+    def closed_split(self, gate: GateChoice):
         """The single samples a closed maximum counts: gate closed, quiet, past start-up, not saturated."""
         live = ~self.excluded
         live[: self.n_settle] = False
@@ -253,13 +276,10 @@ class _SignalPass:
         self.magnitude = signal.T.astype(np.float32)
         np.abs(self.magnitude, out=self.magnitude)
         self.magnitude.flags.writeable = False  # normalized(0) is this array: no pass may write into it
-        self.normalized = functools.cache(self._normalized)
-        self.quiet_runs = functools.cache(self._quiet_runs)
-        self.closed_max = functools.cache(self._closed_max)
         # candidates that differ in margin only, or in kind (rate, rate+residual), share it
-        self.quiet_max = functools.cache(self._quiet_max)
 
-    def _normalized(self, c: float) -> np.ndarray:
+    @_memoized
+    def normalized(self, c: float) -> np.ndarray:
         """|signal| / (1 + c a(t)), joints as rows, float32, read-only: every pass below is
         contiguous (the margin >= 1 and the exact check cover the rounding)."""
         if c == 0:
@@ -268,7 +288,8 @@ class _SignalPass:
         x.flags.writeable = False
         return x
 
-    def _quiet_runs(self, c: float, debounce: int) -> np.ndarray:
+    @_memoized
+    def quiet_runs(self, c: float, debounce: int) -> np.ndarray:
         """The smallest normalized value of each run of ``debounce`` samples (inf where it holds an
         excluded sample; read-only). A run of one sample is the sample itself: the quiet and closed
         splits never count an excluded one."""
@@ -281,12 +302,14 @@ class _SignalPass:
         x.flags.writeable = False
         return x
 
-    def _closed_max(self, c: float, gate: GateChoice) -> np.ndarray:
+    @_memoized
+    def closed_max(self, c: float, gate: GateChoice) -> np.ndarray:
         """The largest single sample where a soft gate is closed: a closed threshold above it lets
         no run with a closed sample fire (the open samples are covered by the open maximum)."""
         return kernels.max_over(self.quiet_runs(c, 1), self.masks.closed_split(gate))
 
-    def _quiet_max(self, c: float, debounce: int, gate: GateChoice | None) -> np.ndarray:
+    @_memoized
+    def quiet_max(self, c: float, debounce: int, gate: GateChoice | None) -> np.ndarray:
         """The largest run of ``debounce`` normalized samples in quiet time, ungated by ``gate`` (n,)."""
         return kernels.max_over(self.quiet_runs(c, debounce), self.masks.quiet_split(gate, debounce))
 
