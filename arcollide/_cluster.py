@@ -9,6 +9,7 @@ pure function of its inputs the results are the same as an undisturbed run.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from collections.abc import Callable, Sequence
 
@@ -28,6 +29,10 @@ it also switches off glibc's adaptive mmap threshold, so every large numpy
 temporary becomes a fresh mapping and page faults: the tune search ran
 about 1.5-2x slower on such a worker than in a plain process. One BLAS
 thread per worker (dask's default) keeps workers from oversubscribing cores."""
+INLINE_INPUT_BYTES = 1 << 20
+"""A group's shared input up to this size (dask's estimate) goes in its load task, which the
+scheduler can then run again when the worker holding the load dies; a larger one (a log in
+memory, for fit-model) is scattered to a worker once instead of riding in the task graph."""
 GROUPS_IN_FLIGHT_PER_WORKER = 2
 """Shared inputs (a tuning log's model terms, hundreds of MB for an hour of
 log) alive at once per worker: one being worked on and one ready, so a
@@ -98,8 +103,30 @@ class Cluster:
         """Workers connected now (at least 1)."""
         return max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {})))
 
+    @contextlib.contextmanager
+    def _failures(self):
+        """The cluster's own failures (not a task's error) as one :class:`ClusterError` line."""
+        from concurrent.futures import CancelledError
+
+        from distributed import KilledWorker
+
+        try:
+            yield
+        except KilledWorker as exc:
+            raise ClusterError(f"--scheduler {self.address}: every worker that ran {exc.task} died (out of memory, "
+                               f"or killed); the run stopped") from None
+        except CancelledError as exc:
+            raise ClusterError(f"--scheduler {self.address}: the cluster dropped a task ({exc})") from None
+        except TimeoutError as exc:
+            raise ClusterError(f"--scheduler {self.address}: no worker answered ({exc or 'timed out'}); "
+                               f"workers may be paused at their memory limit") from None
+
     def map(self, fn: Callable, items: Sequence, progress: str | None = None) -> list:
         """``[fn(x) for x in items]`` on the cluster, in input order; the first error propagates."""
+        with self._failures():
+            return self._map(fn, items, progress)
+
+    def _map(self, fn: Callable, items: Sequence, progress: str | None) -> list:
         from distributed import as_completed
 
         items = list(items)
@@ -127,6 +154,11 @@ class Cluster:
         loaded at once; a group's shared value is dropped when its last
         task is done.
         """
+        with self._failures():
+            return self._grouped_map(load, shared, work, items, progress)
+
+    def _grouped_map(self, load: Callable, shared: Sequence, work: Callable, items: Sequence[Sequence],
+                     progress: str | None) -> list[list]:
         from distributed import as_completed
 
         shared = list(shared)
@@ -139,6 +171,7 @@ class Cluster:
         where: dict = {}
         left: dict[int, int] = {}
         loads: dict = {}
+        inputs: dict = {}  # the scattered inputs of the groups in flight (held: see _task_input)
         done = as_completed(loop=self.client.loop, raise_errors=False)
         # the futures not yet collected: a collected one is released at once, or its result (a log's
         # statistics) would stay in its worker's memory until the end, every log's piling up there
@@ -150,8 +183,7 @@ class Cluster:
                 g = next(pending, None)
             if g is None:
                 return False
-            # scattered, not put in the task: a large input (a log in memory) goes straight to a worker
-            loads[g] = self.client.submit(load, self.client.scatter(shared[g], hash=False), pure=False)
+            loads[g] = self.client.submit(load, self._task_input(shared[g], inputs, g), pure=False)
             left[g] = len(items[g])
             for k, x in enumerate(items[g]):
                 fut = self.client.submit(work, loads[g], x, pure=False)
@@ -175,8 +207,22 @@ class Cluster:
                 left[g] -= 1
                 if left[g] == 0:
                     loads.pop(g).release()
+                    if g in inputs:
+                        inputs.pop(g).release()
                     start_next()
             return out
         finally:
             bar.close()
-            self.client.cancel(list(outstanding) + list(loads.values()))
+            self.client.cancel(list(outstanding) + list(loads.values()) + list(inputs.values()))
+
+    def _task_input(self, value, held: dict, group: int):
+        """``value`` as the argument of a task: itself when small (recomputable: the task carries it),
+        else scattered to a worker and its future kept in ``held[group]`` while the group runs (a
+        scattered value nobody holds is forgotten once its first task has run, and a load lost
+        with its worker could not be run again)."""
+        from dask.sizeof import sizeof
+
+        if sizeof(value) <= INLINE_INPUT_BYTES:
+            return value
+        held[group] = self.client.scatter(value, hash=False)
+        return held[group]

@@ -417,3 +417,46 @@ def test_grouped_map_releases_each_result_once_collected():
     held = [n for xs in out for n in xs]
     assert len(held) == 120
     assert max(held) <= 20  # what is in flight (a few groups and their tasks), not the 120 done
+
+
+def _load_square(s):
+    return s * s
+
+
+def _work_plus(v, x):
+    return v + x
+
+
+def test_grouped_map_runs_a_load_again_when_its_worker_dies_after_it(cluster, tmp_path):
+    # the first work task kills its worker: the group's load, done on that worker, is lost with it
+    # and must run again from its input (tune's is a path: it rides in the task, not scattered once)
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    marker = tmp_path / "killed"
+
+    class KillAtFirstWork(WorkerPlugin):
+        def transition(self, key, start, finish, **kwargs):
+            if finish == "executing" and "_work_plus" in str(key) and not marker.exists():
+                marker.write_text(str(os.getpid()))
+                os._exit(1)
+
+    cluster.client.register_plugin(KillAtFirstWork(), name="kill-at-first-work")
+    try:
+        out = cluster.grouped_map(_load_square, [2, 3, 4], _work_plus, [[1, 2]] * 3)
+    finally:
+        cluster.client.unregister_worker_plugin("kill-at-first-work")
+    assert marker.exists()
+    assert out == [[5, 6], [10, 11], [17, 18]]
+
+
+def _kill_own_worker(_):
+    os._exit(1)
+
+
+def test_a_task_that_kills_every_worker_is_one_cluster_error(cluster):
+    # dask gives up on the task after its allowed failures (KilledWorker): one line, not a traceback
+    from arcollide._cluster import ClusterError
+
+    with pytest.raises(ClusterError, match=r"^--scheduler local: every worker that ran .*_kill_own_worker.* died"):
+        cluster.map(_kill_own_worker, [0])
+    assert cluster.client.submit(_load_square, 3).result() == 9  # the nannies brought the workers back

@@ -197,6 +197,23 @@ class TuneResult:
 # -- per-log work, in this process or in a worker ----------------------------
 
 
+@contextlib.contextmanager
+def _one_pass(tlog: TuneLog):
+    """A log kept loaded for later passes, its terms' cache dropped once this pass is over.
+
+    The cache (friction per standstill setting, observer inputs, inverse
+    dynamics, target acceleration) serves every candidate of one pass and
+    grows to 3x the log's own terms: 0.29 GB beside 0.09 GB for 10 minutes
+    of log. Kept for every resident log of an 8-hour tuning set it would
+    be 14 GB; rebuilt in the next pass it costs 0-2 s per 10 minutes of
+    log against the pass's 10-15 s over 1000 candidates.
+    """
+    try:
+        yield tlog
+    finally:
+        tlog.terms.clear_cache()
+
+
 def _load_models(robot_path, friction_path):
     from arcollide.friction import load_friction
     from arcollide.robot import load_robot
@@ -292,13 +309,14 @@ def _place_work(slot: _ResidentLog, task) -> list:
 
 def _stats_work(slot: _ResidentLog, args) -> LogStatistics:
     source, candidates, tolerance, settle_s, after_s, saturation = args
-    return log_statistics(slot.tune_log(source), candidates, tolerance, settle_s, after_s, saturation)
+    with _one_pass(slot.tune_log(source)) as tlog:
+        return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
 
 
 def _exact_work(slot: _ResidentLog, args) -> list[LogMetrics]:
     source, configs, tolerance = args
-    tlog = slot.tune_log(source)
-    return [exact_metrics(tlog, c, tolerance) for c in configs]
+    with _one_pass(slot.tune_log(source)) as tlog:
+        return [exact_metrics(tlog, c, tolerance) for c in configs]
 
 
 class ResidentTraining(PlannedLogs):
@@ -347,8 +365,11 @@ class _LogSet:
         """:func:`~arcollide.tune.statistics.log_statistics` of every log over ``candidates``."""
         bar = label if progress else None
         if self.logs is not None:
-            return parallel_map(lambda l: log_statistics(l, candidates, tolerance, settle_s, after_s, saturation),
-                                self.logs, jobs=1, progress=bar, local=True)
+            def one(tlog: TuneLog) -> LogStatistics:
+                with _one_pass(tlog):
+                    return log_statistics(tlog, candidates, tolerance, settle_s, after_s, saturation)
+
+            return parallel_map(one, self.logs, jobs=1, progress=bar, local=True)
         if self.pool is not None:
             work = (list(candidates), tolerance, settle_s, after_s, saturation)
             got = self.pool.map(_stats_work, {g: (src, *work) for g, src in zip(self.groups, self.paths)},
@@ -388,7 +409,11 @@ class _LogSet:
 
     def exact(self, configs_per_log: Sequence[Sequence[DetectorConfig]], tolerance, progress) -> list[list[LogMetrics]]:
         if self.logs is not None:
-            return [[exact_metrics(l, c, tolerance) for c in cfgs] for l, cfgs in zip(self.logs, configs_per_log)]
+            out = []
+            for tlog, cfgs in zip(self.logs, configs_per_log):
+                with _one_pass(tlog):
+                    out.append([exact_metrics(tlog, c, tolerance) for c in cfgs])
+            return out
         if self.pool is not None:
             got = self.pool.map(_exact_work, {g: (src, list(c), tolerance)
                                               for g, src, c in zip(self.groups, self.paths, configs_per_log)},
