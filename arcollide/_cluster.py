@@ -117,9 +117,6 @@ class Cluster:
                                f"or killed); the run stopped") from None
         except CancelledError as exc:
             raise ClusterError(f"--scheduler {self.address}: the cluster dropped a task ({exc})") from None
-        except TimeoutError as exc:
-            raise ClusterError(f"--scheduler {self.address}: no worker answered ({exc or 'timed out'}); "
-                               f"workers may be paused at their memory limit") from None
 
     def map(self, fn: Callable, items: Sequence, progress: str | None = None) -> list:
         """``[fn(x) for x in items]`` on the cluster, in input order; the first error propagates."""
@@ -224,5 +221,9 @@ class Cluster:
 
         if sizeof(value) <= INLINE_INPUT_BYTES:
             return value
-        held[group] = self.client.scatter(value, hash=False)
+        try:
+            held[group] = self.client.scatter(value, hash=False)
+        except TimeoutError as exc:  # here, not around the tasks: a task's own timeout is its error
+            raise ClusterError(f"--scheduler {self.address}: no worker took an input ({exc or 'timed out'}); "
+                               f"the workers may be paused at their memory limit") from None
         return held[group]

@@ -460,3 +460,19 @@ def test_a_task_that_kills_every_worker_is_one_cluster_error(cluster):
     with pytest.raises(ClusterError, match=r"^--scheduler local: every worker that ran .*_kill_own_worker.* died"):
         cluster.map(_kill_own_worker, [0])
     assert cluster.client.submit(_load_square, 3).result() == 9  # the nannies brought the workers back
+
+
+def test_an_input_no_worker_takes_is_one_cluster_error(monkeypatch):
+    # a large group input is scattered; with every worker paused at its memory limit dask times out
+    # ("No valid workers found"): one line naming the scheduler, not dask's traceback
+    from arcollide._cluster import INLINE_INPUT_BYTES, Cluster, ClusterError
+
+    with Cluster("local", workers=1, processes=False) as cluster:
+        def paused(*args, **kwargs):
+            raise TimeoutError("No valid workers found")
+
+        monkeypatch.setattr(cluster.client, "scatter", paused)
+        big = np.zeros(INLINE_INPUT_BYTES // 8 + 1)
+        with pytest.raises(ClusterError, match=r"^--scheduler local: no worker took an input \(No valid workers"):
+            cluster.grouped_map(_load_square, [big], _work_plus, [[1]])
+        assert cluster.grouped_map(_load_square, [3], _work_plus, [[1]]) == [[10]]  # a small one rides along
