@@ -39,9 +39,11 @@ on paper, from the measured per-hour figures.
 
 Generating the data is the slow part: 18-25 s of one core per simulated
 minute (8 h and the 50 evaluation logs: 112 min on two shared cores, 6 GB of
-MCAP); the tune runs then take about an hour. The in-process tune keeps every
-log's model terms in memory (about 1.2 GB per hour of log: 10 GB for 8 h);
-``--no-inprocess`` leaves it out (and overhead (b) with it).
+MCAP); the tune runs then take about an hour (51 min for the three of
+``--no-inprocess``). The in-process tune keeps every log's model terms in
+memory (0.55 GB per hour of log) beside every log's statistics (8.8 GB for
+the 8 h: the client's peak in the cluster runs); ``--no-inprocess`` leaves
+it out (and overhead (b) with it).
 """
 
 from __future__ import annotations
