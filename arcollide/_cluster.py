@@ -29,10 +29,6 @@ it also switches off glibc's adaptive mmap threshold, so every large numpy
 temporary becomes a fresh mapping and page faults: the tune search ran
 about 1.5-2x slower on such a worker than in a plain process. One BLAS
 thread per worker (dask's default) keeps workers from oversubscribing cores."""
-INLINE_INPUT_BYTES = 1 << 20
-"""A group's shared input up to this size (dask's estimate) goes in its load task, which the
-scheduler can then run again when the worker holding the load dies; a larger one (a log in
-memory, for fit-model) is scattered to a worker once instead of riding in the task graph."""
 GROUPS_IN_FLIGHT_PER_WORKER = 2
 """Shared inputs (a tuning log's model terms, hundreds of MB for an hour of
 log) alive at once per worker: one being worked on and one ready, so a
@@ -116,7 +112,9 @@ class Cluster:
             raise ClusterError(f"--scheduler {self.address}: every worker that ran {exc.task} died (out of memory, "
                                f"or killed); the run stopped") from None
         except CancelledError as exc:
-            raise ClusterError(f"--scheduler {self.address}: the cluster dropped a task ({exc})") from None
+            # the usual cause: a worker died holding an input scattered to it, which nothing can make again
+            raise ClusterError(f"--scheduler {self.address}: the cluster lost a task's input or result, "
+                               f"most likely with a worker that died ({_one_line(exc)})") from None
 
     def map(self, fn: Callable, items: Sequence, progress: str | None = None) -> list:
         """``[fn(x) for x in items]`` on the cluster, in input order; the first error propagates."""
@@ -142,20 +140,21 @@ class Cluster:
             self.client.cancel(futures)
 
     def grouped_map(self, load: Callable, shared: Sequence, work: Callable, items: Sequence[Sequence],
-                    progress: str | None = None) -> list[list]:
+                    progress: str | None = None, shared_in_task: bool = False) -> list[list]:
         """``[[work(load(s), x) for x in xs] for s, xs in zip(shared, items)]`` with ``load(s)`` kept on a worker.
 
         Each ``load(s)`` result stays on the worker that made it; the
         ``work`` tasks of its group run where it is and only their results
         travel. At most ``GROUPS_IN_FLIGHT_PER_WORKER`` groups per worker are
         loaded at once; a group's shared value is dropped when its last
-        task is done.
+        task is done. ``shared_in_task``: see
+        :func:`arcollide._parallel.grouped_map`.
         """
         with self._failures():
-            return self._grouped_map(load, shared, work, items, progress)
+            return self._grouped_map(load, shared, work, items, progress, shared_in_task)
 
     def _grouped_map(self, load: Callable, shared: Sequence, work: Callable, items: Sequence[Sequence],
-                     progress: str | None) -> list[list]:
+                     progress: str | None, shared_in_task: bool) -> list[list]:
         from distributed import as_completed
 
         shared = list(shared)
@@ -168,7 +167,6 @@ class Cluster:
         where: dict = {}
         left: dict[int, int] = {}
         loads: dict = {}
-        inputs: dict = {}  # the scattered inputs of the groups in flight (held: see _task_input)
         done = as_completed(loop=self.client.loop, raise_errors=False)
         # the futures not yet collected: a collected one is released at once, or its result (a log's
         # statistics) would stay in its worker's memory until the end, every log's piling up there
@@ -180,7 +178,10 @@ class Cluster:
                 g = next(pending, None)
             if g is None:
                 return False
-            loads[g] = self.client.submit(load, self._task_input(shared[g], inputs, g), pure=False)
+            # in the task when small: the scheduler can run it again if its worker dies; else
+            # scattered, not put in the graph: a large input (a log in memory) goes straight to a worker
+            arg = shared[g] if shared_in_task else self._scatter(shared[g])
+            loads[g] = self.client.submit(load, arg, pure=False)
             left[g] = len(items[g])
             for k, x in enumerate(items[g]):
                 fut = self.client.submit(work, loads[g], x, pure=False)
@@ -204,26 +205,22 @@ class Cluster:
                 left[g] -= 1
                 if left[g] == 0:
                     loads.pop(g).release()
-                    if g in inputs:
-                        inputs.pop(g).release()
                     start_next()
             return out
         finally:
             bar.close()
-            self.client.cancel(list(outstanding) + list(loads.values()) + list(inputs.values()))
+            self.client.cancel(list(outstanding) + list(loads.values()))
 
-    def _task_input(self, value, held: dict, group: int):
-        """``value`` as the argument of a task: itself when small (recomputable: the task carries it),
-        else scattered to a worker and its future kept in ``held[group]`` while the group runs (a
-        scattered value nobody holds is forgotten once its first task has run, and a load lost
-        with its worker could not be run again)."""
-        from dask.sizeof import sizeof
-
-        if sizeof(value) <= INLINE_INPUT_BYTES:
-            return value
+    def _scatter(self, value):
+        """``value`` scattered to one worker (its future)."""
         try:
-            held[group] = self.client.scatter(value, hash=False)
+            return self.client.scatter(value, hash=False)
         except TimeoutError as exc:  # here, not around the tasks: a task's own timeout is its error
-            raise ClusterError(f"--scheduler {self.address}: no worker took an input ({exc or 'timed out'}); "
+            why = _one_line(exc) or "timed out"
+            raise ClusterError(f"--scheduler {self.address}: no worker took an input ({why}); "
                                f"the workers may be paused at their memory limit") from None
-        return held[group]
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line (dask's cancellation messages span several)."""
+    return " ".join(str(exc).split())

@@ -147,6 +147,7 @@ def grouped_map(
     items: Sequence[Sequence],
     jobs: int = 1,
     progress: str | None = None,
+    shared_in_task: bool = False,
 ) -> list[list]:
     """``[[work(load(s), x) for x in xs] for s, xs in zip(shared, items)]``: one load per group.
 
@@ -166,6 +167,12 @@ def grouped_map(
         The inputs of ``work`` per group.
     jobs, progress
         As :func:`parallel_map`.
+    shared_in_task : bool
+        On a cluster: True when each shared input is small (a file's path):
+        it goes in its load task, so the scheduler can run a load lost with
+        its worker again. False (a log in memory): scattered to one worker,
+        and a worker lost with it stops the run with a
+        :class:`~arcollide._cluster.ClusterError`.
 
     Returns
     -------
@@ -173,7 +180,7 @@ def grouped_map(
         Results per group, in input order.
     """
     if _cluster is not None:
-        return _cluster.grouped_map(load, shared, work, items, progress)
+        return _cluster.grouped_map(load, shared, work, items, progress, shared_in_task)
     return parallel_map(_grouped_task, [(load, s, work, list(xs)) for s, xs in zip(shared, items)],
                         jobs=jobs, progress=progress)
 

@@ -427,12 +427,8 @@ def _work_plus(v, x):
     return v + x
 
 
-def test_grouped_map_runs_a_load_again_when_its_worker_dies_after_it(cluster, tmp_path):
-    # the first work task kills its worker: the group's load, done on that worker, is lost with it
-    # and must run again from its input (tune's is a path: it rides in the task, not scattered once)
+def _grouped_map_killing_at_first_work(cluster, marker, shared_in_task):
     from distributed.diagnostics.plugin import WorkerPlugin
-
-    marker = tmp_path / "killed"
 
     class KillAtFirstWork(WorkerPlugin):
         def transition(self, key, start, finish, **kwargs):
@@ -442,11 +438,26 @@ def test_grouped_map_runs_a_load_again_when_its_worker_dies_after_it(cluster, tm
 
     cluster.client.register_plugin(KillAtFirstWork(), name="kill-at-first-work")
     try:
-        out = cluster.grouped_map(_load_square, [2, 3, 4], _work_plus, [[1, 2]] * 3)
+        return cluster.grouped_map(_load_square, [2, 3, 4], _work_plus, [[1, 2]] * 3, shared_in_task=shared_in_task)
     finally:
         cluster.client.unregister_worker_plugin("kill-at-first-work")
-    assert marker.exists()
+        assert marker.exists()
+
+
+def test_grouped_map_runs_a_load_again_when_its_worker_dies_after_it(cluster, tmp_path):
+    # the first work task kills its worker: the group's load, done on that worker, is lost with it
+    # and must run again from its input (tune's is a path: it rides in the task, not scattered once)
+    out = _grouped_map_killing_at_first_work(cluster, tmp_path / "killed", shared_in_task=True)
     assert out == [[5, 6], [10, 11], [17, 18]]
+
+
+def test_a_scattered_input_lost_with_its_worker_is_one_cluster_error(cluster, tmp_path):
+    # a scattered input (fit-model's logs in memory) lives on one worker: nothing can make it again
+    from arcollide._cluster import ClusterError
+
+    with pytest.raises(ClusterError, match=r"^--scheduler local: the cluster lost a task's input or result, most "
+                                           r"likely with a worker that died \([^\n]*\)$"):
+        _grouped_map_killing_at_first_work(cluster, tmp_path / "killed", shared_in_task=False)
 
 
 def _kill_own_worker(_):
@@ -463,16 +474,15 @@ def test_a_task_that_kills_every_worker_is_one_cluster_error(cluster):
 
 
 def test_an_input_no_worker_takes_is_one_cluster_error(monkeypatch):
-    # a large group input is scattered; with every worker paused at its memory limit dask times out
-    # ("No valid workers found"): one line naming the scheduler, not dask's traceback
-    from arcollide._cluster import INLINE_INPUT_BYTES, Cluster, ClusterError
+    # a group input not in its task is scattered; with every worker paused at its memory limit dask
+    # times out ("No valid workers found"): one line naming the scheduler, not dask's traceback
+    from arcollide._cluster import Cluster, ClusterError
 
     with Cluster("local", workers=1, processes=False) as cluster:
         def paused(*args, **kwargs):
             raise TimeoutError("No valid workers found")
 
         monkeypatch.setattr(cluster.client, "scatter", paused)
-        big = np.zeros(INLINE_INPUT_BYTES // 8 + 1)
         with pytest.raises(ClusterError, match=r"^--scheduler local: no worker took an input \(No valid workers"):
-            cluster.grouped_map(_load_square, [big], _work_plus, [[1]])
-        assert cluster.grouped_map(_load_square, [3], _work_plus, [[1]]) == [[10]]  # a small one rides along
+            cluster.grouped_map(_load_square, [3], _work_plus, [[1]])
+        assert cluster.grouped_map(_load_square, [3], _work_plus, [[1]], shared_in_task=True) == [[10]]  # no scatter

@@ -384,7 +384,7 @@ class _LogSet:
         work = [(list(candidates[a:b]), tolerance, settle_s, after_s, saturation) for a, b in ranges]
         shared = [(p, self.robot_path, self.friction_path, self.reading) for p in self.paths]
         per_log = grouped_map(_load_tune_log, shared, _block_worker, [work] * len(shared),
-                              progress=f"{label} x candidate block" if progress else None)
+                              progress=f"{label} x candidate block" if progress else None, shared_in_task=True)
         return [merge_statistics([(a, st) for (a, _), st in zip(ranges, parts)]) for parts in per_log]
 
     def release(self) -> None:
@@ -1006,7 +1006,9 @@ def tune_logs(train: Sequence[TuneLog], space: SearchSpace | None = None, holdou
     Parameters
     ----------
     train : sequence of TuneLog
-        Labeled logs (with collisions and collision-free ones).
+        Labeled logs (with collisions and collision-free ones). Each log's
+        ``terms.cache`` is emptied after every pass over it (memory; the
+        cache fills again on use).
     space : SearchSpace, optional
         Default: the full default space.
     holdout : sequence of TuneLog, optional

@@ -41,9 +41,9 @@ Generating the data is the slow part: 18-25 s of one core per simulated
 minute (8 h and the 50 evaluation logs: 112 min on two shared cores, 6 GB of
 MCAP); the tune runs then take about an hour (51 min for the three of
 ``--no-inprocess``). The in-process tune keeps every log's model terms in
-memory (0.55 GB per hour of log) beside every log's statistics (8.8 GB for
-the 8 h: the client's peak in the cluster runs); ``--no-inprocess`` leaves
-it out (and overhead (b) with it).
+memory (0.55 GB per hour of log) beside every log's statistics (the client
+of the cluster runs, which holds those, peaked at 8.8 GB for the 8 h);
+``--no-inprocess`` leaves it out (and overhead (b) with it).
 """
 
 from __future__ import annotations
@@ -207,7 +207,10 @@ def part_tune(data: Path, candidates: int, hours: float, inprocess: bool = True)
     clock = clocks[2]
     res["overhead_tasks"] = clock["overhead"]
     res["cluster2_phases"] = clock
-    res["tune_core_s_per_hour"] = res["cluster1_s"] / hours
+    # the workers' share only (the 1-worker run's statistics and exact evaluation phases): presliding and
+    # scoring run on the client whatever the number of workers, and on_paper adds them on their own
+    ph1 = res["phases"]["cluster1"]
+    res["tune_core_s_per_hour"] = (ph1["statistics"] + ph1["exact_evaluation"]) / hours
     res["train_hours"] = hours
     print(f"  detector files of the cluster runs == --jobs 2: {same}  [bar: True] "
           f"{'PASS' if res['same_detector'] else 'FAIL'}")
@@ -295,7 +298,7 @@ def on_paper(res: dict, candidates: int) -> None:
               + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
     if tu is not None:
         core_h = RETUNE_H * tu / 3600
-        print(f"  tune ({candidates} candidates, a 1-worker cluster's cost): {tu:.1f} core-s per hour of log -> "
+        print(f"  tune ({candidates} candidates, a 1-worker cluster's worker phases): {tu:.1f} core-s per hour of log -> "
               f"retune of {RETUNE_H:.0f} h: {core_h:.1f} core-hours; "
               + ", ".join(f"{60 * core_h / n:.0f} min on {n}" for n in (2, 8, 32, 100)))
         ph = res["phases"]["cluster1"]
