@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import threading
+import time
 from collections.abc import Callable, Sequence
 
 from tqdm import tqdm
@@ -35,8 +37,78 @@ log) alive at once per worker: one being worked on and one ready, so a
 worker never waits, and memory stays bounded however many logs there are."""
 
 
+STALL_S = 600.0
+"""How long a run may go without a finished task while no worker can start one (every
+worker paused at its memory limit, or none connected) before it is an error, s: dask
+would wait for ever, and an unattended CI job with it. Far longer than one task here (a
+10-minute log's statistics over 1000 candidates: 10-30 s), so a slow task is not a stall."""
+STALL_POLL_S = 5.0
+"""How often the stall watch asks the scheduler for its workers' status, s."""
+
+
 class ClusterError(ArcollideError):
-    """The scheduler named by ``--scheduler`` cannot be reached or started."""
+    """The scheduler named by ``--scheduler`` cannot be reached or started, or its run failed."""
+
+
+class _StallWatch:
+    """A thread that ends a run stalled on workers that cannot start a task (see :data:`STALL_S`).
+
+    The run's loop reports each finished task (:meth:`progressed`) and what is in flight
+    (:meth:`track`); on a stall the watch cancels those futures, which wakes the loop, and
+    :attr:`stalled` says why.
+    """
+
+    def __init__(self, cluster: "Cluster") -> None:
+        self._cluster = cluster
+        self._stop = threading.Event()
+        self._last = time.monotonic()
+        self._in_flight: Callable[[], list] = list
+        self.stalled: str | None = None
+        self._thread = threading.Thread(target=self._watch, name="arcollide-stall-watch", daemon=True)
+
+    def __enter__(self) -> "_StallWatch":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def progressed(self) -> None:
+        self._last = time.monotonic()
+
+    def track(self, in_flight: Callable[[], list]) -> None:
+        self._in_flight = in_flight
+
+    def _why(self) -> str | None:
+        try:
+            workers = self._cluster.client.scheduler_info(n_workers=-1).get("workers", {})
+        except Exception:  # the scheduler itself gone: dask's own error reaches the loop
+            return None
+        if not workers:
+            return "no worker is connected"
+        if all(w.get("status") == "paused" for w in workers.values()):
+            return "every worker is paused at its memory limit"
+        return None
+
+    def _futures(self) -> list:
+        while True:
+            try:
+                return list(self._in_flight())
+            except RuntimeError:  # the loop changed the set while it was copied: copy again
+                continue
+
+    def _watch(self) -> None:
+        while not self._stop.wait(STALL_POLL_S):
+            if time.monotonic() - self._last < STALL_S:
+                continue
+            why = self._why()
+            if why is None:
+                continue
+            self.stalled = (f"--scheduler {self._cluster.address}: no task finished in {STALL_S:.0f} s and {why}; "
+                            f"the run stopped")
+            self._cluster.client.cancel(self._futures())
+            return
 
 
 class Cluster:
@@ -101,38 +173,45 @@ class Cluster:
 
     @contextlib.contextmanager
     def _failures(self):
-        """The cluster's own failures (not a task's error) as one :class:`ClusterError` line."""
+        """The cluster's own failures (not a task's error) as one :class:`ClusterError` line, and
+        the run's :class:`_StallWatch`."""
         from concurrent.futures import CancelledError
 
         from distributed import KilledWorker
 
+        watch = _StallWatch(self)
         try:
-            yield
+            with watch:
+                yield watch
         except KilledWorker as exc:
             raise ClusterError(f"--scheduler {self.address}: every worker that ran {exc.task} died (out of memory, "
                                f"or killed); the run stopped") from None
         except CancelledError as exc:
+            if watch.stalled:
+                raise ClusterError(watch.stalled) from None
             # the usual cause: a worker died holding an input scattered to it, which nothing can make again
             raise ClusterError(f"--scheduler {self.address}: the cluster lost a task's input or result, "
                                f"most likely with a worker that died ({_one_line(exc)})") from None
 
     def map(self, fn: Callable, items: Sequence, progress: str | None = None) -> list:
         """``[fn(x) for x in items]`` on the cluster, in input order; the first error propagates."""
-        with self._failures():
-            return self._map(fn, items, progress)
+        with self._failures() as watch:
+            return self._map(fn, items, progress, watch)
 
-    def _map(self, fn: Callable, items: Sequence, progress: str | None) -> list:
+    def _map(self, fn: Callable, items: Sequence, progress: str | None, watch: _StallWatch) -> list:
         from distributed import as_completed
 
         items = list(items)
         if not items:
             return []
         futures = self.client.map(fn, items, pure=False)
+        watch.track(lambda: futures)
         bar = tqdm(total=len(items), desc=progress, disable=progress is None or None, leave=False)
         try:
             for fut in as_completed(futures, loop=self.client.loop, raise_errors=False):
                 if fut.status == "error":
                     fut.result()  # raises the task's own exception (an ArcollideError stays one)
+                watch.progressed()
                 bar.update()
             return self.client.gather(futures)
         finally:
@@ -150,11 +229,11 @@ class Cluster:
         task is done. ``shared_in_task``: see
         :func:`arcollide._parallel.grouped_map`.
         """
-        with self._failures():
-            return self._grouped_map(load, shared, work, items, progress, shared_in_task)
+        with self._failures() as watch:
+            return self._grouped_map(load, shared, work, items, progress, shared_in_task, watch)
 
     def _grouped_map(self, load: Callable, shared: Sequence, work: Callable, items: Sequence[Sequence],
-                     progress: str | None, shared_in_task: bool) -> list[list]:
+                     progress: str | None, shared_in_task: bool, watch: _StallWatch) -> list[list]:
         from distributed import as_completed
 
         shared = list(shared)
@@ -171,6 +250,7 @@ class Cluster:
         # the futures not yet collected: a collected one is released at once, or its result (a log's
         # statistics) would stay in its worker's memory until the end, every log's piling up there
         outstanding: set = set()
+        watch.track(lambda: [*outstanding, *loads.values()])
 
         def start_next() -> bool:
             g = next(pending, None)
@@ -199,6 +279,7 @@ class Cluster:
                 if fut.status == "error":
                     fut.result()
                 out[g][k] = fut.result()
+                watch.progressed()
                 outstanding.discard(fut)
                 fut.release()
                 bar.update()

@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -486,3 +487,39 @@ def test_an_input_no_worker_takes_is_one_cluster_error(monkeypatch):
         with pytest.raises(ClusterError, match=r"^--scheduler local: no worker took an input \(No valid workers"):
             cluster.grouped_map(_load_square, [3], _work_plus, [[1]])
         assert cluster.grouped_map(_load_square, [3], _work_plus, [[1]], shared_in_task=True) == [[10]]  # no scatter
+
+
+def test_a_run_stalled_on_paused_workers_is_one_cluster_error(monkeypatch):
+    # every worker paused at its memory limit: dask would wait for ever (and a CI job with it)
+    import dask
+    from distributed.core import Status
+
+    from arcollide import _cluster
+    from arcollide._cluster import Cluster, ClusterError
+
+    monkeypatch.setattr(_cluster, "STALL_S", 0.5)
+    monkeypatch.setattr(_cluster, "STALL_POLL_S", 0.05)
+    # the worker's own memory monitor would resume it at once (it is nowhere near its limit)
+    with dask.config.set({"distributed.worker.memory.pause": False}), \
+            Cluster("local", workers=1, processes=False) as cluster:
+        worker = next(iter(cluster._local.workers.values()))
+        worker.status = Status.paused
+        got: dict = {}
+
+        def run():
+            try:
+                got["out"] = cluster.grouped_map(_load_square, [2, 3], _work_plus, [[1]] * 2, shared_in_task=True)
+            except ClusterError as exc:
+                got["error"] = str(exc)
+
+        # in a thread, so that a watch that never fires fails this test instead of hanging it
+        caller = threading.Thread(target=run, daemon=True)
+        caller.start()
+        caller.join(30.0)
+        stuck = caller.is_alive()
+        worker.status = Status.running
+        caller.join()
+        assert not stuck, "the stalled run was not stopped"
+        assert got.get("error") == ("--scheduler local: no task finished in 0 s and every worker is paused at "
+                                    "its memory limit; the run stopped")
+        assert cluster.map(_load_square, [2, 3]) == [4, 9]  # a running worker is no stall
