@@ -39,11 +39,13 @@ worker never waits, and memory stays bounded however many logs there are."""
 
 STALL_S = 600.0
 """How long a run may go without a finished task while no worker can start one (every
-worker paused at its memory limit, or none connected) before it is an error, s: dask
-would wait for ever, and an unattended CI job with it. Far longer than one task here (a
-10-minute log's statistics over 1000 candidates: 10-30 s), so a slow task is not a stall."""
+worker paused at its memory limit with nothing running, or every worker gone) before it
+is an error, s: dask would wait for ever, and an unattended CI job with it."""
+STALL_CONFIRM_S = 30.0
+"""How long that condition must hold on every poll before the run is stopped, s: one
+look is not enough (a nanny restarting its only worker shows none for a moment)."""
 STALL_POLL_S = 5.0
-"""How often the stall watch asks the scheduler for its workers' status, s."""
+"""How often the stall watch asks the scheduler for its workers' state, s."""
 
 
 class ClusterError(ArcollideError):
@@ -55,13 +57,16 @@ class _StallWatch:
 
     The run's loop reports each finished task (:meth:`progressed`) and what is in flight
     (:meth:`track`); on a stall the watch cancels those futures, which wakes the loop, and
-    :attr:`stalled` says why.
+    :attr:`stalled` says why. Stalled means: every worker paused with no task executing, or
+    no worker at all after some task of the run had finished (workers that have not come yet,
+    a batch queue's, are waited for as dask waits).
     """
 
     def __init__(self, cluster: "Cluster") -> None:
         self._cluster = cluster
         self._stop = threading.Event()
         self._last = time.monotonic()
+        self._finished_any = False
         self._in_flight: Callable[[], list] = list
         self.stalled: str | None = None
         self._thread = threading.Thread(target=self._watch, name="arcollide-stall-watch", daemon=True)
@@ -72,24 +77,35 @@ class _StallWatch:
 
     def __exit__(self, *exc) -> None:
         self._stop.set()
-        self._thread.join()
+        self._thread.join(timeout=2 * STALL_POLL_S)  # a daemon: a hung scheduler query does not hold the exit
 
     def progressed(self) -> None:
         self._last = time.monotonic()
+        self._finished_any = True
 
     def track(self, in_flight: Callable[[], list]) -> None:
         self._in_flight = in_flight
 
     def _why(self) -> str | None:
+        """Why no worker can start a task now, or None (also when the scheduler cannot be asked)."""
+        client = self._cluster.client
         try:
-            workers = self._cluster.client.scheduler_info(n_workers=-1).get("workers", {})
-        except Exception:  # the scheduler itself gone: dask's own error reaches the loop
+            # the RPC itself: Client.scheduler_info swallows a broken connection and returns its
+            # cached identity, whose worker list is empty
+            info = client.sync(client.scheduler.identity, n_workers=-1)
+        except Exception:
             return None
+        workers = info.get("workers", {})
+        if len(workers) != info.get("n_workers", len(workers)):
+            return None  # a partial answer
         if not workers:
-            return "no worker is connected"
-        if all(w.get("status") == "paused" for w in workers.values()):
-            return "every worker is paused at its memory limit"
-        return None
+            return "every worker is gone" if self._finished_any else None
+        for w in workers.values():
+            executing = w.get("metrics", {}).get("task_counts", {}).get("executing", 0)
+            # a paused worker finishes what it runs; only one with nothing running is stuck
+            if w.get("status") != "paused" or executing:
+                return None
+        return "every worker is paused at its memory limit with nothing running"
 
     def _futures(self) -> list:
         while True:
@@ -99,15 +115,25 @@ class _StallWatch:
                 continue
 
     def _watch(self) -> None:
+        since = None  # when the stall condition was first seen, of the polls in a row that saw it
         while not self._stop.wait(STALL_POLL_S):
-            if time.monotonic() - self._last < STALL_S:
+            why = self._why() if time.monotonic() - self._last >= STALL_S else None
+            if why is None or time.monotonic() - self._last < STALL_S:  # (a task may finish meanwhile)
+                since = None
                 continue
-            why = self._why()
-            if why is None:
+            since = since if since is not None else time.monotonic()
+            if time.monotonic() - since < STALL_CONFIRM_S:
                 continue
-            self.stalled = (f"--scheduler {self._cluster.address}: no task finished in {STALL_S:.0f} s and {why}; "
+            futures = self._futures()
+            if not futures:
+                continue  # between two groups: look again
+            self.stalled = (f"--scheduler {self._cluster.address}: no task finished in {STALL_S:g} s and {why}; "
                             f"the run stopped")
-            self._cluster.client.cancel(self._futures())
+            try:
+                self._cluster.client.cancel(futures, reason="stalled: " + why)
+            except Exception:
+                self.stalled = None
+                continue
             return
 
 

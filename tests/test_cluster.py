@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -489,6 +490,11 @@ def test_an_input_no_worker_takes_is_one_cluster_error(monkeypatch):
         assert cluster.grouped_map(_load_square, [3], _work_plus, [[1]], shared_in_task=True) == [[10]]  # no scatter
 
 
+def _slow_square(x):
+    time.sleep(3.0)  # several stall times (the test's), and its confirmation
+    return x * x
+
+
 def test_a_run_stalled_on_paused_workers_is_one_cluster_error(monkeypatch):
     # every worker paused at its memory limit: dask would wait for ever (and a CI job with it)
     import dask
@@ -497,7 +503,8 @@ def test_a_run_stalled_on_paused_workers_is_one_cluster_error(monkeypatch):
     from arcollide import _cluster
     from arcollide._cluster import Cluster, ClusterError
 
-    monkeypatch.setattr(_cluster, "STALL_S", 0.5)
+    monkeypatch.setattr(_cluster, "STALL_S", 1.0)
+    monkeypatch.setattr(_cluster, "STALL_CONFIRM_S", 0.3)
     monkeypatch.setattr(_cluster, "STALL_POLL_S", 0.05)
     # the worker's own memory monitor would resume it at once (it is nowhere near its limit)
     with dask.config.set({"distributed.worker.memory.pause": False}), \
@@ -520,6 +527,16 @@ def test_a_run_stalled_on_paused_workers_is_one_cluster_error(monkeypatch):
         worker.status = Status.running
         caller.join()
         assert not stuck, "the stalled run was not stopped"
-        assert got.get("error") == ("--scheduler local: no task finished in 0 s and every worker is paused at "
-                                    "its memory limit; the run stopped")
-        assert cluster.map(_load_square, [2, 3]) == [4, 9]  # a running worker is no stall
+        assert got.get("error") == ("--scheduler local: no task finished in 1 s and every worker is paused at "
+                                    "its memory limit with nothing running; the run stopped")
+        # a worker paused while it runs a task longer than the stall time is no stall: it finishes it
+        caller = threading.Thread(target=lambda: got.update(slow=cluster.map(_slow_square, [7])), daemon=True)
+        caller.start()
+        while not worker.state.executing_count:
+            time.sleep(0.01)
+        worker.status = Status.paused
+        caller.join(30.0)
+        worker.status = Status.running
+        caller.join()
+        assert got.get("slow") == [49]
+        assert cluster.map(_load_square, [2, 3]) == [4, 9]
