@@ -117,11 +117,13 @@ class _StallWatch:
     def _watch(self) -> None:
         since = None  # when the stall condition was first seen, of the polls in a row that saw it
         while not self._stop.wait(STALL_POLL_S):
+            # _last read again after the scheduler's answer: a task may have finished meanwhile
             why = self._why() if time.monotonic() - self._last >= STALL_S else None
-            if why is None or time.monotonic() - self._last < STALL_S:  # (a task may finish meanwhile)
+            if why is None or time.monotonic() - self._last < STALL_S:
                 since = None
                 continue
-            since = since if since is not None else time.monotonic()
+            if since is None:
+                since = time.monotonic()
             if time.monotonic() - since < STALL_CONFIRM_S:
                 continue
             futures = self._futures()

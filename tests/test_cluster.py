@@ -490,6 +490,11 @@ def test_an_input_no_worker_takes_is_one_cluster_error(monkeypatch):
         assert cluster.grouped_map(_load_square, [3], _work_plus, [[1]], shared_in_task=True) == [[10]]  # no scatter
 
 
+def _executing_seen_by_scheduler(cluster) -> int:
+    info = cluster.client.sync(cluster.client.scheduler.identity, n_workers=-1)
+    return sum(w.get("metrics", {}).get("task_counts", {}).get("executing", 0) for w in info["workers"].values())
+
+
 def _slow_square(x):
     time.sleep(3.0)  # several stall times (the test's), and its confirmation
     return x * x
@@ -532,7 +537,9 @@ def test_a_run_stalled_on_paused_workers_is_one_cluster_error(monkeypatch):
         # a worker paused while it runs a task longer than the stall time is no stall: it finishes it
         caller = threading.Thread(target=lambda: got.update(slow=cluster.map(_slow_square, [7])), daemon=True)
         caller.start()
-        while not worker.state.executing_count:
+        # pause only once the scheduler knows the task runs (its count comes with the worker's
+        # heartbeat, late on a loaded machine): the test is then about the watch, not the heartbeat
+        while _executing_seen_by_scheduler(cluster) < 1:
             time.sleep(0.01)
         worker.status = Status.paused
         caller.join(30.0)

@@ -184,12 +184,6 @@ def _stack(cols: list[np.ndarray]) -> np.ndarray:
     return out
 
 
-_ARROW_NUMPY = {"double": np.float64, "float": np.float32, "int64": np.int64, "int32": np.int32,
-                "int16": np.int16, "int8": np.int8, "uint64": np.uint64, "uint32": np.uint32,
-                "uint16": np.uint16, "uint8": np.uint8}
-"""numpy dtype of each Arrow number type (by the type's name) read as a view of its buffer."""
-
-
 def _values(array) -> np.ndarray:
     """The numbers of one pyarrow Array (a column of one batch or chunk) as a numpy array.
 
@@ -198,9 +192,12 @@ def _values(array) -> np.ndarray:
     reading a ten-minute log). Columns with nulls (NaN then) and other
     types go through ``to_numpy``.
     """
-    dtype = _ARROW_NUMPY.get(str(array.type))
-    if dtype is None or array.null_count:
+    import pyarrow as pa
+
+    numbers = pa.types.is_integer(array.type) or pa.types.is_floating(array.type)  # fixed width, one buffer
+    if not numbers or array.null_count:
         return np.asarray(array.to_numpy(zero_copy_only=False))
+    dtype = array.type.to_pandas_dtype()  # a numpy type; pandas is not imported for it
     itemsize = np.dtype(dtype).itemsize
     view = np.frombuffer(array.buffers()[1], dtype=dtype, count=len(array), offset=array.offset * itemsize)
     view.flags.writeable = False  # Arrow's memory: the table may share it

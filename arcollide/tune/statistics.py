@@ -276,7 +276,6 @@ class _SignalPass:
         self.magnitude = signal.T.astype(np.float32)
         np.abs(self.magnitude, out=self.magnitude)
         self.magnitude.flags.writeable = False  # normalized(0) is this array: no pass may write into it
-        # candidates that differ in margin only, or in kind (rate, rate+residual), share it
 
     @_memoized
     def normalized(self, c: float) -> np.ndarray:
@@ -310,7 +309,8 @@ class _SignalPass:
 
     @_memoized
     def quiet_max(self, c: float, debounce: int, gate: GateChoice | None) -> np.ndarray:
-        """The largest run of ``debounce`` normalized samples in quiet time, ungated by ``gate`` (n,)."""
+        """The largest run of ``debounce`` normalized samples in quiet time, ungated by ``gate`` (n,);
+        candidates that differ in margin only, or in kind (rate, rate+residual), share it."""
         return kernels.max_over(self.quiet_runs(c, debounce), self.masks.quiet_split(gate, debounce))
 
 
