@@ -1,8 +1,9 @@
 """Split one computation over the rows of large arrays between this process and forked children.
 
 Why: the model terms of a log (:func:`arcollide.robot.dynamics.observer_terms`)
-are the largest step of ``detect``: 3.6 million independent samples for an
-hour at 1 kHz, about 3 s on one core. When ``--jobs`` gives a log more cores
+are a large step of ``detect``: 3.6 million independent samples for an hour at
+1 kHz, about 3 s on one core with the numpy kernel, under 1 s with the compiled
+one. When ``--jobs`` gives a log more cores
 than there are logs, the samples are split between this process and forked
 children.
 

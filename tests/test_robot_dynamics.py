@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
+from arcollide.errors import RobotError
 from arcollide.robot import dynamics as dyn
 
 from .conftest import CONFIGS
@@ -102,3 +105,80 @@ def test_flange_pose_and_point_position(ar10):
     point = np.array([0.0, 0.0, 0.1])
     x = dyn.point_position(ar10, q, ar10.n - 1, point)
     np.testing.assert_allclose(x, (poses[:, -1, :3, :3] @ point) + poses[:, -1, :3, 3])
+
+
+# -- the compiled observer kernel (arcollide/robot/_rigid.c) against the numpy kernel --
+def _compiled_or_skip():
+    kernel = dyn.compiled_kernel()
+    if kernel is None:
+        if os.environ.get("ARCOLLIDE_REQUIRE_KERNEL"):
+            pytest.fail("ARCOLLIDE_REQUIRE_KERNEL is set but the compiled observer kernel was not built")
+        pytest.skip("the compiled observer kernel was not built (no C compiler at install)")
+    return kernel
+
+
+def _numpy_terms(model, q, dq):
+    return dyn._evaluate(model, dyn._observer, (q, dq), "vecs")
+
+
+def test_compiled_observer_matches_the_numpy_kernel(case):
+    """Many turns, a sample count that leaves a short last lane group, strided inputs."""
+    _compiled_or_skip()
+    model, _ = case
+    rng = np.random.default_rng(21)
+    n_samples = 4 * dyn.BLOCK + 3
+    q = rng.uniform(-40.0, 40.0, (n_samples, model.n))
+    dq = rng.uniform(-3.0, 3.0, (n_samples, model.n))
+    q[::97] = rng.uniform(-2e5, 2e5, (len(q[::97]), model.n))  # beyond the kernel's own reduction: libm's
+    terms = dyn.observer_terms(model, np.asfortranarray(q), dq[:, :])
+    for compiled, reference in zip((terms.p, terms.g, terms.coriolis_t), _numpy_terms(model, q, dq)):
+        scale = max(1.0, float(np.abs(reference).max()))
+        np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-13 * scale)
+
+
+def test_compiled_sine_and_cosine_are_within_two_units_in_the_last_place():
+    kernel = _compiled_or_skip()
+    rng = np.random.default_rng(5)
+    x = np.concatenate([
+        np.linspace(-60.0, 60.0, 200_001),
+        rng.uniform(-1e5, 1e5, 200_000),
+        np.arange(-64, 65) * (np.pi / 4),  # around the quadrant boundaries
+        [0.0, -0.0, 1e-300, 5e-324, 1e5, -1e5, 1e6, 1e300],
+    ])
+    sin, cos = np.empty_like(x), np.empty_like(x)
+    kernel.sincos(x, sin, cos)
+    for ours, reference in ((sin, np.sin(x)), (cos, np.cos(x))):
+        ulps = np.abs(ours - reference) / np.spacing(np.maximum(np.abs(reference), np.finfo(float).tiny))
+        assert np.abs(ours - reference).max() <= 2.3e-16
+        assert np.quantile(ulps, 0.999) <= 2.0
+    special = np.array([np.inf, -np.inf, np.nan])
+    sin, cos = np.empty(3), np.empty(3)
+    kernel.sincos(special, sin, cos)
+    assert np.isnan(sin).all() and np.isnan(cos).all()
+
+
+def test_observer_terms_without_the_compiled_kernel_agree(monkeypatch, ar10):
+    """Where the extension is not built, the numpy kernel gives the same terms (and is the one used)."""
+    q, dq, _ = _states(ar10, n_samples=1000, seed=8)
+    with_kernel = dyn.observer_terms(ar10, q, dq)
+    monkeypatch.setattr(dyn, "compiled_kernel", lambda: None)
+    without = dyn.observer_terms(ar10, q, dq)
+    for a, b in zip((with_kernel.p, with_kernel.g, with_kernel.coriolis_t), (without.p, without.g, without.coriolis_t)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+
+
+def test_compiled_kernel_rejects_mismatched_buffers(ar10):
+    kernel = _compiled_or_skip()
+    constants = dyn._packed_constants(ar10)
+    q = np.zeros((10, ar10.n))
+    out = [np.empty((10, ar10.n)) for _ in range(3)]
+    with pytest.raises(ValueError, match="do not describe"):
+        kernel.observer(constants[:-1], ar10.n, q, q, *out)
+    with pytest.raises(ValueError, match="has 54 values"):
+        kernel.observer(constants, ar10.n, q, q, out[0], out[1], np.empty((9, ar10.n)))
+    with pytest.raises(TypeError, match="float64"):
+        kernel.observer(constants, ar10.n, q.astype(np.float32), q, *out)
+    with pytest.raises(ValueError, match="contiguous"):
+        kernel.observer(constants, ar10.n, q, q, out[0], out[1], np.empty((10, ar10.n))[:, ::-1])
+    with pytest.raises(RobotError, match="shape"):
+        dyn.observer_terms(ar10, q, np.zeros((10, ar10.n + 1)))

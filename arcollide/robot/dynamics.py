@@ -31,6 +31,15 @@ runs the same code on Python floats, which is what the simulator's inner
 loop needs. Large N is processed in blocks of :data:`BLOCK` samples so the
 temporaries stay in cache; with ``workers`` > 1 the blocks of a long log are
 shared with forked processes (:mod:`arcollide._rowsplit`).
+
+:func:`observer_terms`, the model terms of every log ``detect`` and ``tune``
+read, runs the same recursion compiled where the package was built with a C
+compiler (``arcollide/robot/_rigid.c``, optional in ``setup.py``): the same
+operations in the same order, every intermediate in registers, two samples
+per instruction, and its own sine and cosine (numpy's float64 ones are scalar
+loops). An hour of 1 kHz log takes about a third of the numpy kernel's time
+there (README, Benchmarks). Without the extension the numpy kernel gives the
+same terms to rounding; :func:`compiled_kernel` tells which runs.
 """
 
 from __future__ import annotations
@@ -446,8 +455,75 @@ def observer_terms(model: RobotModel, q, dq, workers: int = 1) -> ObserverTerms:
     ObserverTerms
         ``p`` in kg m^2/s, ``g`` and ``coriolis_t`` in N m, each (N, n).
     """
-    p, g, ct = _evaluate(model, _observer, (q, dq), "vecs", workers=workers)
+    kernel = compiled_kernel()
+    q_arr, dq_arr = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+    if kernel is None or q_arr.ndim != 2 or model.n > kernel.MAX_JOINTS:
+        p, g, ct = _evaluate(model, _observer, (q_arr, dq_arr), "vecs", workers=workers)
+    else:
+        p, g, ct = _observer_compiled(kernel, model, q_arr, dq_arr, workers)
     return ObserverTerms(p=p, g=g, coriolis_t=ct)
+
+
+# -- the compiled observer kernel (arcollide/robot/_rigid.c) --------------------------
+KERNEL_VERSION = 1
+"""The packing of :func:`_packed_constants` that ``_rigid.c`` reads (its ``KERNEL_VERSION``)."""
+
+
+@lru_cache(maxsize=1)
+def compiled_kernel():
+    """The compiled observer kernel, or None where it was not built (the numpy kernel is used then).
+
+    It is built with the package where a C compiler is found (setup.py); an
+    extension from another version of arcollide, which reads its constants
+    differently, is not used.
+    """
+    try:
+        import _arcollide_rigid as kernel
+    except ImportError:
+        return None
+    return kernel if getattr(kernel, "KERNEL_VERSION", None) == KERNEL_VERSION else None
+
+
+@lru_cache(maxsize=64)
+def _packed_constants(model: RobotModel) -> np.ndarray:
+    """:func:`_constants` as the flat float64 words ``_rigid.c`` unpacks (its header gives the layout)."""
+    joints, base_rot, base_pos, gravity = _constants(model)
+    words = [v for row in base_rot for v in row] + list(base_pos) + list(gravity)
+    for jc in joints:
+        words += list(jc.offset) + [v for row in jc.turn_frame for v in row]
+        unalign = jc.unalign if jc.unalign is not None else ((0.0,) * 3,) * 3
+        words += [0.0 if jc.unalign is None else 1.0] + [v for row in unalign for v in row]
+        words += [jc.mass] + list(jc.com) + [v for row in jc.inertia for v in row] + [jc.reflected]
+    packed = np.array(words, dtype=float)
+    packed.flags.writeable = False
+    return packed
+
+
+def _observer_compiled(kernel, model: RobotModel, q, dq, workers: int):
+    """:func:`observer_terms` by the compiled kernel (its own cos and sin; nothing kept between samples)."""
+    q, dq = np.ascontiguousarray(q), np.ascontiguousarray(dq)
+    n_samples, n = q.shape
+    if dq.shape != q.shape or n != model.n:
+        raise RobotError(f"{model.where}: joint arrays must have shape (N, {model.n}), got {q.shape} and {dq.shape}")
+    constants = _packed_constants(model)
+    split = workers > 1 and n_samples >= MIN_SPLIT_SAMPLES
+    if split:
+        from arcollide._rowsplit import shared_empty as empty
+    else:
+        empty = np.empty
+    out = tuple(empty((n_samples, n)) for _ in range(3))
+
+    def fill(start: int, stop: int) -> None:
+        rows = slice(start, stop)
+        kernel.observer(constants, n, q[rows], dq[rows], *(a[rows] for a in out))
+
+    if split:
+        from arcollide._rowsplit import split_rows
+
+        split_rows(fill, n_samples, workers, align=BLOCK)
+    else:
+        fill(0, n_samples)
+    return out
 
 
 def momentum(model: RobotModel, q, dq) -> np.ndarray:
