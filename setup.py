@@ -1,21 +1,23 @@
-"""Build of the optional compiled observer kernel; everything else is in pyproject.toml.
+"""Build of the optional compiled kernels; everything else is in pyproject.toml.
 
-The kernel (arcollide/robot/_rigid.c) is optional: where no C compiler is
-found the build goes on without it and arcollide uses its numpy kernel, with
-the same results (arcollide/robot/dynamics.py).
+Both (arcollide/robot/_rigid.c: the observer's model terms;
+arcollide/detect/_recurrences.c: the filters' recurrences) are optional: where
+no C compiler is found the build goes on without them and arcollide runs its
+numpy formulations, with the same results to rounding (arcollide/_compiled.py).
 """
 
 from setuptools import Extension, setup
 
+# the same rounding on every platform: no fused multiply-adds (arm64 would contract
+# by default); no CPU-specific flags, so a wheel runs on every CPU of its platform
+FLAGS = ["-O3", "-ffp-contract=off"]
+
 setup(
     ext_modules=[
+        Extension("_arcollide_rigid", sources=["arcollide/robot/_rigid.c"], extra_compile_args=FLAGS, optional=True),
         Extension(
-            "_arcollide_rigid",
-            sources=["arcollide/robot/_rigid.c"],
-            # the same rounding on every platform: no fused multiply-adds (arm64 would
-            # contract by default); no CPU-specific flags, so a wheel runs on every CPU
-            extra_compile_args=["-O3", "-ffp-contract=off"],
+            "_arcollide_recurrences", sources=["arcollide/detect/_recurrences.c"], extra_compile_args=FLAGS,
             optional=True,
-        )
+        ),
     ]
 )

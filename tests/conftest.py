@@ -1,7 +1,8 @@
-"""Shared fixtures: the bundled robot models."""
+"""Shared fixtures: the bundled robot models; the compiled kernels or their numpy formulations."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,31 @@ from arcollide.robot import load_robot
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 DATA = ROOT / "data"
+
+
+def require_compiled(module, what: str):
+    """``module`` (a compiled kernel of arcollide._compiled), or skip where it was not built.
+
+    ``ARCOLLIDE_REQUIRE_KERNEL`` (set by .ci/run) turns the skip into a failure, so a
+    build that lost its extensions cannot pass by testing the numpy formulations only.
+    """
+    if module is None:
+        if os.environ.get("ARCOLLIDE_REQUIRE_KERNEL"):
+            pytest.fail(f"ARCOLLIDE_REQUIRE_KERNEL is set but {what} was not built")
+        pytest.skip(f"{what} was not built (no C compiler at install)")
+    return module
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def recurrences(request, monkeypatch):
+    """Run a test with the compiled recurrences, then with the numpy scans they replace."""
+    from arcollide import _compiled
+
+    if request.param == "compiled":
+        require_compiled(_compiled.recurrences(), "the compiled recurrence kernel")
+    else:
+        monkeypatch.setattr(_compiled, "recurrences", lambda: None)
+    return request.param
 
 
 @pytest.fixture(scope="session")

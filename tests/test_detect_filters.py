@@ -1,4 +1,8 @@
-"""Observer, rate residual and low-pass: vectorized scan vs a per-sample loop, and exactness."""
+"""Observer, rate residual and low-pass: vectorized scan vs a per-sample loop, and exactness.
+
+Every test runs twice: with the compiled recurrences (arcollide/detect/_recurrences.c)
+and with the numpy scans they replace where they are not built.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,11 @@ import pytest
 
 from arcollide.detect import filters
 from arcollide.friction.standstill import play
+
+
+@pytest.fixture(autouse=True)
+def _both_implementations(recurrences):
+    return recurrences
 
 
 # ---------------------------------------------------------------- references
@@ -416,3 +425,8 @@ def test_play_holds_through_dither_and_passes_motion():
     assert np.all(y[41:241] == y[40])                        # the dither is not motion
     assert np.max(np.abs(y - x)) <= count * (1 + 1e-9)       # real motion passes, at most a count late
     assert y[-1] == pytest.approx(x[-1] + count)
+
+
+def test_play_keeps_numpy_nan_rule(recurrences):
+    x = np.array([0.0, 1.0, np.nan, 2.0, 2.5])
+    assert np.isnan(play(x, 0.1)[2:]).all()  # min(max(y, NaN), NaN) is NaN, and stays NaN

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 
 from arcollide.errors import RobotError
 from arcollide.robot import dynamics as dyn
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, require_compiled
 from .pinocchio_reference import (
     pinocchio_from_model,
     pinocchio_from_urdf,
@@ -109,12 +107,7 @@ def test_flange_pose_and_point_position(ar10):
 
 # -- the compiled observer kernel (arcollide/robot/_rigid.c) against the numpy kernel --
 def _compiled_or_skip():
-    kernel = dyn.compiled_kernel()
-    if kernel is None:
-        if os.environ.get("ARCOLLIDE_REQUIRE_KERNEL"):
-            pytest.fail("ARCOLLIDE_REQUIRE_KERNEL is set but the compiled observer kernel was not built")
-        pytest.skip("the compiled observer kernel was not built (no C compiler at install)")
-    return kernel
+    return require_compiled(dyn.compiled_kernel(), "the compiled observer kernel")
 
 
 def _numpy_terms(model, q, dq):

@@ -23,7 +23,8 @@ that the input is linear inside the interval (first-order hold), going from
 cancellation.) The interval inputs may jump at samples (``x_end`` of one
 interval need not equal ``x_start`` of the next), which the momentum observer
 needs. The recursion ``y_i+1 = a_i y_i + b_i`` with variable ``a_i`` is solved
-by :func:`linear_recurrence`, a blocked scan (see there), not a Python loop.
+by :func:`linear_recurrence`: a compiled loop where the package was built with
+it, otherwise a blocked scan (see there), never a Python loop.
 
 Second-order low-pass
 ---------------------
@@ -64,6 +65,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+
+from arcollide import _compiled
 
 # the backward difference on the actual steps (sample 0 repeats sample 1) under the filters' name for it:
 # one implementation, which the observer's velocity (arcollide.logs.velocity) takes too
@@ -170,6 +173,9 @@ class _Scan:
         ``out`` (contiguous, shape of ``b``), when given, receives the states
         (saves a copy) and is returned.
         """
+        kernel = _compiled.recurrences()
+        if kernel is not None:
+            return self._step_compiled(kernel, h, b, out)
         m, n = b.shape
         length = self.block
         nb = -(-m // length)
@@ -223,6 +229,21 @@ class _Scan:
         return states
 
 
+    def _step_compiled(self, kernel, h: np.ndarray, b: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+        """:meth:`step` by the compiled sequential loop: exact per step, as :func:`_sequential`."""
+        a = np.exp(-np.minimum(h[:, None] * self.k, _MAX_STEP_DECAY))
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        if out is None or not out.flags.c_contiguous or out.shape != b.shape:
+            target = np.empty(b.shape)
+        else:
+            target = out
+        kernel.linear(a, b, self.y, target)
+        if out is not None and target is not out:
+            out[...] = target
+            return out
+        return target
+
+
 def linear_recurrence(
     t: np.ndarray, k: np.ndarray | float, b: np.ndarray, y0: np.ndarray | float = 0.0
 ) -> np.ndarray:
@@ -246,7 +267,11 @@ def linear_recurrence(
 
     Notes
     -----
-    Blocked scan, no Python loop per sample. Inside a block the solution from
+    Where the package was built with its compiled recurrences
+    (:mod:`arcollide._compiled`), a plain loop over the samples in C, exact
+    per step (one rounding each). Otherwise a blocked scan, no Python loop
+    per sample, equal to the loop to a few units in the last place of the
+    signal's scale. Inside a block the solution from
     a zero start is ``y_l = exp(-c_l) * cumsum(b_i exp(c_i))`` with ``c`` the
     in-block cumulative decay ``k * (elapsed time)``; blocks are sized so
     ``c`` spans about 200 log units (well inside double range; rounding of

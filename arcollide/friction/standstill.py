@@ -32,6 +32,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from arcollide import _compiled
 from arcollide.logs.resolution import position_resolution
 
 # Rows per block of the play operator's scan: its temporaries (about four
@@ -73,7 +74,9 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
 
     Notes
     -----
-    Each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
+    Where the package was built with its compiled recurrences
+    (:mod:`arcollide._compiled`), the per-sample loop itself, in C.
+    Otherwise: each step is the clamp ``y -> clip(y, lo_i, hi_i)``; a composition of
     clamps is again a clamp, ``clip(clip(y, l1, h1), l2, h2) = clip(y,
     clip(l1, l2, h2), clip(h1, l2, h2))``, so the steps are composed by a
     prefix scan in ``log2 B`` vectorized passes instead of a loop over samples,
@@ -85,6 +88,12 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
     w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))
     if not np.all(np.isfinite(w) & (w >= 0)):
         raise ValueError(f"play half-width must be finite and >= 0, got {w}")
+    kernel = _compiled.recurrences()
+    if kernel is not None:
+        y = np.empty(x2.shape)
+        if y.size:
+            kernel.play(np.ascontiguousarray(w), np.ascontiguousarray(x2), x2[0].copy(), y)
+        return y[:, 0] if was_1d else y
     y = np.empty_like(x2)
     # clip(a, l, h) as min(max(a, l), h) into reused buffers: the same values, half the time of np.clip
     lo_new = np.empty((_PLAY_ROWS, x2.shape[1]))

@@ -29,7 +29,8 @@
 #include <math.h>
 #include <string.h>
 
-/* Raised whenever the Python side packs its constants differently. */
+/* Raised whenever the Python side packs its constants differently (arcollide/_compiled.py
+ * holds the version its callers expect). */
 #define KERNEL_VERSION 1
 #define MAX_JOINTS 64
 /* Per joint: offset 3, turn_frame 9, has_unalign 1, unalign 9, mass 1, com 3, inertia 9, reflected 1. */

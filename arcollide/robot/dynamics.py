@@ -465,23 +465,14 @@ def observer_terms(model: RobotModel, q, dq, workers: int = 1) -> ObserverTerms:
 
 
 # -- the compiled observer kernel (arcollide/robot/_rigid.c) --------------------------
-KERNEL_VERSION = 1
-"""The packing of :func:`_packed_constants` that ``_rigid.c`` reads (its ``KERNEL_VERSION``)."""
-
-
-@lru_cache(maxsize=1)
 def compiled_kernel():
     """The compiled observer kernel, or None where it was not built (the numpy kernel is used then).
 
-    It is built with the package where a C compiler is found (setup.py); an
-    extension from another version of arcollide, which reads its constants
-    differently, is not used.
+    See :mod:`arcollide._compiled`; it reads :func:`_packed_constants`.
     """
-    try:
-        import _arcollide_rigid as kernel
-    except ImportError:
-        return None
-    return kernel if getattr(kernel, "KERNEL_VERSION", None) == KERNEL_VERSION else None
+    from arcollide import _compiled
+
+    return _compiled.rigid()
 
 
 @lru_cache(maxsize=64)
