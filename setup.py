@@ -14,7 +14,13 @@ FLAGS = ["-O3", "-ffp-contract=off"]
 
 setup(
     ext_modules=[
-        Extension("_arcollide_rigid", sources=["arcollide/robot/_rigid.c"], extra_compile_args=FLAGS, optional=True),
+        Extension(
+            "_arcollide_rigid",
+            sources=[f"arcollide/robot/{name}.c" for name in ("_rigid", "_rigid_baseline", "_rigid_avx2")],
+            depends=["arcollide/robot/_rigid.h", "arcollide/robot/_rigid_lanes.h"],
+            extra_compile_args=FLAGS,
+            optional=True,
+        ),
         Extension(
             "_arcollide_recurrences", sources=["arcollide/detect/_recurrences.c"], extra_compile_args=FLAGS,
             optional=True,

@@ -13,7 +13,10 @@ them (copy-on-write pages) and writes its rows into anonymous shared memory
 pickled and nothing is copied back. Threads were measured first and left
 out: numpy releases the GIL only inside each call, and the per-call work of
 a block of samples is too short (1.2-1.3x on two cores for 40 % more CPU
-time); two processes give 1.6-1.8x.
+time); two processes give 1.6-1.8x. The compiled observer kernel, which holds
+no GIL for its whole call, is shared between threads instead
+(:func:`arcollide.robot.dynamics.observer_terms`); this module serves the numpy
+kernel.
 
 Only where it is safe (:func:`can_fork`): on Linux, in a process with no
 other Python thread (a lock held by another thread stays locked in the child

@@ -129,6 +129,31 @@ def test_compiled_observer_matches_the_numpy_kernel(case):
         np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-13 * scale)
 
 
+def test_compiled_lane_widths_agree_bit_for_bit(case):
+    """Two lanes (every CPU) and four (AVX2, where the CPU has it) round alike."""
+    kernel = _compiled_or_skip()
+    if len(kernel.PATHS) < 2:
+        pytest.skip(f"this CPU runs one path of the compiled kernel: {kernel.PATHS}")
+    model, _ = case
+    rng = np.random.default_rng(22)
+    q = rng.uniform(-40.0, 40.0, (4099, model.n))
+    dq = rng.uniform(-3.0, 3.0, (4099, model.n))
+    q[::31] = rng.uniform(-2e5, 2e5, (len(q[::31]), model.n))
+    results = {}
+    for path in kernel.PATHS:
+        out = [np.empty_like(q) for _ in range(3)]
+        kernel.observer(dyn._packed_constants(model), model.n, q, dq, *out, path)
+        sin, cos = np.empty(q.size), np.empty(q.size)
+        kernel.sincos(q.ravel(), sin, cos, path)
+        results[path] = out + [sin, cos]
+    first, *others = results.values()
+    for other in others:
+        for a, b in zip(first, other):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="not available"):
+        kernel.sincos(q.ravel(), sin, cos, "avx9")
+
+
 def test_compiled_sine_and_cosine_are_within_two_units_in_the_last_place():
     kernel = _compiled_or_skip()
     rng = np.random.default_rng(5)

@@ -133,6 +133,7 @@ def _model_terms_bit_identical():
     from arcollide.robot import dynamics as dyn
     from arcollide.robot import load_robot
 
+    dyn.compiled_kernel = lambda: None  # the numpy kernel forks; the compiled one has threads (below)
     calls = []
     real = _rowsplit.split_rows
     _rowsplit.split_rows = lambda *a, **k: calls.append(real(*a, **k)) or calls[-1]
@@ -154,3 +155,31 @@ def _model_terms_bit_identical():
 @linux_only
 def test_model_terms_shared_with_a_child_are_bit_identical():
     in_fresh_process(_model_terms_bit_identical)
+
+
+def test_compiled_model_terms_shared_between_threads_are_bit_identical(ar10, monkeypatch):
+    from concurrent import futures
+
+    from arcollide.robot import dynamics as dyn
+
+    from .conftest import require_compiled
+
+    require_compiled(dyn.compiled_kernel(), "the compiled observer kernel")
+    pools = []
+    real = futures.ThreadPoolExecutor
+
+    def counted(*args, **kwargs):
+        pools.append(args[0] if args else kwargs.get("max_workers"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(futures, "ThreadPoolExecutor", counted)
+    rng = np.random.default_rng(4)
+    n = dyn.MIN_SPLIT_SAMPLES + 3 * dyn.BLOCK + 17
+    q = rng.uniform(-np.pi, np.pi, (n, ar10.n))
+    dq = rng.uniform(-2.0, 2.0, (n, ar10.n))
+    alone = dyn.observer_terms(ar10, q, dq)
+    assert pools == []
+    shared = dyn.observer_terms(ar10, q, dq, workers=3)
+    assert pools == [2]  # two more threads beside this one
+    for name in ("p", "g", "coriolis_t"):
+        np.testing.assert_array_equal(getattr(shared, name), getattr(alone, name))

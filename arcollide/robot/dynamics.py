@@ -36,8 +36,8 @@ shared with forked processes (:mod:`arcollide._rowsplit`).
 read, runs the same recursion compiled where the package was built with a C
 compiler (``arcollide/robot/_rigid.c``, optional in ``setup.py``): the same
 operations in the same order, every intermediate in registers, two samples
-per instruction, and its own sine and cosine (numpy's float64 ones are scalar
-loops). An hour of 1 kHz log takes about a third of the numpy kernel's time
+per instruction (four on a CPU with AVX2, bit for bit the same), and its own
+sine and cosine (numpy's float64 ones are scalar loops). An hour of 1 kHz log takes about a third of the numpy kernel's time
 there (README, Benchmarks). Without the extension the numpy kernel gives the
 same terms to rounding; :func:`compiled_kernel` tells which runs.
 """
@@ -447,8 +447,9 @@ def observer_terms(model: RobotModel, q, dq, workers: int = 1) -> ObserverTerms:
     dq : ndarray, shape (N, n)
         Joint velocities in rad/s.
     workers : int
-        Processes to share the samples of a long log with (this one
-        included; :mod:`arcollide._rowsplit`): the same result, sooner.
+        Processes (the numpy kernel, :mod:`arcollide._rowsplit`) or threads
+        (the compiled kernel) to share the samples of a long log with, this
+        one included: the same result, sooner.
 
     Returns
     -------
@@ -491,29 +492,35 @@ def _packed_constants(model: RobotModel) -> np.ndarray:
 
 
 def _observer_compiled(kernel, model: RobotModel, q, dq, workers: int):
-    """:func:`observer_terms` by the compiled kernel (its own cos and sin; nothing kept between samples)."""
+    """:func:`observer_terms` by the compiled kernel (its own cos and sin; nothing kept between samples).
+
+    The kernel releases the GIL, so ``workers`` > 1 share a long log's rows
+    between threads of this process: no fork, nothing copied.
+    """
     q, dq = np.ascontiguousarray(q), np.ascontiguousarray(dq)
     n_samples, n = q.shape
     if dq.shape != q.shape or n != model.n:
         raise RobotError(f"{model.where}: joint arrays must have shape (N, {model.n}), got {q.shape} and {dq.shape}")
     constants = _packed_constants(model)
-    split = workers > 1 and n_samples >= MIN_SPLIT_SAMPLES
-    if split:
-        from arcollide._rowsplit import shared_empty as empty
-    else:
-        empty = np.empty
-    out = tuple(empty((n_samples, n)) for _ in range(3))
+    out = tuple(np.empty((n_samples, n)) for _ in range(3))
 
-    def fill(start: int, stop: int) -> None:
-        rows = slice(start, stop)
-        kernel.observer(constants, n, q[rows], dq[rows], *(a[rows] for a in out))
+    def fill(rows: tuple[int, int]) -> None:
+        part = slice(*rows)
+        kernel.observer(constants, n, q[part], dq[part], *(a[part] for a in out))
 
-    if split:
-        from arcollide._rowsplit import split_rows
+    if workers > 1 and n_samples >= MIN_SPLIT_SAMPLES:
+        from concurrent.futures import ThreadPoolExecutor
 
-        split_rows(fill, n_samples, workers, align=BLOCK)
-    else:
-        fill(0, n_samples)
+        from arcollide._rowsplit import row_ranges
+
+        ranges = row_ranges(n_samples, workers, align=BLOCK)
+        with ThreadPoolExecutor(len(ranges) - 1, thread_name_prefix="observer-terms") as pool:
+            others = [pool.submit(fill, rows) for rows in ranges[1:]]
+            fill(ranges[0])
+            for done in others:
+                done.result()
+    elif n_samples:
+        fill((0, n_samples))
     return out
 
 
