@@ -166,10 +166,20 @@ def test_evaluate_gates_and_table(setup, capsys):
     assert code == 0 and "4 event(s)" in out
 
 
-def test_one_log_on_two_jobs_shares_its_model_terms_with_the_same_events(setup, capsys, monkeypatch):
+@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
+def test_one_log_on_two_jobs_shares_its_model_terms_with_the_same_events(setup, capsys, monkeypatch, kernel):
+    """The compiled kernel shares rows with a thread, the numpy kernel with a forked process."""
+    from concurrent import futures
+
     from arcollide import _rowsplit
     from arcollide.robot import dynamics
 
+    from .conftest import require_compiled
+
+    if kernel == "compiled":
+        require_compiled(dynamics.compiled_kernel(), "the compiled observer kernel")
+    else:
+        monkeypatch.setattr(dynamics, "compiled_kernel", lambda: None)
     root, logs = setup
     common = ["--robot", ROBOT, "--friction", root / "friction.toml", "--detector", root / "rate_residual.toml",
               "--json"]
@@ -178,12 +188,22 @@ def test_one_log_on_two_jobs_shares_its_model_terms_with_the_same_events(setup, 
     # blocks and the least length to share scaled down, so a 10 s log is split as an hour is
     monkeypatch.setattr(dynamics, "BLOCK", 1024)
     monkeypatch.setattr(dynamics, "MIN_SPLIT_SAMPLES", 2048)
-    used = []
-    real = _rowsplit.split_rows
-    monkeypatch.setattr(_rowsplit, "split_rows", lambda *a, **k: used.append(real(*a, **k)) or used[-1])
+    forks, threads = [], []
+    real_split, real_pool = _rowsplit.split_rows, futures.ThreadPoolExecutor
+    monkeypatch.setattr(_rowsplit, "split_rows", lambda *a, **k: forks.append(real_split(*a, **k)) or forks[-1])
+
+    def pool(*args, **kwargs):
+        if kwargs.get("thread_name_prefix") == "observer-terms":
+            threads.append(args[0])
+        return real_pool(*args, **kwargs)
+
+    monkeypatch.setattr(futures, "ThreadPoolExecutor", pool)
     code, shared, _ = run_cli(["detect", logs[0], *common, "--jobs", "2"], capsys)
     assert code == 0
-    assert used == ([2] if _rowsplit.can_fork() else [1])
+    if kernel == "compiled":
+        assert (forks, threads) == ([], [1])
+    else:
+        assert (forks, threads) == ([2] if _rowsplit.can_fork() else [1], [])
     assert json.loads(shared) == json.loads(alone)
 
 
