@@ -52,3 +52,20 @@ def test_recurrence_kernel_leaves_the_state_at_the_last_row():
     b = np.ones((10, 3))
     kernel.linear(np.full((10, 3), 0.5), b, np.zeros(3), b)  # in place: out may be b
     np.testing.assert_array_equal(b, out)
+
+
+def test_presliding_kernel_rejects_mismatched_buffers():
+    kernel = require_compiled(_compiled.recurrences(), "the compiled recurrence kernel")
+    q, s, out = np.zeros((10, 2)), np.zeros(2), np.empty((10, 2))
+    distance = np.full(2, 1e-3)
+    with pytest.raises(ValueError, match="do not describe rows"):
+        kernel.presliding(np.full(3, 1e-3), q, s, out)
+    with pytest.raises(ValueError, match="must be positive"):
+        kernel.presliding(np.array([1e-3, 0.0]), q, s, out)
+    with pytest.raises(ValueError, match="q's shape"):
+        kernel.presliding(distance, q, s, out, np.zeros((9, 2), dtype=bool), np.zeros((10, 2)))
+    with pytest.raises(ValueError, match="q's shape"):
+        kernel.presliding(distance, q, s, out, np.zeros((10, 2)), np.zeros((10, 2)))  # stuck not bool
+    moving = np.linspace(0.0, 0.01, 10)[:, None].repeat(2, axis=1)
+    kernel.presliding(distance, moving, s, out)
+    assert out[0].tolist() == [0.0, 0.0] and np.all(np.diff(out[:, 0]) > 0) and s.tolist() == out[-1].tolist()

@@ -1,8 +1,9 @@
 /*
- * Two recurrences over the samples of a log, compiled: the first-order linear
+ * Three recurrences over the samples of a log, compiled: the first-order linear
  * recurrence y_i = a_i y_i-1 + b_i of every filter in arcollide/detect/filters.py
- * (observer, rate low-passes, presliding state) and the play operator
- * y_i = clip(y_i-1, x_i - w, x_i + w) of arcollide/friction/standstill.py.
+ * (observer, rate low-passes), the presliding state driven by joint travel
+ * (filters.presliding_state) and the play operator y_i = clip(y_i-1, x_i - w,
+ * x_i + w) of arcollide/friction/standstill.py.
  *
  * Why it is written by hand: both are sequential, one sample after another, and
  * numpy has no loop for either. The numpy formulations (a blocked scan with
@@ -23,10 +24,17 @@
  *                          (the state before the first row; left at the last row's)
  *   play(w, x, y, out):    w of n half-widths, x and out of m rows of n, y of n (the
  *                          output before the first row; left at the last row's)
+ *   presliding(distance, q, s, out[, stuck, stuck_step]):
+ *                          distance of n, q and out of m rows of n, s of n (the state
+ *                          at q's first row; left at the last row's); out's first row
+ *                          is s, each later row i the state after the move from q[i-1]
+ *                          to q[i]: s <- sign(dx) + (s - sign(dx)) exp(-|dx| / distance),
+ *                          or s <- s + stuck_step[i] where stuck[i] (bool, m rows of n)
  * out may be b (or x): each row is read before it is written.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <math.h>
 #include <string.h>
 
 /* Raised whenever the interface changes (arcollide/_compiled.py checks it). */
@@ -135,9 +143,90 @@ static PyObject *play(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+static PyObject *presliding(PyObject *self, PyObject *args)
+{
+    static const char *names[6] = {"distance", "q", "s", "out", "stuck_step", "stuck"};
+    PyObject *objs[6] = {NULL, NULL, NULL, NULL, Py_None, Py_None};
+    if (!PyArg_ParseTuple(args, "OOOO|OO", &objs[0], &objs[1], &objs[2], &objs[3], &objs[5], &objs[4]))
+        return NULL;
+    Py_buffer views[6];
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 5; got++) {
+        if (got == 4 && objs[4] == Py_None)
+            break;
+        if (get_doubles(objs[got], &views[got], got == 2 || got == 3, names[got]) < 0)
+            goto done;
+    }
+    Py_ssize_t n = count(&views[2]);
+    if (n < 1 || count(&views[0]) != n || count(&views[1]) % n != 0 || count(&views[3]) != count(&views[1])) {
+        PyErr_Format(PyExc_ValueError, "recurrence kernel: distance (%zd), q (%zd), s (%zd) and out (%zd) do not "
+                     "describe rows of the same joints", count(&views[0]), count(&views[1]), n, count(&views[3]));
+        goto done;
+    }
+    Py_ssize_t m = count(&views[1]) / n;
+    const unsigned char *stuck = NULL;
+    const double *stuck_step = NULL;
+    if ((objs[4] == Py_None) != (objs[5] == Py_None)) {
+        PyErr_SetString(PyExc_ValueError, "recurrence kernel: stuck and stuck_step go together");
+        goto done;
+    }
+    if (objs[5] != Py_None) {
+        if (PyObject_GetBuffer(objs[5], &views[5], PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+            goto done;
+        got = 6;
+        if (views[5].itemsize != 1 || views[5].format == NULL || strcmp(views[5].format, "?") != 0 ||
+            views[5].len != count(&views[1]) || count(&views[4]) != count(&views[1])) {
+            PyErr_SetString(PyExc_ValueError, "recurrence kernel: stuck (bool) and stuck_step must be q's shape");
+            goto done;
+        }
+        stuck = views[5].buf;
+        stuck_step = views[4].buf;
+    }
+    const double *distance = views[0].buf, *q = views[1].buf;
+    double *state = views[2].buf, *out = views[3].buf;
+    for (Py_ssize_t j = 0; j < n; j++)
+        if (!(distance[j] > 0.0)) {
+            PyErr_SetString(PyExc_ValueError, "recurrence kernel: presliding distance must be positive");
+            goto done;
+        }
+    Py_BEGIN_ALLOW_THREADS
+    if (m > 0)
+        for (Py_ssize_t j = 0; j < n; j++)
+            out[j] = state[j];
+    for (Py_ssize_t i = 1; i < m; i++)
+        for (Py_ssize_t j = 0; j < n; j++) {
+            Py_ssize_t at = i * n + j;
+            double s = state[j];
+            if (stuck != NULL && stuck[at]) {
+                s = s + stuck_step[at];
+            } else {
+                double dx = q[at] - q[at - n];
+                if (dx != 0.0) {
+                    /* a = exp(-|dx| / d) = 1 + e and the step toward sign(dx) is sign(dx) (1 - a) = -sign(dx) e:
+                     * one expm1, exact for the small moves between samples */
+                    double e = expm1(-fabs(dx) / distance[j]);
+                    double drive = dx > 0.0 ? -e : e;
+                    s = (1.0 + e) * s + drive;
+                } else if (dx != dx) {
+                    s = dx; /* NaN in, NaN on */
+                }
+            }
+            out[at] = state[j] = s;
+        }
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    release(views, got);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"linear", linear, METH_VARARGS, "linear(a, b, y, out): y_i = a_i y_i-1 + b_i row by row into out."},
     {"play", play, METH_VARARGS, "play(w, x, y, out): y_i = clip(y_i-1, x_i - w, x_i + w) row by row into out."},
+    {"presliding", presliding, METH_VARARGS,
+     "presliding(distance, q, s, out[, stuck, stuck_step]): the presliding state row by row into out."},
     {NULL, NULL, 0, NULL},
 };
 

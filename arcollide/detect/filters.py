@@ -853,7 +853,10 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
     Each step is exact for a monotonic move between samples:
     ``s_i+1 = sign(dx) + (s_i - sign(dx)) exp(-|dx| / distance)``, the
     recursion of :func:`linear_recurrence` in travelled distance instead of
-    time; a stuck step adds to the state without decay (no travel).
+    time; a stuck step adds to the state without decay (no travel). Where
+    the package was built with its compiled recurrences
+    (:mod:`arcollide._compiled`), that loop itself in C, one ``expm1`` per
+    moving sample; otherwise the blocked scan over cumulative travel.
     """
     q, _ = _as_2d(q)
     n = q.shape[1]
@@ -863,6 +866,14 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
     if stuck is not None and stuck_step is None:
         raise ValueError("stuck_step is needed with stuck")
     s0 = np.broadcast_to(np.asarray(s0, dtype=np.float64), (n,))
+    kernel = _compiled.recurrences()
+    if kernel is not None:
+        out = np.empty(q.shape)
+        if q.shape[0]:
+            extra = () if stuck is None else (np.ascontiguousarray(stuck, dtype=bool),
+                                              np.ascontiguousarray(stuck_step, dtype=np.float64))
+            kernel.presliding(np.ascontiguousarray(distance), np.ascontiguousarray(q), s0.copy(), out, *extra)
+        return out
     out = np.empty_like(q)
     out[0] = s0
     if q.shape[0] < 2:
