@@ -30,14 +30,19 @@ ratio under 5 s divided by the read time there. Writing the hour's MCAP
 with mcap-ros2-support takes minutes; ``--data DIR`` keeps both files for
 later runs. The whole detect runs once on one core and once with two jobs
 (``run_one(..., workers=2)`` as ``detect --jobs 2`` runs a single log: its
-model terms shared with a forked process, arcollide/_rowsplit.py), in a
-process of its own: after the synthetic part above, the same process ran
-every stage about 50 % slower (9.5 s against 6.2 s whole, measured).
+model terms shared with a thread, or with a forked process without the
+compiled kernel, arcollide/_rowsplit.py), in a process of its own: after the
+synthetic part above, the same process ran every stage about 50 % slower
+(9.5 s against 6.2 s whole, measured). Where the compiled kernels are built
+(arcollide/_compiled.py), the whole detect on one core is also timed with
+them switched off, alternately in the same run: the numpy formulations they
+replace, as an install without a C compiler runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import sys
@@ -132,6 +137,19 @@ def _timed(fn) -> tuple[float, float]:
     return time.perf_counter() - t0, time.process_time() - c0
 
 
+@contextlib.contextmanager
+def numpy_formulations():
+    """The run as an install without the compiled kernels makes it (arcollide/_compiled.py)."""
+    from arcollide import _compiled
+
+    saved = _compiled.rigid, _compiled.recurrences
+    _compiled.rigid = _compiled.recurrences = lambda: None
+    try:
+        yield
+    finally:
+        _compiled.rigid, _compiled.recurrences = saved
+
+
 def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
     from arcollide.detect import DetectorConfig, GateSettings, load_detector
     from arcollide.detect.pipeline import compute_signals, detect_events, friction_for, prepare_log
@@ -166,16 +184,24 @@ def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
                     print(f"wrote {path.name} ({path.stat().st_size / 2**20:.0f} MiB) in "
                           f"{time.perf_counter() - t0:.0f} s")
             del log, t, q, dq, dq_ref, tau
+        from arcollide import _compiled
+
+        kernels = _compiled.available()
+        compiled = all(kernels.values())
         print(f"\nwhole detect of one {minutes:g}-minute log (run_one: read, model terms, friction, "
-              f"signals, events) against reading it alone; medians of {repeats}, wall (process CPU)")
+              f"signals, events) against reading it alone; medians of {repeats}, wall (process CPU); "
+              f"compiled kernels: {kernels}")
         for fmt, path in paths.items():
             run_one(path, model, fs, next(iter(detectors.values())))  # warm the file cache
             for name, cfg in detectors.items():
-                reads, wholes, twos = [], [], []
+                reads, wholes, twos, plain = [], [], [], []
                 for _ in range(repeats):  # alternately, so load changes hit both alike
                     reads.append(_timed(lambda: read_log(path, robot=model)))
                     wholes.append(_timed(lambda: run_one(path, model, fs, cfg)))
                     twos.append(_timed(lambda: run_one(path, model, fs, cfg, workers=2)))
+                    if compiled:
+                        with numpy_formulations():
+                            plain.append(_timed(lambda: run_one(path, model, fs, cfg)))
                 read_s, read_cpu = (statistics.median(x) for x in zip(*reads))
                 whole_s, whole_cpu = (statistics.median(x) for x in zip(*wholes))
                 two_s = statistics.median(x for x, _ in twos)
@@ -198,8 +224,12 @@ def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
                 print(f"         one more run by stage: read {stage[0]:.2f}, model terms {stage[1]:.2f}, "
                       f"friction {stage[2]:.2f}, observer + rate + gate + thresholds {stage[3]:.2f}, "
                       f"events {stage[4]:.2f} s")
-                print(f"         two jobs (the log's model terms shared with a forked process): whole detect "
-                      f"{two_s:.2f} s = {two_s / read_s:.2f} x the read")
+                print(f"         two jobs (the log's model terms shared with a second thread or process): whole "
+                      f"detect {two_s:.2f} s = {two_s / read_s:.2f} x the read")
+                if plain:
+                    plain_s = statistics.median(x for x, _ in plain)
+                    print(f"         numpy formulations (no compiled kernel), one core: whole detect {plain_s:.2f} s "
+                          f"= {plain_s / read_s:.2f} x the read; the kernels make it {plain_s / whole_s:.2f}x faster")
                 print(f"         bar, whole detect under 5 s: here that is a ratio under "
                       f"{5.0 / read_s:.2f} x (one core: {'met' if whole_s < 5.0 else 'not met'}, "
                       f"{whole_s:.2f} s; two jobs: {'met' if two_s < 5.0 else 'not met'}, {two_s:.2f} s)")
