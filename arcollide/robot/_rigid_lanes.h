@@ -140,6 +140,27 @@ static INLINE vd select_vd(vu mask, vd yes, vd no)
     return (vd)(((vu)yes & mask) | ((vu)no & ~mask));
 }
 
+/* The series' coefficients from the highest power down: sin r = r + r z S(z) and
+ * cos r = 1 - z/2 + z^2 C(z), z = r^2; 1/n! with alternating signs. */
+static const double SIN_TAYLOR[] = {
+    1.0 / 355687428096000.0, -1.0 / 1307674368000.0, 1.0 / 6227020800.0, -1.0 / 39916800.0,
+    1.0 / 362880.0,          -1.0 / 5040.0,          1.0 / 120.0,        -1.0 / 6.0,
+};
+static const double COS_TAYLOR[] = {
+    1.0 / 20922789888000.0, -1.0 / 87178291200.0, 1.0 / 479001600.0, -1.0 / 3628800.0,
+    1.0 / 40320.0,          -1.0 / 720.0,         1.0 / 24.0,
+};
+#define TERMS(table) ((int)(sizeof(table) / sizeof(table[0])))
+
+/* sum_k coef[k] z^(terms-1-k) by Horner's rule */
+static INLINE vd horner(vd z, const double *coef, int terms)
+{
+    vd acc = splat(coef[0]);
+    for (int k = 1; k < terms; k++)
+        acc = acc * z + splat(coef[k]);
+    return acc;
+}
+
 static INLINE void sincos_lanes(vd x, vd *sin_out, vd *cos_out)
 {
     /* x 2/pi + 1.5 2^52 holds k in its low mantissa bits (two's complement, so k mod 4
@@ -148,22 +169,8 @@ static INLINE void sincos_lanes(vd x, vd *sin_out, vd *cos_out)
     vd k = shifted - splat(ROUND_MAGIC);
     vd r = ((x - k * splat(PIO2_1)) - k * splat(PIO2_2)) - k * splat(PIO2_3);
     vd z = r * r;
-    vd sin_poly = splat(1.0 / 355687428096000.0);
-    sin_poly = sin_poly * z + splat(-1.0 / 1307674368000.0);
-    sin_poly = sin_poly * z + splat(1.0 / 6227020800.0);
-    sin_poly = sin_poly * z + splat(-1.0 / 39916800.0);
-    sin_poly = sin_poly * z + splat(1.0 / 362880.0);
-    sin_poly = sin_poly * z + splat(-1.0 / 5040.0);
-    sin_poly = sin_poly * z + splat(1.0 / 120.0);
-    sin_poly = sin_poly * z + splat(-1.0 / 6.0);
-    vd sin_r = r + r * z * sin_poly;
-    vd cos_poly = splat(1.0 / 20922789888000.0);
-    cos_poly = cos_poly * z + splat(-1.0 / 87178291200.0);
-    cos_poly = cos_poly * z + splat(1.0 / 479001600.0);
-    cos_poly = cos_poly * z + splat(-1.0 / 3628800.0);
-    cos_poly = cos_poly * z + splat(1.0 / 40320.0);
-    cos_poly = cos_poly * z + splat(-1.0 / 720.0);
-    cos_poly = cos_poly * z + splat(1.0 / 24.0);
+    vd sin_r = r + r * z * horner(z, SIN_TAYLOR, TERMS(SIN_TAYLOR));
+    vd cos_poly = horner(z, COS_TAYLOR, TERMS(COS_TAYLOR));
     /* 1 - z/2 rounded once, then what that rounding lost (as libm's kernels do) */
     vd half_z = splat(0.5) * z;
     vd w = splat(1.0) - half_z;
