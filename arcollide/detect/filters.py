@@ -228,7 +228,6 @@ class _Scan:
             return out
         return states
 
-
     def _step_compiled(self, kernel, h: np.ndarray, b: np.ndarray, out: np.ndarray | None) -> np.ndarray:
         """:meth:`step` by the compiled sequential loop: exact per step, as :func:`_sequential`."""
         a = np.exp(-np.minimum(h[:, None] * self.k, _MAX_STEP_DECAY))

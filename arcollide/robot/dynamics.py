@@ -37,9 +37,10 @@ read, runs the same recursion compiled where the package was built with a C
 compiler (``arcollide/robot/_rigid.c``, optional in ``setup.py``): the same
 operations in the same order, every intermediate in registers, two samples
 per instruction (four on a CPU with AVX2, bit for bit the same), and its own
-sine and cosine (numpy's float64 ones are scalar loops). An hour of 1 kHz log takes about a third of the numpy kernel's time
-there (README, Benchmarks). Without the extension the numpy kernel gives the
-same terms to rounding; :func:`compiled_kernel` tells which runs.
+sine and cosine (numpy's float64 ones are scalar loops): less than half the
+numpy kernel's time (README, Benchmarks). Without the extension the numpy
+kernel gives the same terms to rounding; :func:`compiled_kernel` tells which
+runs.
 """
 
 from __future__ import annotations
