@@ -71,3 +71,18 @@ def test_second_output_failing_leaves_neither(tmp_path, capsys):
                       "--out", tmp_path / "m.toml", "--summary", summary_dir], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "m.toml").exists()
+
+
+def test_version_names_the_compiled_kernels(capsys, monkeypatch):
+    from arcollide import __version__, _compiled
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"arcollide, version {__version__}"
+    assert out[1].startswith("compiled kernels: _arcollide_rigid ")
+    monkeypatch.setattr(_compiled, "recurrences", lambda: None)
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert "_arcollide_recurrences not built (its numpy formulation runs)" in capsys.readouterr().out

@@ -45,8 +45,20 @@ class _Group(click.Group):
         return None
 
 
+def _print_version(ctx: click.Context, _param, value: bool) -> None:
+    if not value or ctx.resilient_parsing:
+        return
+    from arcollide import _compiled
+
+    kernels = ", ".join(f"{name} {'built' if built else 'not built (its numpy formulation runs)'}"
+                        for name, built in _compiled.available().items())
+    click.echo(f"arcollide, version {__version__}\ncompiled kernels: {kernels}")
+    ctx.exit()
+
+
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="arcollide")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_print_version,
+              help="Show the version and which compiled kernels this install has, then exit.")
 def cli() -> None:
     """Sensorless collision detection for robot arms, from ordinary joint logs."""
 
