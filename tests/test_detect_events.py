@@ -142,3 +142,32 @@ def test_exceedance_equals_alarm_and_scales_with_margin():
     soft = [Criterion(c.name, c.signal, c.threshold, c.suppressed, closed_factor=2.0) for c in crit]
     assert np.array_equal(exceedance(soft) > 1.0, alarm_mask(soft))
     assert np.all(exceedance(soft) >= z)  # closed samples count again, against doubled thresholds
+
+
+def test_events_described_from_kept_masks_are_the_same():
+    """describe_events reading over_masks gives what comparing each event's samples gives; alarm_of is alarm_mask."""
+    from arcollide.detect.events import ThresholdSeries, alarm_of, over_masks
+
+    rng = np.random.default_rng(12)
+    n, joints = 30_000, 3
+    t = np.cumsum(rng.uniform(0.8e-3, 1.2e-3, n))
+    rate = rng.standard_normal((n, joints))
+    residual = rng.standard_normal((n, joints)) * 0.4
+    gate = rng.random((n, joints)) < 0.2
+    saturated = np.zeros(n, dtype=bool)
+    saturated[2_000:2_500] = True
+    drive = np.abs(rng.standard_normal((n, 1)))
+    criteria = [
+        Criterion("rate", rate, ThresholdSeries(np.full(joints, 3.0), np.full(joints, 0.2), drive), gate,
+                  closed_factor=np.array([3.0, np.inf, 2.0]), saturated=saturated),
+        Criterion("residual", residual, np.array([1.4, 1.5, np.inf]), gate[:, 0], saturated=saturated),
+        Criterion("torque", residual * 3, np.full((n, joints), 4.2)),
+    ]
+    masks = over_masks(criteria)
+    assert np.array_equal(alarm_of(masks), alarm_mask(criteria))
+    spans = find_events(t, alarm_of(masks), debounce=1, refractory_s=0.02)
+    assert len(spans) > 100
+    links = isolate_links(residual, spans, np.minimum(spans.end + 40, n - 1), 0.3)
+    names = ("a", "b", "c")
+    assert (describe_events(t, spans, criteria, names, links, over=masks)
+            == describe_events(t, spans, criteria, names, links))

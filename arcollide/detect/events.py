@@ -241,6 +241,32 @@ def alarm_mask(criteria: Sequence[Criterion]) -> np.ndarray:
     return alarm
 
 
+def over_masks(criteria: Sequence[Criterion]) -> list[np.ndarray]:
+    """Each criterion's (N, n) bool :meth:`Criterion.over` of every sample, in row chunks.
+
+    ``any_columns`` of their union is :func:`alarm_mask`; :func:`describe_events`
+    takes them instead of comparing every event's samples again.
+    """
+    n_rows = criteria[0].signal.shape[0]
+    masks = [np.empty(c.signal.shape, dtype=bool) for c in criteria]
+    blocks = [_constant_block(c, n_rows) for c in criteria]
+    for s in range(0, n_rows, _CHUNK):
+        sl = slice(s, min(n_rows, s + _CHUNK))
+        for c, block, mask in zip(criteria, blocks, masks):
+            mask[sl] = c.over(sl, block)
+    return masks
+
+
+def alarm_of(masks: Sequence[np.ndarray]) -> np.ndarray:
+    """(N,) alarm of :func:`over_masks`: some criterion has some joint over its threshold (= :func:`alarm_mask`)."""
+    alarm = np.zeros(masks[0].shape[0], dtype=bool)
+    for s in range(0, alarm.size, _CHUNK):
+        part = alarm[s : s + _CHUNK]
+        for mask in masks:
+            part |= any_columns(mask[s : s + _CHUNK])
+    return alarm
+
+
 def _constant_block(c: Criterion, n_rows: int) -> np.ndarray | None:
     thr = c.threshold
     if isinstance(thr, np.ndarray) and thr.ndim == 1:
@@ -323,8 +349,12 @@ def describe_events(
     joint_names: Sequence[str],
     links: Sequence[int | None],
     isolation: Sequence[dict] | None = None,
+    over: Sequence[np.ndarray] | None = None,
 ) -> list[dict]:
     """Events in the one event format (module docstring), in time order.
+
+    ``over``, when given, is :func:`over_masks` of ``criteria`` (the same
+    events, without comparing their samples again).
 
     Where isolation found no joint whose residual moved clearly (``links[e]``
     None: typically a residual crossing from slowly growing model error), the
@@ -337,7 +367,7 @@ def describe_events(
     events = []
     for e in range(len(spans)):
         fire, sl = spans.fire[e], slice(spans.start[e], spans.end[e] + 1)
-        overs = [c.over(sl) for c in criteria]
+        overs = [c.over(sl) for c in criteria] if over is None else [mask[sl] for mask in over]
         at_fire = fire - spans.start[e]
         # the criterion that fired: the first (in order) over threshold at
         # the firing sample, else the first that crossed in the event

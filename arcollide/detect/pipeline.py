@@ -29,9 +29,11 @@ from arcollide.detect.events import (
     EventSpans,
     ThresholdSeries,
     alarm_mask,
+    alarm_of,
     describe_events,
     find_events,
     isolate_links,
+    over_masks,
 )
 from arcollide.detect.isolation import isolate_events
 from arcollide.detect.saturation import Saturation, saturation, saturation_events
@@ -629,11 +631,14 @@ def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
 def event_spans(signals: Signals, config: DetectorConfig) -> tuple[EventSpans, list[Criterion]]:
     """Event sample spans and the criteria (fast path for tuning: no event details)."""
     criteria = criteria_of(signals, config)
-    alarm = alarm_mask(criteria)
+    return _spans_of(signals, config, alarm_mask(criteria)), criteria
+
+
+def _spans_of(signals: Signals, config: DetectorConfig, alarm: np.ndarray) -> EventSpans:
     if config.settle_s > 0 and signals.t.size:
         # start-up: the observer starts at rest and the arm may still settle
         alarm[: np.searchsorted(signals.t, signals.t[0] + config.settle_s, side="left")] = False
-    return find_events(signals.t, alarm, config.debounce, config.refractory_s), criteria
+    return find_events(signals.t, alarm, config.debounce, config.refractory_s)
 
 
 def detect_events(signals: Signals, config: DetectorConfig) -> list[dict]:
@@ -650,7 +655,10 @@ def detect_events(signals: Signals, config: DetectorConfig) -> list[dict]:
 
 
 def _collision_events(signals: Signals, config: DetectorConfig) -> list[dict]:
-    spans, criteria = event_spans(signals, config)
+    criteria = criteria_of(signals, config)
+    # every criterion's mask kept: the events' description reads it instead of comparing again
+    over = over_masks(criteria)
+    spans = _spans_of(signals, config, alarm_of(over))
     if len(spans) == 0:
         return []
     t = signals.t
@@ -660,7 +668,7 @@ def _collision_events(signals: Signals, config: DetectorConfig) -> list[dict]:
         noise = config.per_joint("[isolation] noise", config.isolation_noise, signals.joint_names)
         found = isolate_events(t, signals.residual, signals.q, spans.start, spans.fire, noise, signals.model,
                                config.isolation_horizon_s, config.isolation_filter_s, config.isolation_level)
-        return describe_events(t, spans, criteria, signals.joint_names, [f["link"] for f in found], found)
+        return describe_events(t, spans, criteria, signals.joint_names, [f["link"] for f in found], found, over)
     iso_signal = signals.signal("residual") if signals.residual is not None else signals.torque_error
     # isolation is relative to the residual (or torque) thresholds when they
     # are constant, else to the largest change within the event
@@ -671,7 +679,7 @@ def _collision_events(signals: Signals, config: DetectorConfig) -> list[dict]:
     scale = thr if isinstance(thr, np.ndarray) and thr.ndim == 1 else None
     window_end = np.searchsorted(t, t[spans.end] + config.isolation_window_s, side="right") - 1
     links = isolate_links(iso_signal, spans, window_end, config.isolation_fraction, scale)
-    return describe_events(t, spans, criteria, signals.joint_names, links)
+    return describe_events(t, spans, criteria, signals.joint_names, links, over=over)
 
 
 @dataclass
