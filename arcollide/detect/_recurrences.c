@@ -55,8 +55,9 @@ static int get_doubles(PyObject *obj, Py_buffer *view, int writable, const char 
 
 static Py_ssize_t count(const Py_buffer *view) { return view->len / (Py_ssize_t)sizeof(double); }
 
-/* The four buffers (the last two writable) and the sizes: n from the state, m rows of
- * the second; the first has m rows of `first_width(n)` values. */
+/* The four float64 buffers, the last two writable: the third holds the n values of the
+ * state, the second and the fourth the same number of rows of n; the caller checks the
+ * first. */
 static int get_four(PyObject *args, const char *names[4], Py_buffer views[4], int *got)
 {
     PyObject *objs[4];
