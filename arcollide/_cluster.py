@@ -286,8 +286,9 @@ class Cluster:
                 g = next(pending, None)
             if g is None:
                 return False
-            # in the task when small: the scheduler can run it again if its worker dies; else
-            # scattered, not put in the graph: a large input (a log in memory) goes straight to a worker
+            # in the task when the caller says it is small (a path): the scheduler can run the load
+            # again if its worker dies; else scattered, not put in the graph: a large input (a log in
+            # memory) goes straight to a worker
             arg = shared[g] if shared_in_task else self._scatter(shared[g])
             loads[g] = self.client.submit(load, arg, pure=False)
             left[g] = len(items[g])

@@ -539,7 +539,8 @@ def test_a_run_stalled_on_paused_workers_is_one_cluster_error(monkeypatch):
         caller.start()
         # pause only once the scheduler knows the task runs (its count comes with the worker's
         # heartbeat, late on a loaded machine): the test is then about the watch, not the heartbeat
-        while _executing_seen_by_scheduler(cluster) < 1:
+        deadline = time.monotonic() + 30.0  # bounded: a task that never starts fails below, not hangs here
+        while _executing_seen_by_scheduler(cluster) < 1 and time.monotonic() < deadline:
             time.sleep(0.01)
         worker.status = Status.paused
         caller.join(30.0)

@@ -165,7 +165,10 @@ def test_compiled_sine_and_cosine_are_within_two_units_in_the_last_place():
     ])
     sin, cos = np.empty_like(x), np.empty_like(x)
     kernel.sincos(x, sin, cos)
-    for ours, reference in ((sin, np.sin(x)), (cos, np.cos(x))):
+    # the reference in extended precision where the platform has it (x86: 64-bit mantissa), rounded
+    # once: not numpy's float64 sin and cos, whose SIMD paths differ by CPU and numpy version
+    wide = x.astype(np.longdouble)
+    for ours, reference in ((sin, np.sin(wide).astype(float)), (cos, np.cos(wide).astype(float))):
         ulps = np.abs(ours - reference) / np.spacing(np.maximum(np.abs(reference), np.finfo(float).tiny))
         assert np.abs(ours - reference).max() <= 2.3e-16
         assert np.quantile(ulps, 0.999) <= 2.0
