@@ -415,6 +415,21 @@ def test_play_matches_the_per_sample_loop():
         play(x, -1e-3)
 
 
+def test_play_goes_on_from_a_start_value():
+    """A log played in parts, each from the last output of the one before, is the whole log played."""
+    rng = np.random.default_rng(6)
+    x = np.cumsum(rng.standard_normal((3000, 3)), axis=0) * 1e-3
+    w = np.array([1e-4, 1e-3, 5e-3])
+    whole = play(x, w)
+    parts, start = [], None
+    for s in range(0, x.shape[0], 700):
+        parts.append(play(x[s : s + 700], w, start=start))
+        start = parts[-1][-1]
+    assert np.array_equal(np.concatenate(parts), whole)
+    # from a start outside the first sample's band, the first output is its clamp into the band
+    assert np.array_equal(play(x[:5], w, start=x[0] + 1.0)[0], x[0] + w)
+
+
 def test_play_holds_through_dither_and_passes_motion():
     count = 5e-7
     # forward 40 counts, then dithering between two adjacent counts, then back 40 counts

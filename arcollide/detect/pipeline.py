@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from arcollide.detect import filters, gates
+from arcollide.detect import filters, gates, inputs
 from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings
 from arcollide.detect.events import (
     Criterion,
@@ -313,7 +313,21 @@ class LogTerms:
         """
         table = self.cache.observer_input
         if key not in table:
-            table[key] = filters.observer_input(self.tau_m, self.friction_of(key), self.coriolis_t, self.gravity)
+            shape = np.shape(self.tau_m)
+            whole = (key in self.cache.friction or key.mode not in inputs.BLOCKWISE_MODES or len(shape) != 2
+                     or any(np.shape(a) != shape for a in (self.coriolis_t, self.gravity)))
+            if whole:
+                table[key] = filters.observer_input(self.tau_m, self.friction_of(key), self.coriolis_t, self.gravity)
+            else:
+                # the friction a block at a time, never kept whole: the same values (detect/inputs.py)
+                if key.mode == "target":
+                    self.require_target("standstill friction mode 'target'")
+                blocks = inputs.friction_blocks(
+                    self.friction, self.joint_names, key.mode, self.q, self.dq, self.dq_ref,
+                    deadband=None if key.deadband is None else np.array(key.deadband),
+                    presliding=None if key.presliding is None else np.array(key.presliding),
+                    travel=self.cache.signals.get("presliding_travel"))
+                table[key] = inputs.observer_input(self.tau_m, blocks, self.coriolis_t, self.gravity)
         return table[key]
 
     def clear_cache(self) -> None:

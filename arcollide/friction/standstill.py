@@ -47,7 +47,7 @@ def _as_2d(x: np.ndarray) -> tuple[np.ndarray, bool]:
     return x, False
 
 
-def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
+def play(x: np.ndarray, half_width: np.ndarray | float, start: np.ndarray | None = None) -> np.ndarray:
     """Play (backlash) operator: ``y_i = clip(y_i-1, x_i - w, x_i + w)``, ``y_0 = x_0``.
 
     The output follows the input only once it has moved more than ``w``
@@ -61,6 +61,11 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
         Input, unit U (e.g. joint position in rad).
     half_width : float or ndarray, shape (n,)
         Half-width ``w`` of the band per column, U, >= 0 (0 passes ``x`` through).
+    start : ndarray, shape (n,), optional
+        ``y_-1``, the output before the first sample, U: the operator goes on
+        from there (``y_0 = clip(start, x_0 - w, x_0 + w)``), so a log played a
+        block of rows at a time, each block starting from the last output of
+        the one before, gives the whole log's output. None: ``y_0 = x_0``.
 
     Returns
     -------
@@ -88,17 +93,19 @@ def play(x: np.ndarray, half_width: np.ndarray | float) -> np.ndarray:
     w = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (x2.shape[1],))
     if not np.all(np.isfinite(w) & (w >= 0)):
         raise ValueError(f"play half-width must be finite and >= 0, got {w}")
+    if start is not None:
+        start = np.array(np.broadcast_to(np.asarray(start, dtype=np.float64), (x2.shape[1],)))
     kernel = _compiled.recurrences()
     if kernel is not None:
         y = np.empty(x2.shape)
         if y.size:
-            kernel.play(np.ascontiguousarray(w), np.ascontiguousarray(x2), x2[0].copy(), y)
+            kernel.play(np.ascontiguousarray(w), np.ascontiguousarray(x2), x2[0].copy() if start is None else start, y)
         return y[:, 0] if was_1d else y
     y = np.empty_like(x2)
     # clip(a, l, h) as min(max(a, l), h) into reused buffers: the same values, half the time of np.clip
     lo_new = np.empty((_PLAY_ROWS, x2.shape[1]))
     hi_new = np.empty_like(lo_new)
-    before = x2[:1]  # clamping x_0 by its own band leaves it: y_0 = x_0
+    before = x2[:1] if start is None else start[None, :]  # clamping x_0 by its own band leaves it: y_0 = x_0
     for s in range(0, x2.shape[0], _PLAY_ROWS):
         xs = x2[s : s + _PLAY_ROWS]
         lo = xs - w
