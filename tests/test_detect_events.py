@@ -83,6 +83,34 @@ def test_time_varying_threshold_rises_with_target_acceleration():
     assert threshold_series(t, base, np.zeros(2), acc).shape == (2,)
 
 
+def test_rising_on_every_joint_reads_only_the_acceleration_peak(ar10):
+    """source "all": the (N, n) target acceleration is not made; the peak, made by blocks, is the same."""
+    from arcollide._columns import abs_max_columns
+    from arcollide.detect import DetectorConfig
+    from arcollide.detect.pipeline import LogTerms, compute_signals
+
+    rng = np.random.default_rng(3)
+    n_rows = 3 * (1 << 16) + 5  # blocks of the peak, and a short last one
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, n_rows))
+    dq_ref = np.cumsum(rng.standard_normal((n_rows, 2)), axis=0) * 1e-3
+    whole = abs_max_columns(gates.target_acceleration(t, dq_ref))
+    assert np.array_equal(gates.target_acceleration_peak(t, dq_ref), whole)
+    assert np.array_equal(gates.target_acceleration_peak(t[:1], dq_ref[:1]), [0.0])
+    from arcollide.friction import FrictionSet, JointFriction
+
+    z = np.zeros_like(dq_ref)
+    none = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 0.0, "sigma2": 0.0}) for j in "ab"})
+    terms = LogTerms(t=t, q=z, dq=z, tau_m=z, dq_ref=dq_ref, p=z, gravity=z, coriolis_t=z, joint_names=("a", "b"),
+                     source=None, metadata={}, model=None, friction=none)
+    config = DetectorConfig(kind="residual", thresholds={"residual": 5.0}, threshold_rise={"residual": 2.0},
+                            rise_source="all", rise_hold_s=0.01)
+    thr = compute_signals(terms, config).thresholds["residual"]
+    assert "target_acceleration" not in terms.cache.signals
+    expected = threshold_series(t, np.full(2, 5.0), np.full(2, 2.0), gates.target_acceleration(t, dq_ref), "all",
+                                hold_s=0.01)
+    assert np.array_equal(thr.values(), expected)
+
+
 def test_criteria_gate_and_event_description():
     n = 200
     t = np.arange(n) * 0.001

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from arcollide._columns import any_columns, row_block
+from arcollide._columns import abs_max_columns, any_columns, row_block
 from arcollide.detect.filters import derivative
 
 GATE_KINDS = ("none", "velocity_error", "target")
@@ -125,6 +125,34 @@ def target_acceleration(t: np.ndarray, dq_ref: np.ndarray) -> np.ndarray:
     in a controller log, so no filter is applied).
     """
     return derivative(t, dq_ref)
+
+
+def target_acceleration_peak(t: np.ndarray, dq_ref: np.ndarray, rows: int = _CHUNK) -> np.ndarray:
+    """``max_j |target acceleration_j|`` in rad/s^2, (N,): :func:`target_acceleration` reduced over the joints.
+
+    Made ``rows`` rows at a time, without the (N, n) acceleration (an hour of
+    six joints is 173 MB): each block's backward differences are those of the
+    whole log, the step into its first row included.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    dq_ref : ndarray, shape (N, n)
+        Target velocity, rad/s.
+    rows : int
+        Rows per block.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    dq_ref = np.asarray(dq_ref, dtype=np.float64)
+    if t.size < 2:
+        return abs_max_columns(target_acceleration(t, dq_ref))
+    out = np.empty(t.size)
+    for s in range(0, t.size, rows):
+        start = max(s - 1, 0)  # the sample before the block: the step into its first row
+        part = abs_max_columns(target_acceleration(t[start : s + rows], dq_ref[start : s + rows]))
+        out[s : s + rows] = part if s == 0 else part[1:]
+    return out
 
 
 def target_gate(

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from arcollide._columns import abs_max_columns
 from arcollide.detect import filters, gates, inputs
 from arcollide.detect.config import PRESLIDING_MODES, DetectorConfig, SaturationSettings
 from arcollide.detect.events import (
@@ -116,7 +117,7 @@ class TermCache:
     rigid_torque : dict
         Acceleration filter time constant in s -> inverse dynamics (N, n), N m.
     signals : dict
-        Name (``target_acceleration``, ``presliding_travel``,
+        Name (``target_acceleration``, ``target_acceleration_peak``, ``presliding_travel``,
         ``velocity_resolution``) -> array.
     saturation : dict
         (margin, hold in s) -> :class:`arcollide.detect.saturation.Saturation`.
@@ -203,6 +204,19 @@ class LogTerms:
         """Target acceleration in rad/s^2 (N, n), cached."""
         return self._signal("target_acceleration",
                             lambda: gates.target_acceleration(self.t, self.require_target("target acceleration")))
+
+    def target_acceleration_peak(self) -> np.ndarray:
+        """``max_j |target acceleration_j|`` in rad/s^2 (N,), cached: what thresholds rising on every joint's
+        acceleration (``[threshold_rise] source = "all"``) follow.
+
+        Where the (N, n) acceleration is not cached, it is made a block of rows at a time and not kept
+        (an hour's is 173 MB): the same values (:func:`arcollide.detect.gates.target_acceleration_peak`).
+        """
+        if "target_acceleration" in self.cache.signals:
+            return self._signal("target_acceleration_peak",
+                                lambda: abs_max_columns(self.cache.signals["target_acceleration"]))
+        return self._signal("target_acceleration_peak", lambda: gates.target_acceleration_peak(
+            self.t, self.require_target("target acceleration")))
 
     def presliding_travel(self) -> np.ndarray:
         """See :func:`arcollide.friction.standstill.presliding_travel`; cached, rad (N, n)."""
@@ -546,7 +560,9 @@ def threshold_spec(
     slope : ndarray, shape (n,)
         Rise per rad/s^2 of target acceleration, signal unit / (rad/s^2).
     target_acc : ndarray, shape (N, n) or None
-        Target acceleration, rad/s^2 (None when every slope is 0).
+        Target acceleration, rad/s^2 (None when every slope is 0). For
+        ``source = "all"`` it may be (N, 1), ``max_i |acc_i|`` already
+        (:meth:`LogTerms.target_acceleration_peak`): its own largest.
     source : str
         ``joint``: ``a_j = |acc_j|``; ``all``: ``a_j = max_i |acc_i|``.
     hold_s : float
@@ -563,8 +579,6 @@ def threshold_spec(
     if not np.any(slope > 0) or target_acc is None:
         return base
     if source == "all":
-        from arcollide._columns import abs_max_columns
-
         a = abs_max_columns(target_acc)[:, None]
     else:
         a = np.abs(target_acc)
@@ -624,7 +638,11 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
     for name in config.criteria:
         base = config.per_joint(f"[thresholds] {name}", config.thresholds[name], names, terms.where)
         slope = config.per_joint(f"[threshold_rise] {name}", config.threshold_rise.get(name, 0.0), names, terms.where)
-        acc = terms.target_acceleration() if np.any(slope > 0) else None
+        acc = None
+        if np.any(slope > 0) and config.rise_source == "all":
+            acc = terms.target_acceleration_peak()[:, None]  # all that source "all" reads of the acceleration
+        elif np.any(slope > 0):
+            acc = terms.target_acceleration()
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
     return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
                    dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation),

@@ -77,7 +77,7 @@ MIN_MARGIN_S = 0.5
 for the bundled detector (0.2 + 0.1 + 5/25 s)."""
 SETTLE_DECAYS = 5.0
 """Observer time constants (1/K) waited after a trial, and after the log's start: exp(-5) < 1 % is left."""
-TORQUE_FREE_SIGNALS = ("target_acceleration", "presliding_travel", "velocity_resolution")
+TORQUE_FREE_SIGNALS = ("target_acceleration", "target_acceleration_peak", "presliding_travel", "velocity_resolution")
 """Cached per-log signals that depend on q, q' and the target only, so an injected copy may reuse them."""
 LOOKAHEAD_S = 1.0
 """Window in s in which each onset is drawn (longer: more phases to choose from, fewer trials per copy)."""

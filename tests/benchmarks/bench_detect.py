@@ -152,7 +152,7 @@ def numpy_formulations():
 
 def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
     from arcollide.detect import DetectorConfig, GateSettings, load_detector
-    from arcollide.detect.pipeline import compute_signals, detect_events, friction_for, prepare_log
+    from arcollide.detect.pipeline import compute_signals, detect_events, observer_input_for, prepare_log
     from arcollide.detect.run import run_one
     from arcollide.friction import FrictionSet, JointFriction
     from arcollide.logs import JointLog, read_log, write_log
@@ -210,7 +210,7 @@ def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
                 t1 = time.perf_counter()
                 terms = prepare_log(log, model, fs)
                 t2 = time.perf_counter()
-                friction_for(terms, cfg)
+                observer_input_for(terms, cfg)  # friction (a block of rows at a time) and u
                 t3 = time.perf_counter()
                 signals = compute_signals(terms, cfg)
                 t4 = time.perf_counter()
@@ -222,7 +222,7 @@ def full_detect(minutes: float, repeats: int, data: Path | None) -> None:
                       f"{whole_s:.2f} s ({whole_cpu:.2f}) = {whole_s / read_s:.2f} x the read; "
                       f"{len(events)} events")
                 print(f"         one more run by stage: read {stage[0]:.2f}, model terms {stage[1]:.2f}, "
-                      f"friction {stage[2]:.2f}, observer + rate + gate + thresholds {stage[3]:.2f}, "
+                      f"friction and observer input {stage[2]:.2f}, observer + rate + gate + thresholds {stage[3]:.2f}, "
                       f"events {stage[4]:.2f} s")
                 print(f"         two jobs (the log's model terms shared with a second thread or process): whole "
                       f"detect {two_s:.2f} s = {two_s / read_s:.2f} x the read")
