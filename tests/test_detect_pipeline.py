@@ -272,3 +272,30 @@ def test_the_residual_criterion_watches_the_residual_through_its_low_pass(tmp_pa
     assert "residual_filter_s" not in (tmp_path / "plain.toml").read_text()  # older files read as they were
     with pytest.raises(DetectError, match=r"residual_filter_s"):
         DetectorConfig(**base, residual_filter_s=-0.1)
+
+
+def test_gate_and_thresholds_beside_the_observer_give_the_same_signals(monkeypatch):
+    """workers=2 makes the gate, thresholds and saturation in a second thread: the same arrays."""
+    import threading
+
+    from arcollide.detect import pipeline
+    from arcollide.detect.config import DetectorConfig, GateSettings
+
+    terms = _noise_terms(4)
+    terms.dq_ref = terms.p * 10.0
+    terms.dq = terms.p * 10.0 + np.where(np.arange(terms.n_samples) % 1000 < 100, 0.1, 0.0)[:, None]
+    cfg = DetectorConfig(kind="rate+residual", gain=30.0, thresholds={"rate": 50.0, "residual": 5.0},
+                         threshold_rise={"rate": 2.0}, rise_source="all", rise_hold_s=0.05,
+                         gate=GateSettings(kind="velocity_error", threshold=0.05, hold_s=0.1))
+    ran_in = []
+    made = pipeline._gate_and_thresholds
+    monkeypatch.setattr(pipeline, "_gate_and_thresholds",
+                        lambda *a: ran_in.append(threading.current_thread().name) or made(*a))
+    monkeypatch.setattr(pipeline, "PARALLEL_SIGNALS_MIN_SAMPLES", 1000)
+    one = pipeline.compute_signals(terms, cfg)
+    two = pipeline.compute_signals(dataclasses.replace(terms, cache=TermCache()), cfg, workers=2)
+    assert ran_in[0] == threading.main_thread().name and ran_in[1].startswith("gate-thresholds")
+    for name in ("residual", "rate", "suppressed"):
+        assert np.array_equal(getattr(one, name), getattr(two, name))
+    assert np.array_equal(one.threshold_values("rate"), two.threshold_values("rate"))
+    assert one.suppressed.any() and not one.suppressed.all()

@@ -603,8 +603,24 @@ def threshold_series(
     return spec.values() if isinstance(spec, ThresholdSeries) else spec
 
 
-def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
+PARALLEL_SIGNALS_MIN_SAMPLES = 100_000
+"""Samples from which ``workers`` > 1 make the gate and thresholds in a thread beside the observer: below,
+a thread's start costs more than the work it takes over (a minute and a half at 1 kHz)."""
+
+
+def compute_signals(terms: LogTerms, config: DetectorConfig, workers: int = 1) -> Signals:
     """Observer, rate residual, torque error, gate and thresholds of one config.
+
+    Parameters
+    ----------
+    terms : LogTerms
+    config : DetectorConfig
+    workers : int
+        Threads: with more than one (and a log of at least
+        :data:`PARALLEL_SIGNALS_MIN_SAMPLES`), the gate, the thresholds and
+        drive saturation are made in a second thread while this one runs
+        the friction and the observer, which they do not depend on (numpy
+        and the compiled kernels release the GIL). The same signals.
 
     Raises
     ------
@@ -617,6 +633,24 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
     reason = config.target_reason()
     if reason:
         terms.require_target(reason)
+    if workers > 1 and terms.n_samples >= PARALLEL_SIGNALS_MIN_SAMPLES:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(1, thread_name_prefix="gate-thresholds") as pool:
+            beside = pool.submit(_gate_and_thresholds, terms, config)
+            residual, residual_criterion, rate, torque_error = _observer_signals(terms, config)
+            suppressed, thresholds, saturated = beside.result()
+    else:
+        residual, residual_criterion, rate, torque_error = _observer_signals(terms, config)
+        suppressed, thresholds, saturated = _gate_and_thresholds(terms, config)
+    return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
+                   dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturated,
+                   q=terms.q, model=terms.model, residual_criterion=residual_criterion)
+
+
+def _observer_signals(terms: LogTerms, config: DetectorConfig):
+    """(residual, residual criterion, rate, torque error) of one config, None where it has no such criterion."""
+    names = terms.joint_names
     residual = rate = torque_error = None
     if config.uses_observer:
         gains = config.per_joint("[observer] gain", config.gain, names, terms.where)
@@ -633,6 +667,12 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
     if "torque" in config.criteria:
         tau_model = terms.rigid_torque(config.torque_accel_filter_s) + friction_for(terms, config)
         torque_error = terms.tau_m - tau_model
+    return residual, residual_criterion, rate, torque_error
+
+
+def _gate_and_thresholds(terms: LogTerms, config: DetectorConfig):
+    """(gate mask, thresholds per criterion, drive saturation) of one config: what does not need the observer."""
+    names = terms.joint_names
     suppressed = gate_mask(terms, config)
     thresholds = {}
     for name in config.criteria:
@@ -644,9 +684,7 @@ def compute_signals(terms: LogTerms, config: DetectorConfig) -> Signals:
         elif np.any(slope > 0):
             acc = terms.target_acceleration()
         thresholds[name] = threshold_spec(terms.t, base, slope, acc, config.rise_source, config.rise_hold_s)
-    return Signals(terms.t, residual, rate, torque_error, suppressed, thresholds, names,
-                   dq=terms.dq, dq_ref=terms.dq_ref, saturation=saturation_for(terms, config.saturation),
-                   q=terms.q, model=terms.model, residual_criterion=residual_criterion)
+    return suppressed, thresholds, saturation_for(terms, config.saturation)
 
 
 def criteria_of(signals: Signals, config: DetectorConfig) -> list[Criterion]:
@@ -729,5 +767,5 @@ def detect_log(log, model, friction, config: DetectorConfig, time_base: str | No
     with its velocity, and ``workers``, see :func:`prepare_log`), signals, events."""
     reading = config.reading if time_base is None else replace(config.reading, time_base=time_base)
     terms = prepare_log(log, model, friction, reading, workers=workers)
-    signals = compute_signals(terms, config)
+    signals = compute_signals(terms, config, workers)
     return DetectionResult(terms, signals, detect_events(signals, config))
