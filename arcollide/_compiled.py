@@ -26,7 +26,7 @@ from functools import lru_cache
 RIGID_VERSION = 1
 """``KERNEL_VERSION`` of ``_arcollide_rigid`` that :mod:`arcollide.robot.dynamics` calls."""
 
-RECURRENCES_VERSION = 1
+RECURRENCES_VERSION = 2
 """``KERNEL_VERSION`` of ``_arcollide_recurrences`` that the filters call."""
 
 

@@ -54,6 +54,31 @@ def test_recurrence_kernel_leaves_the_state_at_the_last_row():
     np.testing.assert_array_equal(b, out)
 
 
+def test_the_presliding_states_expm1_is_within_one_unit_in_the_last_place():
+    """The kernel's own exp(x) - 1 (x <= 0) against the C library's in extended precision, rounded once."""
+    kernel = require_compiled(_compiled.recurrences(), "the compiled recurrence kernel")
+    rng = np.random.default_rng(11)
+    x = np.concatenate([
+        -rng.exponential(0.3, 300_000),          # the small moves between samples: k = 0
+        -rng.uniform(0.0, 60.0, 200_000),         # every k down to the floor
+        -np.logspace(-300, 2, 20_000),            # tiny to past the floor
+        -np.arange(1, 200) * np.log(2) / 2,       # where k rounds at a half
+        [0.0, -5e-324, -1e-300, -37.0, -38.0, -60.0, -745.0, -1e300],
+    ])
+    out = np.empty_like(x)
+    kernel.expm1(x, out)
+    reference = np.expm1(x.astype(np.longdouble)).astype(float)
+    ulps = np.abs(out - reference) / np.spacing(np.maximum(np.abs(reference), np.finfo(float).tiny))
+    # where long double is float64 (no wider type), the reference itself is off by up to 1
+    assert ulps.max() <= (1.0 if np.finfo(np.longdouble).nmant > 52 else 2.0)
+    assert np.all(out[x < -38.0] == -1.0) and out[np.argmax(x == 0.0)] == 0.0
+    special = np.array([-np.inf, np.nan, 0.0])
+    kernel.expm1(special, out[:3])
+    assert out[0] == -1.0 and np.isnan(out[1]) and out[2] == 0.0
+    with pytest.raises(ValueError, match="x has 3 values, out 2"):
+        kernel.expm1(special, np.empty(2))
+
+
 def test_presliding_kernel_rejects_mismatched_buffers():
     kernel = require_compiled(_compiled.recurrences(), "the compiled recurrence kernel")
     q, s, out = np.zeros((10, 2)), np.zeros(2), np.empty((10, 2))

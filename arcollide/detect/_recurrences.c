@@ -14,7 +14,8 @@
  * blocked scan approximates to a few units in the last place.
  *
  * What checks it: tests/test_detect_filters.py and tests/test_detect_presliding.py
- * compare both with the numpy formulations and with per-sample Python loops.
+ * compare them with the numpy formulations and with per-sample Python loops;
+ * tests/test_compiled.py the presliding state's own exp(x) - 1 with the C library's.
  *
  * It is optional, as arcollide/robot/_rigid.c: without it arcollide runs the
  * numpy formulations (setup.py, arcollide/_compiled.py).
@@ -30,15 +31,17 @@
  *                          is s, each later row i the state after the move from q[i-1]
  *                          to q[i]: s <- sign(dx) + (s - sign(dx)) exp(-|dx| / distance),
  *                          or s <- s + stuck_step[i] where stuck[i] (bool, m rows of n)
- * out may be b (or x): each row is read before it is written.
+ *   expm1(x, out):         exp(x) - 1 of every x <= 0 into out (the presliding state's own,
+ *                          below), for the tests
+ * out may be b (or x) of linear and play: each row is read before it is written.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
 #include <string.h>
 
-/* Raised whenever the interface changes (arcollide/_compiled.py checks it). */
-#define KERNEL_VERSION 1
+/* Raised whenever the interface or the results change (arcollide/_compiled.py checks it). */
+#define KERNEL_VERSION 2
 
 static int get_doubles(PyObject *obj, Py_buffer *view, int writable, const char *name)
 {
@@ -144,6 +147,104 @@ static PyObject *play(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* -- exp(x) - 1 of x <= 0, two at a time ------------------------------------------------
+ *
+ * The presliding state steps by exp(-|dx| / distance) - 1 at every moving sample. libm's
+ * expm1 is a scalar call of about 14 ns here: with it the state of an hour of six joints
+ * took 0.30 s with its arrays in cache, nearly all of it in expm1. Here it is computed on
+ * vectors of two (SSE2 on x86-64, NEON on arm64), without branches, at about 4 ns a value:
+ *
+ * 1. k = nearest integer to x / ln 2 and r = x - k ln 2, with ln 2 in two parts (Cody and
+ *    Waite; fdlibm's): LN2_HI has 33 significant bits, so k LN2_HI is exact for the
+ *    |k| <= 87 met here; |r| <= ln(2)/2 (a little more where k rounds at a half).
+ * 2. expm1 r = r + r^2 P(r), P the Taylor series to r^14: the first term left out,
+ *    r^15/15! at |r| = ln(2)/2, is 1e-19, a thousandth of the last bit, so the
+ *    coefficients are plain 1/n! (no fitted constants to trust).
+ * 3. expm1 x = 2^k expm1 r + (2^k - 1): 2^k made from k's bits, 2^k - 1 exact, one
+ *    rounding in the sum. For k = 0 (|x| < 0.35, the small moves between samples) the
+ *    result is expm1 r itself, accurate relative to x however small.
+ *
+ * x below EXPM1_FLOOR is taken as the floor, where exp(x) - 1 rounds to -1 already; NaN
+ * stays NaN. tests/test_compiled.py checks the values against the C library's
+ * extended-precision expm1: within 1 unit in the last place. Built without fused
+ * multiply-adds (-ffp-contract=off), they do not depend on the CPU or the C library.
+ */
+#define LN2_HI 6.93147180369123816490e-01
+#define LN2_LO 1.90821492927058770002e-10
+#define INV_LN2 1.44269504088896338700e+00
+#define EXPM1_FLOOR -60.0
+/* adding and subtracting 1.5 * 2^52 rounds a double below 2^51 to an integer (to even) */
+#define ROUND_MAGIC 0x1.8p52
+/* rows of a presliding block whose exponentials are computed before their steps (in cache) */
+#define EXPM1_ROWS 256
+
+typedef double v2d __attribute__((vector_size(16)));
+typedef long long v2i __attribute__((vector_size(16)));
+
+/* P's coefficients from the highest power down: 1/14!, ..., 1/3!, 1/2! */
+static const double EXPM1_TAYLOR[] = {
+    1.0 / 87178291200.0, 1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
+    1.0 / 362880.0,      1.0 / 40320.0,      1.0 / 5040.0,      1.0 / 720.0,      1.0 / 120.0,
+    1.0 / 24.0,          1.0 / 6.0,          1.0 / 2.0,
+};
+
+static inline v2d expm1_pair(v2d x)
+{
+    const v2d floor_ = {EXPM1_FLOOR, EXPM1_FLOOR}, magic = {ROUND_MAGIC, ROUND_MAGIC};
+    v2i below = x < floor_; /* a double comparison: SSE2's cmppd */
+    x = (v2d)(((v2i)floor_ & below) | ((v2i)x & ~below));
+    v2d shifted = x * (v2d){INV_LN2, INV_LN2} + magic;
+    v2d k = shifted - magic;
+    v2d r = (x - k * (v2d){LN2_HI, LN2_HI}) - k * (v2d){LN2_LO, LN2_LO};
+    v2d poly = (v2d){EXPM1_TAYLOR[0], EXPM1_TAYLOR[0]};
+    for (int c = 1; c < (int)(sizeof(EXPM1_TAYLOR) / sizeof(EXPM1_TAYLOR[0])); c++)
+        poly = poly * r + (v2d){EXPM1_TAYLOR[c], EXPM1_TAYLOR[c]};
+    v2d em1 = r + (r * r) * poly;
+    /* shifted's low mantissa bits hold k (two's complement): its bits less magic's are k */
+    v2i k_bits = (v2i)shifted - (v2i)magic;
+    v2d scale = (v2d)((k_bits + 1023) << 52);
+    return scale * em1 + (scale - (v2d){1.0, 1.0});
+}
+
+/* out[i] = expm1(x[i]) for i < len (x <= 0) */
+static void expm1_array(const double *x, double *out, Py_ssize_t len)
+{
+    Py_ssize_t i = 0;
+    for (; i + 2 <= len; i += 2) {
+        v2d e = expm1_pair((v2d){x[i], x[i + 1]});
+        out[i] = e[0];
+        out[i + 1] = e[1];
+    }
+    if (i < len)
+        out[i] = expm1_pair((v2d){x[i], 0.0})[0];
+}
+
+static PyObject *expm1_(PyObject *self, PyObject *args)
+{
+    PyObject *objs[2];
+    if (!PyArg_ParseTuple(args, "OO", &objs[0], &objs[1]))
+        return NULL;
+    Py_buffer views[2];
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 2; got++)
+        if (get_doubles(objs[got], &views[got], got == 1, got ? "out" : "x") < 0)
+            goto done;
+    if (count(&views[0]) != count(&views[1])) {
+        PyErr_Format(PyExc_ValueError, "recurrence kernel: x has %zd values, out %zd", count(&views[0]),
+                     count(&views[1]));
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    expm1_array(views[0].buf, views[1].buf, count(&views[0]));
+    Py_END_ALLOW_THREADS
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    release(views, got);
+    return result;
+}
+
 static PyObject *presliding(PyObject *self, PyObject *args)
 {
     static const char *names[6] = {"distance", "q", "s", "out", "stuck_step", "stuck"};
@@ -191,31 +292,46 @@ static PyObject *presliding(PyObject *self, PyObject *args)
             PyErr_SetString(PyExc_ValueError, "recurrence kernel: presliding distance must be positive");
             goto done;
         }
+    /* a block's exponents, then their exponentials (two at a time), then its steps */
+    double *exponent = PyMem_Malloc(2 * EXPM1_ROWS * n * sizeof(double));
+    if (exponent == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *decay = exponent + EXPM1_ROWS * n;
     Py_BEGIN_ALLOW_THREADS
     if (m > 0)
         for (Py_ssize_t j = 0; j < n; j++)
             out[j] = state[j];
-    for (Py_ssize_t i = 1; i < m; i++)
-        for (Py_ssize_t j = 0; j < n; j++) {
-            Py_ssize_t at = i * n + j;
-            double s = state[j];
-            if (stuck != NULL && stuck[at]) {
-                s = s + stuck_step[at];
-            } else {
-                double dx = q[at] - q[at - n];
-                if (dx != 0.0) {
-                    /* a = exp(-|dx| / d) = 1 + e and the step toward sign(dx) is sign(dx) (1 - a) = -sign(dx) e:
-                     * one expm1, exact for the small moves between samples */
-                    double e = expm1(-fabs(dx) / distance[j]);
-                    double drive = dx > 0.0 ? -e : e;
-                    s = (1.0 + e) * s + drive;
-                } else if (dx != dx) {
-                    s = dx; /* NaN in, NaN on */
-                }
+    for (Py_ssize_t first = 1; first < m; first += EXPM1_ROWS) {
+        Py_ssize_t rows = m - first < EXPM1_ROWS ? m - first : EXPM1_ROWS;
+        for (Py_ssize_t i = 0; i < rows; i++)
+            for (Py_ssize_t j = 0; j < n; j++) {
+                Py_ssize_t at = (first + i) * n + j;
+                exponent[i * n + j] = -fabs(q[at] - q[at - n]) / distance[j];
             }
-            out[at] = state[j] = s;
-        }
+        expm1_array(exponent, decay, rows * n);
+        for (Py_ssize_t i = 0; i < rows; i++)
+            for (Py_ssize_t j = 0; j < n; j++) {
+                Py_ssize_t at = (first + i) * n + j;
+                double s = state[j];
+                if (stuck != NULL && stuck[at]) {
+                    s = s + stuck_step[at];
+                } else {
+                    double dx = q[at] - q[at - n];
+                    if (dx != 0.0) {
+                        /* a = exp(-|dx| / d) = 1 + e and the step toward sign(dx) is sign(dx) (1 - a) =
+                         * -sign(dx) e: expm1, exact for the small moves between samples; NaN in, NaN on */
+                        double e = decay[i * n + j];
+                        double drive = dx > 0.0 ? -e : e;
+                        s = (1.0 + e) * s + drive;
+                    }
+                }
+                out[at] = state[j] = s;
+            }
+    }
     Py_END_ALLOW_THREADS
+    PyMem_Free(exponent);
     result = Py_None;
     Py_INCREF(result);
 done:
@@ -228,6 +344,7 @@ static PyMethodDef methods[] = {
     {"play", play, METH_VARARGS, "play(w, x, y, out): y_i = clip(y_i-1, x_i - w, x_i + w) row by row into out."},
     {"presliding", presliding, METH_VARARGS,
      "presliding(distance, q, s, out[, stuck, stuck_step]): the presliding state row by row into out."},
+    {"expm1", expm1_, METH_VARARGS, "expm1(x, out): exp(x) - 1 of every x <= 0 into out (the presliding state's)."},
     {NULL, NULL, 0, NULL},
 };
 

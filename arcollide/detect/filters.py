@@ -854,8 +854,9 @@ def presliding_state(q: np.ndarray, distance: np.ndarray | float, s0: np.ndarray
     recursion of :func:`linear_recurrence` in travelled distance instead of
     time; a stuck step adds to the state without decay (no travel). Where
     the package was built with its compiled recurrences
-    (:mod:`arcollide._compiled`), that loop itself in C, one ``expm1`` per
-    moving sample; otherwise the blocked scan over cumulative travel.
+    (:mod:`arcollide._compiled`), that loop itself in C, with its own
+    ``expm1`` on two values at a time (within one unit in the last place of
+    the C library's); otherwise the blocked scan over cumulative travel.
     """
     q, _ = _as_2d(q)
     n = q.shape[1]
