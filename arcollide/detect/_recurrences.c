@@ -149,10 +149,10 @@ static PyObject *play(PyObject *self, PyObject *args)
 
 /* -- exp(x) - 1 of x <= 0, two at a time ------------------------------------------------
  *
- * The presliding state steps by exp(-|dx| / distance) - 1 at every moving sample. libm's
- * expm1 is a scalar call of about 14 ns here: with it the state of an hour of six joints
- * took 0.30 s with its arrays in cache, nearly all of it in expm1. Here it is computed on
- * vectors of two (SSE2 on x86-64, NEON on arm64), without branches, at about 4 ns a value:
+ * The presliding state steps by exp(-|dx| / distance) - 1 at every moving sample. With
+ * libm's expm1, a scalar call, the state of the detect benchmark's hour (21.6 M moves, its
+ * arrays in cache) took 0.30 s; with this one, 4 ns a value on vectors of two (SSE2 on
+ * x86-64, NEON on arm64) without branches, 0.20 s (measured in one run). It is:
  *
  * 1. k = nearest integer to x / ln 2 and r = x - k ln 2, with ln 2 in two parts (Cody and
  *    Waite; fdlibm's): LN2_HI has 33 significant bits, so k LN2_HI is exact for the

@@ -604,8 +604,9 @@ def threshold_series(
 
 
 PARALLEL_SIGNALS_MIN_SAMPLES = 100_000
-"""Samples from which ``workers`` > 1 make the gate and thresholds in a thread beside the observer: below,
-a thread's start costs more than the work it takes over (a minute and a half at 1 kHz)."""
+"""Samples from which ``workers`` > 1 make the gate and thresholds in a thread beside the observer (100 s at
+1 kHz): there they take some 10 ms, against 0.15 ms to start and join the thread (measured); shorter logs,
+the bundled ones and the tests', stay on one thread, where there is little to win."""
 
 
 def compute_signals(terms: LogTerms, config: DetectorConfig, workers: int = 1) -> Signals:
