@@ -77,6 +77,8 @@ def test_the_presliding_states_expm1_is_within_one_unit_in_the_last_place():
     assert out[0] == -1.0 and np.isnan(out[1]) and out[2] == 0.0
     with pytest.raises(ValueError, match="x has 3 values, out 2"):
         kernel.expm1(special, np.empty(2))
+    with pytest.raises(ValueError, match=r"x <= 0"):
+        kernel.expm1(np.array([-1.0, 1e-300]), np.empty(2))
 
 
 def test_presliding_kernel_rejects_mismatched_buffers():

@@ -78,15 +78,24 @@ def test_presliding_blocks_from_a_travel_already_made_and_in_other_blocks(recurr
                 assert np.allclose(got, whole, rtol=0, atol=1e-12 * np.abs(whole).max())
 
 
-def test_a_cached_friction_or_stiction_takes_the_whole_log_path():
+def test_a_cached_friction_or_stiction_takes_the_whole_log_path(monkeypatch):
+    """The choice itself, seen through a spy on the block path: blocks unless the friction is kept or stiction."""
+    made_by_blocks = []
+    blocks = inputs.friction_blocks
+    monkeypatch.setattr(inputs, "friction_blocks", lambda *a, **k: made_by_blocks.append(a[2]) or blocks(*a, **k))
     terms = _terms(n_rows=5000)
-    key = SETTINGS[1]
-    friction = terms.friction_of(key)
-    assert np.array_equal(terms.observer_input(key),
+    kept, fresh = SETTINGS[1], SETTINGS[2]
+    friction = terms.friction_of(kept)
+    assert np.array_equal(terms.observer_input(kept),
                           filters.observer_input(terms.tau_m, friction, terms.coriolis_t, terms.gravity))
-    assert terms.cache.friction[key] is friction
+    assert made_by_blocks == []  # the kept friction was read
+    terms.observer_input(fresh)
+    assert made_by_blocks == ["target"] and fresh not in terms.cache.friction
+    stiction = FrictionSetting.of("stiction", presliding=np.array(SETTINGS[-1].presliding), stick_s=0.03)
+    terms.observer_input(stiction)
+    assert made_by_blocks == ["target"] and stiction in terms.cache.friction  # made whole
     with pytest.raises(ValueError, match="not made by blocks"):
-        next(inputs.friction_blocks(terms.friction, terms.joint_names, "stiction", terms.q, terms.dq))
+        next(blocks(terms.friction, terms.joint_names, "stiction", terms.q, terms.dq))
 
 
 def test_block_checks():

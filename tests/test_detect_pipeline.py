@@ -281,11 +281,16 @@ def test_gate_and_thresholds_beside_the_observer_give_the_same_signals(monkeypat
     from arcollide.detect import pipeline
     from arcollide.detect.config import DetectorConfig, GateSettings
 
+    import types
+
+    from arcollide.errors import DetectError
+
     terms = _noise_terms(4)
     terms.dq_ref = terms.p * 10.0
     terms.dq = terms.p * 10.0 + np.where(np.arange(terms.n_samples) % 1000 < 100, 0.1, 0.0)[:, None]
+    terms.model = types.SimpleNamespace(tau_max=np.array([3.0, 3.5]))  # effort limits: drive saturation is judged
     cfg = DetectorConfig(kind="rate+residual", gain=30.0, thresholds={"rate": 50.0, "residual": 5.0},
-                         threshold_rise={"rate": 2.0}, rise_source="all", rise_hold_s=0.05,
+                         threshold_rise={"rate": 2.0}, rise_source="all", rise_hold_s=0.05, residual_filter_s=0.05,
                          gate=GateSettings(kind="velocity_error", threshold=0.05, hold_s=0.1))
     ran_in = []
     made = pipeline._gate_and_thresholds
@@ -295,7 +300,16 @@ def test_gate_and_thresholds_beside_the_observer_give_the_same_signals(monkeypat
     one = pipeline.compute_signals(terms, cfg)
     two = pipeline.compute_signals(dataclasses.replace(terms, cache=TermCache()), cfg, workers=2)
     assert ran_in[0] == threading.main_thread().name and ran_in[1].startswith("gate-thresholds")
-    for name in ("residual", "rate", "suppressed"):
+    for name in ("residual", "residual_criterion", "rate", "suppressed", "saturated"):
         assert np.array_equal(getattr(one, name), getattr(two, name))
     assert np.array_equal(one.threshold_values("rate"), two.threshold_values("rate"))
     assert one.suppressed.any() and not one.suppressed.all()
+    assert one.saturated.any() and not one.saturated.all()
+    # an error in the second thread reaches the caller
+
+    def failing(*args):
+        raise DetectError("gate failed")
+
+    monkeypatch.setattr(pipeline, "_gate_and_thresholds", failing)
+    with pytest.raises(DetectError, match="gate failed"):
+        pipeline.compute_signals(dataclasses.replace(terms, cache=TermCache()), cfg, workers=2)

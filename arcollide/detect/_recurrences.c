@@ -155,14 +155,15 @@ static PyObject *play(PyObject *self, PyObject *args)
  * x86-64, NEON on arm64) without branches, 0.20 s (measured in one run). It is:
  *
  * 1. k = nearest integer to x / ln 2 and r = x - k ln 2, with ln 2 in two parts (Cody and
- *    Waite; fdlibm's): LN2_HI has 33 significant bits, so k LN2_HI is exact for the
+ *    Waite; fdlibm's): LN2_HI has 32 significant bits, so k LN2_HI is exact for the
  *    |k| <= 87 met here; |r| <= ln(2)/2 (a little more where k rounds at a half).
  * 2. expm1 r = r + r^2 P(r), P the Taylor series to r^14: the first term left out,
- *    r^15/15! at |r| = ln(2)/2, is 1e-19, a thousandth of the last bit, so the
- *    coefficients are plain 1/n! (no fitted constants to trust).
- * 3. expm1 x = 2^k expm1 r + (2^k - 1): 2^k made from k's bits, 2^k - 1 exact, one
- *    rounding in the sum. For k = 0 (|x| < 0.35, the small moves between samples) the
- *    result is expm1 r itself, accurate relative to x however small.
+ *    r^15/15! at |r| = ln(2)/2, is 1e-19, about 1/580 of the last bit of expm1 r
+ *    there, so the coefficients are plain 1/n! (no fitted constants to trust).
+ * 3. expm1 x = 2^k expm1 r + (2^k - 1): 2^k made from k's bits, 2^k - 1 exact down to
+ *    k = -53 (below, it and the result round to -1), one rounding in the sum. For
+ *    k = 0 (|x| < 0.35, the small moves between samples) the result is expm1 r
+ *    itself, accurate relative to x however small.
  *
  * x below EXPM1_FLOOR is taken as the floor, where exp(x) - 1 rounds to -1 already; NaN
  * stays NaN. tests/test_compiled.py checks the values against the C library's
@@ -180,6 +181,7 @@ static PyObject *play(PyObject *self, PyObject *args)
 
 typedef double v2d __attribute__((vector_size(16)));
 typedef long long v2i __attribute__((vector_size(16)));
+typedef unsigned long long v2u __attribute__((vector_size(16)));
 
 /* P's coefficients from the highest power down: 1/14!, ..., 1/3!, 1/2! */
 static const double EXPM1_TAYLOR[] = {
@@ -200,8 +202,9 @@ static inline v2d expm1_pair(v2d x)
     for (int c = 1; c < (int)(sizeof(EXPM1_TAYLOR) / sizeof(EXPM1_TAYLOR[0])); c++)
         poly = poly * r + (v2d){EXPM1_TAYLOR[c], EXPM1_TAYLOR[c]};
     v2d em1 = r + (r * r) * poly;
-    /* shifted's low mantissa bits hold k (two's complement): its bits less magic's are k */
-    v2i k_bits = (v2i)shifted - (v2i)magic;
+    /* shifted's low mantissa bits hold k (two's complement): its bits less magic's are k;
+     * unsigned, so that a NaN's bits wrap instead of overflowing */
+    v2u k_bits = (v2u)shifted - (v2u)magic;
     v2d scale = (v2d)((k_bits + 1023) << 52);
     return scale * em1 + (scale - (v2d){1.0, 1.0});
 }
@@ -235,8 +238,14 @@ static PyObject *expm1_(PyObject *self, PyObject *args)
                      count(&views[1]));
         goto done;
     }
+    const double *x = views[0].buf;
+    for (Py_ssize_t i = 0; i < count(&views[0]); i++)
+        if (x[i] > 0.0) { /* the presliding state's steps are all <= 0; 2^k would run into the sign bit */
+            PyErr_SetString(PyExc_ValueError, "recurrence kernel: expm1 takes x <= 0 (or NaN)");
+            goto done;
+        }
     Py_BEGIN_ALLOW_THREADS
-    expm1_array(views[0].buf, views[1].buf, count(&views[0]));
+    expm1_array(x, views[1].buf, count(&views[0]));
     Py_END_ALLOW_THREADS
     result = Py_None;
     Py_INCREF(result);

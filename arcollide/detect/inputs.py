@@ -7,7 +7,8 @@ needs the friction torque of a standstill setting
 (the joints' travel, the presliding state, the torque) and the ``deadband``
 and ``target`` settings' one or two; an hour of six joints at 1 kHz is
 173 MB an array. Here each block's friction is made, subtracted and
-dropped, and only ``u`` is kept. Fresh memory is what a detect of an hour
+dropped, and only ``u`` is kept (by :meth:`arcollide.detect.pipeline.LogTerms.observer_input`,
+where nothing else needs the friction: see there). Fresh memory is what a detect of an hour
 pays for most after the read: its first touch costs more than the
 arithmetic that fills it (an array of the hour filled in 0.10 s fresh,
 0.014 s where the process had freed one, on the 2-core machine of the
@@ -45,7 +46,7 @@ from arcollide.friction.io import EVALUATION_ROWS
 from arcollide.logs.resolution import position_resolution
 
 BLOCK_ROWS = EVALUATION_ROWS
-"""Rows per block: a block's dozen (rows, n) temporaries stay in cache (786 kB each for six joints)."""
+"""Rows per block: the friction set's own evaluation block (module docstring); 786 kB a (rows, 6) array."""
 BLOCKWISE_MODES = ("velocity", "deadband", "target", "presliding")
 """The standstill settings whose friction is made a block at a time (module docstring)."""
 

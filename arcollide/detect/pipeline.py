@@ -323,7 +323,12 @@ class LogTerms:
         """``u = tau_m - tau_F + C^T dq - g`` with the friction of ``key``, N m (N, n), cached.
 
         Tune runs one observer per gain and rate filter on the same few
-        friction settings.
+        friction settings. Where the friction of ``key`` is not cached, it is
+        made a block of rows at a time and not kept
+        (:mod:`arcollide.detect.inputs`, the same values), except for
+        ``stiction``: a caller that needs the friction itself as well (the
+        torque criterion, copies of the log sharing it) makes it first
+        (:meth:`friction_of`), and ``u`` then reads it.
         """
         table = self.cache.observer_input
         if key not in table:
@@ -653,6 +658,8 @@ def _observer_signals(terms: LogTerms, config: DetectorConfig):
     """(residual, residual criterion, rate, torque error) of one config, None where it has no such criterion."""
     names = terms.joint_names
     residual = rate = torque_error = None
+    if config.uses_observer and "torque" in config.criteria:
+        friction_for(terms, config)  # whole and kept: the torque criterion needs it too, u then reads it
     if config.uses_observer:
         gains = config.per_joint("[observer] gain", config.gain, names, terms.where)
         u = observer_input_for(terms, config)

@@ -50,6 +50,7 @@ from arcollide.detect.pipeline import (
     TermCache,
     compute_signals,
     detect_events,
+    friction_for,
     prepare_log,
 )
 from arcollide.errors import ArcollideError, DetectError
@@ -527,7 +528,8 @@ def run_log_trials(path: Path, model, friction, config: DetectorConfig, specs, s
 
     log = _read_free_log(path, model, config.reading)
     terms = prepare_log(log, model, friction)
-    compute_signals(terms, config)  # fills the caches every copy starts from (friction, target acceleration)
+    friction_for(terms, config)  # made whole and kept, where a detect makes it by blocks: every copy shares it
+    compute_signals(terms, config)  # fills the other caches every copy starts from (target acceleration, ...)
     t0, t1 = float(log.t[0]), float(log.t[-1])
     settle = config.settle_s + margin_s
     passes = plan_passes(log, model, specs, seed, phases=phases, exclude=survey.exclude, margin_s=margin_s,

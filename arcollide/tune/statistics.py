@@ -399,7 +399,9 @@ def log_statistics(tlog: TuneLog, candidates: Sequence[Candidate], tolerance: fl
         setting = cand.signals
         key = setting.observer if setting.kind == "observer" else setting
         groups.setdefault(key, {}).setdefault(setting, []).append(k)
-    for key, settings in groups.items():
+    # the torque settings first: they keep each friction they make, which the observers' inputs then read
+    # (made first by an observer, it would be made by blocks and not kept, then again for the torque)
+    for key, settings in sorted(groups.items(), key=lambda group: group[0].kind != "torque"):
         first = candidates[next(iter(settings.values()))[0]]
         if key.kind == "torque":
             torque = _torque_error(tlog, first)
