@@ -232,14 +232,14 @@ class FrictionSet:
         return self._per_joint(names, lambda jf, rows: jf.presliding_torque(v[rows], state[rows]), v)
 
     def _per_joint(self, names: list[str], torque, v: np.ndarray) -> np.ndarray:
-        """(N, n) of ``torque(joint friction, (row slice, column))`` per joint, in row blocks of :data:`EVALUATION_ROWS`.
+        """(N, n) of ``torque(joint friction, (row slice, column))`` per joint, in blocks of :data:`EVALUATION_ROWS`.
 
-        The blocks are the outer loop: every joint of a block is evaluated
-        while its rows are in cache, so the log's columns are read and the
-        result written in one pass over memory (joint by joint over the
-        whole log, each column's pass drew every row of the array through
-        the cache again: an hour's presliding torque took 0.39 s against 0.21
-        s now, the plain torque 0.25 against 0.11 s).
+        The row blocks are the outer loop: every joint of a block is
+        evaluated while its rows are in cache, so the log's columns are read
+        and the result written in one pass over memory. Joint by joint over
+        the whole log, each column's pass drew every row of the array through
+        the cache again: an hour's presliding torque took 0.39 s that way and
+        0.21 s this way, the plain torque 0.25 and 0.11 s (measured).
         """
         out = np.empty_like(v)
         joints = self._select(names)
