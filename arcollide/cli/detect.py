@@ -22,7 +22,8 @@ def common_options(fn):
                            "(stamps for a file without it).")(fn)
     fn = click.option("--jobs", type=JOBS, default=1, show_default=True,
                       help="Worker processes over logs (0: one per core); with fewer logs than jobs, "
-                           "each log's model terms are shared between the spare ones (same events).")(fn)
+                           "each log's model terms are shared between the spare ones and its gate and "
+                           "thresholds made beside its observer (same events).")(fn)
     fn = click.option("--detector", "detector_path", required=True, type=click.Path(dir_okay=False),
                       help="Detector TOML (gains, thresholds, gate).")(fn)
     fn = click.option("--friction", "friction_path", required=True, type=click.Path(dir_okay=False),
