@@ -313,3 +313,25 @@ def test_gate_and_thresholds_beside_the_observer_give_the_same_signals(monkeypat
     monkeypatch.setattr(pipeline, "_gate_and_thresholds", failing)
     with pytest.raises(DetectError, match="gate failed"):
         pipeline.compute_signals(dataclasses.replace(terms, cache=TermCache()), cfg, workers=2)
+
+
+def test_the_terms_of_one_detector_let_the_model_torques_go_and_detect_the_same(ar10):
+    """detect of one log (run_one) drops g and C^T dq once u is formed: the same signals and events."""
+    from arcollide.detect.config import load_detector
+    from arcollide.detect.pipeline import detect_log
+    from arcollide.logs import read_log
+
+    from .conftest import CONFIGS, DATA
+
+    log = read_log(DATA / "collisions_03.mcap", robot=ar10)
+    fs = FrictionSet({j: JointFriction(j, "coulomb_viscous", {"Fc": 1.0, "sigma2": 0.5}) for j in ar10.joint_names})
+    config = load_detector(CONFIGS / "ar10-detector.toml")  # presliding friction, rising thresholds
+    kept = detect_log(log, ar10, fs, config)
+    lean = detect_log(log, ar10, fs, config, keep_model_torques=False)
+    assert kept.terms.gravity is not None and lean.terms.gravity is None and lean.terms.coriolis_t is None
+    assert lean.events == kept.events and len(kept.events) > 0
+    for name in ("residual", "rate", "suppressed"):
+        assert np.array_equal(getattr(lean.signals, name), getattr(kept.signals, name))
+    with pytest.raises(ValueError, match="no g\\(q\\) and C\\^T dq left"):
+        lean.terms.observer_input(FrictionSetting.of("velocity"))
+    assert lean.terms.observer_input(next(iter(lean.terms.cache.observer_input))) is not None  # its own: kept

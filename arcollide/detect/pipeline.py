@@ -149,6 +149,9 @@ class LogTerms:
         Target velocity, rad/s.
     p, gravity, coriolis_t : ndarray, shape (N, n)
         Momentum (N m s), g(q) (N m), ``C^T dq`` (N m) from the robot model.
+        ``gravity`` and ``coriolis_t`` are None in the terms of
+        :func:`for_one_detector`, which let them go once the detector's
+        observer input is formed.
     joint_names : tuple of str
         Column names (the robot model's order).
     source : Path or None
@@ -171,8 +174,8 @@ class LogTerms:
     tau_m: np.ndarray
     dq_ref: np.ndarray | None
     p: np.ndarray
-    gravity: np.ndarray
-    coriolis_t: np.ndarray
+    gravity: np.ndarray | None
+    coriolis_t: np.ndarray | None
     joint_names: tuple[str, ...]
     source: Path | None
     metadata: dict[str, Any]
@@ -296,6 +299,7 @@ class LogTerms:
             return self.friction.presliding_torque(names, self.dq, state)
         # stiction: what friction must be for the model to hold with no external torque; dp/dt, not 0:
         # the arm's other joints accelerate through the stuck one's inertia coupling
+        self._require_model_torques(key)
         balance = self.tau_m + self.coriolis_t - self.gravity - filters.derivative(self.t, self.p)
         # low-passed, or the residual would settle on one sample's differentiated-momentum noise
         balance = filters.first_order_lowpass(self.t, balance, STICK_BALANCE_FILTER_S)
@@ -332,6 +336,7 @@ class LogTerms:
         """
         table = self.cache.observer_input
         if key not in table:
+            self._require_model_torques(key)
             shape = np.shape(self.tau_m)
             whole = (key in self.cache.friction or key.mode not in inputs.BLOCKWISE_MODES or len(shape) != 2
                      or any(np.shape(a) != shape for a in (self.coriolis_t, self.gravity)))
@@ -348,6 +353,11 @@ class LogTerms:
                     travel=self.cache.signals.get("presliding_travel"))
                 table[key] = inputs.observer_input(self.tau_m, blocks, self.coriolis_t, self.gravity)
         return table[key]
+
+    def _require_model_torques(self, key: FrictionSetting) -> None:
+        if self.gravity is None or self.coriolis_t is None:
+            raise ValueError(f"{self.where}: the terms of one detector (for_one_detector) have no g(q) and C^T dq "
+                             f"left to form the observer input of another friction setting ({key.mode})")
 
     def clear_cache(self) -> None:
         """Drop cached friction/inverse-dynamics arrays (memory)."""
@@ -769,11 +779,52 @@ class DetectionResult:
     events: list[dict]
 
 
+def for_one_detector(terms: LogTerms, config: DetectorConfig) -> LogTerms:
+    """The terms as one detector needs them: its friction and observer input formed, g(q) and ``C^T dq`` let go.
+
+    The observer needs ``p`` and ``u`` only, so the two arrays ``u`` was formed
+    from are dropped before the observer's outputs are made (an hour of six
+    joints: 173 MB each). A fresh process's detect of the hour with the
+    bundled detector peaked at 1.77 GB against 2.11 GB with them kept (MCAP:
+    1.68 against 2.02 GB). On the machine of the README's figures, where
+    memory beyond what a process has touched before is slow, that took
+    0-0.7 s off (alternately in fresh processes: Parquet 3.2-3.3 s either
+    way in a quiet spell, 3.0-3.1 against 3.2-5.9 s in a busy one; MCAP
+    4.3-4.9 against 5.0-5.3 s).
+
+    Parameters
+    ----------
+    terms : LogTerms
+        From :func:`prepare_log`; left as it is (its cache is shared).
+    config : DetectorConfig
+        The one detector the returned terms serve.
+
+    Returns
+    -------
+    LogTerms
+        ``gravity`` and ``coriolis_t`` None; the observer input of another
+        friction setting is a ValueError.
+    """
+    if config.uses_observer and "torque" in config.criteria:
+        friction_for(terms, config)  # kept whole: the torque criterion reads it too (see _observer_signals)
+    if config.uses_observer:
+        observer_input_for(terms, config)
+    elif config.standstill == "stiction":
+        friction_for(terms, config)  # stiction's friction reads g and C^T dq
+    return replace(terms, gravity=None, coriolis_t=None)
+
+
 def detect_log(log, model, friction, config: DetectorConfig, time_base: str | None = None,
-               workers: int = 1) -> DetectionResult:
+               workers: int = 1, keep_model_torques: bool = True) -> DetectionResult:
     """Run one detector on one log: model terms (on the detector's time base, or ``time_base`` where given,
-    with its velocity, and ``workers``, see :func:`prepare_log`), signals, events."""
+    with its velocity, and ``workers``, see :func:`prepare_log`), signals, events.
+
+    ``keep_model_torques`` False: the result's terms are :func:`for_one_detector`'s, without g(q) and
+    ``C^T dq`` (``arcollide detect`` and ``evaluate``, which need nothing more of them).
+    """
     reading = config.reading if time_base is None else replace(config.reading, time_base=time_base)
     terms = prepare_log(log, model, friction, reading, workers=workers)
+    if not keep_model_torques:
+        terms = for_one_detector(terms, config)
     signals = compute_signals(terms, config, workers)
     return DetectionResult(terms, signals, detect_events(signals, config))

@@ -89,7 +89,8 @@ def run_one(path: Path, model, friction, config: DetectorConfig, evaluate: bool 
     if labels is not None:
         table = label_table(labels)
         table.check_within(float(log.t[0]), float(log.t[-1]), str(path))
-    result = detect_log(log, model, friction, config, time_base, workers=workers)
+    # nothing here reads g(q) or C^T dq after the observer input: let them go (pipeline.for_one_detector)
+    result = detect_log(log, model, friction, config, time_base, workers=workers, keep_model_torques=False)
     outcome = LogOutcome(path=path, events=result.events, duration_s=log.duration, labeled=labels is not None)
     if table is not None:
         # saturation events are neither detections nor false alarms
