@@ -8,8 +8,9 @@ that gives the same results to rounding:
   terms, :func:`arcollide.robot.dynamics.observer_terms`;
 * ``_arcollide_recurrences`` (``arcollide/detect/_recurrences.c``): the
   first-order linear recurrence of every filter in
-  :mod:`arcollide.detect.filters` and the play operator of
-  :func:`arcollide.friction.standstill.play`.
+  :mod:`arcollide.detect.filters`, the presliding state
+  (:func:`arcollide.detect.filters.presliding_state`) and the play operator
+  of :func:`arcollide.friction.standstill.play`.
 
 An extension left from another version of arcollide, which may read its
 arguments differently, is not used: each carries a ``KERNEL_VERSION`` that

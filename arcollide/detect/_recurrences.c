@@ -5,11 +5,11 @@
  * (filters.presliding_state) and the play operator y_i = clip(y_i-1, x_i - w,
  * x_i + w) of arcollide/friction/standstill.py.
  *
- * Why it is written by hand: both are sequential, one sample after another, and
- * numpy has no loop for either. The numpy formulations (a blocked scan with
- * rescaling for the linear recurrence, a doubling scan of composed clamps for
- * the play) spend tens of array passes per sample to avoid a Python loop; a
- * plain loop here is one pass. The linear recurrence here is the exact
+ * Why it is written by hand: all three are sequential, one sample after another,
+ * and numpy has no loop for any of them. The numpy formulations (a blocked scan
+ * with rescaling for the linear recurrence and, over cumulative travel, for the
+ * presliding state; a doubling scan of composed clamps for the play) spend tens
+ * of array passes per sample to avoid a Python loop; a plain loop here is one pass. The linear recurrence here is the exact
  * sequential one (filters._sequential), rounding once per step, which the
  * blocked scan approximates to a few units in the last place.
  *

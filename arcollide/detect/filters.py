@@ -493,18 +493,21 @@ def lowpass_or_same(t: np.ndarray, x: np.ndarray, time_constant: float) -> np.nd
 
 
 def observer_input(
-    tau_m: np.ndarray, tau_f: np.ndarray, coriolis_t: np.ndarray, gravity: np.ndarray
+    tau_m: np.ndarray, tau_f: np.ndarray, coriolis_t: np.ndarray, gravity: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """``u = tau_m - tau_F + C^T(q, dq) dq - g(q)``, the model part of ``dp/dt``.
 
-    All arguments and the result are (N, n) arrays in N m.
+    All arguments and the result are (N, n) arrays in N m; ``out``, when
+    given, is written and returned (arcollide.detect.inputs fills ``u`` a
+    block at a time).
     """
     if not all(np.shape(a) == np.shape(tau_m) and np.ndim(a) == 2 for a in (tau_f, coriolis_t, gravity)):
-        u = np.subtract(tau_m, tau_f)
+        u = np.subtract(tau_m, tau_f, out=out)
         u += coriolis_t
         u -= gravity
         return u
-    u = np.empty(np.shape(tau_m))
+    u = np.empty(np.shape(tau_m)) if out is None else out
     # a block of rows at a time, in cache: one pass over memory, not three
     for s in range(0, u.shape[0], _CHUNK_ROWS):
         block = u[s : s + _CHUNK_ROWS]

@@ -24,8 +24,8 @@ the compiled recurrences are built (:mod:`arcollide._compiled`):
 * the blocks are the friction set's own evaluation blocks
   (:data:`arcollide.friction.io.EVALUATION_ROWS`), so every call of a
   friction model gets the rows it gets for the whole log;
-* ``u`` is formed by :func:`arcollide.detect.filters.observer_input`'s
-  three operations in its order.
+* each block's ``u`` is :func:`arcollide.detect.filters.observer_input`
+  of its rows, written in place.
 
 Without the compiled recurrences, the presliding state sums the travel
 along each block instead of along the log, so it agrees with the whole
@@ -143,10 +143,7 @@ def observer_input(tau_m: np.ndarray, friction: Iterator[np.ndarray], coriolis_t
     s = 0
     for part in friction:
         e = s + part.shape[0]
-        block = u[s:e]
-        np.subtract(tau_m[s:e], part, out=block)
-        block += coriolis_t[s:e]
-        block -= gravity[s:e]
+        filters.observer_input(tau_m[s:e], part, coriolis_t[s:e], gravity[s:e], out=u[s:e])
         s = e
     if s != u.shape[0]:
         raise ValueError(f"friction blocks cover {s} rows of {u.shape[0]}")

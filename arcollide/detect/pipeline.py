@@ -668,11 +668,9 @@ def _observer_signals(terms: LogTerms, config: DetectorConfig):
     """(residual, residual criterion, rate, torque error) of one config, None where it has no such criterion."""
     names = terms.joint_names
     residual = rate = torque_error = None
-    if config.uses_observer and "torque" in config.criteria:
-        friction_for(terms, config)  # whole and kept: the torque criterion needs it too, u then reads it
     if config.uses_observer:
         gains = config.per_joint("[observer] gain", config.gain, names, terms.where)
-        u = observer_input_for(terms, config)
+        u = _formed_observer_input(terms, config)
         if "rate" in config.criteria:
             residual, rate = filters.observer_and_rate(terms.t, terms.p, u, gains,
                                                        config.rate_filters(names, terms.where),
@@ -686,6 +684,14 @@ def _observer_signals(terms: LogTerms, config: DetectorConfig):
         tau_model = terms.rigid_torque(config.torque_accel_filter_s) + friction_for(terms, config)
         torque_error = terms.tau_m - tau_model
     return residual, residual_criterion, rate, torque_error
+
+
+def _formed_observer_input(terms: LogTerms, config: DetectorConfig) -> np.ndarray:
+    """The config's ``u``; with a torque criterion, its friction made whole and kept first, which ``u`` then
+    reads (made by blocks, it would be made again for the torque)."""
+    if "torque" in config.criteria:
+        friction_for(terms, config)
+    return observer_input_for(terms, config)
 
 
 def _gate_and_thresholds(terms: LogTerms, config: DetectorConfig):
@@ -805,10 +811,8 @@ def for_one_detector(terms: LogTerms, config: DetectorConfig) -> LogTerms:
         ``gravity`` and ``coriolis_t`` None; the observer input of another
         friction setting is a ValueError.
     """
-    if config.uses_observer and "torque" in config.criteria:
-        friction_for(terms, config)  # kept whole: the torque criterion reads it too (see _observer_signals)
     if config.uses_observer:
-        observer_input_for(terms, config)
+        _formed_observer_input(terms, config)
     elif config.standstill == "stiction":
         friction_for(terms, config)  # stiction's friction reads g and C^T dq
     return replace(terms, gravity=None, coriolis_t=None)

@@ -15,8 +15,9 @@
  *
  * What checks it: tests/test_robot_dynamics.py compares it with the numpy kernel
  * (to a few units in the last place: the same snapped constants, its own sine and
- * cosine against numpy's), both lane widths with each other (bit for bit), and,
- * through observer_terms, with pinocchio.
+ * cosine against numpy's), its sine and cosine with an extended-precision
+ * reference, both lane widths with each other (bit for bit), and, through
+ * observer_terms, with pinocchio.
  *
  * It is optional: where it cannot be built (no C compiler, another compiler),
  * arcollide uses the numpy kernel and gives the same terms.
