@@ -58,46 +58,46 @@ static int get_doubles(PyObject *obj, Py_buffer *view, int writable, const char 
 
 static Py_ssize_t count(const Py_buffer *view) { return view->len / (Py_ssize_t)sizeof(double); }
 
-/* The four float64 buffers, the last two writable: the third holds the n values of the
- * state, the second and the fourth the same number of rows of n; the caller checks the
- * first. */
-static int get_four(PyObject *args, const char *names[4], Py_buffer views[4], int *got)
-{
-    PyObject *objs[4];
-    if (!PyArg_ParseTuple(args, "OOOO", &objs[0], &objs[1], &objs[2], &objs[3]))
-        return -1;
-    for (*got = 0; *got < 4; (*got)++)
-        if (get_doubles(objs[*got], &views[*got], *got >= 2, names[*got]) < 0)
-            return -1;
-    Py_ssize_t n = count(&views[2]);
-    if (n < 1 || count(&views[1]) % n != 0 || count(&views[3]) != count(&views[1])) {
-        PyErr_Format(PyExc_ValueError, "recurrence kernel: %s (%zd values) and %s (%zd) are not rows of %s's %zd",
-                     names[1], count(&views[1]), names[3], count(&views[3]), names[2], n);
-        return -1;
-    }
-    return 0;
-}
-
 static void release(Py_buffer *views, int got)
 {
     for (int k = 0; k < got; k++)
         PyBuffer_Release(&views[k]);
 }
 
+/* The four float64 buffers, the last two writable: the third holds the n values of the
+ * state, the second and the fourth the same number of rows of n; the caller checks the
+ * first. On failure none is left held. */
+static int get_four(PyObject *args, const char *names[4], Py_buffer views[4])
+{
+    PyObject *objs[4];
+    if (!PyArg_ParseTuple(args, "OOOO", &objs[0], &objs[1], &objs[2], &objs[3]))
+        return -1;
+    for (int got = 0; got < 4; got++)
+        if (get_doubles(objs[got], &views[got], got >= 2, names[got]) < 0) {
+            release(views, got);
+            return -1;
+        }
+    Py_ssize_t n = count(&views[2]);
+    if (n < 1 || count(&views[1]) % n != 0 || count(&views[3]) != count(&views[1])) {
+        PyErr_Format(PyExc_ValueError, "recurrence kernel: %s (%zd values) and %s (%zd) are not rows of %s's %zd",
+                     names[1], count(&views[1]), names[3], count(&views[3]), names[2], n);
+        release(views, 4);
+        return -1;
+    }
+    return 0;
+}
+
 static PyObject *linear(PyObject *self, PyObject *args)
 {
     static const char *names[4] = {"a", "b", "y", "out"};
     Py_buffer views[4];
-    int got = 0;
-    if (get_four(args, names, views, &got) < 0) {
-        release(views, got);
+    if (get_four(args, names, views) < 0)
         return NULL;
-    }
     Py_ssize_t n = count(&views[2]), m = count(&views[1]) / n, na = m ? count(&views[0]) / m : 0;
     if (m && !(count(&views[0]) == m || count(&views[0]) == m * n)) {
         PyErr_Format(PyExc_ValueError, "recurrence kernel: a has %zd values, not %zd rows of 1 or %zd", count(&views[0]),
                      m, n);
-        release(views, got);
+        release(views, 4);
         return NULL;
     }
     const double *a = views[0].buf, *b = views[1].buf;
@@ -112,7 +112,7 @@ static PyObject *linear(PyObject *self, PyObject *args)
             for (Py_ssize_t j = 0; j < n; j++)
                 out[i * n + j] = y[j] = a[i * n + j] * y[j] + b[i * n + j];
     Py_END_ALLOW_THREADS
-    release(views, got);
+    release(views, 4);
     Py_RETURN_NONE;
 }
 
@@ -120,15 +120,12 @@ static PyObject *play(PyObject *self, PyObject *args)
 {
     static const char *names[4] = {"w", "x", "y", "out"};
     Py_buffer views[4];
-    int got = 0;
-    if (get_four(args, names, views, &got) < 0) {
-        release(views, got);
+    if (get_four(args, names, views) < 0)
         return NULL;
-    }
     Py_ssize_t n = count(&views[2]), m = count(&views[1]) / n;
     if (count(&views[0]) != n) {
         PyErr_Format(PyExc_ValueError, "recurrence kernel: w has %zd values, y %zd", count(&views[0]), n);
-        release(views, got);
+        release(views, 4);
         return NULL;
     }
     const double *w = views[0].buf, *x = views[1].buf;
@@ -143,7 +140,7 @@ static PyObject *play(PyObject *self, PyObject *args)
             out[i * n + j] = y[j] = v;
         }
     Py_END_ALLOW_THREADS
-    release(views, got);
+    release(views, 4);
     Py_RETURN_NONE;
 }
 
